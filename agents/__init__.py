@@ -1,0 +1,1 @@
+"""Controllers and evaluation for linefollow-env (installed as ``linefollow_agents``)."""

@@ -1,0 +1,1 @@
+"""Reproduction, calibration, figures and the ``linefollow`` command (``linefollow_experiments``)."""

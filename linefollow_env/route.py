@@ -1,0 +1,277 @@
+"""Route geometry: a centreline of straight segments and circular arcs, with exact projection.
+
+A route is built from a start pose and a sequence of pieces: :class:`Straight` (a length) and
+:class:`Arc` (a radius and a signed turning angle, counter-clockwise positive; radius 0 is a
+sharp corner, a heading change at a vertex). Projection of a point gives, exactly: the nearest
+centreline point, its arc length ``s`` (progress), the tangent heading there, the signed lateral
+offset (left of the direction of travel positive) and the unsigned distance.
+
+Projection is local: given each robot's current progress, only the part of the route within
+``window_m`` of arc length of it is considered. Each step then costs the same on a 50 m route
+and a 10 km one, and a route that touches itself (Route-4's full circle meets its own straight)
+is seen as one continuous tape rather than two crossing ones.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+LINE = 0
+ARC = 1
+TWO_PI = 2.0 * math.pi
+
+
+class RouteError(ValueError):
+    """The route description is invalid; the message names the piece and the field."""
+
+
+@dataclass(frozen=True)
+class Straight:
+    """A straight piece of ``length_m`` metres along the current heading."""
+
+    length_m: float
+
+
+@dataclass(frozen=True)
+class Arc:
+    """A circular piece turning by ``angle_rad`` (CCW/left positive) at ``radius_m``.
+
+    ``radius_m == 0`` is a sharp corner: the heading changes at a vertex.
+    """
+
+    radius_m: float
+    angle_rad: float
+
+
+Piece = Straight | Arc
+
+
+class Projection(NamedTuple):
+    """Nearest centreline points of a batch of query points, all arrays of the query's shape."""
+
+    distance_m: np.ndarray
+    lateral_m: np.ndarray
+    progress_m: np.ndarray
+    tangent_rad: np.ndarray
+    segment: np.ndarray
+
+
+def _finite(value: float) -> bool:
+    return isinstance(value, (int, float)) and math.isfinite(value)
+
+
+class Route:
+    """A route's centreline, its line width, and fast local projection onto it."""
+
+    def __init__(
+        self,
+        pieces: list[Piece] | tuple[Piece, ...],
+        start_xy_m: tuple[float, float] = (0.0, 0.0),
+        start_heading_rad: float = 0.0,
+        line_width_m: float = 0.15,
+        name: str = "route",
+        window_m: float = 3.0,
+    ) -> None:
+        if not pieces:
+            raise RouteError(f"route {name!r}: needs at least one piece")
+        if not (_finite(start_xy_m[0]) and _finite(start_xy_m[1]) and _finite(start_heading_rad)):
+            raise RouteError(f"route {name!r}: start pose {start_xy_m}, {start_heading_rad} must be finite")
+        if not (_finite(line_width_m) and line_width_m > 0):
+            raise RouteError(f"route {name!r}: line_width_m={line_width_m!r} must be a finite number > 0")
+        if not (_finite(window_m) and window_m > 0):
+            raise RouteError(f"route {name!r}: window_m={window_m!r} must be a finite number > 0")
+        self.name = name
+        self.pieces = tuple(pieces)
+        self.start_xy_m = (float(start_xy_m[0]), float(start_xy_m[1]))
+        self.start_heading_rad = float(start_heading_rad)
+        self.line_width_m = float(line_width_m)
+        self.window_m = float(window_m)
+        self._build()
+
+    # ------------------------------------------------------------------ construction
+    def _build(self) -> None:
+        kind, s0, length, px, py, h0, cx, cy, radius, turn, phi0 = ([] for _ in range(11))
+        x, y = self.start_xy_m
+        heading = self.start_heading_rad
+        s = 0.0
+        for index, piece in enumerate(self.pieces):
+            where = f"route {self.name!r}, piece {index} ({type(piece).__name__})"
+            if isinstance(piece, Straight):
+                if not (_finite(piece.length_m) and piece.length_m > 0):
+                    raise RouteError(f"{where}: length_m={piece.length_m!r} must be a finite number > 0")
+                kind.append(LINE)
+                s0.append(s)
+                length.append(piece.length_m)
+                px.append(x)
+                py.append(y)
+                h0.append(heading)
+                cx.append(0.0)
+                cy.append(0.0)
+                radius.append(0.0)
+                turn.append(0.0)
+                phi0.append(0.0)
+                x += piece.length_m * math.cos(heading)
+                y += piece.length_m * math.sin(heading)
+                s += piece.length_m
+            elif isinstance(piece, Arc):
+                if not (_finite(piece.radius_m) and piece.radius_m >= 0):
+                    raise RouteError(f"{where}: radius_m={piece.radius_m!r} must be a finite number >= 0")
+                if not (_finite(piece.angle_rad) and piece.angle_rad != 0 and abs(piece.angle_rad) <= TWO_PI):
+                    raise RouteError(f"{where}: angle={piece.angle_rad!r} rad must be non-zero, at most one full turn")
+                if piece.radius_m == 0:
+                    heading += piece.angle_rad
+                    continue
+                sign = 1.0 if piece.angle_rad > 0 else -1.0
+                centre_x = x - sign * piece.radius_m * math.sin(heading)
+                centre_y = y + sign * piece.radius_m * math.cos(heading)
+                start_angle = math.atan2(y - centre_y, x - centre_x)
+                kind.append(ARC)
+                s0.append(s)
+                length.append(piece.radius_m * abs(piece.angle_rad))
+                px.append(x)
+                py.append(y)
+                h0.append(heading)
+                cx.append(centre_x)
+                cy.append(centre_y)
+                radius.append(piece.radius_m)
+                turn.append(sign)
+                phi0.append(start_angle)
+                end_angle = start_angle + piece.angle_rad
+                x = centre_x + piece.radius_m * math.cos(end_angle)
+                y = centre_y + piece.radius_m * math.sin(end_angle)
+                heading += piece.angle_rad
+                s += length[-1]
+            else:
+                raise RouteError(f"{where}: expected Straight or Arc, got {piece!r}")
+        if not kind:
+            raise RouteError(f"route {self.name!r}: has corners only, no length")
+        self.kind = np.array(kind, dtype=np.int8)
+        self.s0 = np.array(s0)
+        self.length = np.array(length)
+        self.px, self.py, self.h0 = np.array(px), np.array(py), np.array(h0)
+        self.cx, self.cy = np.array(cx), np.array(cy)
+        self.radius, self.turn, self.phi0 = np.array(radius), np.array(turn), np.array(phi0)
+        self.tx, self.ty = np.cos(self.h0), np.sin(self.h0)
+        self.total_length_m = float(s)
+        self.end_xy_m = (x, y)
+        self.end_heading_rad = heading
+        s_end = self.s0 + self.length
+        # Segments that can hold a point within window_m of any point of segment i.
+        self.window_lo = np.searchsorted(s_end, self.s0 - self.window_m, side="left")
+        self.window_hi = np.searchsorted(self.s0, s_end + self.window_m, side="right") - 1
+        self.window_size = int(np.max(self.window_hi - self.window_lo + 1))
+        self._offsets = np.arange(self.window_size)
+
+    @property
+    def segment_count(self) -> int:
+        return len(self.kind)
+
+    # ------------------------------------------------------------------ queries
+    def segment_at(self, progress_m: np.ndarray) -> np.ndarray:
+        """Index of the segment holding each arc length."""
+        index = np.searchsorted(self.s0, progress_m, side="right") - 1
+        return np.clip(index, 0, self.segment_count - 1)
+
+    def point_at(self, progress_m: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Centreline point ``(x, y)`` and tangent heading at arc lengths (clipped to the route)."""
+        s = np.clip(np.asarray(progress_m, dtype=float), 0.0, self.total_length_m)
+        seg = self.segment_at(s)
+        tau = s - self.s0[seg]
+        is_arc = self.kind[seg] == ARC
+        line_x = self.px[seg] + tau * self.tx[seg]
+        line_y = self.py[seg] + tau * self.ty[seg]
+        safe_radius = np.where(is_arc, self.radius[seg], 1.0)
+        angle = self.phi0[seg] + self.turn[seg] * tau / safe_radius
+        arc_x = self.cx[seg] + self.radius[seg] * np.cos(angle)
+        arc_y = self.cy[seg] + self.radius[seg] * np.sin(angle)
+        heading = self.h0[seg] + np.where(is_arc, self.turn[seg] * tau / safe_radius, 0.0)
+        return np.where(is_arc, arc_x, line_x), np.where(is_arc, arc_y, line_y), heading
+
+    def polyline(self, spacing_m: float = 0.1) -> np.ndarray:
+        """Points ``(P, 2)`` along the centreline, for drawing."""
+        count = max(2, int(math.ceil(self.total_length_m / spacing_m)) + 1)
+        x, y, _ = self.point_at(np.linspace(0.0, self.total_length_m, count))
+        return np.stack([x, y], axis=-1)
+
+    def candidates(self, segment_hint: np.ndarray) -> np.ndarray:
+        """Candidate segment indices ``(N, W)`` around each robot's current segment."""
+        lo = self.window_lo[segment_hint]
+        hi = self.window_hi[segment_hint]
+        return np.minimum(lo[:, None] + self._offsets, hi[:, None])
+
+    def project_local(
+        self, points_xy: np.ndarray, segment_hint: np.ndarray, progress_m: np.ndarray
+    ) -> Projection:
+        """Project points ``(N, K, 2)`` of N robots onto the route near each robot's progress.
+
+        Only centreline within ``window_m`` of arc length of ``progress_m[n]`` is considered.
+        """
+        candidates = self.candidates(segment_hint)[:, None, :]
+        reference = progress_m[:, None, None]
+        return self._project(points_xy, candidates, reference - self.window_m, reference + self.window_m)
+
+    def project_global(self, points_xy: np.ndarray) -> Projection:
+        """Project points ``(..., 2)`` onto the whole route (reset-time use: scans every segment)."""
+        points = np.asarray(points_xy, dtype=float)
+        flat = points.reshape(-1, 1, 2)
+        candidates = np.arange(self.segment_count)[None, None, :]
+        result = self._project(flat, candidates, np.array(-np.inf), np.array(np.inf))
+        return Projection(*(a.reshape(points.shape[:-1]) for a in result))
+
+    def _project(
+        self, points_xy: np.ndarray, candidates: np.ndarray, s_from: np.ndarray, s_to: np.ndarray
+    ) -> Projection:
+        """Nearest point of candidate segments ``(N, 1, W)``, restricted to ``s`` in [s_from, s_to]."""
+        px = points_xy[..., 0][..., None]
+        py = points_xy[..., 1][..., None]
+        kind = self.kind[candidates]
+        s0 = self.s0[candidates]
+        length = self.length[candidates]
+        tau_lo = np.clip(s_from - s0, 0.0, length)
+        tau_hi = np.clip(s_to - s0, 0.0, length)
+        usable = (s_to >= s0) & (s_from <= s0 + length)
+
+        # Straight segments: clamp the projection onto the usable sub-segment.
+        tx, ty = self.tx[candidates], self.ty[candidates]
+        ax, ay = self.px[candidates], self.py[candidates]
+        tau_line = np.clip((px - ax) * tx + (py - ay) * ty, tau_lo, tau_hi)
+
+        # Arcs: the angle along the arc from its start, or the nearer usable end.
+        is_arc = kind == ARC
+        radius = np.where(is_arc, self.radius[candidates], 1.0)
+        cx, cy = self.cx[candidates], self.cy[candidates]
+        turn, phi0 = self.turn[candidates], self.phi0[candidates]
+        along = np.mod(turn * (np.arctan2(py - cy, px - cx) - phi0), TWO_PI) * radius
+        inside = (along >= tau_lo) & (along <= tau_hi)
+
+        def arc_point(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            angle = phi0 + turn * tau / radius
+            return cx + radius * np.cos(angle), cy + radius * np.sin(angle)
+
+        lo_x, lo_y = arc_point(tau_lo)
+        hi_x, hi_y = arc_point(tau_hi)
+        nearer_lo = np.hypot(px - lo_x, py - lo_y) <= np.hypot(px - hi_x, py - hi_y)
+        tau_arc = np.where(inside, along, np.where(nearer_lo, tau_lo, tau_hi))
+
+        tau = np.where(is_arc, tau_arc, tau_line)
+        arc_x, arc_y = arc_point(tau)
+        qx = np.where(is_arc, arc_x, ax + tau * tx)
+        qy = np.where(is_arc, arc_y, ay + tau * ty)
+        tangent = self.h0[candidates] + np.where(is_arc, turn * tau / radius, 0.0)
+        dx, dy = px - qx, py - qy
+        distance = np.where(usable, np.hypot(dx, dy), np.inf)
+
+        best = np.argmin(distance, axis=-1)[..., None]
+
+        def pick(values: np.ndarray) -> np.ndarray:
+            return np.take_along_axis(np.broadcast_to(values, distance.shape), best, axis=-1)[..., 0]
+
+        best_distance = pick(distance)
+        best_tangent = pick(tangent)
+        cross = np.cos(best_tangent) * pick(dy) - np.sin(best_tangent) * pick(dx)
+        lateral = np.where(cross >= 0.0, best_distance, -best_distance)
+        return Projection(best_distance, lateral, pick(s0 + tau), best_tangent, pick(candidates))

@@ -1,0 +1,60 @@
+"""The downward IR array: where the sensors are, what brightness each sees, the 8-bit reading.
+
+Sensor 0 is the leftmost (of the direction of travel) and the reading's most significant bit,
+so ``0b00011000`` is the line under the two middle sensors, ``0b00000001`` the line under the
+rightmost sensor (the robot is far left of the line), ``0b10000000`` the opposite.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .parameters import SensorParams
+
+#: Bit weight of each sensor, sensor 0 = most significant bit.
+BIT_WEIGHTS = (1 << np.arange(7, -1, -1)).astype(np.int64)
+
+
+def sensor_positions(pose: np.ndarray, sensors: SensorParams) -> np.ndarray:
+    """World positions ``(N, count, 2)`` of each robot's sensors, from poses ``(N, 3)``."""
+    x, y, theta = pose[:, 0:1], pose[:, 1:2], pose[:, 2:3]
+    cos_t, sin_t = np.cos(theta), np.sin(theta)
+    lateral = np.asarray(sensors.lateral_positions_m)[None, :]
+    # Left normal of heading theta is (-sin, cos).
+    sx = x + sensors.offset_m * cos_t - lateral * sin_t
+    sy = y + sensors.offset_m * sin_t + lateral * cos_t
+    return np.stack([sx, sy], axis=-1)
+
+
+def floor_brightness(
+    distance_to_centreline_m: np.ndarray,
+    line_width_m: float,
+    line_brightness: float,
+    ground_brightness: float,
+) -> np.ndarray:
+    """Brightness under each sensor: the line's within half a line width of the centreline."""
+    on_line = distance_to_centreline_m <= 0.5 * line_width_m
+    return np.where(on_line, line_brightness, ground_brightness)
+
+
+def detect_line(brightness: np.ndarray, sensors: SensorParams) -> np.ndarray:
+    """Which sensors see the line (bool), by thresholding the brightness they sample."""
+    if sensors.polarity == "bright":
+        return brightness > sensors.threshold
+    return brightness < sensors.threshold
+
+
+def pack_reading(bits: np.ndarray) -> np.ndarray:
+    """Integer readings (0-255) from bits ``(N, 8)``, sensor 0 as the most significant bit."""
+    return bits.astype(np.int64) @ BIT_WEIGHTS
+
+
+def unpack_reading(reading: int | np.ndarray) -> np.ndarray:
+    """Bits ``(..., 8)`` (int8, sensor 0 first) of integer readings."""
+    value = np.asarray(reading, dtype=np.int64)[..., None]
+    return ((value & BIT_WEIGHTS) > 0).astype(np.int8)
+
+
+def format_reading(reading: int) -> str:
+    """The paper's notation: ``'00011000'``."""
+    return format(int(reading), "08b")

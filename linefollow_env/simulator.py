@@ -1,0 +1,294 @@
+"""One batched simulator of N robots on one route: motors, kinematics, sensors, metrics.
+
+Both the single env (N = 1) and any vector env step this class; there is no second
+implementation. A step, for every robot at once:
+
+1. the motors integrate the held PWM duties over ``dt`` (exact ZOH discretisation);
+2. the wheel speeds at the end of the step drive eq. (7)'s midpoint kinematics;
+3. the axle midpoint and the sensors are projected onto the route near each robot's progress;
+4. the sensors threshold the floor brightness into the 8-bit reading;
+5. per-step errors, reward, episode-end flags and running episode metrics are updated.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .kinematics import body_rates, integrate_pose
+from .motor import DiscreteMotor, wheel_speeds_rad_s
+from .parameters import (
+    HEADING_TOLERANCE_RAD,
+    LATERAL_TOLERANCE_M,
+    TIME_STEP_S,
+    EpisodeParams,
+    RobotParams,
+)
+from .route import Route
+from .sensors import detect_line, floor_brightness, pack_reading, sensor_positions
+
+#: Tolerance (m) on reaching the route's end: projection clamps at the end, so a robot past it
+#: has progress equal to the length up to rounding.
+END_TOLERANCE_M = 1e-9
+
+
+@dataclass(frozen=True)
+class StartPose:
+    """Where a robot starts, relative to the route.
+
+    The robot's reference point is placed ``lateral_offset_m`` (left positive) off the route at
+    arc length ``progress_m``, aligned with the tangent; it is then turned by
+    ``heading_offset_rad`` (CCW positive) about a pivot: ``"axle"`` (its axle midpoint) or
+    ``"sensors"`` (the centre of its sensor array, so that the line stays centred under the
+    array whatever the heading offset: the paper's starts, first reading ``00011000``).
+    """
+
+    progress_m: float = 0.0
+    lateral_offset_m: float = 0.0
+    heading_offset_rad: float = 0.0
+    pivot: str = "sensors"
+
+    def __post_init__(self) -> None:
+        for name in ("progress_m", "lateral_offset_m", "heading_offset_rad"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value)):
+                raise ValueError(f"start {name}={value!r} is invalid: expected a finite number")
+        if self.pivot not in ("axle", "sensors"):
+            raise ValueError(f"start pivot={self.pivot!r} is invalid: expected 'axle' or 'sensors'")
+
+
+@dataclass(frozen=True)
+class Floor:
+    """Brightness (0 black .. 1 white) of the line and of the ground around it."""
+
+    line_brightness: float = 0.85
+    ground_brightness: float = 0.15
+
+
+def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
+    """Wrap to [-pi, pi)."""
+    return np.mod(angle_rad + math.pi, 2.0 * math.pi) - math.pi
+
+
+class BatchSimulator:
+    """N robots of the same parameters on one route, stepped together."""
+
+    def __init__(
+        self,
+        route: Route,
+        robot: RobotParams,
+        num_robots: int = 1,
+        floor: Floor | None = None,
+        episode: EpisodeParams | None = None,
+        dt_s: float = TIME_STEP_S,
+    ) -> None:
+        if num_robots < 1:
+            raise ValueError(f"num_robots={num_robots!r} is invalid: expected an integer >= 1")
+        self.route = route
+        self.robot = robot
+        self.floor = floor or Floor()
+        self.episode = episode or EpisodeParams()
+        self.dt_s = float(dt_s)
+        self.num_robots = int(num_robots)
+        self.motor = DiscreteMotor.from_params(robot.motor, self.dt_s)
+        self._check_floor()
+        cruise_time = route.total_length_m / robot.cruise_speed_m_s
+        limit_s = self.episode.time_limit_factor * cruise_time + self.episode.time_limit_margin_s
+        self.max_steps = int(math.ceil(limit_s / self.dt_s))
+        self.line_lost_limit_steps = int(round(self.episode.line_lost_timeout_s / self.dt_s))
+        n = self.num_robots
+        self.pose = np.zeros((n, 3))
+        self.start_xy = np.zeros((n, 2))
+        self.motor_state = np.zeros((n, 2, 3))
+        self.wheel_speed_m_s = np.zeros((n, 2))
+        self.duty = np.zeros((n, 2))
+        self.segment = np.zeros(n, dtype=np.int64)
+        self.progress_m = np.zeros(n)
+        self.lateral_error_m = np.zeros(n)
+        self.heading_error_rad = np.zeros(n)
+        self.distance_m = np.zeros(n)
+        self.reading = np.zeros(n, dtype=np.int64)
+        self.bits = np.zeros((n, robot.sensors.count), dtype=bool)
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.line_lost_steps = np.zeros(n, dtype=np.int64)
+        # Running episode metrics.
+        self.sum_lateral_sq = np.zeros(n)
+        self.sum_heading_sq = np.zeros(n)
+        self.max_abs_lateral_m = np.zeros(n)
+        self.steps_within_lateral = np.zeros(n, dtype=np.int64)
+        self.steps_within_heading = np.zeros(n, dtype=np.int64)
+        self.steps_line_lost = np.zeros(n, dtype=np.int64)
+        self.sum_speed_difference_sq = np.zeros(n)
+        self.manoeuvre_changes = np.zeros(n, dtype=np.int64)
+        self.completed = np.zeros(n, dtype=bool)
+
+    def _check_floor(self) -> None:
+        sensors = self.robot.sensors
+        line, ground = self.floor.line_brightness, self.floor.ground_brightness
+        for name, value in (("line_brightness", line), ("ground_brightness", ground)):
+            if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
+                raise ValueError(f"floor {name}={value!r} is invalid: expected a brightness in [0, 1]")
+        seen = (line > sensors.threshold, ground > sensors.threshold)
+        wanted = (True, False) if sensors.polarity == "bright" else (False, True)
+        if seen != wanted:
+            raise ValueError(
+                f"sensors polarity={sensors.polarity!r} with threshold {sensors.threshold} cannot tell the "
+                f"line (brightness {line}) from the ground ({ground}): the line must be on the "
+                f"{'bright' if sensors.polarity == 'bright' else 'dark'} side of the threshold, the ground on the other"
+            )
+
+    # ------------------------------------------------------------------ reset
+    def start_pose(self, start: StartPose) -> np.ndarray:
+        """Axle-midpoint pose (x, y, theta) of a start specification."""
+        x, y, tangent = (float(a) for a in self.route.point_at(start.progress_m))
+        normal = (-math.sin(tangent), math.cos(tangent))
+        theta = tangent + start.heading_offset_rad
+        offset = self.robot.sensors.offset_m
+        if start.pivot == "sensors":
+            # The array centre sits where the aligned robot's array centre would be.
+            px, py, ptan = (float(a) for a in self.route.point_at(start.progress_m + offset))
+            pnormal = (-math.sin(ptan), math.cos(ptan))
+            cx = px + start.lateral_offset_m * pnormal[0]
+            cy = py + start.lateral_offset_m * pnormal[1]
+            theta = ptan + start.heading_offset_rad
+            return np.array([cx - offset * math.cos(theta), cy - offset * math.sin(theta), theta])
+        return np.array([x + start.lateral_offset_m * normal[0], y + start.lateral_offset_m * normal[1], theta])
+
+    def reset(
+        self, indices: np.ndarray, start: StartPose, initial_duty: float | np.ndarray | None = None
+    ) -> None:
+        """Place robots ``indices`` at ``start``, wheels already turning at ``initial_duty``.
+
+        ``initial_duty`` (scalar or one per robot; default the cruise duty) is held on both
+        wheels long enough for the motors to be at rest: the paper's robots start at speed.
+        """
+        indices = np.atleast_1d(np.asarray(indices, dtype=np.int64))
+        pose = self.start_pose(start)
+        duty = self.robot.manoeuvres.cruise_duty if initial_duty is None else initial_duty
+        duty = np.broadcast_to(np.asarray(duty, dtype=float).reshape(-1, 1), (len(indices), 2))
+        self.pose[indices] = pose
+        self.start_xy[indices] = pose[:2]
+        self.duty[indices] = duty
+        self.motor_state[indices] = self.motor.steady_state(duty)
+        self.wheel_speed_m_s[indices] = wheel_speeds_rad_s(self.motor_state[indices]) * self.robot.wheel_radius_m
+        start_progress = min(max(start.progress_m, 0.0), self.route.total_length_m)
+        self.segment[indices] = self.route.segment_at(np.full(len(indices), start_progress))
+        self.progress_m[indices] = start_progress
+        for name in (
+            "distance_m",
+            "steps",
+            "line_lost_steps",
+            "sum_lateral_sq",
+            "sum_heading_sq",
+            "max_abs_lateral_m",
+            "steps_within_lateral",
+            "steps_within_heading",
+            "steps_line_lost",
+            "sum_speed_difference_sq",
+            "manoeuvre_changes",
+            "completed",
+        ):
+            getattr(self, name)[indices] = 0
+        self._observe(indices)
+
+    # ------------------------------------------------------------------ step
+    def _observe(self, indices: np.ndarray | slice) -> None:
+        """Project the axle and the sensors of robots ``indices`` and read the floor."""
+        pose = self.pose[indices]
+        points = np.concatenate([pose[:, None, :2], sensor_positions(pose, self.robot.sensors)], axis=1)
+        projection = self.route.project_local(points, self.segment[indices], self.progress_m[indices])
+        self.segment[indices] = projection.segment[:, 0]
+        self.progress_m[indices] = projection.progress_m[:, 0]
+        self.lateral_error_m[indices] = projection.lateral_m[:, 0]
+        self.heading_error_rad[indices] = wrap_angle(pose[:, 2] - projection.tangent_rad[:, 0])
+        brightness = floor_brightness(
+            projection.distance_m[:, 1:],
+            self.route.line_width_m,
+            self.floor.line_brightness,
+            self.floor.ground_brightness,
+        )
+        bits = detect_line(brightness, self.robot.sensors)
+        self.bits[indices] = bits
+        self.reading[indices] = pack_reading(bits)
+
+    def step(self, duty: np.ndarray) -> dict[str, np.ndarray]:
+        """Advance every robot by one step under wheel duties ``(N, 2)`` (validated by the caller).
+
+        Returns the step's per-robot reward and episode-end flags.
+        """
+        previous_progress = self.progress_m.copy()
+        changed = np.any(duty != self.duty, axis=1)
+        self.duty[:] = duty
+        self.motor.step(self.motor_state, duty, out=self.motor_state)
+        self.wheel_speed_m_s[:] = wheel_speeds_rad_s(self.motor_state) * self.robot.wheel_radius_m
+        v, omega = body_rates(self.wheel_speed_m_s[:, 0], self.wheel_speed_m_s[:, 1], self.robot.track_width_m)
+        integrate_pose(self.pose, v, omega, self.dt_s)
+        self.distance_m += np.abs(v) * self.dt_s
+        self._observe(slice(None))
+        self.steps += 1
+
+        lost = self.reading == 0
+        self.line_lost_steps = np.where(lost, self.line_lost_steps + 1, 0)
+        abs_lateral = np.abs(self.lateral_error_m)
+        self.sum_lateral_sq += self.lateral_error_m**2
+        self.sum_heading_sq += self.heading_error_rad**2
+        np.maximum(self.max_abs_lateral_m, abs_lateral, out=self.max_abs_lateral_m)
+        self.steps_within_lateral += abs_lateral <= LATERAL_TOLERANCE_M
+        self.steps_within_heading += np.abs(self.heading_error_rad) <= HEADING_TOLERANCE_RAD
+        self.steps_line_lost += lost
+        self.sum_speed_difference_sq += (self.wheel_speed_m_s[:, 1] - self.wheel_speed_m_s[:, 0]) ** 2
+        self.manoeuvre_changes += changed
+
+        completed = self.progress_m >= self.route.total_length_m - END_TOLERANCE_M
+        off_route = (abs_lateral > self.episode.off_route_lateral_m) | (
+            self.line_lost_steps > self.line_lost_limit_steps
+        )
+        self.completed |= completed
+        terminated = completed | off_route
+        truncated = ~terminated & (self.steps >= self.max_steps)
+
+        ep = self.episode
+        progress_step = (self.progress_m - previous_progress) / (self.robot.cruise_speed_m_s * self.dt_s)
+        reward = (
+            ep.progress_weight * progress_step
+            - ep.lateral_weight * np.minimum(abs_lateral / ep.off_route_lateral_m, 1.0) ** 2
+            - ep.heading_weight * 0.5 * (1.0 - np.cos(self.heading_error_rad))
+            + ep.completion_bonus * completed
+            - ep.off_route_penalty * (off_route & ~completed)
+        )
+        return {
+            "reward": reward,
+            "terminated": terminated,
+            "truncated": truncated,
+            "off_route": off_route & ~completed,
+            "completed": completed,
+            "omega": omega,
+        }
+
+    # ------------------------------------------------------------------ metrics
+    def episode_metrics(self, index: int) -> dict[str, float | int | bool]:
+        """Metrics of robot ``index``'s episode so far (the paper's and a few more)."""
+        steps = max(int(self.steps[index]), 1)
+        lateral_mse = float(self.sum_lateral_sq[index] / steps)
+        heading_mse = float(self.sum_heading_sq[index] / steps)
+        return {
+            "steps": int(self.steps[index]),
+            "time_s": float(self.steps[index] * self.dt_s),
+            "completed": bool(self.completed[index]),
+            "time_to_complete_s": float(self.steps[index] * self.dt_s) if self.completed[index] else float("nan"),
+            "progress_m": float(self.progress_m[index]),
+            "route_length_m": self.route.total_length_m,
+            "distance_m": float(self.distance_m[index]),
+            "lateral_mse_m2": lateral_mse,
+            "lateral_rmse_m": math.sqrt(lateral_mse),
+            "heading_mse_rad2": heading_mse,
+            "heading_rmse_rad": math.sqrt(heading_mse),
+            "max_abs_lateral_m": float(self.max_abs_lateral_m[index]),
+            "share_within_0_2m": float(self.steps_within_lateral[index] / steps),
+            "share_within_1_5deg": float(self.steps_within_heading[index] / steps),
+            "line_lost_s": float(self.steps_line_lost[index] * self.dt_s),
+            "rms_wheel_speed_difference_m_s": math.sqrt(float(self.sum_speed_difference_sq[index] / steps)),
+            "manoeuvre_changes": int(self.manoeuvre_changes[index]),
+        }
