@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from linefollow_env.sensors import unpack_reading
+from linefollow_env.sensors import pack_reading, unpack_reading
 
 #: Level of |c| on the half-sensor grid 0, 0.5, ..., 3.5 for each mode.
 LEVEL_GRID = {
@@ -87,8 +87,7 @@ class ManoeuvreController:
         self.last_level = 0
 
     def act(self, observation: np.ndarray | int) -> int:
-        reading = observation if np.ndim(observation) == 0 else int(np.asarray(observation) @ (1 << np.arange(7, -1, -1)))
-        reading = int(reading)
+        reading = int(observation) if np.ndim(observation) == 0 else int(pack_reading(np.asarray(observation)))
         if reading != LOST:
             self.last_level = int(self.table[reading])
         return self.last_level + self.levels

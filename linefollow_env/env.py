@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -94,7 +94,7 @@ class LineFollowEnv(gym.Env):
     * v0: initial release.
     """
 
-    metadata = {"render_modes": [], "render_fps": int(round(1.0 / TIME_STEP_S))}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "render_fps": round(1.0 / TIME_STEP_S)}
 
     def __init__(
         self,
@@ -139,7 +139,9 @@ class LineFollowEnv(gym.Env):
             return self._duties[int(action)][None, :]
         duty = np.asarray(action, dtype=np.float64)
         if duty.shape != (2,):
-            raise ValueError(f"action {action!r} is invalid: expected (left, right) duties of shape (2,), got {duty.shape}")
+            raise ValueError(
+                f"action {action!r} is invalid: expected (left, right) duties of shape (2,), got {duty.shape}"
+            )
         if not np.all(np.isfinite(duty)):
             raise ValueError(f"action {action!r} is invalid: duties must be finite (got NaN or inf)")
         if np.any(np.abs(duty) > 1.0):

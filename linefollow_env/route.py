@@ -193,7 +193,7 @@ class Route:
 
     def polyline(self, spacing_m: float = 0.1) -> np.ndarray:
         """Points ``(P, 2)`` along the centreline, for drawing."""
-        count = max(2, int(math.ceil(self.total_length_m / spacing_m)) + 1)
+        count = max(2, math.ceil(self.total_length_m / spacing_m) + 1)
         x, y, _ = self.point_at(np.linspace(0.0, self.total_length_m, count))
         return np.stack([x, y], axis=-1)
 
@@ -210,9 +210,14 @@ class Route:
 
         Only centreline within ``window_m`` of arc length of ``progress_m[n]`` is considered.
         """
-        candidates = self.candidates(segment_hint)[:, None, :]
-        reference = progress_m[:, None, None]
-        return self._project(points_xy, candidates, reference - self.window_m, reference + self.window_m)
+        candidates, s_from, s_to = self._local_window(segment_hint, progress_m)
+        return self._project(points_xy, candidates, s_from, s_to)
+
+    def distance_local(self, points_xy: np.ndarray, segment_hint: np.ndarray, progress_m: np.ndarray) -> np.ndarray:
+        """Distance (m) of points ``(N, K, 2)`` to the route near each robot's progress."""
+        candidates, s_from, s_to = self._local_window(segment_hint, progress_m)
+        _, distance = self._nearest_on_candidates(points_xy, candidates, s_from, s_to)
+        return distance.min(axis=-1)
 
     def project_global(self, points_xy: np.ndarray) -> Projection:
         """Project points ``(..., 2)`` onto the whole route (reset-time use: scans every segment)."""
@@ -222,13 +227,20 @@ class Route:
         result = self._project(flat, candidates, np.array(-np.inf), np.array(np.inf))
         return Projection(*(a.reshape(points.shape[:-1]) for a in result))
 
-    def _project(
+    def _local_window(
+        self, segment_hint: np.ndarray, progress_m: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        reference = progress_m[:, None, None]
+        return self.candidates(segment_hint)[:, None, :], reference - self.window_m, reference + self.window_m
+
+    def _nearest_on_candidates(
         self, points_xy: np.ndarray, candidates: np.ndarray, s_from: np.ndarray, s_to: np.ndarray
-    ) -> Projection:
-        """Nearest point of candidate segments ``(N, 1, W)``, restricted to ``s`` in [s_from, s_to]."""
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Arc length along each candidate segment ``(N, 1, W)`` of its nearest point to each point
+        ``(N, K, 2)``, restricted to ``s`` in [s_from, s_to], and the distance to it (inf where the
+        segment has no part in that range)."""
         px = points_xy[..., 0][..., None]
         py = points_xy[..., 1][..., None]
-        kind = self.kind[candidates]
         s0 = self.s0[candidates]
         length = self.length[candidates]
         tau_lo = np.clip(s_from - s0, 0.0, length)
@@ -239,39 +251,45 @@ class Route:
         tx, ty = self.tx[candidates], self.ty[candidates]
         ax, ay = self.px[candidates], self.py[candidates]
         tau_line = np.clip((px - ax) * tx + (py - ay) * ty, tau_lo, tau_hi)
+        line_dx = px - ax - tau_line * tx
+        line_dy = py - ay - tau_line * ty
+        distance = np.hypot(line_dx, line_dy)
+        tau = tau_line
+        is_arc = self.kind[candidates] == ARC
+        if is_arc.any():
+            # Arcs: the angle along the arc from its start, or the nearer usable end.
+            radius = np.where(is_arc, self.radius[candidates], 1.0)
+            cx, cy = self.cx[candidates], self.cy[candidates]
+            turn, phi0 = self.turn[candidates], self.phi0[candidates]
+            rx, ry = px - cx, py - cy
+            along = np.mod(turn * (np.arctan2(ry, rx) - phi0), TWO_PI) * radius
+            inside = (along >= tau_lo) & (along <= tau_hi)
+            lo_angle = phi0 + turn * tau_lo / radius
+            hi_angle = phi0 + turn * tau_hi / radius
+            d_lo = np.hypot(rx - radius * np.cos(lo_angle), ry - radius * np.sin(lo_angle))
+            d_hi = np.hypot(rx - radius * np.cos(hi_angle), ry - radius * np.sin(hi_angle))
+            arc_distance = np.where(inside, np.abs(np.hypot(rx, ry) - radius), np.minimum(d_lo, d_hi))
+            tau_arc = np.where(inside, along, np.where(d_lo <= d_hi, tau_lo, tau_hi))
+            tau = np.where(is_arc, tau_arc, tau_line)
+            distance = np.where(is_arc, arc_distance, distance)
+        return tau, np.where(usable, distance, np.inf)
 
-        # Arcs: the angle along the arc from its start, or the nearer usable end.
-        is_arc = kind == ARC
-        radius = np.where(is_arc, self.radius[candidates], 1.0)
-        cx, cy = self.cx[candidates], self.cy[candidates]
-        turn, phi0 = self.turn[candidates], self.phi0[candidates]
-        along = np.mod(turn * (np.arctan2(py - cy, px - cx) - phi0), TWO_PI) * radius
-        inside = (along >= tau_lo) & (along <= tau_hi)
-
-        def arc_point(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            angle = phi0 + turn * tau / radius
-            return cx + radius * np.cos(angle), cy + radius * np.sin(angle)
-
-        lo_x, lo_y = arc_point(tau_lo)
-        hi_x, hi_y = arc_point(tau_hi)
-        nearer_lo = np.hypot(px - lo_x, py - lo_y) <= np.hypot(px - hi_x, py - hi_y)
-        tau_arc = np.where(inside, along, np.where(nearer_lo, tau_lo, tau_hi))
-
-        tau = np.where(is_arc, tau_arc, tau_line)
-        arc_x, arc_y = arc_point(tau)
-        qx = np.where(is_arc, arc_x, ax + tau * tx)
-        qy = np.where(is_arc, arc_y, ay + tau * ty)
-        tangent = self.h0[candidates] + np.where(is_arc, turn * tau / radius, 0.0)
-        dx, dy = px - qx, py - qy
-        distance = np.where(usable, np.hypot(dx, dy), np.inf)
-
+    def _project(
+        self, points_xy: np.ndarray, candidates: np.ndarray, s_from: np.ndarray, s_to: np.ndarray
+    ) -> Projection:
+        """Nearest point of candidate segments ``(N, 1, W)``, restricted to ``s`` in [s_from, s_to]."""
+        tau, distance = self._nearest_on_candidates(points_xy, candidates, s_from, s_to)
         best = np.argmin(distance, axis=-1)[..., None]
-
-        def pick(values: np.ndarray) -> np.ndarray:
-            return np.take_along_axis(np.broadcast_to(values, distance.shape), best, axis=-1)[..., 0]
-
-        best_distance = pick(distance)
-        best_tangent = pick(tangent)
-        cross = np.cos(best_tangent) * pick(dy) - np.sin(best_tangent) * pick(dx)
+        tau = np.take_along_axis(tau, best, axis=-1)[..., 0]
+        best_distance = np.take_along_axis(distance, best, axis=-1)[..., 0]
+        segment = np.take_along_axis(np.broadcast_to(candidates, distance.shape), best, axis=-1)[..., 0]
+        is_arc = self.kind[segment] == ARC
+        radius = np.where(is_arc, self.radius[segment], 1.0)
+        bend = np.where(is_arc, self.turn[segment] * tau / radius, 0.0)
+        tangent = self.h0[segment] + bend
+        angle = self.phi0[segment] + bend
+        qx = np.where(is_arc, self.cx[segment] + radius * np.cos(angle), self.px[segment] + tau * self.tx[segment])
+        qy = np.where(is_arc, self.cy[segment] + radius * np.sin(angle), self.py[segment] + tau * self.ty[segment])
+        cross = np.cos(tangent) * (points_xy[..., 1] - qy) - np.sin(tangent) * (points_xy[..., 0] - qx)
         lateral = np.where(cross >= 0.0, best_distance, -best_distance)
-        return Projection(best_distance, lateral, pick(s0 + tau), best_tangent, pick(candidates))
+        return Projection(best_distance, lateral, self.s0[segment] + tau, tangent, segment)

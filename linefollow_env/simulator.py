@@ -96,8 +96,8 @@ class BatchSimulator:
         self._check_floor()
         cruise_time = route.total_length_m / robot.cruise_speed_m_s
         limit_s = self.episode.time_limit_factor * cruise_time + self.episode.time_limit_margin_s
-        self.max_steps = int(math.ceil(limit_s / self.dt_s))
-        self.line_lost_limit_steps = int(round(self.episode.line_lost_timeout_s / self.dt_s))
+        self.max_steps = math.ceil(limit_s / self.dt_s)
+        self.line_lost_limit_steps = round(self.episode.line_lost_timeout_s / self.dt_s)
         n = self.num_robots
         self.pose = np.zeros((n, 3))
         self.start_xy = np.zeros((n, 2))
@@ -197,14 +197,15 @@ class BatchSimulator:
     def _observe(self, indices: np.ndarray | slice) -> None:
         """Project the axle and the sensors of robots ``indices`` and read the floor."""
         pose = self.pose[indices]
-        points = np.concatenate([pose[:, None, :2], sensor_positions(pose, self.robot.sensors)], axis=1)
-        projection = self.route.project_local(points, self.segment[indices], self.progress_m[indices])
-        self.segment[indices] = projection.segment[:, 0]
-        self.progress_m[indices] = projection.progress_m[:, 0]
-        self.lateral_error_m[indices] = projection.lateral_m[:, 0]
-        self.heading_error_rad[indices] = wrap_angle(pose[:, 2] - projection.tangent_rad[:, 0])
+        segment, progress = self.segment[indices], self.progress_m[indices]
+        axle = self.route.project_local(pose[:, None, :2], segment, progress)
+        sensor_distance = self.route.distance_local(sensor_positions(pose, self.robot.sensors), segment, progress)
+        self.segment[indices] = axle.segment[:, 0]
+        self.progress_m[indices] = axle.progress_m[:, 0]
+        self.lateral_error_m[indices] = axle.lateral_m[:, 0]
+        self.heading_error_rad[indices] = wrap_angle(pose[:, 2] - axle.tangent_rad[:, 0])
         brightness = floor_brightness(
-            projection.distance_m[:, 1:],
+            sensor_distance,
             self.route.line_width_m,
             self.floor.line_brightness,
             self.floor.ground_brightness,

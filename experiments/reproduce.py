@@ -1,0 +1,328 @@
+"""The main job: run the paper's two hand-coded modes on its four routes and compare.
+
+``linefollow reproduce`` runs the 3- and 5-manoeuvre controllers through the Gymnasium env on
+Route-1..4, prints Tables I and II beside the paper's values (with the ratio), checks the
+paper's claims, and writes under the results folder: ``tables.json``, ``tables.csv``,
+``claims.json``, per-run travel logs (``logs/*.csv``), the figures (``figures/*.png``) and
+``report.md``.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from linefollow_agents.manoeuvre import ManoeuvreController
+from linefollow_agents.rollout import TRACE_KEYS, Trajectory, rollout
+
+from linefollow_env.env import LineFollowEnv
+from linefollow_env.parameters import RobotParams, default_robot
+from linefollow_env.scenario import Scenario, resolve_scenario
+
+from . import paper
+
+#: Our definition of "reaches the line" (Fig. 8's prose): the distance travelled until the axle
+#: midpoint is first within 5 cm of the centreline with a heading error within 5 degrees.
+REACH_LATERAL_M = 0.05
+REACH_HEADING_RAD = math.radians(5.0)
+
+
+@dataclass
+class Run:
+    """One controller on one route."""
+
+    route: str
+    mode: str
+    trajectory: Trajectory
+
+    @property
+    def metrics(self) -> dict[str, Any]:
+        return self.trajectory.metrics
+
+    @property
+    def reach_distance_m(self) -> float:
+        trace = self.trajectory.trace
+        near = (np.abs(trace["lateral_error"]) <= REACH_LATERAL_M) & (
+            np.abs(trace["heading_error"]) <= REACH_HEADING_RAD
+        )
+        hits = np.flatnonzero(near)
+        return float(trace["distance"][hits[0]]) if hits.size else float("nan")
+
+    @property
+    def distance_from_start_m(self) -> np.ndarray:
+        """The paper's r: straight-line distance of the axle midpoint from where it started."""
+        trace = self.trajectory.trace
+        return np.hypot(trace["x"] - trace["x"][0], trace["y"] - trace["y"][0])
+
+
+Results = dict[tuple[str, str], Run]
+
+
+def run_all(
+    scenarios: dict[str, Scenario], robot: RobotParams | None = None, progress: bool = True
+) -> Results:
+    """Run both modes on every scenario (keys are the paper's route names)."""
+    robot = robot or default_robot()
+    jobs = [(route, mode) for route in scenarios for mode in paper.MODES]
+    results: Results = {}
+    bar = _progress(len(jobs), progress)
+    for route, mode in jobs:
+        bar.set_description(f"{route} {paper.MODE_LABELS[mode]}")
+        env = LineFollowEnv(route=scenarios[route], action_mode=mode, robot=robot)
+        controller = ManoeuvreController(env.levels)
+        results[route, mode] = Run(route, mode, rollout(env, controller, seed=0))
+        bar.update(1)
+    bar.close()
+    return results
+
+
+class _NoBar:
+    def set_description(self, _: str) -> None: ...
+
+    def update(self, _: int) -> None: ...
+
+    def close(self) -> None: ...
+
+
+def _progress(total: int, enabled: bool) -> Any:
+    if not enabled:
+        return _NoBar()
+    try:
+        from tqdm import tqdm
+    except ImportError:  # tqdm comes with the [experiments] extra; the job runs without it too
+        return _NoBar()
+    return tqdm(total=total, unit="run", leave=False)
+
+
+# ---------------------------------------------------------------------- tables
+def table_rows(results: Results) -> list[dict[str, Any]]:
+    """One row per (table, route, mode): the paper's value, ours, their ratio, MSE and RMSE."""
+    rows = []
+    for table, values, metric in (
+        ("heading", paper.HEADING_TABLE, paper.HEADING_METRIC),
+        ("lateral", paper.LATERAL_TABLE, paper.LATERAL_METRIC),
+    ):
+        for mode in paper.MODES:
+            for index, route in enumerate(paper.ROUTES):
+                run = results.get((route, mode))
+                if run is None:
+                    continue
+                ours = float(run.metrics[metric])
+                reference = values[mode][index]
+                rows.append(
+                    {
+                        "table": table,
+                        "route": route,
+                        "mode": mode,
+                        "paper": reference,
+                        "ours": ours,
+                        "metric": metric,
+                        "ratio": ours / reference,
+                        "mse": run.metrics[f"{table}_mse_{'rad2' if table == 'heading' else 'm2'}"],
+                        "rmse": run.metrics[f"{table}_rmse_{'rad' if table == 'heading' else 'm'}"],
+                        "completed": run.metrics["completed"],
+                    }
+                )
+    return rows
+
+
+def format_tables(rows: list[dict[str, Any]]) -> str:
+    """Tables I and II as text, paper beside ours."""
+    lines = []
+    titles = {
+        "heading": "Table I - heading error: paper 'MSE (rad)' vs our mean square (rad^2) [our RMSE, rad]",
+        "lateral": "Table II - lateral error: paper 'MSE (m)' vs our RMSE (m) [our MSE, m^2]",
+    }
+    for table in ("heading", "lateral"):
+        lines.append(titles[table])
+        lines.append(f"{'route':<8}{'mode':<13}{'paper':>10}{'ours':>10}{'ratio':>8}{'other':>11}  done")
+        for row in rows:
+            if row["table"] != table:
+                continue
+            other = row["rmse"] if table == "heading" else row["mse"]
+            lines.append(
+                f"{row['route']:<8}{paper.MODE_LABELS[row['mode']]:<13}{row['paper']:>10.6f}{row['ours']:>10.6f}"
+                f"{row['ratio']:>8.2f}{other:>11.6f}  {'yes' if row['completed'] else 'NO'}"
+            )
+        lines.append("")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------- claims
+@dataclass
+class Claim:
+    number: int
+    text: str
+    passed: bool | None  # None: reported, not a pass/fail claim
+    detail: str
+
+
+def check_claims(results: Results) -> list[Claim]:
+    """The paper's claims, each with our numbers."""
+    have = all((route, mode) in results for route in paper.ROUTES for mode in paper.MODES)
+    if not have:
+        return []
+
+    def m(route: str, mode: str, key: str) -> float:
+        return float(results[route, mode].metrics[key])
+
+    h, lat = paper.HEADING_METRIC, paper.LATERAL_METRIC
+    claims = []
+    worse = [
+        (route, key)
+        for route in paper.ROUTES
+        for key in (h, lat)
+        if not m(route, "manoeuvre5", key) < m(route, "manoeuvre3", key)
+    ]
+    claims.append(
+        Claim(1, "5-mode below 3-mode on every route, heading and lateral", not worse,
+              "holds on all 8 pairs" if not worse else f"fails for {worse}")
+    )
+    ordering_ok, notes = True, []
+    for mode in paper.MODES:
+        for key, label in ((h, "heading"), (lat, "lateral")):
+            values = {route: m(route, mode, key) for route in paper.ROUTES}
+            worst, best = max(values, key=values.get), min(values, key=values.get)
+            ordering_ok &= worst == "route3" and best == "route2"
+            notes.append(f"{paper.MODE_LABELS[mode]} {label}: worst {worst}, best {best}")
+    claims.append(Claim(2, "Route-3 the worst route in both modes, Route-2 the best", ordering_ok, "; ".join(notes)))
+    lateral = {(r, mo): m(r, mo, lat) for r in paper.ROUTES for mo in paper.MODES}
+    limit = paper.LATERAL_LIMIT_M
+    ok3 = all(lateral[r, mo] <= limit for r in ("route1", "route2", "route4") for mo in paper.MODES)
+    ok3 &= lateral["route3", "manoeuvre3"] > limit >= lateral["route3", "manoeuvre5"]
+    claims.append(
+        Claim(3, "lateral RMSE within 0.2 m on routes 1, 2, 4; Route-3 over it in 3-mode, within in 5-mode", ok3,
+              ", ".join(f"{r}/{mo[-1]}: {v:.3f} m" for (r, mo), v in lateral.items()))
+    )
+    heading = {(r, mo): m(r, mo, h) for r in paper.ROUTES for mo in paper.MODES}
+    ok4 = all((heading[r, mo] > paper.HEADING_LIMIT) == (r == "route3") for r, mo in heading)
+    claims.append(
+        Claim(4, "heading (Table I value) within 0.0262 on all routes but Route-3, which exceeds it", ok4,
+              ", ".join(f"{r}/{mo[-1]}: {v:.4f}" for (r, mo), v in heading.items()))
+    )
+    max3 = {r: m(r, "manoeuvre3", "max_abs_lateral_m") for r in paper.ROUTES}
+    max5 = {r: m(r, "manoeuvre5", "max_abs_lateral_m") for r in paper.ROUTES}
+    reduction = {r: 1.0 - max5[r] / max3[r] for r in paper.ROUTES}
+    claims.append(
+        Claim(5, "3-mode max lateral deviation (paper: up to 0.37 m); 5-mode's reduction (paper: up to 65 %)", None,
+              f"3-mode max {max(max3.values()):.3f} m ({max(max3, key=max3.get)}); 5-mode max "
+              f"{max(max5.values()):.3f} m; reduction per route "
+              + ", ".join(f"{r}: {100 * v:.0f} %" for r, v in reduction.items())
+              + f"; up to {100 * max(reduction.values()):.0f} %")
+    )
+    reach = ", ".join(
+        f"{r} {paper.MODE_LABELS[mo]}: {results[r, mo].reach_distance_m:.1f} m (paper ~{d:g} m)"
+        for (r, mo), d in paper.REACH_DISTANCE_M.items()
+    )
+    claims.append(
+        Claim(6, "distance travelled to reach the line (within 5 cm and 5 deg)", None, reach)
+    )
+    changes_ok = all(m(r, "manoeuvre3", "manoeuvre_changes") < m(r, "manoeuvre5", "manoeuvre_changes")
+                     for r in paper.ROUTES)
+    speed_ok = all(
+        m(r, "manoeuvre5", "rms_wheel_speed_difference_m_s") < m(r, "manoeuvre3", "rms_wheel_speed_difference_m_s")
+        for r in paper.ROUTES
+    )
+    claims.append(
+        Claim(7, "ride comfort: 3-mode fewer manoeuvre changes; 5-mode smaller wheel-speed differences",
+              changes_ok and speed_ok,
+              "changes 3/5: " + ", ".join(
+                  f"{r}: {m(r, 'manoeuvre3', 'manoeuvre_changes'):.0f}/{m(r, 'manoeuvre5', 'manoeuvre_changes'):.0f}"
+                  for r in paper.ROUTES)
+              + "; RMS wheel-speed difference 3/5 (m/s): " + ", ".join(
+                  f"{r}: {m(r, 'manoeuvre3', 'rms_wheel_speed_difference_m_s'):.3f}/"
+                  f"{m(r, 'manoeuvre5', 'rms_wheel_speed_difference_m_s'):.3f}" for r in paper.ROUTES))
+    )
+    return claims
+
+
+def format_claims(claims: list[Claim]) -> str:
+    mark = {True: "PASS", False: "FAIL", None: "INFO"}
+    return "\n".join(f"[{mark[c.passed]}] ({c.number}) {c.text}\n        {c.detail}" for c in claims)
+
+
+# ---------------------------------------------------------------------- files
+def write_logs(results: Results, out_dir: Path, robot: RobotParams, scenarios: dict[str, Scenario]) -> None:
+    """One CSV travel log per run, its scenario and parameters in '#' header lines."""
+    logs = out_dir / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    for (route, mode), run in results.items():
+        trace = run.trajectory.trace
+        path = logs / f"{route}_{mode}.csv"
+        with path.open("w", newline="") as handle:
+            handle.write(f"# scenario: {scenarios[route].source}\n# action_mode: {mode}\n# seed: 0\n")
+            handle.write(f"# robot: {json.dumps(robot.to_dict())}\n")
+            writer = csv.writer(handle)
+            writer.writerow(["t", *TRACE_KEYS])
+            for step in range(len(trace["x"])):
+                writer.writerow([f"{step * 0.02:.2f}", *(_fmt(trace[key][step]) for key in TRACE_KEYS)])
+
+
+def _fmt(value: Any) -> str:
+    return str(int(value)) if isinstance(value, (np.integer, int, np.bool_, bool)) else repr(float(value))
+
+
+def write_results(
+    results: Results, rows: list[dict[str, Any]], claims: list[Claim], out_dir: Path, meta: dict[str, Any]
+) -> None:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "tables.json").write_text(
+        json.dumps(
+            {
+                "meta": meta,
+                "rows": rows,
+                "metrics": {f"{r}/{mo}": run.metrics for (r, mo), run in results.items()},
+            },
+            indent=2,
+            default=float,
+        )
+    )
+    with (out_dir / "tables.csv").open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    (out_dir / "claims.json").write_text(
+        json.dumps([c.__dict__ for c in claims], indent=2)
+    )
+
+
+def reproduce(
+    out_dir: Path,
+    routes: dict[str, str | Path | Scenario] | None = None,
+    robot: RobotParams | None = None,
+    figures: bool = True,
+    progress: bool = True,
+    echo: Any = print,
+) -> tuple[Results, list[dict[str, Any]], list[Claim]]:
+    """The whole main job; returns the runs, the table rows and the claims."""
+    started = time.perf_counter()
+    robot = robot or default_robot()
+    routes = routes or {name: name for name in paper.ROUTES}
+    scenarios = {name: resolve_scenario(spec) for name, spec in routes.items()}
+    results = run_all(scenarios, robot, progress)
+    rows = table_rows(results)
+    claims = check_claims(results)
+    meta = {"robot": robot.to_dict(), "routes": {k: s.source for k, s in scenarios.items()}}
+    write_results(results, rows, claims, out_dir, meta)
+    write_logs(results, out_dir, robot, scenarios)
+    figure_paths: list[Path] = []
+    if figures:
+        from .figures import make_figures
+
+        figure_paths = make_figures(results, scenarios, robot, out_dir / "figures")
+    from .report import write_report
+
+    elapsed = time.perf_counter() - started
+    report = write_report(out_dir, rows, claims, results, figure_paths, robot, elapsed)
+    echo(format_tables(rows))
+    if claims:
+        echo("Claims of the paper, checked:")
+        echo(format_claims(claims))
+    echo(f"\nwrote {report} and {out_dir / 'tables.json'} in {elapsed:.1f} s")
+    return results, rows, claims
