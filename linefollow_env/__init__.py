@@ -6,22 +6,26 @@
 
 from gymnasium.envs.registration import register, registry
 
-from .env import ACTION_MODES, LineFollowEnv
+from .env import LineFollowEnv
+from .interface import ACTION_MODES, OBSERVATION_MODES
 from .parameters import EpisodeParams, ManoeuvreTable, MotorParams, RobotParams, SensorParams, default_robot
 from .route import Arc, Route, Straight
 from .scenario import PAPER_ROUTES, Scenario, ScenarioError, load_scenario
 from .simulator import BatchSimulator, Floor, StartPose
+from .vector import LineFollowVectorEnv
 
 __version__ = "0.1.0"
 
 __all__ = [
     "ACTION_MODES",
+    "OBSERVATION_MODES",
     "PAPER_ROUTES",
     "Arc",
     "BatchSimulator",
     "EpisodeParams",
     "Floor",
     "LineFollowEnv",
+    "LineFollowVectorEnv",
     "ManoeuvreTable",
     "MotorParams",
     "RobotParams",
@@ -35,6 +39,22 @@ __all__ = [
     "load_scenario",
 ]
 
-if "LineFollow-v0" not in registry:
-    # The env truncates itself by the route's length; no fixed TimeLimit fits every route.
-    register(id="LineFollow-v0", entry_point="linefollow_env.env:LineFollowEnv")
+#: Registered ids and the arguments each fixes. Every episode also ends by itself after 3x the
+#: route's cruise time + 10 s; MAX_EPISODE_STEPS (600 s) is a TimeLimit above that for the paper's routes.
+MAX_EPISODE_STEPS = 30_000
+REGISTERED_IDS = {
+    "LineFollow-v0": {},
+    "LineFollowManoeuvre3-v0": {"action_mode": "manoeuvre3"},
+    "LineFollowManoeuvre5-v0": {"action_mode": "manoeuvre5"},
+    "LineFollowPWM-v0": {"action_mode": "pwm"},
+}
+
+for _env_id, _kwargs in REGISTERED_IDS.items():
+    if _env_id not in registry:
+        register(
+            id=_env_id,
+            entry_point="linefollow_env.envs.linefollow:LineFollowEnv",
+            vector_entry_point="linefollow_env.envs.linefollow:LineFollowVectorEnv",
+            max_episode_steps=MAX_EPISODE_STEPS,
+            kwargs=_kwargs,
+        )

@@ -8,15 +8,15 @@ from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 
-from .manoeuvres import manoeuvre_duties
+from .interface import ActionDecoder, ObservationBuilder, single_info
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, default_robot
+from .route import Route
 from .scenario import Scenario, resolve_scenario
 from .simulator import BatchSimulator, StartPose
 
-ACTION_MODES = {"manoeuvre3": 3, "manoeuvre5": 5, "pwm": 0}
 RESET_OPTIONS = {"progress", "lateral_offset", "heading_offset"}
+VIEWS = ("top", "driver")
 
 
 class LineFollowEnv(gym.Env):
@@ -94,7 +94,10 @@ class LineFollowEnv(gym.Env):
     * v0: initial release.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "render_fps": round(1.0 / TIME_STEP_S)}
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": round(1.0 / TIME_STEP_S),
+    }
 
     def __init__(
         self,
@@ -103,111 +106,100 @@ class LineFollowEnv(gym.Env):
         robot: RobotParams | None = None,
         episode: EpisodeParams | None = None,
         render_mode: str | None = None,
+        observation_mode: str = "reading",
+        view: str = "top",
     ) -> None:
-        if action_mode not in ACTION_MODES:
-            raise ValueError(f"action_mode={action_mode!r} is invalid: expected one of {list(ACTION_MODES)}")
-        if render_mode is not None:
-            raise ValueError(f"render_mode={render_mode!r} is not supported yet (rendering comes in a later version)")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode={render_mode!r} is invalid: expected None or one of {self.metadata['render_modes']}"
+            )
+        if view not in VIEWS:
+            raise ValueError(f"view={view!r} is invalid: expected one of {list(VIEWS)}")
         self.render_mode = render_mode
+        self.view = view
+        self._renderer: Any = None
+        self._trail: list[tuple[float, float]] = []
         self.scenario = resolve_scenario(route)
         self.robot = robot or default_robot()
         self.action_mode = action_mode
-        self.levels = ACTION_MODES[action_mode]
+        self._actions = ActionDecoder(action_mode, self.robot)
+        self._observations = ObservationBuilder(observation_mode, self.robot)
+        self.levels = self._actions.levels
         self.sim = BatchSimulator(self.scenario.route, self.robot, 1, self.scenario.floor, episode)
-        if self.levels:
-            self._duties = manoeuvre_duties(self.robot.manoeuvres, self.levels)
-            self.action_space = spaces.Discrete(2 * self.levels + 1)
-        else:
-            self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self.observation_space = spaces.MultiBinary(self.robot.sensors.count)
+        self.action_space = self._actions.space
+        self.observation_space = self._observations.space
         self._omega = 0.0
-
-    # ------------------------------------------------------------------ helpers
-    def _duty_of(self, action: Any) -> np.ndarray:
-        if self.levels:
-            if isinstance(action, np.ndarray) and action.shape == ():
-                action = action.item()
-            if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
-                raise ValueError(
-                    f"action {action!r} is invalid for action_mode={self.action_mode!r}: expected an integer in "
-                    f"[0, {self.action_space.n - 1}]"
-                )
-            if not 0 <= action < self.action_space.n:
-                raise ValueError(
-                    f"action {action} is outside Discrete({self.action_space.n}) of action_mode={self.action_mode!r}"
-                )
-            return self._duties[int(action)][None, :]
-        duty = np.asarray(action, dtype=np.float64)
-        if duty.shape != (2,):
-            raise ValueError(
-                f"action {action!r} is invalid: expected (left, right) duties of shape (2,), got {duty.shape}"
-            )
-        if not np.all(np.isfinite(duty)):
-            raise ValueError(f"action {action!r} is invalid: duties must be finite (got NaN or inf)")
-        if np.any(np.abs(duty) > 1.0):
-            raise ValueError(f"action {action!r} is outside the duty range [-1, 1] of action_mode='pwm'")
-        return duty[None, :]
-
-    def _observation(self) -> np.ndarray:
-        return self.sim.bits[0].astype(np.int8)
-
-    def _info(self) -> dict[str, Any]:
-        sim = self.sim
-        reading = int(sim.reading[0])
-        return {
-            "x": float(sim.pose[0, 0]),
-            "y": float(sim.pose[0, 1]),
-            "theta": float(sim.pose[0, 2]),
-            "v_left": float(sim.wheel_speed_m_s[0, 0]),
-            "v_right": float(sim.wheel_speed_m_s[0, 1]),
-            "omega": self._omega,
-            "lateral_error": float(sim.lateral_error_m[0]),
-            "heading_error": float(sim.heading_error_rad[0]),
-            "progress": float(sim.progress_m[0]),
-            "distance": float(sim.distance_m[0]),
-            "reading": reading,
-            "line_lost": reading == 0,
-            "pwm_left": float(sim.duty[0, 0]),
-            "pwm_right": float(sim.duty[0, 1]),
-            "route_length": sim.route.total_length_m,
-        }
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        start = self.scenario.start
-        if options:
-            unknown = sorted(set(options) - RESET_OPTIONS)
-            if unknown:
-                raise ValueError(f"unknown reset option(s) {unknown}: expected any of {sorted(RESET_OPTIONS)}")
-            values = {}
-            for key, field_name in (
-                ("progress", "progress_m"),
-                ("lateral_offset", "lateral_offset_m"),
-                ("heading_offset", "heading_offset_rad"),
-            ):
-                value = options.get(key, getattr(start, field_name))
-                if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value)):
-                    raise ValueError(f"reset option {key}={value!r} is invalid: expected a finite number")
-                values[field_name] = float(value)
-            if not 0.0 <= values["progress_m"] < self.sim.route.total_length_m:
-                raise ValueError(
-                    f"reset option progress={values['progress_m']} is off the route: expected [0, "
-                    f"{self.sim.route.total_length_m:g}) m"
-                )
-            start = StartPose(pivot=start.pivot, **values)
+        start = start_from_options(self.scenario.start, options, self.sim.route)
         self.sim.reset(np.array([0]), start)
         self._omega = 0.0
-        return self._observation(), self._info()
+        self._trail = [(float(self.sim.pose[0, 0]), float(self.sim.pose[0, 1]))]
+        if self.render_mode == "human":
+            self.render()
+        return self._observations.single(self.sim), single_info(self.sim, self._omega)
 
     def step(self, action: Any):
-        duty = self._duty_of(action)
-        result = self.sim.step(duty)
+        result = self.sim.step(self._actions.decode_one(action))
         self._omega = float(result["omega"][0])
         terminated = bool(result["terminated"][0])
         truncated = bool(result["truncated"][0])
-        info = self._info()
+        info = single_info(self.sim, self._omega)
         if terminated or truncated:
             info["is_success"] = bool(result["completed"][0])
             info["episode_metrics"] = self.sim.episode_metrics(0)
-        return self._observation(), float(result["reward"][0]), terminated, truncated, info
+        if self.render_mode is not None:
+            self._trail.append((info["x"], info["y"]))
+            if self.render_mode == "human":
+                self.render()
+        return self._observations.single(self.sim), float(result["reward"][0]), terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        """An RGB frame (``rgb_array``), or draw the window (``human``); needs pygame-ce."""
+        if self.render_mode is None:
+            gym.logger.warn('render() called without a render_mode: pass render_mode="rgb_array" or "human"')
+            return None
+        if self._renderer is None:
+            from .rendering import Renderer
+
+            self._renderer = Renderer(self.scenario, self.robot, self.render_mode, self.view)
+        return self._renderer.draw_robot(self.sim, 0, self._actions, self._omega, self._trail)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        # A pygame renderer holds surfaces and a window: not picklable; it is rebuilt on demand.
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
+
+
+def start_from_options(start: StartPose, options: dict[str, Any] | None, route: Route) -> StartPose:
+    """The scenario's start with ``reset(options=...)`` overrides, validated."""
+    if not options:
+        return start
+    unknown = sorted(set(options) - RESET_OPTIONS)
+    if unknown:
+        raise ValueError(f"unknown reset option(s) {unknown}: expected any of {sorted(RESET_OPTIONS)}")
+    values = {}
+    for key, field_name in (
+        ("progress", "progress_m"),
+        ("lateral_offset", "lateral_offset_m"),
+        ("heading_offset", "heading_offset_rad"),
+    ):
+        value = options.get(key, getattr(start, field_name))
+        if isinstance(value, (bool, np.bool_)) or not (
+            isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value)
+        ):
+            raise ValueError(f"reset option {key}={value!r} is invalid: expected a finite number")
+        values[field_name] = float(value)
+    if not 0.0 <= values["progress_m"] < route.total_length_m:
+        raise ValueError(
+            f"reset option progress={values['progress_m']} is off the route: expected [0, {route.total_length_m:g}) m"
+        )
+    return StartPose(pivot=start.pivot, **values)

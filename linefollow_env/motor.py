@@ -97,10 +97,19 @@ class DiscreteMotor:
         return np.repeat(drive[..., None], 3, axis=-1)
 
     def step(self, state: np.ndarray, duty: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Advance motor states ``(N, 2, 3)`` by one step under duties ``(N, 2)``."""
+        """Advance motor states ``(N, 2, 3)`` by one step under duties ``(N, 2)``.
+
+        Written as explicit element-wise products in a fixed order, not a matrix product, so that
+        a robot's result is bit-identical whatever the batch size (BLAS kernels are not).
+        """
         drive = self.effective_duty(duty) * self.wheel_gains_rad_s
-        result = np.matmul(state, self.transition.T, out=out)
-        result += drive[..., None] * self.input_gain
+        a, b = self.transition, self.input_gain
+        z1, z2, z3 = state[..., 0], state[..., 1], state[..., 2]
+        n1 = a[0, 0] * z1 + a[0, 1] * z2 + a[0, 2] * z3 + b[0] * drive
+        n2 = a[1, 0] * z1 + a[1, 1] * z2 + a[1, 2] * z3 + b[1] * drive
+        n3 = a[2, 0] * z1 + a[2, 1] * z2 + a[2, 2] * z3 + b[2] * drive
+        result = np.empty_like(state) if out is None else out
+        result[..., 0], result[..., 1], result[..., 2] = n1, n2, n3
         return result
 
 

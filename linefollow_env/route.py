@@ -64,7 +64,130 @@ def _finite(value: float) -> bool:
     return isinstance(value, (int, float)) and math.isfinite(value)
 
 
-class Route:
+ARRAY_FIELDS = ("kind", "s0", "length", "px", "py", "h0", "tx", "ty", "cx", "cy", "radius", "turn", "phi0")
+
+
+class SegmentTable:
+    """Flat arrays of centreline segments and the local projection over them.
+
+    A :class:`Route` is a table of its own segments; a :class:`RouteBank` holds several routes'
+    tables side by side, so robots on different routes are projected in one batched call.
+    ``window_lo[i]..window_hi[i]`` are the segments that can hold a point within ``window_m``
+    of arc length of segment ``i``; they never cross from one route into another.
+    """
+
+    kind: np.ndarray
+    s0: np.ndarray
+    length: np.ndarray
+    px: np.ndarray
+    py: np.ndarray
+    h0: np.ndarray
+    tx: np.ndarray
+    ty: np.ndarray
+    cx: np.ndarray
+    cy: np.ndarray
+    radius: np.ndarray
+    turn: np.ndarray
+    phi0: np.ndarray
+    window_lo: np.ndarray
+    window_hi: np.ndarray
+    window_m: float
+
+    def _set_window_size(self, size: int) -> None:
+        self.window_size = int(size)
+        self._offsets = np.arange(self.window_size)
+
+    def candidates(self, segment_hint: np.ndarray) -> np.ndarray:
+        """Candidate segment indices ``(N, W)`` around each robot's current segment."""
+        lo = self.window_lo[segment_hint]
+        hi = self.window_hi[segment_hint]
+        return np.minimum(lo[:, None] + self._offsets, hi[:, None])
+
+    def project_local(
+        self, points_xy: np.ndarray, segment_hint: np.ndarray, progress_m: np.ndarray
+    ) -> Projection:
+        """Project points ``(N, K, 2)`` of N robots onto the route near each robot's progress.
+
+        Only centreline within ``window_m`` of arc length of ``progress_m[n]`` is considered.
+        """
+        candidates, s_from, s_to = self._local_window(segment_hint, progress_m)
+        return self._project(points_xy, candidates, s_from, s_to)
+
+    def distance_local(self, points_xy: np.ndarray, segment_hint: np.ndarray, progress_m: np.ndarray) -> np.ndarray:
+        """Distance (m) of points ``(N, K, 2)`` to the route near each robot's progress."""
+        candidates, s_from, s_to = self._local_window(segment_hint, progress_m)
+        _, distance = self._nearest_on_candidates(points_xy, candidates, s_from, s_to)
+        return distance.min(axis=-1)
+
+    def _local_window(
+        self, segment_hint: np.ndarray, progress_m: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        reference = progress_m[:, None, None]
+        return self.candidates(segment_hint)[:, None, :], reference - self.window_m, reference + self.window_m
+
+    def _nearest_on_candidates(
+        self, points_xy: np.ndarray, candidates: np.ndarray, s_from: np.ndarray, s_to: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Arc length along each candidate segment ``(N, 1, W)`` of its nearest point to each point
+        ``(N, K, 2)``, restricted to ``s`` in [s_from, s_to], and the distance to it (inf where the
+        segment has no part in that range)."""
+        px = points_xy[..., 0][..., None]
+        py = points_xy[..., 1][..., None]
+        s0 = self.s0[candidates]
+        length = self.length[candidates]
+        tau_lo = np.clip(s_from - s0, 0.0, length)
+        tau_hi = np.clip(s_to - s0, 0.0, length)
+        usable = (s_to >= s0) & (s_from <= s0 + length)
+
+        # Straight segments: clamp the projection onto the usable sub-segment.
+        tx, ty = self.tx[candidates], self.ty[candidates]
+        ax, ay = self.px[candidates], self.py[candidates]
+        tau_line = np.clip((px - ax) * tx + (py - ay) * ty, tau_lo, tau_hi)
+        line_dx = px - ax - tau_line * tx
+        line_dy = py - ay - tau_line * ty
+        distance = np.hypot(line_dx, line_dy)
+        tau = tau_line
+        is_arc = self.kind[candidates] == ARC
+        if is_arc.any():
+            # Arcs: the angle along the arc from its start, or the nearer usable end.
+            radius = np.where(is_arc, self.radius[candidates], 1.0)
+            cx, cy = self.cx[candidates], self.cy[candidates]
+            turn, phi0 = self.turn[candidates], self.phi0[candidates]
+            rx, ry = px - cx, py - cy
+            along = np.mod(turn * (np.arctan2(ry, rx) - phi0), TWO_PI) * radius
+            inside = (along >= tau_lo) & (along <= tau_hi)
+            lo_angle = phi0 + turn * tau_lo / radius
+            hi_angle = phi0 + turn * tau_hi / radius
+            d_lo = np.hypot(rx - radius * np.cos(lo_angle), ry - radius * np.sin(lo_angle))
+            d_hi = np.hypot(rx - radius * np.cos(hi_angle), ry - radius * np.sin(hi_angle))
+            arc_distance = np.where(inside, np.abs(np.hypot(rx, ry) - radius), np.minimum(d_lo, d_hi))
+            tau_arc = np.where(inside, along, np.where(d_lo <= d_hi, tau_lo, tau_hi))
+            tau = np.where(is_arc, tau_arc, tau_line)
+            distance = np.where(is_arc, arc_distance, distance)
+        return tau, np.where(usable, distance, np.inf)
+
+    def _project(
+        self, points_xy: np.ndarray, candidates: np.ndarray, s_from: np.ndarray, s_to: np.ndarray
+    ) -> Projection:
+        """Nearest point of candidate segments ``(N, 1, W)``, restricted to ``s`` in [s_from, s_to]."""
+        tau, distance = self._nearest_on_candidates(points_xy, candidates, s_from, s_to)
+        best = np.argmin(distance, axis=-1)[..., None]
+        tau = np.take_along_axis(tau, best, axis=-1)[..., 0]
+        best_distance = np.take_along_axis(distance, best, axis=-1)[..., 0]
+        segment = np.take_along_axis(np.broadcast_to(candidates, distance.shape), best, axis=-1)[..., 0]
+        is_arc = self.kind[segment] == ARC
+        radius = np.where(is_arc, self.radius[segment], 1.0)
+        bend = np.where(is_arc, self.turn[segment] * tau / radius, 0.0)
+        tangent = self.h0[segment] + bend
+        angle = self.phi0[segment] + bend
+        qx = np.where(is_arc, self.cx[segment] + radius * np.cos(angle), self.px[segment] + tau * self.tx[segment])
+        qy = np.where(is_arc, self.cy[segment] + radius * np.sin(angle), self.py[segment] + tau * self.ty[segment])
+        cross = np.cos(tangent) * (points_xy[..., 1] - qy) - np.sin(tangent) * (points_xy[..., 0] - qx)
+        lateral = np.where(cross >= 0.0, best_distance, -best_distance)
+        return Projection(best_distance, lateral, self.s0[segment] + tau, tangent, segment)
+
+
+class Route(SegmentTable):
     """A route's centreline, its line width, and fast local projection onto it."""
 
     def __init__(
@@ -163,8 +286,7 @@ class Route:
         # Segments that can hold a point within window_m of any point of segment i.
         self.window_lo = np.searchsorted(s_end, self.s0 - self.window_m, side="left")
         self.window_hi = np.searchsorted(self.s0, s_end + self.window_m, side="right") - 1
-        self.window_size = int(np.max(self.window_hi - self.window_lo + 1))
-        self._offsets = np.arange(self.window_size)
+        self._set_window_size(int(np.max(self.window_hi - self.window_lo + 1)))
 
     @property
     def segment_count(self) -> int:
@@ -197,28 +319,6 @@ class Route:
         x, y, _ = self.point_at(np.linspace(0.0, self.total_length_m, count))
         return np.stack([x, y], axis=-1)
 
-    def candidates(self, segment_hint: np.ndarray) -> np.ndarray:
-        """Candidate segment indices ``(N, W)`` around each robot's current segment."""
-        lo = self.window_lo[segment_hint]
-        hi = self.window_hi[segment_hint]
-        return np.minimum(lo[:, None] + self._offsets, hi[:, None])
-
-    def project_local(
-        self, points_xy: np.ndarray, segment_hint: np.ndarray, progress_m: np.ndarray
-    ) -> Projection:
-        """Project points ``(N, K, 2)`` of N robots onto the route near each robot's progress.
-
-        Only centreline within ``window_m`` of arc length of ``progress_m[n]`` is considered.
-        """
-        candidates, s_from, s_to = self._local_window(segment_hint, progress_m)
-        return self._project(points_xy, candidates, s_from, s_to)
-
-    def distance_local(self, points_xy: np.ndarray, segment_hint: np.ndarray, progress_m: np.ndarray) -> np.ndarray:
-        """Distance (m) of points ``(N, K, 2)`` to the route near each robot's progress."""
-        candidates, s_from, s_to = self._local_window(segment_hint, progress_m)
-        _, distance = self._nearest_on_candidates(points_xy, candidates, s_from, s_to)
-        return distance.min(axis=-1)
-
     def project_global(self, points_xy: np.ndarray) -> Projection:
         """Project points ``(..., 2)`` onto the whole route (reset-time use: scans every segment)."""
         points = np.asarray(points_xy, dtype=float)
@@ -227,69 +327,54 @@ class Route:
         result = self._project(flat, candidates, np.array(-np.inf), np.array(np.inf))
         return Projection(*(a.reshape(points.shape[:-1]) for a in result))
 
-    def _local_window(
-        self, segment_hint: np.ndarray, progress_m: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        reference = progress_m[:, None, None]
-        return self.candidates(segment_hint)[:, None, :], reference - self.window_m, reference + self.window_m
 
-    def _nearest_on_candidates(
-        self, points_xy: np.ndarray, candidates: np.ndarray, s_from: np.ndarray, s_to: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Arc length along each candidate segment ``(N, 1, W)`` of its nearest point to each point
-        ``(N, K, 2)``, restricted to ``s`` in [s_from, s_to], and the distance to it (inf where the
-        segment has no part in that range)."""
-        px = points_xy[..., 0][..., None]
-        py = points_xy[..., 1][..., None]
-        s0 = self.s0[candidates]
-        length = self.length[candidates]
-        tau_lo = np.clip(s_from - s0, 0.0, length)
-        tau_hi = np.clip(s_to - s0, 0.0, length)
-        usable = (s_to >= s0) & (s_from <= s0 + length)
+class RouteBank(SegmentTable):
+    """Several routes in one segment table: one slot per route, ``capacity`` segments a slot.
 
-        # Straight segments: clamp the projection onto the usable sub-segment.
-        tx, ty = self.tx[candidates], self.ty[candidates]
-        ax, ay = self.px[candidates], self.py[candidates]
-        tau_line = np.clip((px - ax) * tx + (py - ay) * ty, tau_lo, tau_hi)
-        line_dx = px - ax - tau_line * tx
-        line_dy = py - ay - tau_line * ty
-        distance = np.hypot(line_dx, line_dy)
-        tau = tau_line
-        is_arc = self.kind[candidates] == ARC
-        if is_arc.any():
-            # Arcs: the angle along the arc from its start, or the nearer usable end.
-            radius = np.where(is_arc, self.radius[candidates], 1.0)
-            cx, cy = self.cx[candidates], self.cy[candidates]
-            turn, phi0 = self.turn[candidates], self.phi0[candidates]
-            rx, ry = px - cx, py - cy
-            along = np.mod(turn * (np.arctan2(ry, rx) - phi0), TWO_PI) * radius
-            inside = (along >= tau_lo) & (along <= tau_hi)
-            lo_angle = phi0 + turn * tau_lo / radius
-            hi_angle = phi0 + turn * tau_hi / radius
-            d_lo = np.hypot(rx - radius * np.cos(lo_angle), ry - radius * np.sin(lo_angle))
-            d_hi = np.hypot(rx - radius * np.cos(hi_angle), ry - radius * np.sin(hi_angle))
-            arc_distance = np.where(inside, np.abs(np.hypot(rx, ry) - radius), np.minimum(d_lo, d_hi))
-            tau_arc = np.where(inside, along, np.where(d_lo <= d_hi, tau_lo, tau_hi))
-            tau = np.where(is_arc, tau_arc, tau_line)
-            distance = np.where(is_arc, arc_distance, distance)
-        return tau, np.where(usable, distance, np.inf)
+    Segment ``j`` of the route in slot ``k`` has the global index ``k * capacity + j``; unused
+    entries are never candidates. :meth:`assign` replaces the route of a slot (e.g. a new random
+    route at a robot's reset) without touching the others.
+    """
 
-    def _project(
-        self, points_xy: np.ndarray, candidates: np.ndarray, s_from: np.ndarray, s_to: np.ndarray
-    ) -> Projection:
-        """Nearest point of candidate segments ``(N, 1, W)``, restricted to ``s`` in [s_from, s_to]."""
-        tau, distance = self._nearest_on_candidates(points_xy, candidates, s_from, s_to)
-        best = np.argmin(distance, axis=-1)[..., None]
-        tau = np.take_along_axis(tau, best, axis=-1)[..., 0]
-        best_distance = np.take_along_axis(distance, best, axis=-1)[..., 0]
-        segment = np.take_along_axis(np.broadcast_to(candidates, distance.shape), best, axis=-1)[..., 0]
-        is_arc = self.kind[segment] == ARC
-        radius = np.where(is_arc, self.radius[segment], 1.0)
-        bend = np.where(is_arc, self.turn[segment] * tau / radius, 0.0)
-        tangent = self.h0[segment] + bend
-        angle = self.phi0[segment] + bend
-        qx = np.where(is_arc, self.cx[segment] + radius * np.cos(angle), self.px[segment] + tau * self.tx[segment])
-        qy = np.where(is_arc, self.cy[segment] + radius * np.sin(angle), self.py[segment] + tau * self.ty[segment])
-        cross = np.cos(tangent) * (points_xy[..., 1] - qy) - np.sin(tangent) * (points_xy[..., 0] - qx)
-        lateral = np.where(cross >= 0.0, best_distance, -best_distance)
-        return Projection(best_distance, lateral, self.s0[segment] + tau, tangent, segment)
+    def __init__(self, routes: list[Route] | tuple[Route, ...], capacity: int | None = None) -> None:
+        if not routes:
+            raise RouteError("a route bank needs at least one route")
+        self.capacity = int(capacity or max(route.segment_count for route in routes))
+        self.window_m = float(routes[0].window_m)
+        size = len(routes) * self.capacity
+        for name in ARRAY_FIELDS:
+            setattr(self, name, np.zeros(size, dtype=np.int8 if name == "kind" else float))
+        self.window_lo = np.zeros(size, dtype=np.int64)
+        self.window_hi = np.zeros(size, dtype=np.int64)
+        self.routes: list[Route] = list(routes)
+        self._set_window_size(1)
+        for slot, route in enumerate(routes):
+            self.assign(slot, route)
+
+    @property
+    def slot_count(self) -> int:
+        return len(self.routes)
+
+    def base(self, slot: int | np.ndarray) -> int | np.ndarray:
+        """Global index of the first segment of ``slot``."""
+        return slot * self.capacity
+
+    def fits(self, route: Route) -> bool:
+        return route.segment_count <= self.capacity and route.window_m == self.window_m
+
+    def assign(self, slot: int, route: Route) -> None:
+        """Put ``route`` in ``slot`` (it must fit: see :meth:`fits`)."""
+        if not self.fits(route):
+            raise RouteError(
+                f"route {route.name!r} ({route.segment_count} segments, window {route.window_m} m) does not fit a "
+                f"bank slot of {self.capacity} segments, window {self.window_m} m"
+            )
+        start = slot * self.capacity
+        stop = start + route.segment_count
+        for name in ARRAY_FIELDS:
+            getattr(self, name)[start:stop] = getattr(route, name)
+        self.window_lo[start:stop] = route.window_lo + start
+        self.window_hi[start:stop] = route.window_hi + start
+        self.routes[slot] = route
+        if route.window_size > self.window_size:
+            self._set_window_size(route.window_size)

@@ -13,6 +13,7 @@ implementation. A step, for every robot at once:
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +27,7 @@ from .parameters import (
     EpisodeParams,
     RobotParams,
 )
-from .route import Route
+from .route import Route, RouteBank
 from .sensors import detect_line, floor_brightness, pack_reading, sensor_positions
 
 #: Tolerance (m) on reaching the route's end: projection clamps at the end, so a robot past it
@@ -73,32 +74,49 @@ def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
 
 
 class BatchSimulator:
-    """N robots of the same parameters on one route, stepped together."""
+    """N robots of the same parameters, on one shared route or one route each, stepped together.
+
+    ``route`` is one :class:`Route` shared by all robots, or a sequence of ``num_robots`` routes
+    (robot i drives route i; :meth:`set_route` replaces one, e.g. a new random route at reset).
+    ``floor`` likewise: one :class:`Floor` or one per robot.
+    """
 
     def __init__(
         self,
-        route: Route,
+        route: Route | Sequence[Route],
         robot: RobotParams,
         num_robots: int = 1,
-        floor: Floor | None = None,
+        floor: Floor | Sequence[Floor] | None = None,
         episode: EpisodeParams | None = None,
         dt_s: float = TIME_STEP_S,
     ) -> None:
-        if num_robots < 1:
+        if not isinstance(num_robots, (int, np.integer)) or num_robots < 1:
             raise ValueError(f"num_robots={num_robots!r} is invalid: expected an integer >= 1")
-        self.route = route
+        n = self.num_robots = int(num_robots)
+        routes = [route] if isinstance(route, Route) else list(route)
+        if len(routes) not in (1, n):
+            raise ValueError(f"got {len(routes)} routes for {n} robots: expected one shared route or one per robot")
+        floors = [floor or Floor()] if floor is None or isinstance(floor, Floor) else list(floor)
+        if len(floors) not in (1, n):
+            raise ValueError(f"got {len(floors)} floors for {n} robots: expected one shared floor or one per robot")
         self.robot = robot
-        self.floor = floor or Floor()
         self.episode = episode or EpisodeParams()
         self.dt_s = float(dt_s)
-        self.num_robots = int(num_robots)
         self.motor = DiscreteMotor.from_params(robot.motor, self.dt_s)
-        self._check_floor()
-        cruise_time = route.total_length_m / robot.cruise_speed_m_s
-        limit_s = self.episode.time_limit_factor * cruise_time + self.episode.time_limit_margin_s
-        self.max_steps = math.ceil(limit_s / self.dt_s)
+        self.bank = RouteBank(routes)
+        self.shared_route = len(routes) == 1
+        self.robot_slot = np.zeros(n, dtype=np.int64) if self.shared_route else np.arange(n)
+        self.floors = [floors[0]] * n if len(floors) == 1 else floors
+        for item in set(self.floors):
+            self._check_floor(item)
         self.line_lost_limit_steps = round(self.episode.line_lost_timeout_s / self.dt_s)
-        n = self.num_robots
+        self.route_length_m = np.zeros(n)
+        self.line_width_m = np.zeros(n)
+        self.line_brightness = np.zeros(n)
+        self.ground_brightness = np.zeros(n)
+        self.max_steps_per_robot = np.zeros(n, dtype=np.int64)
+        for index in range(n):
+            self._set_route_properties(index)
         self.pose = np.zeros((n, 3))
         self.start_xy = np.zeros((n, 2))
         self.motor_state = np.zeros((n, 2, 3))
@@ -124,9 +142,49 @@ class BatchSimulator:
         self.manoeuvre_changes = np.zeros(n, dtype=np.int64)
         self.completed = np.zeros(n, dtype=bool)
 
-    def _check_floor(self) -> None:
+    # ------------------------------------------------------------------ routes
+    @property
+    def route(self) -> Route:
+        """The shared route (or robot 0's)."""
+        return self.bank.routes[int(self.robot_slot[0])]
+
+    @property
+    def max_steps(self) -> int:
+        """The longest time limit (steps) of any robot."""
+        return int(self.max_steps_per_robot.max())
+
+    def route_of(self, index: int) -> Route:
+        return self.bank.routes[int(self.robot_slot[index])]
+
+    def _set_route_properties(self, index: int) -> None:
+        route, floor = self.route_of(index), self.floors[index]
+        self.route_length_m[index] = route.total_length_m
+        self.line_width_m[index] = route.line_width_m
+        self.line_brightness[index] = floor.line_brightness
+        self.ground_brightness[index] = floor.ground_brightness
+        cruise_time = route.total_length_m / self.robot.cruise_speed_m_s
+        limit_s = self.episode.time_limit_factor * cruise_time + self.episode.time_limit_margin_s
+        self.max_steps_per_robot[index] = math.ceil(limit_s / self.dt_s)
+
+    def set_route(self, index: int, route: Route, floor: Floor | None = None) -> None:
+        """Give robot ``index`` a route of its own (takes effect at its next :meth:`reset`)."""
+        if self.shared_route:
+            raise ValueError("this simulator's robots share one route: build it with one route per robot")
+        if floor is not None:
+            self._check_floor(floor)
+            self.floors[index] = floor
+        if not self.bank.fits(route):
+            # Grow every slot; re-base the robots' segment hints onto the new layout.
+            local = self.segment - self.robot_slot * self.bank.capacity
+            capacity = max(self.bank.capacity, route.segment_count)
+            self.bank = RouteBank(self.bank.routes, capacity)
+            self.segment = self.robot_slot * capacity + local
+        self.bank.assign(int(self.robot_slot[index]), route)
+        self._set_route_properties(index)
+
+    def _check_floor(self, floor: Floor) -> None:
         sensors = self.robot.sensors
-        line, ground = self.floor.line_brightness, self.floor.ground_brightness
+        line, ground = floor.line_brightness, floor.ground_brightness
         for name, value in (("line_brightness", line), ("ground_brightness", ground)):
             if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
                 raise ValueError(f"floor {name}={value!r} is invalid: expected a brightness in [0, 1]")
@@ -140,42 +198,45 @@ class BatchSimulator:
             )
 
     # ------------------------------------------------------------------ reset
-    def start_pose(self, start: StartPose) -> np.ndarray:
-        """Axle-midpoint pose (x, y, theta) of a start specification."""
-        x, y, tangent = (float(a) for a in self.route.point_at(start.progress_m))
-        normal = (-math.sin(tangent), math.cos(tangent))
-        theta = tangent + start.heading_offset_rad
+    def start_pose(self, start: StartPose, route: Route | None = None) -> np.ndarray:
+        """Axle-midpoint pose (x, y, theta) of a start specification on ``route`` (default: robot 0's)."""
+        route = route or self.route
         offset = self.robot.sensors.offset_m
-        if start.pivot == "sensors":
-            # The array centre sits where the aligned robot's array centre would be.
-            px, py, ptan = (float(a) for a in self.route.point_at(start.progress_m + offset))
-            pnormal = (-math.sin(ptan), math.cos(ptan))
-            cx = px + start.lateral_offset_m * pnormal[0]
-            cy = py + start.lateral_offset_m * pnormal[1]
-            theta = ptan + start.heading_offset_rad
-            return np.array([cx - offset * math.cos(theta), cy - offset * math.sin(theta), theta])
-        return np.array([x + start.lateral_offset_m * normal[0], y + start.lateral_offset_m * normal[1], theta])
+        # With the sensor pivot, the array centre sits where the aligned robot's would be.
+        ahead = offset if start.pivot == "sensors" else 0.0
+        px, py, tangent = (float(a) for a in route.point_at(start.progress_m + ahead))
+        x = px - start.lateral_offset_m * math.sin(tangent)
+        y = py + start.lateral_offset_m * math.cos(tangent)
+        theta = tangent + start.heading_offset_rad
+        return np.array([x - ahead * math.cos(theta), y - ahead * math.sin(theta), theta])
 
     def reset(
-        self, indices: np.ndarray, start: StartPose, initial_duty: float | np.ndarray | None = None
+        self,
+        indices: np.ndarray,
+        start: StartPose | Sequence[StartPose],
+        initial_duty: float | np.ndarray | None = None,
     ) -> None:
-        """Place robots ``indices`` at ``start``, wheels already turning at ``initial_duty``.
+        """Place robots ``indices`` at ``start`` (one for all, or one each) on their routes.
 
         ``initial_duty`` (scalar or one per robot; default the cruise duty) is held on both
         wheels long enough for the motors to be at rest: the paper's robots start at speed.
         """
         indices = np.atleast_1d(np.asarray(indices, dtype=np.int64))
-        pose = self.start_pose(start)
+        starts = [start] * len(indices) if isinstance(start, StartPose) else list(start)
+        if len(starts) != len(indices):
+            raise ValueError(f"got {len(starts)} starts for {len(indices)} robots")
         duty = self.robot.manoeuvres.cruise_duty if initial_duty is None else initial_duty
         duty = np.broadcast_to(np.asarray(duty, dtype=float).reshape(-1, 1), (len(indices), 2))
-        self.pose[indices] = pose
-        self.start_xy[indices] = pose[:2]
+        for index, robot_start in zip(indices, starts, strict=True):
+            route = self.route_of(index)
+            self.pose[index] = self.start_pose(robot_start, route)
+            progress = min(max(robot_start.progress_m, 0.0), route.total_length_m)
+            self.progress_m[index] = progress
+            self.segment[index] = self.bank.base(self.robot_slot[index]) + int(route.segment_at(progress))
+        self.start_xy[indices] = self.pose[indices, :2]
         self.duty[indices] = duty
         self.motor_state[indices] = self.motor.steady_state(duty)
         self.wheel_speed_m_s[indices] = wheel_speeds_rad_s(self.motor_state[indices]) * self.robot.wheel_radius_m
-        start_progress = min(max(start.progress_m, 0.0), self.route.total_length_m)
-        self.segment[indices] = self.route.segment_at(np.full(len(indices), start_progress))
-        self.progress_m[indices] = start_progress
         for name in (
             "distance_m",
             "steps",
@@ -198,17 +259,17 @@ class BatchSimulator:
         """Project the axle and the sensors of robots ``indices`` and read the floor."""
         pose = self.pose[indices]
         segment, progress = self.segment[indices], self.progress_m[indices]
-        axle = self.route.project_local(pose[:, None, :2], segment, progress)
-        sensor_distance = self.route.distance_local(sensor_positions(pose, self.robot.sensors), segment, progress)
+        axle = self.bank.project_local(pose[:, None, :2], segment, progress)
+        sensor_distance = self.bank.distance_local(sensor_positions(pose, self.robot.sensors), segment, progress)
         self.segment[indices] = axle.segment[:, 0]
         self.progress_m[indices] = axle.progress_m[:, 0]
         self.lateral_error_m[indices] = axle.lateral_m[:, 0]
         self.heading_error_rad[indices] = wrap_angle(pose[:, 2] - axle.tangent_rad[:, 0])
         brightness = floor_brightness(
             sensor_distance,
-            self.route.line_width_m,
-            self.floor.line_brightness,
-            self.floor.ground_brightness,
+            self.line_width_m[indices, None],
+            self.line_brightness[indices, None],
+            self.ground_brightness[indices, None],
         )
         bits = detect_line(brightness, self.robot.sensors)
         self.bits[indices] = bits
@@ -242,13 +303,13 @@ class BatchSimulator:
         self.sum_speed_difference_sq += (self.wheel_speed_m_s[:, 1] - self.wheel_speed_m_s[:, 0]) ** 2
         self.manoeuvre_changes += changed
 
-        completed = self.progress_m >= self.route.total_length_m - END_TOLERANCE_M
+        completed = self.progress_m >= self.route_length_m - END_TOLERANCE_M
         off_route = (abs_lateral > self.episode.off_route_lateral_m) | (
             self.line_lost_steps > self.line_lost_limit_steps
         )
         self.completed |= completed
         terminated = completed | off_route
-        truncated = ~terminated & (self.steps >= self.max_steps)
+        truncated = ~terminated & (self.steps >= self.max_steps_per_robot)
 
         ep = self.episode
         progress_step = (self.progress_m - previous_progress) / (self.robot.cruise_speed_m_s * self.dt_s)
@@ -280,7 +341,7 @@ class BatchSimulator:
             "completed": bool(self.completed[index]),
             "time_to_complete_s": float(self.steps[index] * self.dt_s) if self.completed[index] else float("nan"),
             "progress_m": float(self.progress_m[index]),
-            "route_length_m": self.route.total_length_m,
+            "route_length_m": float(self.route_length_m[index]),
             "distance_m": float(self.distance_m[index]),
             "lateral_mse_m2": lateral_mse,
             "lateral_rmse_m": math.sqrt(lateral_mse),

@@ -1,0 +1,221 @@
+"""The native vector env: N robots stepped in one batched call on the same core as the single env."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .env import LineFollowEnv, start_from_options
+from .interface import ActionDecoder, ObservationBuilder, info_arrays
+from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, default_robot
+from .scenario import Scenario, resolve_scenario
+from .simulator import BatchSimulator
+
+RouteSpec = str | Path | Scenario
+
+
+class LineFollowVectorEnv(VectorEnv):
+    """``num_envs`` copies of :class:`~linefollow_env.env.LineFollowEnv` as one batched simulation.
+
+    Step for step identical to a ``SyncVectorEnv`` of single envs with the same arguments (the
+    tests hold it so), but every robot moves in one numpy call. ``route`` is one route for all
+    envs or a sequence of ``num_envs`` routes (each env its own). ``autoreset_mode`` is
+    Gymnasium's ``AutoresetMode.NEXT_STEP`` (default) or ``SAME_STEP`` (``final_obs`` and
+    ``final_info`` in the infos). Infos are dicts of arrays with ``_key`` masks. Env ``i`` is
+    seeded with ``seed + i``, as ``SyncVectorEnv`` seeds its envs. ``max_episode_steps`` (set by
+    ``gym.make_vec`` from the registry) truncates as Gymnasium's ``TimeLimit`` does.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["rgb_array"],
+        "render_fps": round(1.0 / TIME_STEP_S),
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        route: RouteSpec | Sequence[RouteSpec] = "route1",
+        action_mode: str = "manoeuvre5",
+        robot: RobotParams | None = None,
+        episode: EpisodeParams | None = None,
+        render_mode: str | None = None,
+        observation_mode: str = "reading",
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        view: str = "top",
+        max_episode_steps: int | None = None,
+    ) -> None:
+        autoreset_mode = AutoresetMode(autoreset_mode)
+        if autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
+            raise ValueError(f"autoreset_mode={autoreset_mode!r} is invalid: expected NEXT_STEP or SAME_STEP")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode={render_mode!r} is invalid: expected None or 'rgb_array'")
+        self.metadata = {**self.metadata, "autoreset_mode": autoreset_mode}
+        self.autoreset_mode = autoreset_mode
+        self.num_envs = int(num_envs)
+        self.render_mode = render_mode
+        self.view = view
+        if max_episode_steps is not None and (not isinstance(max_episode_steps, int) or max_episode_steps < 1):
+            raise ValueError(f"max_episode_steps={max_episode_steps!r} is invalid: expected None or an integer >= 1")
+        self.max_episode_steps = max_episode_steps
+        per_env = isinstance(route, (list, tuple))
+        if per_env and len(route) != self.num_envs:
+            raise ValueError(f"got {len(route)} routes for num_envs={self.num_envs}: expected one or one per env")
+        self.scenarios = [resolve_scenario(spec) for spec in route] if per_env else [resolve_scenario(route)]
+        self.robot = robot or default_robot()
+        self.action_mode = action_mode
+        self._actions = ActionDecoder(action_mode, self.robot)
+        self._observations = ObservationBuilder(observation_mode, self.robot)
+        routes = [s.route for s in self.scenarios]
+        floors = [s.floor for s in self.scenarios]
+        self.sim = BatchSimulator(
+            routes if per_env else routes[0], self.robot, self.num_envs, floors if per_env else floors[0], episode
+        )
+        self.single_action_space = self._actions.space
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.single_observation_space = self._observations.space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self._omega = np.zeros(self.num_envs)
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._env_rngs: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(self.num_envs)]
+        self._renderers: list[Any] | None = None
+
+    def scenario_of(self, index: int) -> Scenario:
+        return self.scenarios[index if len(self.scenarios) > 1 else 0]
+
+    # ------------------------------------------------------------------ resets
+    def _reset_envs(self, indices: np.ndarray, options: dict[str, Any] | None = None) -> None:
+        starts = [start_from_options(self.scenario_of(i).start, options, self.sim.route_of(i)) for i in indices]
+        self.sim.reset(indices, starts)
+        self._omega[indices] = 0.0
+        self._autoreset[indices] = False
+
+    def reset(
+        self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        super().reset(seed=seed if isinstance(seed, (int, type(None))) else None)
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            indices = np.arange(self.num_envs)
+        else:
+            mask = np.asarray(mask)
+            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_ or not mask.any():
+                raise ValueError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},) "
+                                 f"with at least one True, got {mask!r}")
+            indices = np.flatnonzero(mask)
+        seeds: list[int | None]
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"got {len(seeds)} seeds for num_envs={self.num_envs}")
+        for i in indices:
+            if seeds[i] is not None:
+                self._env_rngs[i] = seeding.np_random(seeds[i])[0]
+        self._reset_envs(indices, options)
+        infos = _with_masks(info_arrays(self.sim, self._omega), indices, self.num_envs)
+        return self._observations.batch(self.sim), infos
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        duties = self._actions.decode_batch(actions)
+        sim = self.sim
+        pending = np.flatnonzero(self._autoreset)  # NEXT_STEP: reset instead of stepping these
+        result = sim.step(duties)
+        self._omega[:] = result["omega"]
+        rewards = result["reward"].astype(np.float64)
+        terminated = result["terminated"].copy()
+        truncated = result["truncated"].copy()
+        if self.max_episode_steps is not None:
+            # As gymnasium's TimeLimit wrapper does for the single env.
+            truncated |= sim.steps >= self.max_episode_steps
+        done = np.flatnonzero(terminated | truncated)
+        # The env's own episode end (not the time limit) reports is_success, as the single env does.
+        ended_by_env = result["terminated"] | result["truncated"]
+        infos: dict[str, Any] = {}
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            done = np.setdiff1d(done, pending)
+            if pending.size:
+                self._reset_envs(pending)
+                rewards[pending] = 0.0
+                terminated[pending] = False
+                truncated[pending] = False
+            infos = info_arrays(sim, self._omega)
+            for i in done[ended_by_env[done]]:
+                self._add_info(infos, self._episode_end(result, int(i)), int(i))
+            observations = self._observations.batch(sim)
+            self._autoreset = terminated | truncated
+        else:
+            if done.size:
+                final_obs = self._observations.batch(sim)
+                final_arrays = info_arrays(sim, self._omega)
+                for i in done:
+                    final_info = {key: value[i].item() for key, value in final_arrays.items()}
+                    if ended_by_env[i]:
+                        final_info.update(self._episode_end(result, int(i)))
+                    infos = self._add_info(
+                        infos, {"final_obs": _take(final_obs, i), "final_info": final_info}, int(i)
+                    )
+                self._reset_envs(done)
+            infos.update(info_arrays(sim, self._omega))
+            observations = self._observations.batch(sim)
+        return observations, rewards, terminated, truncated, _with_masks(infos, None, self.num_envs)
+
+    def _episode_end(self, result: dict[str, np.ndarray], index: int) -> dict[str, Any]:
+        return {"is_success": bool(result["completed"][index]), "episode_metrics": self.sim.episode_metrics(index)}
+
+    # ------------------------------------------------------------------ render
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        if self.render_mode is None:
+            return None
+        from .rendering import Renderer
+
+        if self._renderers is None:
+            self._renderers = [
+                Renderer(self.scenario_of(i), self.robot, "rgb_array", self.view) for i in range(self.num_envs)
+            ]
+        return tuple(
+            renderer.draw_robot(self.sim, i, self._actions, float(self._omega[i]))
+            for i, renderer in enumerate(self._renderers)
+        )
+
+    def close(self, **kwargs: Any) -> None:
+        if self._renderers is not None:
+            for renderer in self._renderers:
+                renderer.close()
+            self._renderers = None
+        super().close(**kwargs)
+
+    @property
+    def np_random_per_env(self) -> list[np.random.Generator]:
+        """Each env's own generator (seeded ``seed + i``), for per-env randomisation."""
+        return self._env_rngs
+
+
+def _take(observations: Any, index: int) -> Any:
+    if isinstance(observations, dict):
+        return {key: value[index].copy() for key, value in observations.items()}
+    return observations[index].copy() if isinstance(observations[index], np.ndarray) else observations[index].item()
+
+
+def _with_masks(infos: dict[str, Any], indices: np.ndarray | None, num_envs: int) -> dict[str, Any]:
+    """Add ``_key`` masks to array infos that lack them (True for ``indices``, default all)."""
+    mask = np.zeros(num_envs, dtype=bool)
+    mask[slice(None) if indices is None else indices] = True
+    for key in [k for k in infos if not k.startswith("_")]:
+        if f"_{key}" not in infos:
+            infos[f"_{key}"] = mask.copy()
+    return infos
+
+
+__all__ = ["LineFollowEnv", "LineFollowVectorEnv"]
