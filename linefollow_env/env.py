@@ -11,9 +11,10 @@ import numpy as np
 
 from .interface import ActionDecoder, ObservationBuilder, single_info
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, default_robot
+from .randomization import DomainRandomization
 from .route import Route
 from .scenario import Scenario, resolve_scenario
-from .simulator import BatchSimulator, StartPose
+from .simulator import BatchSimulator, Floor, StartPose
 
 RESET_OPTIONS = {"progress", "lateral_offset", "heading_offset"}
 VIEWS = ("top", "driver")
@@ -108,6 +109,7 @@ class LineFollowEnv(gym.Env):
         render_mode: str | None = None,
         observation_mode: str = "reading",
         view: str = "top",
+        randomize: DomainRandomization | dict[str, Any] | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -126,6 +128,9 @@ class LineFollowEnv(gym.Env):
         self._observations = ObservationBuilder(observation_mode, self.robot)
         self.levels = self._actions.levels
         self.sim = BatchSimulator(self.scenario.route, self.robot, 1, self.scenario.floor, episode)
+        self.randomize = DomainRandomization.coerce(randomize)
+        if self.randomize is not None:
+            self.randomize.check(self.robot, self.scenario.floor)
         self.action_space = self._actions.space
         self.observation_space = self._observations.space
         self._omega = 0.0
@@ -134,6 +139,8 @@ class LineFollowEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         start = start_from_options(self.scenario.start, options, self.sim.route)
+        self.sim.rng = self.np_random
+        start = apply_randomization(self.sim, 0, self.randomize, self.np_random, self.scenario.floor, start)
         self.sim.reset(np.array([0]), start)
         self._omega = 0.0
         self._trail = [(float(self.sim.pose[0, 0]), float(self.sim.pose[0, 1]))]
@@ -177,6 +184,23 @@ class LineFollowEnv(gym.Env):
         state = self.__dict__.copy()
         state["_renderer"] = None
         return state
+
+
+def apply_randomization(
+    sim: BatchSimulator,
+    index: int,
+    randomize: DomainRandomization | None,
+    rng: np.random.Generator,
+    floor: Floor,
+    start: StartPose,
+) -> StartPose:
+    """Draw robot ``index``'s variation for the coming episode; returns its (varied) start."""
+    if randomize is None or not randomize.enabled:
+        return start
+    variation = randomize.sample(rng, sim.robot, floor, start)
+    start = variation.pop("start")
+    sim.set_variation(index, **variation)
+    return start
 
 
 def start_from_options(start: StartPose, options: dict[str, Any] | None, route: Route) -> StartPose:

@@ -1,9 +1,11 @@
 """Discrete steering commands: manoeuvre levels as pairs of wheel duties.
 
 An N-level mode (N = 3 or 5) has ``2N + 1`` actions. Action ``k`` is level ``k - N``: negative
-levels turn left (counter-clockwise), positive right (clockwise, the paper's positive omega in
-Fig. 7b), and ``N`` (level 0) drives straight at cruise duty. Level ``j`` slows the wheel on the
-inside of the turn by ``deltas[|j| - 1]`` and speeds the other up by as much.
+levels turn left (counter-clockwise), positive right (clockwise), and ``N`` (level 0) drives
+straight at cruise duty. The paper's Fig. 7b plots clockwise omega as positive; our
+``info["omega"]`` is counter-clockwise positive, so a right turn shows there as negative.
+Level ``j`` slows the wheel on the inside of the turn by ``deltas[|j| - 1]`` and speeds the other
+up by as much.
 """
 
 from __future__ import annotations

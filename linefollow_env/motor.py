@@ -91,18 +91,26 @@ class DiscreteMotor:
             duty = np.where(np.abs(duty) < self.dead_band, 0.0, duty)
         return duty
 
-    def steady_state(self, duty: np.ndarray) -> np.ndarray:
-        """Motor states ``(N, 2, 3)`` at rest under constant duties ``(N, 2)``."""
-        drive = self.effective_duty(np.asarray(duty, dtype=float)) * self.wheel_gains_rad_s
+    def steady_state(self, duty: np.ndarray, gain_scale: np.ndarray | float = 1.0) -> np.ndarray:
+        """Motor states ``(N, 2, 3)`` at rest under constant duties ``(N, 2)``.
+
+        ``gain_scale`` (N, 2) scales each wheel's gain (domain randomisation; 1 = nominal)."""
+        drive = self.effective_duty(np.asarray(duty, dtype=float)) * self.wheel_gains_rad_s * gain_scale
         return np.repeat(drive[..., None], 3, axis=-1)
 
-    def step(self, state: np.ndarray, duty: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    def step(
+        self,
+        state: np.ndarray,
+        duty: np.ndarray,
+        out: np.ndarray | None = None,
+        gain_scale: np.ndarray | float = 1.0,
+    ) -> np.ndarray:
         """Advance motor states ``(N, 2, 3)`` by one step under duties ``(N, 2)``.
 
         Written as explicit element-wise products in a fixed order, not a matrix product, so that
         a robot's result is bit-identical whatever the batch size (BLAS kernels are not).
         """
-        drive = self.effective_duty(duty) * self.wheel_gains_rad_s
+        drive = self.effective_duty(duty) * self.wheel_gains_rad_s * gain_scale
         a, b = self.transition, self.input_gain
         z1, z2, z3 = state[..., 0], state[..., 1], state[..., 2]
         n1 = a[0, 0] * z1 + a[0, 1] * z2 + a[0, 2] * z3 + b[0] * drive

@@ -26,6 +26,7 @@ naming the file, the element and the attribute.
 from __future__ import annotations
 
 import math
+import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from importlib import resources
@@ -39,6 +40,7 @@ from .route import Arc, Piece, Route, RouteError, Straight
 from .simulator import Floor, StartPose
 
 MAX_FILE_BYTES = 1_000_000
+_DECIMAL = re.compile(r"[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?")
 FORMAT_VERSION = "1"
 PAPER_ROUTES = ("route1", "route2", "route3", "route4")
 
@@ -64,13 +66,12 @@ def _number(element: ET.Element, name: str, where: str, default: float | None = 
         if default is None:
             raise ScenarioError(f"{where}: <{element.tag}> is missing required attribute {name!r}")
         return default
-    try:
-        value = float(text)
-    except ValueError:
-        raise ScenarioError(f"{where}: <{element.tag} {name}={text!r}> is not a number") from None
-    if not math.isfinite(value):
-        raise ScenarioError(f"{where}: <{element.tag} {name}={text!r}> must be a finite number")
-    return value
+    if not _DECIMAL.fullmatch(text.strip()):
+        # float() alone would also take "1_000", "nan" and "inf".
+        raise ScenarioError(
+            f"{where}: <{element.tag} {name}={text!r}> must be a finite decimal number (e.g. 12.5 or -3e-2)"
+        )
+    return float(text)
 
 
 def _check_attributes(element: ET.Element, allowed: set[str], where: str) -> None:
@@ -122,8 +123,6 @@ def _parse_route(element: ET.Element, where: str, name: str) -> Route:
         elif child.tag == "corner":
             _check_attributes(child, {"angle_deg", "direction"}, here)
             pieces.append(Arc(0.0, _signed_angle(child, here)))
-        else:
-            raise ScenarioError(f"{here}: only one <start> is allowed, first")
     width = _number(element, "line_width_m", where, LINE_WIDTH_M)
     try:
         return Route(

@@ -37,11 +37,16 @@ def floor_brightness(
     return np.where(on_line, line_brightness, ground_brightness)
 
 
-def detect_line(brightness: np.ndarray, sensors: SensorParams) -> np.ndarray:
-    """Which sensors see the line (bool), by thresholding the brightness they sample."""
+def detect_line(
+    brightness: np.ndarray, sensors: SensorParams, threshold: np.ndarray | float | None = None
+) -> np.ndarray:
+    """Which sensors see the line (bool), by thresholding the brightness they sample.
+
+    ``threshold`` overrides ``sensors.threshold`` (e.g. per robot, ``(N, 1)``, when it drifts)."""
+    level = sensors.threshold if threshold is None else threshold
     if sensors.polarity == "bright":
-        return brightness > sensors.threshold
-    return brightness < sensors.threshold
+        return brightness > level
+    return brightness < level
 
 
 def pack_reading(bits: np.ndarray) -> np.ndarray:

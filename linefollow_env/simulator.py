@@ -117,6 +117,12 @@ class BatchSimulator:
         self.max_steps_per_robot = np.zeros(n, dtype=np.int64)
         for index in range(n):
             self._set_route_properties(index)
+        # Per-robot variations of the nominal robot (domain randomisation; nominal by default).
+        self.wheel_gain_scale = np.ones((n, 2))
+        self.threshold = np.full(n, robot.sensors.threshold)
+        self.noise_std = np.full(n, robot.sensors.noise_std)
+        #: Draws sensor noise; the envs seed it from their own seeded generators.
+        self.rng = np.random.default_rng(0)
         self.pose = np.zeros((n, 3))
         self.start_xy = np.zeros((n, 2))
         self.motor_state = np.zeros((n, 2, 3))
@@ -166,6 +172,31 @@ class BatchSimulator:
         limit_s = self.episode.time_limit_factor * cruise_time + self.episode.time_limit_margin_s
         self.max_steps_per_robot[index] = math.ceil(limit_s / self.dt_s)
 
+    def set_variation(
+        self,
+        index: int,
+        gain_scale: tuple[float, float] = (1.0, 1.0),
+        threshold: float | None = None,
+        noise_std: float | None = None,
+        floor: Floor | None = None,
+    ) -> None:
+        """Vary robot ``index`` from the nominal robot (until changed again): per-wheel motor gain
+        factors, sensor threshold and brightness noise, and the floor it sees."""
+        sensors = self.robot.sensors
+        threshold = sensors.threshold if threshold is None else float(threshold)
+        floor = floor or self.floors[index]
+        self._check_floor(floor, threshold)
+        if not all(math.isfinite(g) and g > 0 for g in gain_scale):
+            raise ValueError(f"gain_scale={gain_scale!r} is invalid: expected two finite factors > 0")
+        noise = sensors.noise_std if noise_std is None else float(noise_std)
+        if not (math.isfinite(noise) and noise >= 0):
+            raise ValueError(f"noise_std={noise_std!r} is invalid: expected a finite brightness deviation >= 0")
+        self.wheel_gain_scale[index] = gain_scale
+        self.threshold[index] = threshold
+        self.noise_std[index] = noise
+        self.line_brightness[index] = floor.line_brightness
+        self.ground_brightness[index] = floor.ground_brightness
+
     def set_route(self, index: int, route: Route, floor: Floor | None = None) -> None:
         """Give robot ``index`` a route of its own (takes effect at its next :meth:`reset`)."""
         if self.shared_route:
@@ -182,17 +213,18 @@ class BatchSimulator:
         self.bank.assign(int(self.robot_slot[index]), route)
         self._set_route_properties(index)
 
-    def _check_floor(self, floor: Floor) -> None:
+    def _check_floor(self, floor: Floor, threshold: float | None = None) -> None:
         sensors = self.robot.sensors
+        threshold = sensors.threshold if threshold is None else threshold
         line, ground = floor.line_brightness, floor.ground_brightness
         for name, value in (("line_brightness", line), ("ground_brightness", ground)):
             if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
                 raise ValueError(f"floor {name}={value!r} is invalid: expected a brightness in [0, 1]")
-        seen = (line > sensors.threshold, ground > sensors.threshold)
+        seen = (line > threshold, ground > threshold)
         wanted = (True, False) if sensors.polarity == "bright" else (False, True)
         if seen != wanted:
             raise ValueError(
-                f"sensors polarity={sensors.polarity!r} with threshold {sensors.threshold} cannot tell the "
+                f"sensors polarity={sensors.polarity!r} with threshold {threshold} cannot tell the "
                 f"line (brightness {line}) from the ground ({ground}): the line must be on the "
                 f"{'bright' if sensors.polarity == 'bright' else 'dark'} side of the threshold, the ground on the other"
             )
@@ -201,14 +233,16 @@ class BatchSimulator:
     def start_pose(self, start: StartPose, route: Route | None = None) -> np.ndarray:
         """Axle-midpoint pose (x, y, theta) of a start specification on ``route`` (default: robot 0's)."""
         route = route or self.route
-        offset = self.robot.sensors.offset_m
-        # With the sensor pivot, the array centre sits where the aligned robot's would be.
-        ahead = offset if start.pivot == "sensors" else 0.0
-        px, py, tangent = (float(a) for a in route.point_at(start.progress_m + ahead))
-        x = px - start.lateral_offset_m * math.sin(tangent)
-        y = py + start.lateral_offset_m * math.cos(tangent)
+        x, y, tangent = (float(a) for a in route.point_at(start.progress_m))
+        x -= start.lateral_offset_m * math.sin(tangent)
+        y += start.lateral_offset_m * math.cos(tangent)
         theta = tangent + start.heading_offset_rad
-        return np.array([x - ahead * math.cos(theta), y - ahead * math.sin(theta), theta])
+        if start.pivot == "axle":
+            return np.array([x, y, theta])
+        # Turn about the array centre of the aligned robot (straight ahead of the axle).
+        offset = self.robot.sensors.offset_m
+        cx, cy = x + offset * math.cos(tangent), y + offset * math.sin(tangent)
+        return np.array([cx - offset * math.cos(theta), cy - offset * math.sin(theta), theta])
 
     def reset(
         self,
@@ -235,7 +269,7 @@ class BatchSimulator:
             self.segment[index] = self.bank.base(self.robot_slot[index]) + int(route.segment_at(progress))
         self.start_xy[indices] = self.pose[indices, :2]
         self.duty[indices] = duty
-        self.motor_state[indices] = self.motor.steady_state(duty)
+        self.motor_state[indices] = self.motor.steady_state(duty, self.wheel_gain_scale[indices])
         self.wheel_speed_m_s[indices] = wheel_speeds_rad_s(self.motor_state[indices]) * self.robot.wheel_radius_m
         for name in (
             "distance_m",
@@ -271,7 +305,10 @@ class BatchSimulator:
             self.line_brightness[indices, None],
             self.ground_brightness[indices, None],
         )
-        bits = detect_line(brightness, self.robot.sensors)
+        noise_std = self.noise_std[indices]
+        if noise_std.any():
+            brightness = brightness + self.rng.standard_normal(brightness.shape) * noise_std[:, None]
+        bits = detect_line(brightness, self.robot.sensors, self.threshold[indices, None])
         self.bits[indices] = bits
         self.reading[indices] = pack_reading(bits)
 
@@ -283,7 +320,7 @@ class BatchSimulator:
         previous_progress = self.progress_m.copy()
         changed = np.any(duty != self.duty, axis=1)
         self.duty[:] = duty
-        self.motor.step(self.motor_state, duty, out=self.motor_state)
+        self.motor.step(self.motor_state, duty, out=self.motor_state, gain_scale=self.wheel_gain_scale)
         self.wheel_speed_m_s[:] = wheel_speeds_rad_s(self.motor_state) * self.robot.wheel_radius_m
         v, omega = body_rates(self.wheel_speed_m_s[:, 0], self.wheel_speed_m_s[:, 1], self.robot.track_width_m)
         integrate_pose(self.pose, v, omega, self.dt_s)

@@ -11,9 +11,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .env import LineFollowEnv, start_from_options
+from .env import LineFollowEnv, apply_randomization, start_from_options
 from .interface import ActionDecoder, ObservationBuilder, info_arrays
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, default_robot
+from .randomization import DomainRandomization
 from .scenario import Scenario, resolve_scenario
 from .simulator import BatchSimulator
 
@@ -29,7 +30,10 @@ class LineFollowVectorEnv(VectorEnv):
     Gymnasium's ``AutoresetMode.NEXT_STEP`` (default) or ``SAME_STEP`` (``final_obs`` and
     ``final_info`` in the infos). Infos are dicts of arrays with ``_key`` masks. Env ``i`` is
     seeded with ``seed + i``, as ``SyncVectorEnv`` seeds its envs. ``max_episode_steps`` (set by
-    ``gym.make_vec`` from the registry) truncates as Gymnasium's ``TimeLimit`` does.
+    ``gym.make_vec`` from the registry) truncates as Gymnasium's ``TimeLimit`` does. With
+    ``randomize``, env i draws its variations from its own generator, as a single env would; the
+    sensor noise (if any) comes from the vector env's generator, so only noise-free runs are
+    step-identical to single envs.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -50,6 +54,7 @@ class LineFollowVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         view: str = "top",
         max_episode_steps: int | None = None,
+        randomize: DomainRandomization | dict[str, Any] | None = None,
     ) -> None:
         autoreset_mode = AutoresetMode(autoreset_mode)
         if autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
@@ -77,6 +82,10 @@ class LineFollowVectorEnv(VectorEnv):
         self.sim = BatchSimulator(
             routes if per_env else routes[0], self.robot, self.num_envs, floors if per_env else floors[0], episode
         )
+        self.randomize = DomainRandomization.coerce(randomize)
+        if self.randomize is not None:
+            for scenario in self.scenarios:
+                self.randomize.check(self.robot, scenario.floor)
         self.single_action_space = self._actions.space
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.single_observation_space = self._observations.space
@@ -91,7 +100,11 @@ class LineFollowVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------ resets
     def _reset_envs(self, indices: np.ndarray, options: dict[str, Any] | None = None) -> None:
-        starts = [start_from_options(self.scenario_of(i).start, options, self.sim.route_of(i)) for i in indices]
+        starts = []
+        for i in indices:
+            scenario = self.scenario_of(i)
+            start = start_from_options(scenario.start, options, self.sim.route_of(i))
+            starts.append(apply_randomization(self.sim, i, self.randomize, self._env_rngs[i], scenario.floor, start))
         self.sim.reset(indices, starts)
         self._omega[indices] = 0.0
         self._autoreset[indices] = False
@@ -122,6 +135,7 @@ class LineFollowVectorEnv(VectorEnv):
         for i in indices:
             if seeds[i] is not None:
                 self._env_rngs[i] = seeding.np_random(seeds[i])[0]
+        self.sim.rng = self.np_random
         self._reset_envs(indices, options)
         infos = _with_masks(info_arrays(self.sim, self._omega), indices, self.num_envs)
         return self._observations.batch(self.sim), infos

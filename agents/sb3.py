@@ -1,0 +1,105 @@
+"""stable-baselines3 adapter: the native vector env as an SB3 ``VecEnv`` (needs the ``[train]`` extra).
+
+SB3 expects auto-reset in the same step with the final observation in
+``infos[i]["terminal_observation"]`` and ``infos[i]["TimeLimit.truncated"]`` on time-outs, which is
+Gymnasium's ``AutoresetMode.SAME_STEP``; the adapter builds its vector env in that mode.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+
+from linefollow_env.interface import INFO_KEYS
+from linefollow_env.vector import LineFollowVectorEnv
+
+
+class LineFollowSB3VecEnv(VecEnv):
+    """N robots stepped in one batched call, seen by SB3 as a ``VecEnv``.
+
+    ``full_info=False`` (the default, fast) gives each env's info only what SB3 reads at an
+    episode's end (``terminal_observation``, ``TimeLimit.truncated``, ``is_success``,
+    ``episode_metrics``); ``full_info=True`` gives every step's full info, exactly as a
+    ``DummyVecEnv`` of single envs would (the tests hold it so).
+    """
+
+    def __init__(self, num_envs: int = 1, full_info: bool = False, **env_kwargs: Any) -> None:
+        env_kwargs = {**env_kwargs, "autoreset_mode": AutoresetMode.SAME_STEP}
+        self.venv = LineFollowVectorEnv(num_envs=num_envs, **env_kwargs)
+        self.full_info = full_info
+        self.render_mode = self.venv.render_mode
+        super().__init__(num_envs, self.venv.single_observation_space, self.venv.single_action_space)
+        self._actions: np.ndarray | None = None
+
+    def reset(self) -> Any:
+        observations, infos = self.venv.reset(seed=list(self._seeds), options=self._options[0] or None)
+        self.reset_infos = [self._env_info(infos, i) if self.full_info else {} for i in range(self.num_envs)]
+        self._reset_seeds()
+        self._reset_options()
+        return observations
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise RuntimeError("step_wait() called before step_async()")
+        observations, rewards, terminated, truncated, infos = self.venv.step(self._actions)
+        dones = terminated | truncated
+        env_infos: list[dict[str, Any]] = []
+        final = infos.get("final_info", {})
+        for i in range(self.num_envs):
+            if dones[i]:
+                info = self._env_info(final, i) if self.full_info else self._episode_end(final, i)
+                info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+                info["terminal_observation"] = infos["final_obs"][i]
+                if self.full_info:
+                    self.reset_infos[i] = self._env_info(infos, i)
+            elif self.full_info:
+                info = self._env_info(infos, i)
+                info["TimeLimit.truncated"] = False
+            else:
+                info = {}
+            env_infos.append(info)
+        return observations, rewards.astype(np.float32), dones, env_infos
+
+    @staticmethod
+    def _env_info(infos: dict[str, Any], index: int) -> dict[str, Any]:
+        info = {key: infos[key][index].item() for key in INFO_KEYS if key in infos}
+        info.update(LineFollowSB3VecEnv._episode_end(infos, index))
+        return info
+
+    @staticmethod
+    def _episode_end(infos: dict[str, Any], index: int) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        if infos.get("_is_success", np.zeros(index + 1, dtype=bool))[index]:
+            out["is_success"] = bool(infos["is_success"][index])
+            metrics = infos["episode_metrics"]
+            out["episode_metrics"] = {k: v[index].item() for k, v in metrics.items() if not k.startswith("_")}
+        return out
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        frames = self.venv.render()
+        return list(frames) if frames is not None else [None] * self.num_envs
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return [getattr(self.venv, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        setattr(self.venv, attr_name, value)
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
+        method = getattr(self.venv, method_name)
+        return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]

@@ -1,0 +1,98 @@
+"""Shared fixtures and small independent helpers for the linefollow-env test suite.
+
+Nothing here calls the package's own formulas to produce expected values: the helpers are
+closed forms written out from first principles (partial fractions, circle geometry).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from linefollow_env import BatchSimulator, LineFollowEnv, Route, StartPose, Straight, default_robot
+from linefollow_env.parameters import TIME_STEP_S
+
+DT = TIME_STEP_S
+
+
+def analytic_step_response(t: np.ndarray, gain: float, taus: tuple[float, ...]) -> np.ndarray:
+    """Unit-step response of ``gain / prod(tau_i s + 1)`` for distinct ``tau_i``.
+
+    Partial fractions of ``G(s)/s``: the residue at ``s = -1/tau_i`` is
+    ``-gain * tau_i^(n-1) / prod_{j != i} (tau_i - tau_j)``, so
+    ``y(t) = gain * (1 - sum_i tau_i^(n-1) / prod_{j != i}(tau_i - tau_j) * exp(-t / tau_i))``.
+    """
+    t = np.asarray(t, dtype=float)
+    n = len(taus)
+    total = np.zeros_like(t)
+    for i, tau_i in enumerate(taus):
+        denominator = 1.0
+        for j, tau_j in enumerate(taus):
+            if j != i:
+                denominator *= tau_i - tau_j
+        total += tau_i ** (n - 1) / denominator * np.exp(-t / tau_i)
+    return gain * (1.0 - total)
+
+
+def fit_circle(points: np.ndarray) -> tuple[float, float, float]:
+    """Algebraic least-squares circle through points ``(P, 2)``: ``(cx, cy, radius)``."""
+    x, y = points[:, 0], points[:, 1]
+    design = np.column_stack([2.0 * x, 2.0 * y, np.ones_like(x)])
+    (cx, cy, c), *_ = np.linalg.lstsq(design, x**2 + y**2, rcond=None)
+    return float(cx), float(cy), math.sqrt(c + cx**2 + cy**2)
+
+
+def eq7_chord_radius(v: float, omega: float, dt: float) -> float:
+    """Radius of the circle every eq. (7) point lies on: a chord ``dt v`` subtending ``dt omega``."""
+    return dt * v / (2.0 * math.sin(dt * omega / 2.0))
+
+
+@pytest.fixture(scope="session")
+def robot():
+    """The shipped (calibrated) robot parameters."""
+    return default_robot()
+
+
+@pytest.fixture
+def straight_route():
+    """A factory of straight routes along +x (default 200 m, long enough for the whole chain)."""
+
+    def make(length_m: float = 200.0, heading_rad: float = 0.0) -> Route:
+        return Route([Straight(length_m)], start_xy_m=(0.0, 0.0), start_heading_rad=heading_rad, name="straight")
+
+    return make
+
+
+@pytest.fixture
+def make_sim(robot, straight_route):
+    """A factory of single-robot simulators reset at a start pose on a route."""
+
+    def make(
+        start: StartPose | None = None,
+        route: Route | None = None,
+        robot_params=None,
+        initial_duty: float | None = None,
+        floor=None,
+    ) -> BatchSimulator:
+        sim = BatchSimulator(route or straight_route(), robot_params or robot, 1, floor)
+        sim.reset(np.array([0]), start or StartPose(), initial_duty=initial_duty)
+        return sim
+
+    return make
+
+
+@pytest.fixture
+def make_env():
+    """A factory of unwrapped envs, closed at teardown."""
+    envs: list[LineFollowEnv] = []
+
+    def make(route="route1", action_mode="manoeuvre5", **kwargs) -> LineFollowEnv:
+        env = LineFollowEnv(route=route, action_mode=action_mode, **kwargs)
+        envs.append(env)
+        return env
+
+    yield make
+    for env in envs:
+        env.close()
