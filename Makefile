@@ -16,9 +16,9 @@ reproduce: $(BIN)/python
 	$(BIN)/linefollow reproduce --out results
 
 test: $(BIN)/python
-	$(PIP) -e ".[dev]"
+	$(PIP) -e ".[dev,train]"
 	$(BIN)/ruff check .
-	$(BIN)/python -m pytest -q
+	SDL_VIDEODRIVER=dummy MPLBACKEND=Agg $(BIN)/python -m pytest -q
 
 clean:
 	rm -rf $(VENV) results build *.egg-info

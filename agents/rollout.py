@@ -7,22 +7,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
-#: Per-step info keys kept in a trajectory.
-TRACE_KEYS = (
-    "x",
-    "y",
-    "theta",
-    "v_left",
-    "v_right",
-    "omega",
-    "lateral_error",
-    "heading_error",
-    "progress",
-    "distance",
-    "reading",
-    "pwm_left",
-    "pwm_right",
-)
+from linefollow_env.interface import INFO_KEYS
+
+#: Per-step info keys kept in a trajectory: all of them.
+TRACE_KEYS = INFO_KEYS
 
 
 class Policy(Protocol):

@@ -1,4 +1,4 @@
-"""The ``linefollow`` command: ``linefollow reproduce`` (more subcommands come with later issues)."""
+"""The ``linefollow`` command: ``reproduce``, ``calibrate``, ``play`` (each with ``--help``)."""
 
 from __future__ import annotations
 
@@ -14,10 +14,6 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0 if all(row["completed"] for row in rows if row["mode"] == "manoeuvre5") else 1
 
 
-def _calibrate(args: argparse.Namespace) -> int:
-    from .calibrate import main as calibrate_main
-
-    return calibrate_main(args.rest)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -31,15 +27,22 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--no-figures", action="store_true", help="skip the figures (no matplotlib needed)")
     rep.add_argument("--no-progress", action="store_true", help="no progress bar")
     rep.set_defaults(func=_reproduce)
-    cal = sub.add_parser("calibrate", help="fit the robot's free parameters to the paper's tables",
-                         description="Fit the robot's free parameters; pass --help after 'calibrate' for options.",
-                         add_help=False)
-    cal.add_argument("rest", nargs=argparse.REMAINDER)
-    cal.set_defaults(func=_calibrate)
+    # Listed for --help only: main() hands these to their own modules before parsing.
+    sub.add_parser("calibrate", help="fit the robot's free parameters to the paper's tables")
+    sub.add_parser("play", help="drive the robot by keyboard (needs the [render] extra)")
     return parser
 
 
+#: Subcommands with their own argparse (so their --help is theirs): module under experiments/.
+FORWARDED = {"calibrate": "calibrate", "play": "play"}
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in FORWARDED:
+        from importlib import import_module
+
+        return int(import_module(f"linefollow_experiments.{FORWARDED[argv[0]]}").main(argv[1:]))
     args = build_parser().parse_args(argv)
     return int(args.func(args))
 

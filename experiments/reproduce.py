@@ -18,12 +18,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from linefollow_agents.manoeuvre import ManoeuvreController
-from linefollow_agents.rollout import TRACE_KEYS, Trajectory, rollout
 
+from linefollow_agents.manoeuvre import ManoeuvreController
+from linefollow_agents.rollout import Trajectory, rollout
 from linefollow_env.env import LineFollowEnv
 from linefollow_env.parameters import RobotParams, default_robot
 from linefollow_env.scenario import Scenario, resolve_scenario
+from linefollow_env.wrappers import TravelLog
 
 from . import paper
 
@@ -65,18 +66,25 @@ Results = dict[tuple[str, str], Run]
 
 
 def run_all(
-    scenarios: dict[str, Scenario], robot: RobotParams | None = None, progress: bool = True
+    scenarios: dict[str, Scenario],
+    robot: RobotParams | None = None,
+    progress: bool = True,
+    log_dir: Path | None = None,
 ) -> Results:
-    """Run both modes on every scenario (keys are the paper's route names)."""
+    """Run both modes on every scenario (keys are the paper's route names); with ``log_dir``,
+    keep each run's travel log there (``<route>_<mode>_0000.csv``)."""
     robot = robot or default_robot()
     jobs = [(route, mode) for route in scenarios for mode in paper.MODES]
     results: Results = {}
     bar = _progress(len(jobs), progress)
     for route, mode in jobs:
         bar.set_description(f"{route} {paper.MODE_LABELS[mode]}")
-        env = LineFollowEnv(route=scenarios[route], action_mode=mode, robot=robot)
+        env: Any = LineFollowEnv(route=scenarios[route], action_mode=mode, robot=robot)
         controller = ManoeuvreController(env.levels)
+        if log_dir is not None:
+            env = TravelLog(env, log_dir, prefix=f"{route}_{mode}", file_format="csv")
         results[route, mode] = Run(route, mode, rollout(env, controller, seed=0))
+        env.close()
         bar.update(1)
     bar.close()
     return results
@@ -248,26 +256,6 @@ def format_claims(claims: list[Claim]) -> str:
 
 
 # ---------------------------------------------------------------------- files
-def write_logs(results: Results, out_dir: Path, robot: RobotParams, scenarios: dict[str, Scenario]) -> None:
-    """One CSV travel log per run, its scenario and parameters in '#' header lines."""
-    logs = out_dir / "logs"
-    logs.mkdir(parents=True, exist_ok=True)
-    for (route, mode), run in results.items():
-        trace = run.trajectory.trace
-        path = logs / f"{route}_{mode}.csv"
-        with path.open("w", newline="") as handle:
-            handle.write(f"# scenario: {scenarios[route].source}\n# action_mode: {mode}\n# seed: 0\n")
-            handle.write(f"# robot: {json.dumps(robot.to_dict())}\n")
-            writer = csv.writer(handle)
-            writer.writerow(["t", *TRACE_KEYS])
-            for step in range(len(trace["x"])):
-                writer.writerow([f"{step * 0.02:.2f}", *(_fmt(trace[key][step]) for key in TRACE_KEYS)])
-
-
-def _fmt(value: Any) -> str:
-    return str(int(value)) if isinstance(value, (np.integer, int, np.bool_, bool)) else repr(float(value))
-
-
 def write_results(
     results: Results, rows: list[dict[str, Any]], claims: list[Claim], out_dir: Path, meta: dict[str, Any]
 ) -> None:
@@ -305,12 +293,11 @@ def reproduce(
     robot = robot or default_robot()
     routes = routes or {name: name for name in paper.ROUTES}
     scenarios = {name: resolve_scenario(spec) for name, spec in routes.items()}
-    results = run_all(scenarios, robot, progress)
+    results = run_all(scenarios, robot, progress, log_dir=out_dir / "logs")
     rows = table_rows(results)
     claims = check_claims(results)
     meta = {"robot": robot.to_dict(), "routes": {k: s.source for k, s in scenarios.items()}}
     write_results(results, rows, claims, out_dir, meta)
-    write_logs(results, out_dir, robot, scenarios)
     figure_paths: list[Path] = []
     if figures:
         from .figures import make_figures

@@ -1,0 +1,138 @@
+"""The native vector env, held step for step to a SyncVectorEnv of single envs.
+
+In the style of Gymnasium's ``test_cartpole_vector_equiv``: observations, rewards,
+terminations, truncations and infos (with their masks, ``final_obs`` and ``final_info``) must be
+bit-identical, in both autoreset modes, with per-env routes and episodes short enough that every
+env ends and restarts several times.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+import linefollow_env
+from linefollow_env import LineFollowEnv, LineFollowVectorEnv
+from linefollow_env.parameters import EpisodeParams
+
+#: Episodes of ~0.7-2 s so the 400 steps below see many ends and resets.
+SHORT = EpisodeParams(time_limit_factor=0.01, time_limit_margin_s=0.5, line_lost_timeout_s=0.4)
+ROUTES = ["route1", "route3", "route4"]
+
+
+def assert_same(a, b, path=""):
+    if isinstance(a, dict):
+        assert set(a) == set(b), (path, sorted(set(a) ^ set(b)))
+        for key in a:
+            assert_same(a[key], b[key], f"{path}/{key}")
+    elif isinstance(a, np.ndarray) and a.dtype == object:
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            assert_same(x, y, f"{path}[{i}]")
+    else:
+        assert np.asarray(a).dtype == np.asarray(b).dtype, (path, np.asarray(a).dtype, np.asarray(b).dtype)
+        np.testing.assert_equal(np.asarray(a), np.asarray(b), err_msg=path)
+
+
+def random_actions(rng, action_mode, n):
+    if action_mode == "pwm":
+        return rng.uniform(-1.0, 1.0, size=(n, 2)).astype(np.float32)
+    return rng.integers(0, 11 if action_mode == "manoeuvre5" else 7, size=n)
+
+
+@pytest.mark.parametrize("autoreset_mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+@pytest.mark.parametrize(
+    ("action_mode", "observation_mode"), [("manoeuvre5", "reading"), ("pwm", "reading+speeds"), ("manoeuvre3", "index")]
+)
+def test_vector_env_equals_sync_vector_env(autoreset_mode, action_mode, observation_mode):
+    kwargs = {"action_mode": action_mode, "observation_mode": observation_mode, "episode": SHORT}
+    vec = LineFollowVectorEnv(len(ROUTES), route=ROUTES, autoreset_mode=autoreset_mode, **kwargs)
+    sync = SyncVectorEnv(
+        [lambda r=r: LineFollowEnv(route=r, **kwargs) for r in ROUTES], autoreset_mode=autoreset_mode
+    )
+    for a, b in zip(vec.reset(seed=11), sync.reset(seed=11), strict=True):
+        assert_same(a, b, "reset")
+    rng = np.random.default_rng(0)
+    ends = 0
+    for step in range(400):
+        actions = random_actions(rng, action_mode, len(ROUTES))
+        ours, theirs = vec.step(actions), sync.step(actions)
+        for name, a, b in zip(("obs", "reward", "terminated", "truncated", "info"), ours, theirs, strict=True):
+            assert_same(a, b, f"step {step} {name}")
+        ends += int(np.sum(ours[2] | ours[3]))
+    assert ends >= 2 * len(ROUTES), "episodes too long to exercise the autoreset"
+
+
+def test_make_vec_builds_the_native_vector_env():
+    env = gym.make_vec("LineFollowManoeuvre5-v0", num_envs=4, vectorization_mode="vector_entry_point", route="route2")
+    assert isinstance(env.unwrapped, LineFollowVectorEnv)
+    assert env.unwrapped.max_episode_steps == linefollow_env.MAX_EPISODE_STEPS
+    observations, infos = env.reset(seed=0)
+    assert observations.shape == (4, 8) and observations.dtype == np.int8
+    np.testing.assert_array_equal(observations, np.tile([0, 0, 0, 1, 1, 0, 0, 0], (4, 1)))
+    assert infos["_x"].all() and infos["reading"].tolist() == [0b00011000] * 4
+    observations, rewards, terminated, truncated, infos = env.step(np.full(4, 5))
+    assert rewards.shape == (4,) and not terminated.any() and not truncated.any()
+
+
+def test_max_episode_steps_truncates_like_time_limit():
+    vec = LineFollowVectorEnv(2, route="route1", max_episode_steps=3, autoreset_mode="SameStep")
+    single = gym.wrappers.TimeLimit(LineFollowEnv(route="route1"), max_episode_steps=3)
+    vec.reset(seed=0)
+    single.reset(seed=0)
+    for _ in range(3):
+        *_, truncated, infos = vec.step(np.array([5, 5]))
+        *_, single_truncated, _ = single.step(5)
+    assert truncated.all() and single_truncated
+    assert "is_success" not in infos["final_info"], "a time-limit end is not the env's own end"
+
+
+def test_reset_mask_resets_only_the_masked_envs():
+    vec = LineFollowVectorEnv(3, route="route1")
+    vec.reset(seed=0)
+    for _ in range(20):
+        vec.step(np.array([5, 8, 2]))
+    moved = vec.sim.progress_m.copy()
+    _, infos = vec.reset(options={"reset_mask": np.array([False, True, False])})
+    assert infos["_x"].tolist() == [False, True, False]
+    assert vec.sim.progress_m[0] == moved[0] and vec.sim.progress_m[2] == moved[2]
+    assert vec.sim.steps.tolist() == [20, 0, 20]
+    with pytest.raises(ValueError, match="reset_mask"):
+        vec.reset(options={"reset_mask": np.array([1, 0, 0])})
+
+
+@pytest.mark.parametrize(
+    ("action_mode", "actions", "message"),
+    [
+        ("manoeuvre5", np.array([5, 11]), "outside Discrete\\(11\\)"),
+        ("manoeuvre5", np.array([5.0, 1.0]), "integers"),
+        ("pwm", np.array([[0.5, 0.5], [np.nan, 0.1]]), "NaN"),
+        ("pwm", np.array([[0.5, 1.5], [0.1, 0.1]]), "outside the duty range"),
+        ("pwm", np.array([0.5, 0.5]), "shape"),
+    ],
+)
+def test_invalid_batched_actions_raise(action_mode, actions, message):
+    vec = LineFollowVectorEnv(2, route="route1", action_mode=action_mode)
+    vec.reset(seed=0)
+    with pytest.raises(ValueError, match=message):
+        vec.step(actions)
+
+
+def test_per_env_routes_and_route_count_check():
+    vec = LineFollowVectorEnv(2, route=["route1", "route4"])
+    _, infos = vec.reset(seed=0)
+    assert infos["route_length"].tolist() == pytest.approx([60.0, 50.0 + 20.0 * np.pi])
+    with pytest.raises(ValueError, match="routes for num_envs"):
+        LineFollowVectorEnv(3, route=["route1", "route4"])
+
+
+def test_render_returns_one_frame_per_env(monkeypatch):
+    pytest.importorskip("pygame")
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    vec = LineFollowVectorEnv(3, route=ROUTES, render_mode="rgb_array")
+    vec.reset(seed=0)
+    frames = vec.render()
+    assert len(frames) == 3 and all(frame.shape == (480, 640, 3) for frame in frames)
+    assert not np.array_equal(frames[0], frames[1]), "different routes must look different"

@@ -1,0 +1,110 @@
+"""Travel logs, observation options, frame stacking, pickling mid-episode, domain randomisation."""
+
+from __future__ import annotations
+
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+import linefollow_env  # noqa: F401
+from linefollow_agents.manoeuvre import ManoeuvreController
+from linefollow_env import LineFollowEnv
+from linefollow_env.parameters import ParameterError
+from linefollow_env.wrappers import TravelLog, read_travel_log
+
+
+def drive(env, steps, controller=None, observation=None):
+    controller = controller or ManoeuvreController(5)
+    infos = []
+    for _ in range(steps):
+        observation, _, terminated, truncated, info = env.step(controller.act(observation))
+        infos.append(info)
+        if terminated or truncated:
+            break
+    return observation, infos
+
+
+@pytest.mark.parametrize("file_format", ["csv", "parquet"])
+def test_travel_log_writes_one_file_per_episode_with_its_metadata(tmp_path, file_format):
+    if file_format == "parquet":
+        pytest.importorskip("pyarrow")
+    env = TravelLog(gym.make("LineFollow-v0", route="route1", max_episode_steps=50), tmp_path, file_format=file_format)
+    for seed in (3, 4):
+        observation, _ = env.reset(seed=seed)
+        _, infos = drive(env, 100, observation=observation)
+    env.close()
+    assert [p.suffix for p in env.paths] == [f".{file_format}"] * 2
+    meta, columns = read_travel_log(env.paths[1])
+    assert meta["seed"] == 4 and meta["route"] == "route1" and meta["action_mode"] == "manoeuvre5"
+    assert meta["robot"]["track_width_m"] == env.unwrapped.robot.track_width_m
+    assert len(columns["x"]) == 51  # the reset row and 50 steps
+    assert float(columns["x"][-1]) == pytest.approx(infos[-1]["x"], abs=1e-12)
+    assert int(columns["reading"][-1]) == infos[-1]["reading"]
+
+
+def test_observation_index_and_dict_modes():
+    index_env = LineFollowEnv(route="route1", observation_mode="index")
+    observation, _ = index_env.reset(seed=0)
+    assert index_env.observation_space == spaces.Discrete(256) and observation == 0b00011000
+    dict_env = LineFollowEnv(route="route1", observation_mode="reading+speeds")
+    observation, info = dict_env.reset(seed=0)
+    assert set(observation) == {"reading", "wheel_speeds"}
+    np.testing.assert_array_equal(observation["reading"], [0, 0, 0, 1, 1, 0, 0, 0])
+    np.testing.assert_allclose(observation["wheel_speeds"], [info["v_left"], info["v_right"]], rtol=1e-6)
+    assert dict_env.observation_space.contains(observation)
+    with pytest.raises(ValueError, match="observation_mode='pixels'"):
+        LineFollowEnv(observation_mode="pixels")
+
+
+def test_frame_stacking_with_gymnasiums_wrapper():
+    env = gym.wrappers.FrameStackObservation(gym.make("LineFollow-v0", route="route1"), stack_size=4)
+    observation, _ = env.reset(seed=0)
+    assert observation.shape == (4, 8)
+    observation, *_ = env.step(5)
+    assert env.observation_space.contains(observation)
+
+
+def test_env_pickles_mid_episode_and_continues_identically():
+    env = LineFollowEnv(route="route3", action_mode="manoeuvre5")
+    observation, _ = env.reset(seed=0)
+    controller = ManoeuvreController(5)
+    observation, _ = drive(env, 500, controller, observation)
+    clone = pickle.loads(pickle.dumps(env))
+    twin = pickle.loads(pickle.dumps(controller))
+    _, original = drive(env, 300, controller, observation)
+    _, copied = drive(clone, 300, twin, observation)
+    assert original == copied
+
+
+def test_randomization_is_off_by_default_and_seeded_when_on():
+    nominal = LineFollowEnv(route="route1")
+    _, base_info = nominal.reset(seed=0)
+    spread = {"motor_gain_spread": 0.1, "threshold_drift": 0.05, "start_lateral_m": 0.05, "sensor_noise_std_max": 0.02}
+    a, b = LineFollowEnv(route="route1", randomize=spread), LineFollowEnv(route="route1", randomize=spread)
+    _, info_a = a.reset(seed=7)
+    _, info_b = b.reset(seed=7)
+    assert info_a == info_b and info_a["x"] != base_info["x"]
+    np.testing.assert_array_equal(a.sim.wheel_gain_scale, b.sim.wheel_gain_scale)
+    assert not np.allclose(a.sim.wheel_gain_scale, 1.0)
+    assert np.all(np.abs(a.sim.wheel_gain_scale - 1.0) <= 0.1)
+    _, info_c = a.reset(seed=8)
+    assert info_c["x"] != info_a["x"]
+    np.testing.assert_array_equal(nominal.sim.wheel_gain_scale, [[1.0, 1.0]])
+
+
+@pytest.mark.parametrize(
+    ("randomize", "message"),
+    [
+        ({"ambient_light": 0.3}, "outside brightness"),
+        ({"threshold_drift": 0.4}, "could not tell"),
+        ({"motor_gain_spread": 1.5}, "motor_gain_spread"),
+        ({"start_lateral_m": -0.1}, "start_lateral_m"),
+        ({"wind": 1.0}, "unknown randomize"),
+    ],
+)
+def test_invalid_randomization_is_rejected(randomize, message):
+    with pytest.raises(ParameterError, match=message):
+        LineFollowEnv(randomize=randomize)
