@@ -6,8 +6,8 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from linefollow_agents.manoeuvre import ManoeuvreController, batch_actions, level_table, steering_level
 
+from linefollow_agents.manoeuvre import ManoeuvreController, batch_actions, level_table, steering_level
 from linefollow_env import ManoeuvreTable
 from linefollow_env.manoeuvres import level_name, manoeuvre_duties
 

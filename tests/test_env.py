@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 from gymnasium.utils.env_checker import check_env
+
 from linefollow_agents.manoeuvre import ManoeuvreController
 from linefollow_agents.rollout import rollout
-
 from linefollow_env import PAPER_ROUTES
 
 INFO_KEYS = {
