@@ -50,10 +50,19 @@ class LineFollowEnv(gym.Env):
 
     ## Observation Space
 
-    ``MultiBinary(8)`` (int8): the IR reading, sensor 0 (leftmost) first = the most significant
-    bit of the paper's notation. ``[0,0,0,1,1,0,0,0]`` is centred; ``[0,...,0,1]`` means the
-    line is under the rightmost sensor (the robot is far left of it). Any of the 256 patterns can
-    occur (large heading errors, corners). Each step returns a new array.
+    Chosen by ``observation_mode``; the default is the paper's 8-bit reading. Every step returns
+    new arrays, never views of the simulator's state.
+
+    | observation_mode | space                                   | what it is                       |
+    |------------------|-----------------------------------------|----------------------------------|
+    | "reading"        | ``MultiBinary(8)`` (int8)               | IR bits, sensor 0 (left) = MSB   |
+    | "index"          | ``Discrete(256)``                       | the reading as one integer       |
+    | "reading+speeds" | ``Dict(reading, wheel_speeds=Box(2,))`` | plus wheel speeds (m/s): encoders |
+
+    ``[0,0,0,1,1,0,0,0]`` is centred; ``[0,...,0,1]`` means the line is under the rightmost
+    sensor (the robot is far left of it). Any of the 256 patterns can occur (large heading
+    errors, corners). The reading alone hides the heading; stack frames with Gymnasium's
+    ``FrameStackObservation`` to give a policy the history.
 
     ## Rewards
 
@@ -67,28 +76,51 @@ class LineFollowEnv(gym.Env):
     line at the start and the robot is turned by the route's heading offset about the array's
     centre, wheels already at cruise speed. ``reset(options=...)`` overrides ``progress`` (m),
     ``lateral_offset`` (m, left positive) and ``heading_offset`` (rad, CCW positive).
-    The dynamics are deterministic; the seed feeds ``self.np_random`` for future randomisation.
+    The dynamics are deterministic: the seed matters only with ``randomize`` (domain
+    randomisation: wheel gain spread, sensor noise and threshold drift, ambient light, line
+    brightness, start offsets, drawn from ``self.np_random`` at each reset).
 
     ## Episode End
 
     Terminated when the axle midpoint reaches the route's end (``info["is_success"]`` True), or
     leaves the route: ``|e_y| > 1 m`` or the line unseen for more than 3 s. Truncated after
-    ``3 x`` the route's length at cruise speed plus 10 s of simulated time.
+    ``3 x`` the route's length at cruise speed plus 10 s of simulated time (and by the
+    registry's ``TimeLimit`` of 30 000 steps, 600 s).
 
     ## Arguments
 
     ``gym.make("linefollow_env:LineFollow-v0", route="route1", action_mode="manoeuvre5",
-    robot=None, episode=None)``: ``route`` is ``"route1"`` .. ``"route4"``, a path to a scenario
-    XML file or a :class:`~linefollow_env.scenario.Scenario`; ``robot`` a
-    :class:`~linefollow_env.parameters.RobotParams` (default: the calibrated robot).
+    observation_mode="reading", robot=None, episode=None, randomize=None, render_mode=None,
+    view="top")``:
+
+    * ``route``: ``"route1"`` .. ``"route4"``, a path to a scenario XML file, or a
+      :class:`~linefollow_env.scenario.Scenario`.
+    * ``action_mode``, ``observation_mode``: see above.
+    * ``robot``: a :class:`~linefollow_env.parameters.RobotParams` (default: the calibrated robot).
+    * ``episode``: :class:`~linefollow_env.parameters.EpisodeParams` (reward weights, end rules).
+    * ``randomize``: ``None`` or a dict / :class:`~linefollow_env.randomization.DomainRandomization`.
+    * ``render_mode``: ``"rgb_array"`` (headless frames) or ``"human"`` (a window at 50 fps);
+      ``view``: ``"top"`` (the observer's top view) or ``"driver"`` (turns with the robot).
+      Both need the ``[render]`` extra (pygame-ce).
+
+    Registered ids: ``LineFollow-v0`` and ``LineFollowManoeuvre3-v0``, ``LineFollowManoeuvre5-v0``,
+    ``LineFollowPWM-v0`` (the action mode fixed).
 
     ## Info
 
     Every step: ``x, y, theta`` (m, m, rad), ``v_left, v_right`` (wheel linear speeds, m/s,
-    used in this step's kinematic update), ``omega`` (rad/s), ``lateral_error`` (m),
-    ``heading_error`` (rad), ``progress`` (m), ``distance`` (m travelled), ``reading`` (0-255),
-    ``line_lost``, ``pwm_left, pwm_right``, ``route_length`` (m); at the episode's end also
-    ``is_success`` and ``episode_metrics``.
+    used in this step's kinematic update), ``omega`` (rad/s, CCW positive), ``lateral_error``
+    (m), ``heading_error`` (rad), ``progress`` (m), ``distance`` (m travelled), ``reading``
+    (0-255), ``line_lost``, ``pwm_left, pwm_right``, ``route_length`` (m); at the episode's end
+    also ``is_success`` and ``episode_metrics``.
+
+    ## Vectorized Environment
+
+    ``gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`` builds
+    :class:`~linefollow_env.vector.LineFollowVectorEnv`: all N robots step in one batched call
+    on the same simulator, step-for-step identical to a ``SyncVectorEnv`` of this env, with
+    ``autoreset_mode`` ``NEXT_STEP`` or ``SAME_STEP`` and one route per env if wanted.
+    ``linefollow_agents.sb3.LineFollowSB3VecEnv`` presents it to stable-baselines3.
 
     ## Version History
 
