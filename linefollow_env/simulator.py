@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import accelerated
 from .kinematics import body_rates, integrate_pose
 from .motor import DiscreteMotor, wheel_speeds_rad_s
 from .parameters import (
@@ -33,6 +34,7 @@ from .sensors import detect_line, floor_brightness, pack_reading, sensor_positio
 #: Tolerance (m) on reaching the route's end: projection clamps at the end, so a robot past it
 #: has progress equal to the length up to rounding.
 END_TOLERANCE_M = 1e-9
+BACKENDS = ("auto", "numpy", "numba")
 
 
 @dataclass(frozen=True)
@@ -89,7 +91,14 @@ class BatchSimulator:
         floor: Floor | Sequence[Floor] | None = None,
         episode: EpisodeParams | None = None,
         dt_s: float = TIME_STEP_S,
+        backend: str = "auto",
     ) -> None:
+        if backend not in BACKENDS:
+            raise ValueError(f"backend={backend!r} is invalid: expected one of {list(BACKENDS)}")
+        if backend == "numba" and not accelerated.AVAILABLE:
+            raise ValueError('backend="numba" needs numba: pip install "linefollow-env[fast]"')
+        #: "numba" (the compiled kernel) or "numpy" (the reference path).
+        self.backend = "numba" if backend == "numba" or (backend == "auto" and accelerated.AVAILABLE) else "numpy"
         if not isinstance(num_robots, (int, np.integer)) or num_robots < 1:
             raise ValueError(f"num_robots={num_robots!r} is invalid: expected an integer >= 1")
         n = self.num_robots = int(num_robots)
@@ -147,6 +156,7 @@ class BatchSimulator:
         self.sum_speed_difference_sq = np.zeros(n)
         self.manoeuvre_changes = np.zeros(n, dtype=np.int64)
         self.completed = np.zeros(n, dtype=bool)
+        self._outputs: dict[str, np.ndarray] | None = None
 
     # ------------------------------------------------------------------ routes
     @property
@@ -317,6 +327,8 @@ class BatchSimulator:
 
         Returns the step's per-robot reward and episode-end flags.
         """
+        if self.backend == "numba":
+            return self._step_numba(np.ascontiguousarray(duty, dtype=np.float64))
         previous_progress = self.progress_m.copy()
         changed = np.any(duty != self.duty, axis=1)
         self.duty[:] = duty
@@ -365,6 +377,47 @@ class BatchSimulator:
             "completed": completed,
             "omega": omega,
         }
+
+    def _step_numba(self, duty: np.ndarray) -> dict[str, np.ndarray]:
+        n = self.num_robots
+        if self._outputs is None:
+            self._outputs = {
+                "reward": np.zeros(n),
+                "terminated": np.zeros(n, dtype=bool),
+                "truncated": np.zeros(n, dtype=bool),
+                "off_route": np.zeros(n, dtype=bool),
+                "completed": np.zeros(n, dtype=bool),
+                "omega": np.zeros(n),
+            }
+            self._zero_noise = np.zeros((n, self.robot.sensors.count))
+            self._sensor_lateral = np.asarray(self.robot.sensors.lateral_positions_m)
+            ep = self.episode
+            self._weights = np.array(
+                [ep.progress_weight, ep.lateral_weight, ep.heading_weight, ep.completion_bonus, ep.off_route_penalty]
+            )
+        noise = self._zero_noise
+        if self.noise_std.any():
+            noise = self.rng.standard_normal(noise.shape) * self.noise_std[:, None]
+        motor, bank, out, robot = self.motor, self.bank, self._outputs, self.robot
+        accelerated.step_kernel(
+            duty, self.motor_state, motor.transition, motor.input_gain, motor.wheel_gains_rad_s,
+            self.wheel_gain_scale, motor.dead_band, motor.saturation or -1.0,
+            self.pose, self.wheel_speed_m_s, robot.wheel_radius_m, robot.track_width_m, self.dt_s,
+            bank.kind, bank.s0, bank.length, bank.px, bank.py, bank.h0, bank.tx, bank.ty, bank.cx, bank.cy,
+            bank.radius, bank.turn, bank.phi0, bank.window_lo, bank.window_hi, bank.window_m,
+            self.segment, self.progress_m, self.lateral_error_m, self.heading_error_rad, self.distance_m,
+            self.reading, self.bits, self._sensor_lateral, robot.sensors.offset_m, self.line_width_m,
+            self.line_brightness, self.ground_brightness, self.threshold, robot.sensors.polarity == "bright", noise,
+            self.steps, self.line_lost_steps, self.sum_lateral_sq, self.sum_heading_sq, self.max_abs_lateral_m,
+            self.steps_within_lateral, self.steps_within_heading, self.steps_line_lost,
+            self.sum_speed_difference_sq, self.manoeuvre_changes, self.completed, self.duty,
+            self.route_length_m, self.max_steps_per_robot, END_TOLERANCE_M, self.episode.off_route_lateral_m,
+            self.line_lost_limit_steps, LATERAL_TOLERANCE_M, HEADING_TOLERANCE_RAD, robot.cruise_speed_m_s,
+            self._weights, out["reward"], out["terminated"], out["truncated"], out["off_route"], out["completed"],
+            out["omega"],
+        )
+        # Fresh arrays for the caller: the buffers are overwritten by the next step.
+        return {key: value.copy() for key, value in out.items()}
 
     # ------------------------------------------------------------------ metrics
     def episode_metrics(self, index: int) -> dict[str, float | int | bool]:

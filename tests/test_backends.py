@@ -1,0 +1,78 @@
+"""The optional numba kernel against the numpy reference path: the same trajectories."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from linefollow_agents.manoeuvre import batch_actions, level_table
+from linefollow_env import BatchSimulator, default_robot
+from linefollow_env.manoeuvres import manoeuvre_duties
+from linefollow_env.scenario import resolve_scenario
+from linefollow_env.simulator import Floor
+
+pytest.importorskip("numba")
+
+
+def run(backend, route, steps, levels=5, noise=0.0, pwm_seed=None, robot=None):
+    robot = robot or default_robot()
+    scenario = resolve_scenario(route)
+    sim = BatchSimulator([scenario.route] * 3, robot, 3, [scenario.floor] * 3, backend=backend)
+    assert sim.backend == backend
+    for i in range(3):
+        sim.set_variation(i, gain_scale=(1.0, 1.0 + 0.02 * i), noise_std=noise, floor=Floor())
+    sim.rng = np.random.default_rng(0)
+    sim.reset(np.arange(3), scenario.start)
+    duties = manoeuvre_duties(robot.manoeuvres, levels)
+    table, last = level_table(levels), np.zeros(3, dtype=np.int64)
+    rng = np.random.default_rng(pwm_seed) if pwm_seed is not None else None
+    trace = []
+    for _ in range(steps):
+        if rng is None:
+            duty = duties[batch_actions(sim.reading, last, table, levels)]
+        else:
+            duty = rng.uniform(-1, 1, size=(3, 2))
+        out = sim.step(duty)
+        trace.append((sim.pose.copy(), sim.reading.copy(), out["reward"], out["terminated"], out["truncated"]))
+    return trace, [sim.episode_metrics(i) for i in range(3)]
+
+
+@pytest.mark.parametrize("route", ["route1", "route2", "route3", "route4"])
+def test_numba_kernel_matches_numpy_path(route):
+    reference, reference_metrics = run("numpy", route, 1500)
+    fast, fast_metrics = run("numba", route, 1500)
+    for (pose_a, reading_a, *flags_a), (pose_b, reading_b, *flags_b) in zip(reference, fast, strict=True):
+        np.testing.assert_allclose(pose_b, pose_a, rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(reading_b, reading_a)
+        for a, b in zip(flags_a, flags_b, strict=True):
+            np.testing.assert_allclose(b, a, rtol=1e-9, atol=1e-9)
+    for a, b in zip(reference_metrics, fast_metrics, strict=True):
+        assert a.keys() == b.keys()
+        for key in a:
+            np.testing.assert_allclose(b[key], a[key], rtol=1e-9, atol=1e-12, err_msg=key)
+
+
+def test_numba_kernel_matches_with_noise_and_random_pwm():
+    reference, _ = run("numpy", "route4", 400, noise=0.3, pwm_seed=3)
+    fast, _ = run("numba", "route4", 400, noise=0.3, pwm_seed=3)
+    for (pose_a, reading_a, *_), (pose_b, reading_b, *_) in zip(reference, fast, strict=True):
+        np.testing.assert_allclose(pose_b, pose_a, rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(reading_b, reading_a)
+
+
+def test_numba_kernel_matches_with_dead_band_and_saturation():
+    base = default_robot()
+    motor = dataclasses.replace(base.motor, dead_band=0.08, saturation=0.9, gain_left_scale=0.97)
+    robot = dataclasses.replace(base, motor=motor)
+    reference, _ = run("numpy", "route1", 300, pwm_seed=4, robot=robot)
+    fast, _ = run("numba", "route1", 300, pwm_seed=4, robot=robot)
+    for (pose_a, *_), (pose_b, *_) in zip(reference, fast, strict=True):
+        np.testing.assert_allclose(pose_b, pose_a, rtol=0, atol=1e-9)
+
+
+def test_unknown_backend_is_rejected():
+    scenario = resolve_scenario("route1")
+    with pytest.raises(ValueError, match="backend='gpu'"):
+        BatchSimulator(scenario.route, default_robot(), backend="gpu")
