@@ -30,11 +30,12 @@ def build_parser() -> argparse.ArgumentParser:
     # Listed for --help only: main() hands these to their own modules before parsing.
     sub.add_parser("calibrate", help="fit the robot's free parameters to the paper's tables")
     sub.add_parser("play", help="drive the robot by keyboard (needs the [render] extra)")
+    sub.add_parser("benchmark", help="speed against CartPole and Gymnasium's vector envs (prints a table)")
     return parser
 
 
 #: Subcommands with their own argparse (so their --help is theirs): module under experiments/.
-FORWARDED = {"calibrate": "calibrate", "play": "play"}
+FORWARDED = {"calibrate": "calibrate", "play": "play", "benchmark": "benchmark"}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -173,5 +173,25 @@ def info_arrays(sim: BatchSimulator, omega: np.ndarray) -> dict[str, np.ndarray]
 
 
 def single_info(sim: BatchSimulator, omega: float) -> dict[str, Any]:
-    """The per-step info of robot 0, as Python scalars."""
-    return {key: value[0].item() for key, value in info_arrays(sim, np.array([omega])).items()}
+    """The per-step info of robot 0, as Python scalars (the same values as :func:`info_arrays`)."""
+    x, y, theta = sim.pose[0].tolist()
+    v_left, v_right = sim.wheel_speed_m_s[0].tolist()
+    pwm_left, pwm_right = sim.duty[0].tolist()
+    reading = int(sim.reading[0])
+    return {
+        "x": x,
+        "y": y,
+        "theta": theta,
+        "v_left": v_left,
+        "v_right": v_right,
+        "omega": float(omega),
+        "lateral_error": float(sim.lateral_error_m[0]),
+        "heading_error": float(sim.heading_error_rad[0]),
+        "progress": float(sim.progress_m[0]),
+        "distance": float(sim.distance_m[0]),
+        "reading": reading,
+        "line_lost": reading == 0,
+        "pwm_left": pwm_left,
+        "pwm_right": pwm_right,
+        "route_length": float(sim.route_length_m[0]),
+    }

@@ -92,7 +92,10 @@ class LineFollowVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self._omega = np.zeros(self.num_envs)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
-        self._env_rngs: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(self.num_envs)]
+        # Per-env generators are made on first use (randomisation, random routes): most runs need
+        # none, and a Generator per env would cost more memory than the robot's whole state.
+        self._env_seeds: list[int | None] = [None] * self.num_envs
+        self._env_rngs: dict[int, np.random.Generator] = {}
         self._renderers: list[Any] | None = None
 
     def scenario_of(self, index: int) -> Scenario:
@@ -104,7 +107,9 @@ class LineFollowVectorEnv(VectorEnv):
         for i in indices:
             scenario = self.scenario_of(i)
             start = start_from_options(scenario.start, options, self.sim.route_of(i))
-            starts.append(apply_randomization(self.sim, i, self.randomize, self._env_rngs[i], scenario.floor, start))
+            if self.randomize is not None and self.randomize.enabled:
+                start = apply_randomization(self.sim, i, self.randomize, self.env_rng(i), scenario.floor, start)
+            starts.append(start)
         self.sim.reset(indices, starts)
         self._omega[indices] = 0.0
         self._autoreset[indices] = False
@@ -134,7 +139,8 @@ class LineFollowVectorEnv(VectorEnv):
                 raise ValueError(f"got {len(seeds)} seeds for num_envs={self.num_envs}")
         for i in indices:
             if seeds[i] is not None:
-                self._env_rngs[i] = seeding.np_random(seeds[i])[0]
+                self._env_seeds[i] = seeds[i]
+                self._env_rngs.pop(int(i), None)
         self.sim.rng = self.np_random
         self._reset_envs(indices, options)
         infos = _with_masks(info_arrays(self.sim, self._omega), indices, self.num_envs)
@@ -210,10 +216,12 @@ class LineFollowVectorEnv(VectorEnv):
             self._renderers = None
         super().close(**kwargs)
 
-    @property
-    def np_random_per_env(self) -> list[np.random.Generator]:
-        """Each env's own generator (seeded ``seed + i``), for per-env randomisation."""
-        return self._env_rngs
+    def env_rng(self, index: int) -> np.random.Generator:
+        """Env ``index``'s own generator (seeded ``seed + index``), as a single env's ``np_random``."""
+        index = int(index)
+        if index not in self._env_rngs:
+            self._env_rngs[index] = seeding.np_random(self._env_seeds[index])[0]
+        return self._env_rngs[index]
 
 
 def _take(observations: Any, index: int) -> Any:

@@ -1,0 +1,222 @@
+"""``linefollow benchmark``: speed against Gymnasium's own envs, measured in one process.
+
+Prints a table of medians (with the spread over repetitions) and ratios, and writes it as JSON:
+
+* single-env ``step`` rate through ``gym.make`` for each action mode vs ``CartPole-v1``;
+* ``reset`` time on each paper route;
+* the native vector env's robot-steps/s at N = 1 .. 16384 vs ``CartPoleVectorEnv``;
+* per-step cost on a ~10 km route vs a 50 m route (N = 1024);
+* SB3 PPO training throughput (fps) through our adapter vs ``DummyVecEnv`` of single envs
+  (skipped without the ``[train]`` extra);
+* memory per robot of the vector env at N = 16384 (tracemalloc: every array the env holds).
+
+Each figure: a warm-up, then ``--repeats`` timed repetitions; the median and the min..max spread.
+It is a benchmark, not a test: nothing here asserts a speed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import time
+import tracemalloc
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
+
+import linefollow_env  # noqa: F401  (registers the ids)
+from linefollow_env import LineFollowVectorEnv
+from linefollow_env.route import Arc, Route, Straight
+from linefollow_env.scenario import Scenario
+
+VECTOR_SIZES = (1, 64, 1024, 4096, 16384)
+ROBOT_STEPS_PER_REPEAT = 200_000
+TARGETS = {
+    "single_step_ratio": 0.5,
+    "vector_4096_ratio": 0.6,
+    "reset_ms": 1.0,
+    "long_route_cost_ratio": 1.2,
+    "bytes_per_robot": 1024,
+}
+
+
+def measure(run: Callable[[], float], repeats: int) -> dict[str, float]:
+    """Median, min and max of ``run()`` (a rate or a time) over repeats, after one warm-up."""
+    run()
+    values = [run() for _ in range(repeats)]
+    return {"median": statistics.median(values), "min": min(values), "max": max(values)}
+
+
+def single_step_rate(make: Callable[[], gym.Env], steps: int) -> Callable[[], float]:
+    env = make()
+    rng = np.random.default_rng(0)
+    actions = [env.action_space.sample() for _ in range(256)]
+    env.action_space.seed(int(rng.integers(1 << 31)))
+    env.reset(seed=0)
+
+    def run() -> float:
+        start = time.perf_counter()
+        for k in range(steps):
+            _, _, terminated, truncated, _ = env.step(actions[k & 255])
+            if terminated or truncated:
+                env.reset()
+        return steps / (time.perf_counter() - start)
+
+    return run
+
+
+def vector_rate(env: Any, n: int) -> Callable[[], float]:
+    env.reset(seed=0)
+    actions = np.asarray(env.action_space.sample())
+    steps = max(5, ROBOT_STEPS_PER_REPEAT // n)
+
+    def run() -> float:
+        start = time.perf_counter()
+        for _ in range(steps):
+            env.step(actions)
+        return n * steps / (time.perf_counter() - start)
+
+    return run
+
+
+def long_route(length_m: float) -> Scenario:
+    """A winding route of about ``length_m``: straights and alternating 40 m-radius arcs."""
+    pieces: list[Straight | Arc] = []
+    total, sign = 0.0, 1.0
+    while total < length_m:
+        pieces += [Straight(20.0), Arc(40.0, sign * math.radians(30))]
+        total += 20.0 + 40.0 * math.radians(30)
+        sign = -sign
+    route = Route(pieces, (0.0, 0.0), math.pi / 2, name=f"winding_{length_m:.0f}m")
+    return Scenario(route.name, route)
+
+
+def memory_per_robot(n: int) -> float:
+    tracemalloc.start()
+    before = tracemalloc.get_traced_memory()[0]
+    env = LineFollowVectorEnv(n, route="route3")
+    env.reset(seed=0)
+    env.step(np.full(n, 5))
+    used = tracemalloc.get_traced_memory()[0] - before
+    tracemalloc.stop()
+    del env
+    return used / n
+
+
+def sb3_fps(repeats: int) -> dict[str, Any] | None:
+    try:
+        from stable_baselines3 import PPO
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        from linefollow_agents.sb3 import LineFollowSB3VecEnv
+    except ImportError:
+        return None
+    n, timesteps = 16, 16 * 256
+
+    def train(make_env: Callable[[], Any]) -> Callable[[], float]:
+        def run() -> float:
+            model = PPO("MlpPolicy", make_env(), n_steps=256, batch_size=1024, n_epochs=1, seed=0, device="cpu")
+            start = time.perf_counter()
+            model.learn(total_timesteps=timesteps)
+            return timesteps / (time.perf_counter() - start)
+
+        return run
+
+    ours = measure(train(lambda: LineFollowSB3VecEnv(n, route="route1", action_mode="pwm")), repeats)
+    dummy = measure(
+        train(lambda: DummyVecEnv([lambda: gym.make("LineFollowPWM-v0", route="route1") for _ in range(n)])), repeats
+    )
+    return {"num_envs": n, "ours_fps": ours, "dummy_fps": dummy, "ratio": ours["median"] / dummy["median"]}
+
+
+def run_benchmark(repeats: int = 5, quick: bool = False) -> dict[str, Any]:
+    steps = 2_000 if quick else 20_000
+    sizes = VECTOR_SIZES[:3] if quick else VECTOR_SIZES
+    results: dict[str, Any] = {"repeats": repeats}
+    cartpole = measure(single_step_rate(lambda: gym.make("CartPole-v1"), steps), repeats)
+    results["single"] = {"CartPole-v1": cartpole}
+    for env_id in ("LineFollowManoeuvre3-v0", "LineFollowManoeuvre5-v0", "LineFollowPWM-v0"):
+        rate = measure(single_step_rate(lambda env_id=env_id: gym.make(env_id, route="route1"), steps), repeats)
+        results["single"][env_id] = {**rate, "ratio": rate["median"] / cartpole["median"]}
+
+    results["reset_ms"] = {}
+    for route in ("route1", "route2", "route3", "route4"):
+        env = gym.make("LineFollow-v0", route=route)
+
+        def reset_time(env: gym.Env = env) -> float:
+            start = time.perf_counter()
+            for _ in range(200):
+                env.reset()
+            return (time.perf_counter() - start) / 200 * 1e3
+
+        results["reset_ms"][route] = measure(reset_time, repeats)
+
+    results["vector"] = {}
+    for n in sizes:
+        ours = measure(vector_rate(LineFollowVectorEnv(n, route="route3"), n), repeats)
+        theirs = measure(vector_rate(CartPoleVectorEnv(n), n), repeats)
+        results["vector"][n] = {"ours": ours, "CartPoleVectorEnv": theirs, "ratio": ours["median"] / theirs["median"]}
+
+    long, short = long_route(10_000.0), long_route(50.0)
+    cost = {}
+    for name, scenario in (("10km", long), ("50m", short)):
+        rate = measure(vector_rate(LineFollowVectorEnv(1024, route=scenario), 1024), repeats)
+        cost[name] = {"route_length_m": scenario.route.total_length_m, "robot_steps_per_s": rate}
+    cost["cost_ratio"] = cost["50m"]["robot_steps_per_s"]["median"] / cost["10km"]["robot_steps_per_s"]["median"]
+    results["route_length"] = cost
+    results["bytes_per_robot_16384"] = memory_per_robot(1024 if quick else 16384)
+    results["sb3"] = None if quick else sb3_fps(max(1, repeats // 2))
+    return results
+
+
+def format_results(results: dict[str, Any]) -> str:
+    def spread(m: dict[str, float], fmt: str = "{:,.0f}") -> str:
+        return f"{fmt.format(m['median'])} ({fmt.format(m['min'])}..{fmt.format(m['max'])})"
+
+    lines = ["single env, steps/s through gym.make (median (min..max)):"]
+    for name, value in results["single"].items():
+        ratio = f"   ratio {value['ratio']:.2f} (target >= {TARGETS['single_step_ratio']})" if "ratio" in value else ""
+        lines.append(f"  {name:<26}{spread(value):>34}{ratio}")
+    lines.append("reset, ms per call:")
+    for route, value in results["reset_ms"].items():
+        lines.append(f"  {route:<26}{spread(value, '{:.3f}'):>34}   (target <= {TARGETS['reset_ms']} ms)")
+    lines.append("vector env, robot-steps/s, ours vs CartPoleVectorEnv:")
+    for n, value in results["vector"].items():
+        lines.append(f"  N={n:<6} ours {spread(value['ours']):>32}   CartPole {spread(value['CartPoleVectorEnv']):>34}"
+                     f"   ratio {value['ratio']:.3f}")
+    cost = results["route_length"]
+    lines.append(
+        f"route length: 50 m {cost['50m']['robot_steps_per_s']['median']:,.0f} vs "
+        f"{cost['10km']['route_length_m'] / 1000:.1f} km {cost['10km']['robot_steps_per_s']['median']:,.0f} "
+        f"robot-steps/s: cost ratio {cost['cost_ratio']:.3f} (target <= {TARGETS['long_route_cost_ratio']})"
+    )
+    lines.append(f"memory per robot: {results['bytes_per_robot_16384']:.0f} bytes (target <= "
+                 f"{TARGETS['bytes_per_robot']})")
+    if results.get("sb3"):
+        sb3 = results["sb3"]
+        lines.append(f"SB3 PPO fps, {sb3['num_envs']} envs: adapter {spread(sb3['ours_fps'])} vs DummyVecEnv "
+                     f"{spread(sb3['dummy_fps'])}: ratio {sb3['ratio']:.2f}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="linefollow benchmark", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeats", type=int, default=5, help="timed repetitions per figure (default 5)")
+    parser.add_argument("--quick", action="store_true", help="fewer steps and sizes (a smoke run)")
+    parser.add_argument("--out", default="results/benchmark.json", help="JSON output (default results/benchmark.json)")
+    args = parser.parse_args(argv)
+    results = run_benchmark(args.repeats, args.quick)
+    text = format_results(results)
+    print(text)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(results, indent=2, default=str))
+    print(f"wrote {out}")
+    return 0
