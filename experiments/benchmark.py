@@ -98,6 +98,13 @@ def long_route(length_m: float) -> Scenario:
 
 
 def memory_per_robot(n: int) -> float:
+    """Bytes held per robot by a vector env of ``n`` robots after a reset and a step.
+
+    A small env is built and stepped first, so imports and the numba compilation (one-off,
+    not per robot) are not counted."""
+    warm = LineFollowVectorEnv(2, route="route3")
+    warm.reset(seed=0)
+    warm.step(np.full(2, 5))
     tracemalloc.start()
     before = tracemalloc.get_traced_memory()[0]
     env = LineFollowVectorEnv(n, route="route3")
