@@ -7,6 +7,7 @@ infos, lives here once, so the two cannot drift apart.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -53,6 +54,8 @@ class ActionDecoder:
         self.levels = ACTION_MODES[action_mode]
         if self.levels:
             self.duties = manoeuvre_duties(robot.manoeuvres, self.levels)
+            # One (1, 2) row per action, so a single env's step needs no array building.
+            self._rows = [self.duties[k : k + 1].copy() for k in range(len(self.duties))]
             self.space: spaces.Space = spaces.Discrete(2 * self.levels + 1)
         else:
             self.space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
@@ -67,13 +70,23 @@ class ActionDecoder:
                     f"action {action!r} is invalid for action_mode={self.action_mode!r}: expected an integer in "
                     f"[0, {self.space.n - 1}]"
                 )
-            return self.decode_batch(np.array([action], dtype=np.int64))
+            if not 0 <= action < self.space.n:
+                raise ValueError(
+                    f"action {action} is outside Discrete({self.space.n}) of action_mode={self.action_mode!r}"
+                )
+            return self._rows[action]
         duty = np.asarray(action, dtype=np.float64)
         if duty.shape != (2,):
             raise ValueError(
                 f"action {action!r} is invalid: expected (left, right) duties of shape (2,), got shape {duty.shape}"
             )
-        return self.decode_batch(duty[None, :])
+        left, right = duty.tolist()
+        # Plain-float checks: a single env's step is too short for array-wide ones.
+        if not (math.isfinite(left) and math.isfinite(right)):
+            raise ValueError(f"action {duty!r} (env 0) is invalid: duties must be finite (got NaN or inf)")
+        if abs(left) > 1.0 or abs(right) > 1.0:
+            raise ValueError(f"action {duty!r} (env 0) is outside the duty range [-1, 1] of action_mode='pwm'")
+        return duty.reshape(1, 2)
 
     def decode_batch(self, actions: Any) -> np.ndarray:
         """Duties ``(N, 2)`` of a batch of N actions (N indices, or N x 2 duties)."""

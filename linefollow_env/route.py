@@ -20,6 +20,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .state import SEGMENT_FLOATS, SEGMENT_INTS
+
 LINE = 0
 ARC = 1
 TWO_PI = 2.0 * math.pi
@@ -347,6 +349,7 @@ class RouteBank(SegmentTable):
         self.window_lo = np.zeros(size, dtype=np.int64)
         self.window_hi = np.zeros(size, dtype=np.int64)
         self.routes: list[Route] = list(routes)
+        self._packed: tuple[np.ndarray, np.ndarray] | None = None
         self._set_window_size(1)
         for slot, route in enumerate(routes):
             self.assign(slot, route)
@@ -376,5 +379,15 @@ class RouteBank(SegmentTable):
         self.window_lo[start:stop] = route.window_lo + start
         self.window_hi[start:stop] = route.window_hi + start
         self.routes[slot] = route
+        self._packed = None
         if route.window_size > self.window_size:
             self._set_window_size(route.window_size)
+
+    def packed(self) -> tuple[np.ndarray, np.ndarray]:
+        """The segments as two matrices, float ``(M, 12)`` and int ``(M, 3)`` (columns as in
+        ``state.SEGMENT_FLOATS``/``SEGMENT_INTS``), for the numba kernel; rebuilt after :meth:`assign`."""
+        if self._packed is None:
+            floats = np.stack([getattr(self, name).astype(float) for name in SEGMENT_FLOATS], axis=1)
+            ints = np.stack([getattr(self, name).astype(np.int64) for name in SEGMENT_INTS], axis=1)
+            self._packed = (np.ascontiguousarray(floats), np.ascontiguousarray(ints))
+        return self._packed

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import accelerated
+from . import accelerated, state
 from .kinematics import body_rates, integrate_pose
 from .motor import DiscreteMotor, wheel_speeds_rad_s
 from .parameters import (
@@ -119,44 +119,72 @@ class BatchSimulator:
         for item in set(self.floors):
             self._check_floor(item)
         self.line_lost_limit_steps = round(self.episode.line_lost_timeout_s / self.dt_s)
-        self.route_length_m = np.zeros(n)
-        self.line_width_m = np.zeros(n)
-        self.line_brightness = np.zeros(n)
-        self.ground_brightness = np.zeros(n)
-        self.max_steps_per_robot = np.zeros(n, dtype=np.int64)
+        # All per-robot scalars live in two arrays (see state.py); the attributes are column views.
+        self.float_state = np.zeros((n, len(state.FLOATS)))
+        self.int_state = np.zeros((n, len(state.INTS)), dtype=np.int64)
+        self._bind_views()
+        self.motor_state = np.zeros((n, 2, 3))
+        self.bits = np.zeros((n, robot.sensors.count), dtype=bool)
+        self.wheel_gain_scale[:] = 1.0
+        self.threshold[:] = robot.sensors.threshold
+        self.noise_std[:] = robot.sensors.noise_std
         for index in range(n):
             self._set_route_properties(index)
-        # Per-robot variations of the nominal robot (domain randomisation; nominal by default).
-        self.wheel_gain_scale = np.ones((n, 2))
-        self.threshold = np.full(n, robot.sensors.threshold)
-        self.noise_std = np.full(n, robot.sensors.noise_std)
         #: Draws sensor noise; the envs seed it from their own seeded generators.
         self.rng = np.random.default_rng(0)
-        self.pose = np.zeros((n, 3))
-        self.start_xy = np.zeros((n, 2))
-        self.motor_state = np.zeros((n, 2, 3))
-        self.wheel_speed_m_s = np.zeros((n, 2))
-        self.duty = np.zeros((n, 2))
-        self.segment = np.zeros(n, dtype=np.int64)
-        self.progress_m = np.zeros(n)
-        self.lateral_error_m = np.zeros(n)
-        self.heading_error_rad = np.zeros(n)
-        self.distance_m = np.zeros(n)
-        self.reading = np.zeros(n, dtype=np.int64)
-        self.bits = np.zeros((n, robot.sensors.count), dtype=bool)
-        self.steps = np.zeros(n, dtype=np.int64)
-        self.line_lost_steps = np.zeros(n, dtype=np.int64)
+        self._kernel_buffers: tuple[np.ndarray, ...] | None = None
+
+    #: Attributes that are views of ``float_state``/``int_state`` (rebuilt on unpickling).
+    _VIEW_ATTRIBUTES = (
+        "pose", "wheel_speed_m_s", "duty", "progress_m", "lateral_error_m", "heading_error_rad", "distance_m",
+        "route_length_m", "line_width_m", "line_brightness", "ground_brightness", "threshold", "noise_std",
+        "wheel_gain_scale", "start_xy", "sum_lateral_sq", "sum_heading_sq", "max_abs_lateral_m",
+        "sum_speed_difference_sq", "segment", "reading", "steps", "line_lost_steps", "steps_within_lateral",
+        "steps_within_heading", "steps_line_lost", "manoeuvre_changes", "max_steps_per_robot", "completed",
+    )  # fmt: skip
+
+    def _bind_views(self) -> None:
+        """Name the columns of the packed state (see state.py)."""
+        column, integer = self.float_state, self.int_state
+        self.pose = column[:, state.X : state.THETA + 1]
+        self.wheel_speed_m_s = column[:, state.V_LEFT : state.V_RIGHT + 1]
+        self.duty = column[:, state.DUTY_LEFT : state.DUTY_RIGHT + 1]
+        self.progress_m = column[:, state.PROGRESS]
+        self.lateral_error_m = column[:, state.LATERAL]
+        self.heading_error_rad = column[:, state.HEADING]
+        self.distance_m = column[:, state.DISTANCE]
+        self.route_length_m = column[:, state.ROUTE_LENGTH]
+        self.line_width_m = column[:, state.LINE_WIDTH]
+        self.line_brightness = column[:, state.LINE_BRIGHTNESS]
+        self.ground_brightness = column[:, state.GROUND_BRIGHTNESS]
+        # Per-robot variations of the nominal robot (domain randomisation; nominal by default).
+        self.threshold = column[:, state.THRESHOLD]
+        self.noise_std = column[:, state.NOISE_STD]
+        self.wheel_gain_scale = column[:, state.GAIN_LEFT : state.GAIN_RIGHT + 1]
+        self.start_xy = column[:, state.START_X : state.START_Y + 1]
         # Running episode metrics.
-        self.sum_lateral_sq = np.zeros(n)
-        self.sum_heading_sq = np.zeros(n)
-        self.max_abs_lateral_m = np.zeros(n)
-        self.steps_within_lateral = np.zeros(n, dtype=np.int64)
-        self.steps_within_heading = np.zeros(n, dtype=np.int64)
-        self.steps_line_lost = np.zeros(n, dtype=np.int64)
-        self.sum_speed_difference_sq = np.zeros(n)
-        self.manoeuvre_changes = np.zeros(n, dtype=np.int64)
-        self.completed = np.zeros(n, dtype=bool)
-        self._outputs: dict[str, np.ndarray] | None = None
+        self.sum_lateral_sq = column[:, state.SUM_LATERAL_SQ]
+        self.sum_heading_sq = column[:, state.SUM_HEADING_SQ]
+        self.max_abs_lateral_m = column[:, state.MAX_ABS_LATERAL]
+        self.sum_speed_difference_sq = column[:, state.SUM_SPEED_DIFFERENCE_SQ]
+        self.segment = integer[:, state.SEGMENT]
+        self.reading = integer[:, state.READING]
+        self.steps = integer[:, state.STEPS]
+        self.line_lost_steps = integer[:, state.LINE_LOST_STEPS]
+        self.steps_within_lateral = integer[:, state.WITHIN_LATERAL]
+        self.steps_within_heading = integer[:, state.WITHIN_HEADING]
+        self.steps_line_lost = integer[:, state.LINE_LOST_TOTAL]
+        self.manoeuvre_changes = integer[:, state.CHANGES]
+        self.max_steps_per_robot = integer[:, state.MAX_STEPS]
+        self.completed = integer[:, state.COMPLETED]
+
+    def __getstate__(self) -> dict[str, object]:
+        # Views would pickle as separate copies; keep the packed arrays and rebuild the views.
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEW_ATTRIBUTES}
+
+    def __setstate__(self, saved: dict[str, object]) -> None:
+        self.__dict__.update(saved)
+        self._bind_views()
 
     # ------------------------------------------------------------------ routes
     @property
@@ -219,7 +247,7 @@ class BatchSimulator:
             local = self.segment - self.robot_slot * self.bank.capacity
             capacity = max(self.bank.capacity, route.segment_count)
             self.bank = RouteBank(self.bank.routes, capacity)
-            self.segment = self.robot_slot * capacity + local
+            self.segment[:] = self.robot_slot * capacity + local
         self.bank.assign(int(self.robot_slot[index]), route)
         self._set_route_properties(index)
 
@@ -341,7 +369,7 @@ class BatchSimulator:
         self.steps += 1
 
         lost = self.reading == 0
-        self.line_lost_steps = np.where(lost, self.line_lost_steps + 1, 0)
+        self.line_lost_steps[:] = np.where(lost, self.line_lost_steps + 1, 0)
         abs_lateral = np.abs(self.lateral_error_m)
         self.sum_lateral_sq += self.lateral_error_m**2
         self.sum_heading_sq += self.heading_error_rad**2
@@ -379,45 +407,54 @@ class BatchSimulator:
         }
 
     def _step_numba(self, duty: np.ndarray) -> dict[str, np.ndarray]:
-        n = self.num_robots
-        if self._outputs is None:
-            self._outputs = {
-                "reward": np.zeros(n),
-                "terminated": np.zeros(n, dtype=bool),
-                "truncated": np.zeros(n, dtype=bool),
-                "off_route": np.zeros(n, dtype=bool),
-                "completed": np.zeros(n, dtype=bool),
-                "omega": np.zeros(n),
+        n, robot, motor, ep = self.num_robots, self.robot, self.motor, self.episode
+        if self._kernel_buffers is None:
+            values = {
+                "dead_band": motor.dead_band,
+                "saturation": motor.saturation or -1.0,
+                "wheel_radius": robot.wheel_radius_m,
+                "track_width": robot.track_width_m,
+                "dt": self.dt_s,
+                "window_m": self.bank.window_m,
+                "sensor_offset": robot.sensors.offset_m,
+                "bright_line": 1.0 if robot.sensors.polarity == "bright" else 0.0,
+                "end_tolerance": END_TOLERANCE_M,
+                "off_route_lateral": ep.off_route_lateral_m,
+                "line_lost_limit": self.line_lost_limit_steps,
+                "lateral_tolerance": LATERAL_TOLERANCE_M,
+                "heading_tolerance": HEADING_TOLERANCE_RAD,
+                "cruise_speed": robot.cruise_speed_m_s,
+                "w_progress": ep.progress_weight,
+                "w_lateral": ep.lateral_weight,
+                "w_heading": ep.heading_weight,
+                "w_completion": ep.completion_bonus,
+                "w_off_route": ep.off_route_penalty,
             }
-            self._zero_noise = np.zeros((n, self.robot.sensors.count))
-            self._sensor_lateral = np.asarray(self.robot.sensors.lateral_positions_m)
-            ep = self.episode
-            self._weights = np.array(
-                [ep.progress_weight, ep.lateral_weight, ep.heading_weight, ep.completion_bonus, ep.off_route_penalty]
+            self._kernel_buffers = (
+                np.array([float(values[name]) for name in state.PARAMS]),
+                np.asarray(robot.sensors.lateral_positions_m, dtype=float),
+                np.zeros((n, robot.sensors.count)),
+                np.zeros((2, n)),
+                np.zeros((4, n), dtype=bool),
             )
-        noise = self._zero_noise
+        params, sensor_lateral, noise, out_f, out_b = self._kernel_buffers
         if self.noise_std.any():
             noise = self.rng.standard_normal(noise.shape) * self.noise_std[:, None]
-        motor, bank, out, robot = self.motor, self.bank, self._outputs, self.robot
+        seg_f, seg_i = self.bank.packed()
         accelerated.step_kernel(
-            duty, self.motor_state, motor.transition, motor.input_gain, motor.wheel_gains_rad_s,
-            self.wheel_gain_scale, motor.dead_band, motor.saturation or -1.0,
-            self.pose, self.wheel_speed_m_s, robot.wheel_radius_m, robot.track_width_m, self.dt_s,
-            bank.kind, bank.s0, bank.length, bank.px, bank.py, bank.h0, bank.tx, bank.ty, bank.cx, bank.cy,
-            bank.radius, bank.turn, bank.phi0, bank.window_lo, bank.window_hi, bank.window_m,
-            self.segment, self.progress_m, self.lateral_error_m, self.heading_error_rad, self.distance_m,
-            self.reading, self.bits, self._sensor_lateral, robot.sensors.offset_m, self.line_width_m,
-            self.line_brightness, self.ground_brightness, self.threshold, robot.sensors.polarity == "bright", noise,
-            self.steps, self.line_lost_steps, self.sum_lateral_sq, self.sum_heading_sq, self.max_abs_lateral_m,
-            self.steps_within_lateral, self.steps_within_heading, self.steps_line_lost,
-            self.sum_speed_difference_sq, self.manoeuvre_changes, self.completed, self.duty,
-            self.route_length_m, self.max_steps_per_robot, END_TOLERANCE_M, self.episode.off_route_lateral_m,
-            self.line_lost_limit_steps, LATERAL_TOLERANCE_M, HEADING_TOLERANCE_RAD, robot.cruise_speed_m_s,
-            self._weights, out["reward"], out["terminated"], out["truncated"], out["off_route"], out["completed"],
-            out["omega"],
-        )
+            duty, self.motor_state, self.bits, self.float_state, self.int_state, seg_f, seg_i,
+            motor.transition, motor.input_gain, motor.wheel_gains_rad_s, sensor_lateral, noise, params, out_f, out_b,
+        )  # fmt: skip
         # Fresh arrays for the caller: the buffers are overwritten by the next step.
-        return {key: value.copy() for key, value in out.items()}
+        flags = out_b.copy()
+        return {
+            "reward": out_f[accelerated.OUT_REWARD].copy(),
+            "omega": out_f[accelerated.OUT_OMEGA].copy(),
+            "terminated": flags[accelerated.OUT_TERMINATED],
+            "truncated": flags[accelerated.OUT_TRUNCATED],
+            "off_route": flags[accelerated.OUT_OFF_ROUTE],
+            "completed": flags[accelerated.OUT_COMPLETED],
+        }
 
     # ------------------------------------------------------------------ metrics
     def episode_metrics(self, index: int) -> dict[str, float | int | bool]:

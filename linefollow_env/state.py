@@ -1,0 +1,48 @@
+"""Memory layout of the simulator's per-robot state, shared by the numpy path and the numba kernel.
+
+Every per-robot scalar lives in one column of two arrays, ``(N, len(FLOATS))`` float64 and
+``(N, len(INTS))`` int64; the simulator's named attributes (``pose``, ``progress_m``, ...) are
+views of those columns. The kernel then takes a handful of arrays instead of dozens (numba's
+dispatch cost grows with the argument count), and a robot's whole state is two rows.
+"""
+
+from __future__ import annotations
+
+FLOATS = (
+    "x", "y", "theta", "v_left", "v_right", "duty_left", "duty_right",
+    "progress", "lateral", "heading", "distance",
+    "sum_lateral_sq", "sum_heading_sq", "max_abs_lateral", "sum_speed_difference_sq",
+    "route_length", "line_width", "line_brightness", "ground_brightness", "threshold", "noise_std",
+    "gain_left", "gain_right", "start_x", "start_y",
+)  # fmt: skip
+INTS = (
+    "segment", "reading", "steps", "line_lost_steps", "within_lateral", "within_heading",
+    "line_lost_total", "changes", "max_steps", "completed",
+)  # fmt: skip
+F = {name: index for index, name in enumerate(FLOATS)}
+I = {name: index for index, name in enumerate(INTS)}  # noqa: E741 - the int table's name
+
+# Column indices as plain int constants (numba folds module globals into the compiled kernel).
+X, Y, THETA, V_LEFT, V_RIGHT, DUTY_LEFT, DUTY_RIGHT = (F[k] for k in FLOATS[:7])
+PROGRESS, LATERAL, HEADING, DISTANCE = (F[k] for k in ("progress", "lateral", "heading", "distance"))
+SUM_LATERAL_SQ, SUM_HEADING_SQ, MAX_ABS_LATERAL, SUM_SPEED_DIFFERENCE_SQ = (F[k] for k in FLOATS[11:15])
+ROUTE_LENGTH, LINE_WIDTH, LINE_BRIGHTNESS, GROUND_BRIGHTNESS, THRESHOLD, NOISE_STD = (F[k] for k in FLOATS[15:21])
+GAIN_LEFT, GAIN_RIGHT, START_X, START_Y = (F[k] for k in FLOATS[21:25])
+SEGMENT, READING, STEPS, LINE_LOST_STEPS, WITHIN_LATERAL, WITHIN_HEADING = (I[k] for k in INTS[:6])
+LINE_LOST_TOTAL, CHANGES, MAX_STEPS, COMPLETED = (I[k] for k in INTS[6:])
+
+#: Packed route segments: float columns and int columns of ``RouteBank.packed()``.
+SEGMENT_FLOATS = ("s0", "length", "px", "py", "h0", "tx", "ty", "cx", "cy", "radius", "turn", "phi0")
+SEGMENT_INTS = ("kind", "window_lo", "window_hi")
+S0, LENGTH, PX, PY, H0, TX, TY, CX, CY, RADIUS, TURN, PHI0 = range(len(SEGMENT_FLOATS))
+KIND, WINDOW_LO, WINDOW_HI = range(len(SEGMENT_INTS))
+
+#: Scalars of one simulator, packed for the kernel.
+PARAMS = (
+    "dead_band", "saturation", "wheel_radius", "track_width", "dt", "window_m", "sensor_offset", "bright_line",
+    "end_tolerance", "off_route_lateral", "line_lost_limit", "lateral_tolerance", "heading_tolerance",
+    "cruise_speed", "w_progress", "w_lateral", "w_heading", "w_completion", "w_off_route",
+)  # fmt: skip
+(P_DEAD_BAND, P_SATURATION, P_WHEEL_RADIUS, P_TRACK_WIDTH, P_DT, P_WINDOW, P_SENSOR_OFFSET, P_BRIGHT_LINE,
+ P_END_TOLERANCE, P_OFF_ROUTE, P_LOST_LIMIT, P_LATERAL_TOLERANCE, P_HEADING_TOLERANCE, P_CRUISE,
+ P_W_PROGRESS, P_W_LATERAL, P_W_HEADING, P_W_COMPLETION, P_W_OFF_ROUTE) = range(len(PARAMS))  # fmt: skip
