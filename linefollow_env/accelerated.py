@@ -17,9 +17,9 @@ import numpy as np
 from . import state as st
 
 try:
-    from numba import njit
+    from numba import njit, prange
 except ImportError:  # pragma: no cover - exercised where numba is not installed
-    njit = None
+    njit, prange = None, range
 
 AVAILABLE = njit is not None
 TWO_PI = 2.0 * math.pi
@@ -67,7 +67,7 @@ def _step(duty, motor_state, bits, fs, ints, seg_f, seg_i, transition, input_gai
     n = fs.shape[0]
     count = sensor_lateral.shape[0]
     dt = p[st.P_DT]
-    for i in range(n):
+    for i in prange(n):  # robots are independent: the parallel build splits them over the cores
         changed = duty[i, 0] != fs[i, st.DUTY_LEFT] or duty[i, 1] != fs[i, st.DUTY_RIGHT]
         fs[i, st.DUTY_LEFT] = duty[i, 0]
         fs[i, st.DUTY_RIGHT] = duty[i, 1]
@@ -164,8 +164,12 @@ def _step(duty, motor_state, bits, fs, ints, seg_f, seg_i, transition, input_gai
         )
 
 
+#: From this many robots on, the kernel runs its loop on all cores (threads cost ~10 us a call).
+PARALLEL_MIN_ROBOTS = 1024
+
 if AVAILABLE:
     _nearest = njit(cache=True)(_nearest)
     step_kernel = njit(cache=True)(_step)
+    step_kernel_parallel = njit(cache=True, parallel=True)(_step)
 else:  # pragma: no cover
-    step_kernel = None
+    step_kernel = step_kernel_parallel = None

@@ -299,12 +299,16 @@ class BatchSimulator:
             raise ValueError(f"got {len(starts)} starts for {len(indices)} robots")
         duty = self.robot.manoeuvres.cruise_duty if initial_duty is None else initial_duty
         duty = np.broadcast_to(np.asarray(duty, dtype=float).reshape(-1, 1), (len(indices), 2))
+        placed: dict[tuple[int, StartPose], tuple[np.ndarray, float, int]] = {}
         for index, robot_start in zip(indices, starts, strict=True):
-            route = self.route_of(index)
-            self.pose[index] = self.start_pose(robot_start, route)
-            progress = min(max(robot_start.progress_m, 0.0), route.total_length_m)
-            self.progress_m[index] = progress
-            self.segment[index] = self.bank.base(self.robot_slot[index]) + int(route.segment_at(progress))
+            slot = int(self.robot_slot[index])
+            key = (slot, robot_start)
+            if key not in placed:  # robots on one route from one start: place them once
+                route = self.bank.routes[slot]
+                progress = min(max(robot_start.progress_m, 0.0), route.total_length_m)
+                segment = self.bank.base(slot) + int(route.segment_at(progress))
+                placed[key] = (self.start_pose(robot_start, route), progress, segment)
+            self.pose[index], self.progress_m[index], self.segment[index] = placed[key]
         self.start_xy[indices] = self.pose[indices, :2]
         self.duty[indices] = duty
         self.motor_state[indices] = self.motor.steady_state(duty, self.wheel_gain_scale[indices])
@@ -441,7 +445,8 @@ class BatchSimulator:
         if self.noise_std.any():
             noise = self.rng.standard_normal(noise.shape) * self.noise_std[:, None]
         seg_f, seg_i = self.bank.packed()
-        accelerated.step_kernel(
+        kernel = accelerated.step_kernel_parallel if n >= accelerated.PARALLEL_MIN_ROBOTS else accelerated.step_kernel
+        kernel(
             duty, self.motor_state, self.bits, self.float_state, self.int_state, seg_f, seg_i,
             motor.transition, motor.input_gain, motor.wheel_gains_rad_s, sensor_lateral, noise, params, out_f, out_b,
         )  # fmt: skip
