@@ -76,3 +76,26 @@ def test_unknown_backend_is_rejected():
     scenario = resolve_scenario("route1")
     with pytest.raises(ValueError, match="backend='gpu'"):
         BatchSimulator(scenario.route, default_robot(), backend="gpu")
+
+
+def test_parallel_kernel_matches_numpy_path_for_many_robots():
+    from linefollow_env import accelerated
+
+    n = accelerated.PARALLEL_MIN_ROBOTS
+    robot = default_robot()
+    scenario = resolve_scenario("route4")
+    sims = {}
+    for backend in ("numpy", "numba"):
+        sim = BatchSimulator(scenario.route, robot, n, scenario.floor, backend=backend)
+        gains = np.linspace(0.9, 1.1, n)
+        for i in range(n):
+            sim.set_variation(i, gain_scale=(1.0, float(gains[i])))
+        sim.reset(np.arange(n), scenario.start)
+        duties = manoeuvre_duties(robot.manoeuvres, 5)
+        table, last = level_table(5), np.zeros(n, dtype=np.int64)
+        for _ in range(200):
+            sim.step(duties[batch_actions(sim.reading, last, table, 5)])
+        sims[backend] = sim
+    np.testing.assert_allclose(sims["numba"].pose, sims["numpy"].pose, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(sims["numba"].reading, sims["numpy"].reading)
+    assert np.ptp(sims["numpy"].pose[:, 0]) > 0.01, "the robots must differ for the test to mean anything"
