@@ -31,11 +31,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("calibrate", help="fit the robot's free parameters to the paper's tables")
     sub.add_parser("play", help="drive the robot by keyboard (needs the [render] extra)")
     sub.add_parser("benchmark", help="speed against CartPole and Gymnasium's vector envs (prints a table)")
+    sub.add_parser("view", help="draw a scenario file (route, start poses, objects) to a PNG")
     return parser
 
 
 #: Subcommands with their own argparse (so their --help is theirs): module under experiments/.
-FORWARDED = {"calibrate": "calibrate", "play": "play", "benchmark": "benchmark"}
+FORWARDED = {"calibrate": "calibrate", "play": "play", "benchmark": "benchmark", "view": "view_scenario"}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -7,10 +7,12 @@
 from gymnasium.envs.registration import register, registry
 
 from .env import LineFollowEnv
+from .generator import RouteGeneratorConfig, random_route
 from .interface import ACTION_MODES, OBSERVATION_MODES
 from .parameters import EpisodeParams, ManoeuvreTable, MotorParams, RobotParams, SensorParams, default_robot
 from .route import Arc, Route, Straight
-from .scenario import PAPER_ROUTES, Scenario, ScenarioError, load_scenario
+from .scenario import PAPER_ROUTES, Scenario, ScenarioError, load_scenario, save_scenario
+from .scene import Scene
 from .simulator import BatchSimulator, Floor, StartPose
 from .vector import LineFollowVectorEnv
 
@@ -30,13 +32,17 @@ __all__ = [
     "MotorParams",
     "RobotParams",
     "Route",
+    "RouteGeneratorConfig",
     "Scenario",
     "ScenarioError",
+    "Scene",
     "SensorParams",
     "StartPose",
     "Straight",
     "default_robot",
     "load_scenario",
+    "random_route",
+    "save_scenario",
 ]
 
 #: Registered ids and the arguments each fixes. Every episode also ends by itself after 3x the

@@ -9,14 +9,17 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
+from .generator import RouteGeneratorConfig, random_route
 from .interface import ActionDecoder, ObservationBuilder, single_info
-from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, default_robot
+from .parameters import TIME_STEP_S, EpisodeParams, RobotParams
 from .randomization import DomainRandomization
 from .route import Route
 from .scenario import Scenario, resolve_scenario
 from .simulator import BatchSimulator, Floor, StartPose
 
 RESET_OPTIONS = {"progress", "lateral_offset", "heading_offset"}
+#: ``route="random"``: a new procedurally generated route at every reset, from the env's seed.
+RANDOM_ROUTE = "random"
 VIEWS = ("top", "driver")
 
 
@@ -142,6 +145,7 @@ class LineFollowEnv(gym.Env):
         observation_mode: str = "reading",
         view: str = "top",
         randomize: DomainRandomization | dict[str, Any] | None = None,
+        route_config: RouteGeneratorConfig | None = None,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -153,23 +157,43 @@ class LineFollowEnv(gym.Env):
         self.view = view
         self._renderer: Any = None
         self._trail: list[tuple[float, float]] = []
-        self.scenario = resolve_scenario(route)
-        self.robot = robot or default_robot()
+        self.route_config = route_config
+        self.random_routes = isinstance(route, str) and route == RANDOM_ROUTE
+        if self.random_routes:
+            self.route_config = route_config or RouteGeneratorConfig()
+            # A placeholder until reset() draws the first route from the seeded generator.
+            self.scenario = random_route(np.random.default_rng(0), self.route_config, robot)
+        else:
+            self.scenario = resolve_scenario(route)
+        self.robot = robot or self.scenario.robots[0].params
         self.action_mode = action_mode
         self._actions = ActionDecoder(action_mode, self.robot)
         self._observations = ObservationBuilder(observation_mode, self.robot)
         self.levels = self._actions.levels
-        self.sim = BatchSimulator(self.scenario.route, self.robot, 1, self.scenario.floor, episode)
-        self.randomize = DomainRandomization.coerce(randomize)
-        if self.randomize is not None:
-            self.randomize.check(self.robot, self.scenario.floor)
+        scenario = self.scenario
+        self.sim = BatchSimulator(
+            [scenario.route] if self.random_routes else scenario.route,  # a route slot of its own
+            self.robot,
+            1,
+            scenario.floor,
+            episode,
+            scenario.time_step_s,
+            ground=scenario.ground,
+        )
         self.action_space = self._actions.space
         self.observation_space = self._observations.space
         self._omega = 0.0
+        self.randomize = DomainRandomization.coerce(randomize)
+        if self.randomize is not None:
+            self.randomize.check(self.robot, self.scenario.floor)
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
+        if self.random_routes:
+            self.scenario = random_route(self.np_random, self.route_config, self.robot)
+            self.sim.set_route(0, self.scenario.route, self.scenario.floor, self.scenario.ground)
+            self.close()  # a renderer draws one route: the next render() builds one for the new route
         start = start_from_options(self.scenario.start, options, self.sim.route)
         self.sim.rng = self.np_random
         start = apply_randomization(self.sim, 0, self.randomize, self.np_random, self.scenario.floor, start)

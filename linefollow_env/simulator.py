@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -92,6 +93,7 @@ class BatchSimulator:
         episode: EpisodeParams | None = None,
         dt_s: float = TIME_STEP_S,
         backend: str = "auto",
+        ground: Any = None,
     ) -> None:
         if backend not in BACKENDS:
             raise ValueError(f"backend={backend!r} is invalid: expected one of {list(BACKENDS)}")
@@ -113,7 +115,7 @@ class BatchSimulator:
         self.dt_s = float(dt_s)
         self.motor = DiscreteMotor.from_params(robot.motor, self.dt_s)
         self.bank = RouteBank(routes)
-        self.shared_route = len(routes) == 1
+        self.shared_route = isinstance(route, Route)
         self.robot_slot = np.zeros(n, dtype=np.int64) if self.shared_route else np.arange(n)
         self.floors = [floors[0]] * n if len(floors) == 1 else floors
         for item in set(self.floors):
@@ -132,6 +134,12 @@ class BatchSimulator:
             self._set_route_properties(index)
         #: Draws sensor noise; the envs seed it from their own seeded generators.
         self.rng = np.random.default_rng(0)
+        # Textured ground (noise, patches: scenario.Ground, anything with .textured and
+        # .brightness_at(points)), one shared or one per robot; None or untextured: plain ground.
+        grounds = ground if isinstance(ground, (list, tuple)) else [ground] * n
+        if len(grounds) != n:
+            raise ValueError(f"got {len(grounds)} grounds for {n} robots: expected one shared ground or one per robot")
+        self.grounds = [g if g is not None and g.textured else None for g in grounds]
         self._kernel_buffers: tuple[np.ndarray, ...] | None = None
 
     #: Attributes that are views of ``float_state``/``int_state`` (rebuilt on unpickling).
@@ -235,7 +243,12 @@ class BatchSimulator:
         self.line_brightness[index] = floor.line_brightness
         self.ground_brightness[index] = floor.ground_brightness
 
-    def set_route(self, index: int, route: Route, floor: Floor | None = None) -> None:
+    @property
+    def textured(self) -> bool:
+        """Whether any robot drives on textured ground (read by the numpy path only)."""
+        return any(g is not None for g in self.grounds)
+
+    def set_route(self, index: int, route: Route, floor: Floor | None = None, ground: Any = None) -> None:
         """Give robot ``index`` a route of its own (takes effect at its next :meth:`reset`)."""
         if self.shared_route:
             raise ValueError("this simulator's robots share one route: build it with one route per robot")
@@ -249,6 +262,7 @@ class BatchSimulator:
             self.bank = RouteBank(self.bank.routes, capacity)
             self.segment[:] = self.robot_slot * capacity + local
         self.bank.assign(int(self.robot_slot[index]), route)
+        self.grounds[index] = ground if ground is not None and ground.textured else None
         self._set_route_properties(index)
 
     def _check_floor(self, floor: Floor, threshold: float | None = None) -> None:
@@ -336,16 +350,23 @@ class BatchSimulator:
         pose = self.pose[indices]
         segment, progress = self.segment[indices], self.progress_m[indices]
         axle = self.bank.project_local(pose[:, None, :2], segment, progress)
-        sensor_distance = self.bank.distance_local(sensor_positions(pose, self.robot.sensors), segment, progress)
+        sensor_xy = sensor_positions(pose, self.robot.sensors)
+        sensor_distance = self.bank.distance_local(sensor_xy, segment, progress)
         self.segment[indices] = axle.segment[:, 0]
         self.progress_m[indices] = axle.progress_m[:, 0]
         self.lateral_error_m[indices] = axle.lateral_m[:, 0]
         self.heading_error_rad[indices] = wrap_angle(pose[:, 2] - axle.tangent_rad[:, 0])
+        ground = self.ground_brightness[indices, None]
+        if self.textured:
+            ground = np.broadcast_to(ground, sensor_distance.shape).copy()
+            for row, index in enumerate(np.arange(self.num_robots)[indices]):
+                if self.grounds[index] is not None:
+                    ground[row] = self.grounds[index].brightness_at(sensor_xy[row])
         brightness = floor_brightness(
             sensor_distance,
             self.line_width_m[indices, None],
             self.line_brightness[indices, None],
-            self.ground_brightness[indices, None],
+            ground,
         )
         noise_std = self.noise_std[indices]
         if noise_std.any():
@@ -359,7 +380,7 @@ class BatchSimulator:
 
         Returns the step's per-robot reward and episode-end flags.
         """
-        if self.backend == "numba":
+        if self.backend == "numba" and not self.textured:  # the kernel knows plain ground only
             return self._step_numba(np.ascontiguousarray(duty, dtype=np.float64))
         previous_progress = self.progress_m.copy()
         changed = np.any(duty != self.duty, axis=1)

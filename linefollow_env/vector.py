@@ -11,9 +11,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .env import LineFollowEnv, apply_randomization, start_from_options
+from .env import RANDOM_ROUTE, LineFollowEnv, apply_randomization, start_from_options
+from .generator import RouteGeneratorConfig, random_route
 from .interface import ActionDecoder, ObservationBuilder, info_arrays
-from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, default_robot
+from .parameters import TIME_STEP_S, EpisodeParams, RobotParams
 from .randomization import DomainRandomization
 from .scenario import Scenario, resolve_scenario
 from .simulator import BatchSimulator
@@ -55,6 +56,7 @@ class LineFollowVectorEnv(VectorEnv):
         view: str = "top",
         max_episode_steps: int | None = None,
         randomize: DomainRandomization | dict[str, Any] | None = None,
+        route_config: RouteGeneratorConfig | None = None,
     ) -> None:
         autoreset_mode = AutoresetMode(autoreset_mode)
         if autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
@@ -69,18 +71,32 @@ class LineFollowVectorEnv(VectorEnv):
         if max_episode_steps is not None and (not isinstance(max_episode_steps, int) or max_episode_steps < 1):
             raise ValueError(f"max_episode_steps={max_episode_steps!r} is invalid: expected None or an integer >= 1")
         self.max_episode_steps = max_episode_steps
-        per_env = isinstance(route, (list, tuple))
-        if per_env and len(route) != self.num_envs:
+        self.random_routes = isinstance(route, str) and route == RANDOM_ROUTE
+        self.route_config = route_config or RouteGeneratorConfig() if self.random_routes else route_config
+        per_env = isinstance(route, (list, tuple)) or self.random_routes
+        if isinstance(route, (list, tuple)) and len(route) != self.num_envs:
             raise ValueError(f"got {len(route)} routes for num_envs={self.num_envs}: expected one or one per env")
-        self.scenarios = [resolve_scenario(spec) for spec in route] if per_env else [resolve_scenario(route)]
-        self.robot = robot or default_robot()
+        if self.random_routes:
+            # Placeholders until reset() draws each env's route from its own seeded generator.
+            placeholder = random_route(np.random.default_rng(0), self.route_config, robot)
+            self.scenarios = [placeholder] * self.num_envs
+        elif per_env:
+            self.scenarios = [resolve_scenario(spec) for spec in route]
+        else:
+            self.scenarios = [resolve_scenario(route)]
+        self.robot = robot or self.scenarios[0].robots[0].params
         self.action_mode = action_mode
         self._actions = ActionDecoder(action_mode, self.robot)
         self._observations = ObservationBuilder(observation_mode, self.robot)
-        routes = [s.route for s in self.scenarios]
-        floors = [s.floor for s in self.scenarios]
+        first = self.scenarios[0]
         self.sim = BatchSimulator(
-            routes if per_env else routes[0], self.robot, self.num_envs, floors if per_env else floors[0], episode
+            [s.route for s in self.scenarios] if per_env else first.route,
+            self.robot,
+            self.num_envs,
+            [s.floor for s in self.scenarios] if per_env else first.floor,
+            episode,
+            first.time_step_s,
+            ground=[s.ground for s in self.scenarios] if per_env else first.ground,
         )
         self.randomize = DomainRandomization.coerce(randomize)
         if self.randomize is not None:
@@ -105,6 +121,12 @@ class LineFollowVectorEnv(VectorEnv):
     def _reset_envs(self, indices: np.ndarray, options: dict[str, Any] | None = None) -> None:
         starts = []
         for i in indices:
+            if self.random_routes:  # drawn first, as the single env draws its route first
+                scenario = random_route(self.env_rng(i), self.route_config, self.robot)
+                self.scenarios[i] = scenario
+                self.sim.set_route(int(i), scenario.route, scenario.floor, scenario.ground)
+                if self._renderers is not None:
+                    self._renderers[i] = None
             scenario = self.scenario_of(i)
             start = start_from_options(scenario.start, options, self.sim.route_of(i))
             if self.randomize is not None and self.randomize.enabled:
@@ -204,6 +226,9 @@ class LineFollowVectorEnv(VectorEnv):
             self._renderers = [
                 Renderer(self.scenario_of(i), self.robot, "rgb_array", self.view) for i in range(self.num_envs)
             ]
+        for i, renderer in enumerate(self._renderers):
+            if renderer is None:  # its env got a new random route
+                self._renderers[i] = Renderer(self.scenario_of(i), self.robot, "rgb_array", self.view)
         return tuple(
             renderer.draw_robot(self.sim, i, self._actions, float(self._omega[i]))
             for i, renderer in enumerate(self._renderers)
@@ -212,7 +237,8 @@ class LineFollowVectorEnv(VectorEnv):
     def close(self, **kwargs: Any) -> None:
         if self._renderers is not None:
             for renderer in self._renderers:
-                renderer.close()
+                if renderer is not None:
+                    renderer.close()
             self._renderers = None
         super().close(**kwargs)
 

@@ -1,4 +1,5 @@
-"""Scenario XML files: the paper's four load; malformed and hostile files are rejected clearly."""
+"""Scenario XML files: the paper's four load bit-identically as format 2; version 1 still loads;
+the schema doc matches the code; saving round-trips. (Faults: tests/test_malformed_scenarios.py.)"""
 
 from __future__ import annotations
 
@@ -126,7 +127,7 @@ MALFORMED = {
     "start_off_route": (document(robot='<robot><start progress_m="10"/></robot>'), ["progress_m"]),
     "bad_pivot": (document(robot='<robot><start pivot="wheel"/></robot>'), ["pivot", "wheel"]),
     "bad_brightness": (document().replace('brightness="0.15"', 'brightness="1.5"'), ["brightness"]),
-    "bad_version": (document(root_attrs='format_version="2"'), ["format_version"]),
+    "bad_version": (document(root_attrs='format_version="3"'), ["format_version"]),
     "no_start": (document('<straight length_m="5"/>'), ["start"]),
     "wrong_root": ('<robot name="x"/>', ["scenario", "robot"]),
     "not_well_formed": (document().replace("</route>", ""), ["well-formed"]),
@@ -167,3 +168,179 @@ def test_env_rejects_a_bad_scenario_path(write):
     path = write("broken_env.xml", document('<start x_m="0" y_m="0" heading_deg="0"/><straight length_m="-1"/>'))
     with pytest.raises(ScenarioError, match=r"broken_env\.xml"):
         LineFollowEnv(route=str(path))
+
+
+# ------------------------------------------------------------------ format 2
+import hashlib  # noqa: E402
+import warnings  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from linefollow_agents.manoeuvre import ManoeuvreController  # noqa: E402
+from linefollow_env import Arc, Floor, RobotParams, Route, Scenario, StartPose, Straight, default_robot  # noqa: E402
+from linefollow_env.scenario import (  # noqa: E402
+    SCHEMA,
+    _Reader,
+    example_path,
+    parse_xml,
+    save_scenario,
+    schema_markdown,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+SHIPPED = ("route1", "route2", "route3", "route4", "two_robots", "textured_ground")
+
+
+def _old_paper_scenario(name: str) -> Scenario:
+    """The paper's routes exactly as the version-1 files described them, built in code."""
+    rad = math.radians
+    pieces, offset = {
+        "route1": ([Straight(60.0)], 35.0),
+        "route2": ([Straight(10.0), Arc(50.0, -rad(60.0)), Straight(10.0)], 0.0),
+        "route3": ([Straight(20.0), Arc(0.0, -rad(90.0)), Straight(15.0), Arc(0.0, rad(90.0)), Straight(75.0),
+                    Arc(0.0, rad(90.0)), Straight(20.0)], -50.0),
+        "route4": ([Straight(20.0), Arc(10.0, -rad(360.0)), Straight(30.0)], -45.0),
+    }[name]  # fmt: skip
+    route = Route(pieces, (0.0, 0.0), rad(90.0), line_width_m=0.15, name=name, window_m=3.0)
+    return Scenario(name, route, StartPose(0.0, 0.0, rad(offset), "sensors"), Floor(0.85, 0.15))
+
+
+def _trajectory(route, steps: int = 500) -> np.ndarray:
+    env = LineFollowEnv(route=route, action_mode="manoeuvre5")
+    controller = ManoeuvreController(5)
+    obs, info = env.reset(seed=0)
+    rows = [(info["x"], info["y"], info["theta"])]
+    for _ in range(steps):
+        obs, _, terminated, truncated, info = env.step(controller.act(obs))
+        rows.append((info["x"], info["y"], info["theta"]))
+        if terminated or truncated:
+            break
+    return np.array(rows)
+
+
+#: SHA-256 of 500 steps of (x, y, theta) under the 5-manoeuvre controller, recorded from the
+#: version-1 files before they became format 2, with the robot of the time (= RobotParams()).
+RECORDED_SHA256 = {
+    "route1": "96be9cd230861f16f096c61ad34c81ee7e65b72dbd5d26e8f89eca6127920a58",
+    "route2": "9dd28211d9eddd4c7e97f8b8ae2d5909795d8288831d2ae7f656465d8ce0d322",
+    "route3": "45fb18c9574ddac2e3c32d1ccf081f1077faf41280c60d74dac421cc5d7191f0",
+    "route4": "7e211917d8fb9360b89ba6e854b75dc5547c13c9380741ef5e393e2904f26dd6",
+}
+
+
+@pytest.mark.parametrize("name", PAPER_ROUTES)
+def test_paper_files_give_bit_identical_trajectories(name):
+    from_file = _trajectory(name)
+    assert np.array_equal(from_file, _trajectory(_old_paper_scenario(name)))
+    assert load_scenario(paper_route_path(name)).route.pieces == _old_paper_scenario(name).route.pieces
+    if default_robot() == RobotParams():  # the recording's robot; a recalibration changes the numbers
+        assert hashlib.sha256(from_file.tobytes()).hexdigest() == RECORDED_SHA256[name]
+
+
+@pytest.mark.parametrize("name", PAPER_ROUTES)
+def test_paper_files_are_format_2_valid_and_override_nothing(name):
+    path = paper_route_path(name)
+    root = parse_xml(path.read_bytes(), str(path))
+    assert root.attrib["format_version"] == "2"
+    _Reader(str(path), 2).check(root)  # every element and attribute is in SCHEMA, counts respected
+    scenario = load_scenario(path)
+    assert len(scenario.robots) == 1 and scenario.robots[0].properties == ()
+    assert scenario.robots[0].params == default_robot()
+    assert scenario.time_step_s == 0.02 and scenario.objects == () and not scenario.ground.textured
+
+
+def test_schema_doc_contains_the_generated_tables():
+    text = (REPO / "docs" / "scenario_schema.md").read_text()
+    assert schema_markdown() in text
+    for path in SCHEMA:
+        assert f"`{path}`" in text
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_save_load_round_trips(tmp_path, name):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        original = load_scenario(example_path(name))
+        saved = save_scenario(original, tmp_path / f"{name}.xml")
+        again = load_scenario(saved)
+    assert again == original
+    assert again.source != original.source
+    assert save_scenario(again, tmp_path / "twice.xml").read_text() == saved.read_text()
+
+
+def test_equality_compares_content():
+    a, b = load_scenario(paper_route_path("route2")), load_scenario(paper_route_path("route2"))
+    assert a == b and a.route is not b.route
+    assert a != load_scenario(paper_route_path("route1"))
+    assert _old_paper_scenario("route2").route.pieces == a.route.pieces
+
+
+def test_version_1_files_still_load(write):
+    v1 = document(
+        '<start x_m="0" y_m="0" heading_deg="90"/><straight length_m="10"/>'
+        '<arc radius_m="50" angle_deg="60" direction="right"/><straight length_m="10"/>',
+        robot='<robot><start progress_m="0" lateral_offset_m="0" heading_offset_deg="0" pivot="sensors"/></robot>',
+    )
+    old = load_scenario(write("v1.xml", v1))
+    new = load_scenario(paper_route_path("route2"))
+    assert old.route.pieces == new.route.pieces and old.start == new.start and old.floor == new.floor
+    with pytest.raises(ScenarioError, match="format_version 2"):
+        load_scenario(write("v1_objects.xml", document(extra="<objects/>")))
+
+
+def test_backwards_compatible_fields():
+    scenario = load_scenario(example_path("two_robots"))
+    assert scenario.start == scenario.robots[0].start
+    assert scenario.floor == Floor(0.85, 0.15)
+    assert [r.name for r in scenario.robots] == ["lead", "slow"]
+    assert scenario.robots[1].params.manoeuvres.cruise_duty == 0.45
+    assert scenario.robots[1].params.motor == default_robot().motor  # left out: the default
+    assert scenario.collisions.robots and scenario.collisions.objects
+    assert {o.name for o in scenario.objects} == {"post", "crate"}
+    # A Scenario built the first release's way still works.
+    code = Scenario("s", Route([Straight(5.0)]))
+    assert code.robots[0].start == code.start == StartPose()
+
+
+def test_absolute_start_is_projected_and_the_env_starts_there():
+    scenario = load_scenario(example_path("textured_ground"))
+    robot = scenario.robots[0]
+    assert robot.pose is not None and robot.start.pivot == "axle"
+    assert robot.params.track_width_m == 0.35 and robot.params.sensors.pitch_m == 0.09
+    env = LineFollowEnv(route=scenario, action_mode="manoeuvre5", robot=robot.params)
+    _, info = env.reset()
+    assert (info["x"], info["y"], info["theta"]) == pytest.approx((0.1, 1.0, math.radians(95.0)), abs=1e-12)
+
+
+def test_polyline_becomes_corners_and_straights():
+    scenario = load_scenario(example_path("textured_ground"))
+    polyline = next(spec for spec in scenario.route_spec if spec.tag == "polyline")
+    assert polyline.points == ((-6.0, 16.0), (-6.0, 26.0), (0.0, 30.0))
+    x, y, _ = scenario.route.point_at(scenario.route.total_length_m - 5.0)
+    assert (float(x), float(y)) == pytest.approx((0.0, 30.0), abs=1e-9)
+
+
+def test_a_line_two_pitches_wide_warns(write):
+    text = document(root_attrs='format_version="2"').replace('line_width_m="0.15"', 'line_width_m="0.2"')
+    with pytest.warns(UserWarning, match="two sensor pitches"):
+        load_scenario(write("wide.xml", text))
+
+
+def test_route4_rejoin_is_allowed_but_a_second_lap_is_not(write):
+    assert load_scenario(paper_route_path("route4")).route.total_length_m > 100
+    lap = document(
+        '<start x_m="0" y_m="0" heading_deg="90"/><straight length_m="20"/>'
+        '<arc radius_m="10" angle_deg="360" direction="right"/><straight length_m="5"/>'
+        '<arc radius_m="10" angle_deg="360" direction="right"/><straight length_m="5"/>',
+        root_attrs='format_version="2"',
+    )
+    with pytest.raises(ScenarioError, match="cross or touch itself"):
+        load_scenario(write("laps.xml", lap))
+
+
+def test_ground_texture_reference():
+    ground = load_scenario(example_path("textured_ground")).ground
+    values = ground.brightness_at(np.array([[5.0, 10.0], [-3.0, 20.0], [30.0, 30.0]]))
+    assert values[0] == pytest.approx(0.35) and values[1] == pytest.approx(0.05)
+    assert abs(values[2] - 0.2) <= 0.05 + 1e-12

@@ -136,3 +136,30 @@ def test_render_returns_one_frame_per_env(monkeypatch):
     frames = vec.render()
     assert len(frames) == 3 and all(frame.shape == (480, 640, 3) for frame in frames)
     assert not np.array_equal(frames[0], frames[1]), "different routes must look different"
+
+
+@pytest.mark.parametrize("autoreset_mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_random_routes_per_env_equal_sync_vector_env(autoreset_mode):
+    kwargs = {"route": "random", "episode": SHORT, "randomize": {"start_heading_rad": 0.3, "motor_gain_spread": 0.05}}
+    vec = LineFollowVectorEnv(3, autoreset_mode=autoreset_mode, **kwargs)
+    sync = SyncVectorEnv([lambda: LineFollowEnv(**kwargs) for _ in range(3)], autoreset_mode=autoreset_mode)
+    for a, b in zip(vec.reset(seed=5), sync.reset(seed=5), strict=True):
+        assert_same(a, b, "reset")
+    lengths = set(vec.sim.route_length_m.tolist())
+    assert len(lengths) == 3, "each env draws its own route"
+    rng = np.random.default_rng(2)
+    for step in range(300):
+        actions = rng.integers(0, 11, size=3)
+        for name, a, b in zip(("obs", "reward", "terminated", "truncated", "info"), vec.step(actions),
+                              sync.step(actions), strict=True):
+            assert_same(a, b, f"step {step} {name}")
+    assert set(vec.sim.route_length_m.tolist()) != lengths, "autoreset draws new routes"
+
+
+def test_random_route_env_is_seeded():
+    a, b = LineFollowEnv(route="random"), LineFollowEnv(route="random")
+    assert a.reset(seed=3)[1] == b.reset(seed=3)[1]
+    assert a.scenario == b.scenario
+    first = a.scenario.route.total_length_m
+    a.reset()
+    assert a.scenario.route.total_length_m != first

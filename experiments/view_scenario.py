@@ -1,0 +1,153 @@
+"""Draw a scenario to a PNG: the line at its width, every robot at its start, obstacles, patches.
+
+A quick look at a scenario file before running it: ``python -m linefollow_experiments.view_scenario
+routes/two_robots.xml --out two_robots.png`` (or a paper route's name: ``route3``). Brightness is
+drawn as grey level (the floor as the sensors see it); robots as their footprint outline, wheels
+and sensor array, obstacles hatched in red.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from linefollow_env.scenario import Scenario, example_path, resolve_scenario
+from linefollow_env.sensors import sensor_positions
+from linefollow_env.simulator import BatchSimulator
+
+ROBOT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
+
+
+def _resolve(spec: str) -> Scenario:
+    """A path, a paper route's name, or any shipped example's stem (``two_robots``)."""
+    path = Path(spec)
+    if path.suffix == ".xml" or path.exists():
+        return resolve_scenario(path)
+    try:
+        return resolve_scenario(spec)
+    except Exception:
+        return resolve_scenario(example_path(spec))
+
+
+def _line_polygon(scenario: Scenario, spacing_m: float = 0.05) -> np.ndarray:
+    """Outline ``(P, 2)`` of the line: the centreline offset by half the width on both sides."""
+    route = scenario.route
+    count = max(2, math.ceil(route.total_length_m / spacing_m) + 1)
+    x, y, heading = route.point_at(np.linspace(0.0, route.total_length_m, count))
+    half = route.line_width_m / 2.0
+    nx, ny = -np.sin(heading), np.cos(heading)
+    left = np.column_stack([x + half * nx, y + half * ny])
+    right = np.column_stack([x - half * nx, y - half * ny])
+    return np.concatenate([left, right[::-1]])
+
+
+def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
+    """Draw ``scenario`` to the PNG ``out`` and return its path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle, Polygon
+    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
+
+    ground = scenario.ground
+    assert ground is not None
+    fig, ax = plt.subplots(figsize=(8, 8))
+    grey = str(ground.brightness)
+    ax.set_facecolor(grey)
+    # The line at its width, and its centreline.
+    ax.add_patch(Polygon(_line_polygon(scenario), closed=True, color=str(scenario.floor.line_brightness), lw=0,
+                         zorder=2, label=f"line ({scenario.route.line_width_m:g} m wide)"))  # fmt: skip
+    centre = scenario.route.polyline(0.1)
+    ax.plot(centre[:, 0], centre[:, 1], color="k", lw=0.3, ls=":", zorder=3)
+    sx, sy = scenario.route.start_xy_m
+    ex, ey = scenario.route.end_xy_m
+    ax.plot([sx], [sy], marker="o", color="tab:green", ms=6, zorder=4, ls="", label="route start")
+    ax.plot([ex], [ey], marker="s", color="tab:red", ms=6, zorder=4, ls="", label="route end")
+    # Obstacles.
+    for k, obstacle in enumerate(scenario.objects):
+        label = "obstacle" if k == 0 else None
+        style = {"facecolor": "mistyrose", "edgecolor": "tab:red", "hatch": "///", "lw": 1.2, "zorder": 5}
+        if obstacle.kind == "circle":
+            ax.add_patch(Circle((obstacle.x_m, obstacle.y_m), obstacle.radius_m, label=label, **style))
+        else:
+            ax.add_patch(Polygon(_corners(obstacle.as_rectangle()), closed=True, label=label, **style))
+        ax.annotate(obstacle.name, (obstacle.x_m, obstacle.y_m), fontsize=7, ha="center", va="center", zorder=6)
+    # Robots at their starts.
+    for index, robot in enumerate(scenario.robots):
+        colour = ROBOT_COLOURS[index % len(ROBOT_COLOURS)]
+        params = robot.params
+        sim = BatchSimulator(scenario.route, params, 1, scenario.floor)
+        pose = sim.start_pose(robot.start, scenario.route)
+        body = robot.body.rectangle(pose)[0]
+        ax.add_patch(Polygon(_corners(body), closed=True, fill=False, edgecolor=colour, lw=1.5, zorder=7,
+                             label=f"robot {robot.name!r}"))  # fmt: skip
+        x, y, theta = pose
+        c, s = math.cos(theta), math.sin(theta)
+        for side in (1, -1):
+            wx = x - side * params.track_width_m / 2 * s
+            wy = y + side * params.track_width_m / 2 * c
+            wheel = (wx, wy, theta, params.wheel_radius_m, 0.02)
+            ax.add_patch(Polygon(_corners(wheel), closed=True, color=colour, zorder=7))
+        sensors = sensor_positions(pose[None, :], params.sensors)[0]
+        ax.plot(sensors[:, 0], sensors[:, 1], ls="", marker="o", ms=2.5, color=colour, zorder=8)
+        ax.annotate("", xy=(x + 0.6 * c, y + 0.6 * s), xytext=(x, y),
+                    arrowprops={"arrowstyle": "->", "color": colour, "lw": 1.2}, zorder=8)  # fmt: skip
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    shapes = (*scenario.objects, *ground.patches)
+    points = [centre, *(_corners(o.as_rectangle()) for o in shapes if o.kind == "rectangle")]
+    points += [np.array([[o.x_m - o.radius_m, o.y_m - o.radius_m], [o.x_m + o.radius_m, o.y_m + o.radius_m]])
+               for o in shapes if o.kind == "circle"]  # fmt: skip
+    allpts = np.concatenate(points)
+    lo, hi = allpts.min(axis=0) - 2.0, allpts.max(axis=0) + 2.0
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    if ground.textured:
+        # The textured ground as the model defines it (Ground.brightness_at), under everything.
+        gx, gy = np.meshgrid(np.linspace(lo[0], hi[0], 400), np.linspace(lo[1], hi[1], 400))
+        shade = ground.brightness_at(np.stack([gx, gy], axis=-1))
+        ax.imshow(shade, cmap="gray", vmin=0.0, vmax=1.0, origin="lower", extent=(lo[0], hi[0], lo[1], hi[1]),
+                  zorder=0, interpolation="bilinear")  # fmt: skip
+        ax.set_aspect("equal")
+    span = max(hi - lo)
+    bar = 10 ** math.floor(math.log10(span / 4))
+    ax.add_artist(AnchoredSizeBar(ax.transData, bar, f"{bar:g} m", "lower right", pad=0.5, color="white",
+                                  frameon=False, size_vertical=span / 300))  # fmt: skip
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    textured = " (ground texture: drawn, not yet simulated)" if ground.textured else ""
+    ax.set_title(f"{scenario.name}: {scenario.route.total_length_m:.1f} m, {len(scenario.robots)} robot(s), "
+                 f"{len(scenario.objects)} object(s){textured}", fontsize=10)  # fmt: skip
+    ax.legend(loc="best", fontsize=8, framealpha=0.9)
+    out = Path(out)
+    fig.savefig(out, dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    return out
+
+
+def _corners(rect: Sequence[float]) -> np.ndarray:
+    from linefollow_env.geometry import rectangle_corners
+
+    return rectangle_corners(np.asarray(rect, dtype=float))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``view_scenario SCENARIO [--out PNG]``: draw a scenario file or shipped route to a PNG."""
+    parser = argparse.ArgumentParser(prog="linefollow view", description=__doc__.splitlines()[0])
+    parser.add_argument("scenario", help="a scenario XML path, a paper route (route1..route4) or a shipped example")
+    parser.add_argument("--out", default=None, help="PNG to write (default: <scenario name>.png)")
+    parser.add_argument("--dpi", type=int, default=150)
+    args = parser.parse_args(argv)
+    scenario = _resolve(args.scenario)
+    out = draw_scenario(scenario, args.out or f"{scenario.name}.png", args.dpi)
+    print(out)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

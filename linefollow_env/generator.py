@@ -1,0 +1,412 @@
+"""Procedural routes: random, valid, never self-touching, and followable by the paper's robot.
+
+:func:`random_route` draws a route from a numpy ``Generator``: a straight lead-in, then
+straights and arcs of bounded curvature, and with some probability sharp corners, up to a total
+length in bounds. Same generator state, same route (all randomness comes from ``rng``; retries
+and backtracking draw from it too).
+
+Followability rules (why the defaults are what they are). Numbers are derived from the robot
+(:meth:`RouteGeneratorConfig.resolve`), not fixed, so a recalibrated robot gets routes fitted to
+it. With ``v`` the cruise speed, ``reach = sensors.offset_m + half the array's span`` (how far
+ahead and aside the array sees) and ``R_turn = track_width * cruise_duty / (2 * deltas_5[-1])``
+(the radius the sharpest 5-manoeuvre command drives):
+
+* arcs: radius >= ``max(4 R_turn, 2 reach)``: the controller needs headroom above its sharpest
+  command, and the line must stay under the array (a radius below the array's reach lets the
+  line leave it sideways);
+* corners: only up to 90 deg (the paper's Route-3), only after a straight of at least
+  ``corner_straight_m = max(5 reach, 5 s * v)`` and followed by one as long, so the robot is
+  settled when it meets the corner and recovers after it;
+* a straight lead-in of ``lead_in_m`` (the same length) at the start, where the robot starts
+  aligned (progress 0, pivot "sensors");
+* no two parts of the route more than ``4 clearance`` apart along it come within ``clearance =
+  2 reach + line width`` of each other, so a robot on one part never sees another; the result is
+  also valid under the scenario loader's rule (:func:`linefollow_env.geometry.route_self_contacts`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from .geometry import neighbour_length, route_self_contacts
+from .parameters import GROUND_BRIGHTNESS, LINE_BRIGHTNESS, RobotParams, default_robot
+from .scenario import CLEARANCE_MARGIN_M, PieceSpec, Scenario, ScenarioRobot, route_from_spec
+from .simulator import Floor, StartPose
+
+Range = tuple[float, float]
+
+
+class GenerationError(RuntimeError):
+    """No valid route was found within the attempt budget (the configuration is too tight)."""
+
+
+@dataclass(frozen=True)
+class RouteGeneratorConfig:
+    """Bounds of a random route. ``None`` fields are derived from the robot (see the module doc).
+
+    ``total_length_m``: total length bounds (default 60 s .. 150 s of cruise).
+    ``straight_length_m``: straight piece bounds (default ``max(2 reach, 2 s v)`` .. ``max(20 reach, 15 s v)``).
+    ``arc_radius_m``: arc radius bounds, i.e. bounded curvature (default ``r_min = max(4 R_turn, 2 reach)``
+    .. ``20 r_min``). ``arc_angle_deg``: how far an arc turns. ``arc_probability``: chance that the
+    piece after an arc is another arc (an S-bend or a longer curve) rather than a straight.
+    ``corner_probability``: chance of a sharp corner after a long-enough straight;
+    ``corner_angle_deg`` its bounds (at most 90). ``corner_straight_m``: straight before and after
+    a corner. ``lead_in_m``: first straight. ``line_width_m``: default 1.5 sensor pitches (between
+    the paper's one and two). ``clearance_m``: see the module doc. ``start_heading_deg``: ``None``
+    draws it uniformly. ``max_attempts``: piece draws before giving up.
+    """
+
+    total_length_m: Range | None = None
+    straight_length_m: Range | None = None
+    arc_radius_m: Range | None = None
+    arc_angle_deg: Range = (20.0, 180.0)
+    arc_probability: float = 0.35
+    corner_probability: float = 0.15
+    corner_angle_deg: Range = (30.0, 90.0)
+    corner_straight_m: float | None = None
+    lead_in_m: float | None = None
+    line_width_m: float | None = None
+    clearance_m: float | None = None
+    start_xy_m: tuple[float, float] = (0.0, 0.0)
+    start_heading_deg: float | None = 90.0
+    line_brightness: float = LINE_BRIGHTNESS
+    ground_brightness: float = GROUND_BRIGHTNESS
+    max_attempts: int = 5000
+
+    def resolve(self, robot: RobotParams | None = None) -> RouteGeneratorConfig:
+        """This configuration with every ``None`` derived from ``robot`` (default: the shipped one),
+        checked for consistency."""
+        robot = robot or default_robot()
+        v = robot.cruise_speed_m_s
+        sensors = robot.sensors
+        reach = max(sensors.offset_m, 0.0) + (sensors.count - 1) / 2.0 * sensors.pitch_m
+        turn_radius = robot.track_width_m * robot.manoeuvres.cruise_duty / (2.0 * robot.manoeuvres.deltas_5[-1])
+        r_min = max(4.0 * turn_radius, 2.0 * reach)
+        width = self.line_width_m or 1.5 * sensors.pitch_m
+        settle = max(5.0 * reach, 5.0 * v)
+        mm = 6  # derived numbers to the micrometre: readable, and the same on every platform
+
+        def pair(lo: float, hi: float) -> Range:
+            return (round(lo, mm), round(hi, mm))
+
+        width = round(width, mm)
+        c = replace(
+            self,
+            total_length_m=self.total_length_m or pair(60.0 * v, 150.0 * v),
+            straight_length_m=self.straight_length_m or pair(max(2.0 * reach, 2.0 * v), max(20.0 * reach, 15.0 * v)),
+            arc_radius_m=self.arc_radius_m or pair(r_min, 20.0 * r_min),
+            corner_straight_m=self.corner_straight_m or round(settle, mm),
+            lead_in_m=self.lead_in_m or round(settle, mm),
+            line_width_m=width,
+            clearance_m=self.clearance_m or round(max(2.0 * reach + width, width + CLEARANCE_MARGIN_M), mm),
+        )
+        c.check()
+        return c
+
+    def check(self) -> None:
+        """Raise ``ValueError`` naming the first inconsistent field."""
+
+        def bounds(name: str, lo_min: float = 0.0) -> None:
+            value = getattr(self, name)
+            if value is None or len(value) != 2 or not (lo_min < value[0] <= value[1] and math.isfinite(value[1])):
+                raise ValueError(f"{name}={value!r} is invalid: expected (low, high) with {lo_min} < low <= high")
+
+        for name in ("total_length_m", "straight_length_m", "arc_radius_m", "arc_angle_deg"):
+            bounds(name)
+        if not 0 < self.corner_angle_deg[0] <= self.corner_angle_deg[1] <= 90:
+            raise ValueError(f"corner_angle_deg={self.corner_angle_deg!r} is invalid: expected 0 < low <= high <= 90")
+        if self.arc_angle_deg[1] > 360:
+            raise ValueError(f"arc_angle_deg={self.arc_angle_deg!r} is invalid: expected at most 360")
+        for name in ("corner_probability", "arc_probability"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ValueError(f"{name}={getattr(self, name)!r} is invalid: expected a probability in [0, 1]")
+        assert self.lead_in_m is not None and self.corner_straight_m is not None
+        assert self.total_length_m is not None and self.straight_length_m is not None
+        if self.lead_in_m + self.straight_length_m[0] > self.total_length_m[0]:
+            raise ValueError(f"total_length_m={self.total_length_m!r} is too short for lead_in_m={self.lead_in_m}")
+        if self.corner_straight_m > self.straight_length_m[1]:
+            raise ValueError(
+                f"corner_straight_m={self.corner_straight_m} is invalid: expected <= the longest straight "
+                f"{self.straight_length_m[1]}"
+            )
+
+
+@dataclass
+class _Builder:
+    """The route under construction: its pieces, end pose, and samples for the clearance check."""
+
+    x: float
+    y: float
+    heading: float
+    spacing: float
+    pieces: list[PieceSpec] = field(default_factory=list)
+    poses: list[tuple[float, float, float, float]] = field(default_factory=list)  # (x, y, heading, s) before piece
+    points: list[np.ndarray] = field(default_factory=list)
+    s_points: list[np.ndarray] = field(default_factory=list)
+    length: float = 0.0
+
+    def trace(self, piece: PieceSpec) -> tuple[np.ndarray, np.ndarray, tuple[float, float, float], float]:
+        """Samples ``(n, 2)``, their arc lengths, the end pose and the length of ``piece`` from here."""
+        x, y, h = self.x, self.y, self.heading
+        if piece.tag == "corner":
+            sign = 1.0 if piece.direction == "left" else -1.0
+            return np.zeros((0, 2)), np.zeros(0), (x, y, h + sign * math.radians(piece.angle_deg)), 0.0
+        if piece.tag == "straight":
+            n = max(1, math.ceil(piece.length_m / self.spacing))
+            t = piece.length_m * np.arange(1, n + 1) / n
+            pts = np.column_stack([x + t * math.cos(h), y + t * math.sin(h)])
+            end = (x + piece.length_m * math.cos(h), y + piece.length_m * math.sin(h), h)
+            return pts, self.length + t, end, piece.length_m
+        sign = 1.0 if piece.direction == "left" else -1.0
+        angle = math.radians(piece.angle_deg)
+        r = piece.radius_m
+        cx, cy = x - sign * r * math.sin(h), y + sign * r * math.cos(h)
+        phi0 = math.atan2(y - cy, x - cx)
+        length = r * angle
+        n = max(1, math.ceil(length / self.spacing))
+        t = length * np.arange(1, n + 1) / n
+        phi = phi0 + sign * t / r
+        pts = np.column_stack([cx + r * np.cos(phi), cy + r * np.sin(phi)])
+        end_phi = phi0 + sign * angle
+        return pts, self.length + t, (cx + r * math.cos(end_phi), cy + r * math.sin(end_phi), h + sign * angle), length
+
+    def fits(self, piece: PieceSpec, clearance: float) -> bool:
+        """Does ``piece`` keep ``clearance`` from every part of the route far enough behind it?"""
+        pts, s_new, _, _ = self.trace(piece)
+        if not len(pts) or not self.points:
+            return True
+        old = np.concatenate(self.points)
+        s_old = np.concatenate(self.s_points)
+        neighbour = neighbour_length(clearance)
+        far = s_old[None, :] <= s_new[:, None] - neighbour
+        if not far.any():
+            return True
+        d2 = (pts[:, None, 0] - old[None, :, 0]) ** 2 + (pts[:, None, 1] - old[None, :, 1]) ** 2
+        return bool(np.all(d2[far] >= clearance**2))
+
+    def push(self, piece: PieceSpec) -> None:
+        pts, s_new, (x, y, h), length = self.trace(piece)
+        self.poses.append((self.x, self.y, self.heading, self.length))
+        self.pieces.append(piece)
+        self.points.append(pts)
+        self.s_points.append(s_new)
+        self.x, self.y, self.heading = x, y, h
+        self.length += length
+
+    def pop(self) -> PieceSpec:
+        piece = self.pieces.pop()
+        self.points.pop()
+        self.s_points.pop()
+        self.x, self.y, self.heading, self.length = self.poses.pop()
+        return piece
+
+
+def _uniform(rng: np.random.Generator, bounds: Range, digits: int) -> float:
+    return round(float(rng.uniform(bounds[0], bounds[1])), digits)
+
+
+def random_route(
+    rng: np.random.Generator,
+    config: RouteGeneratorConfig | None = None,
+    robot: RobotParams | None = None,
+    name: str = "random",
+) -> Scenario:
+    """A new valid, followable route drawn from ``rng``, as a one-robot :class:`Scenario`.
+
+    ``robot`` only shapes the route (its geometry and cruise speed set the derived bounds, see
+    :meth:`RouteGeneratorConfig.resolve`; default the shipped robot); the scenario's robot has no
+    properties of its own and starts aligned at progress 0 (pivot "sensors"). Lengths are drawn
+    to the millimetre and angles to 0.01 deg, so the route saves to a file and loads back equal.
+    """
+    c = (config or RouteGeneratorConfig()).resolve(robot)
+    assert c.total_length_m and c.straight_length_m and c.arc_radius_m and c.lead_in_m and c.corner_straight_m
+    assert c.clearance_m and c.line_width_m
+    heading_deg = c.start_heading_deg if c.start_heading_deg is not None else round(float(rng.uniform(-180, 180)), 2)
+    spacing = c.clearance_m / 3.0
+    attempts = 0
+    while True:
+        target = float(rng.uniform(c.total_length_m[0], c.total_length_m[1] - c.straight_length_m[0]))
+        b = _Builder(c.start_xy_m[0], c.start_xy_m[1], math.radians(heading_deg), spacing)
+        lead = round(max(c.lead_in_m, _uniform(rng, (c.lead_in_m, c.straight_length_m[1]), 3)), 3)
+        b.push(PieceSpec("straight", length_m=lead))
+        failures = 0
+        backtracks = 0  # escalates: a dead end deeper than one piece needs more undone
+        best = 0.0
+        while b.length < target and attempts < c.max_attempts:
+            attempts += 1
+            piece = _next_piece(rng, c, b, target)
+            if b.fits(piece, c.clearance_m):
+                b.push(piece)
+                if piece.tag == "corner":
+                    after_length = _uniform(rng, (c.corner_straight_m, c.straight_length_m[1]), 3)
+                    after = PieceSpec("straight", length_m=after_length)
+                    if not b.fits(after, c.clearance_m):
+                        b.pop()
+                        failures += 1
+                        continue
+                    b.push(after)
+                failures = 0
+                if b.length > best:
+                    best, backtracks = b.length, 0
+                continue
+            failures += 1
+            if failures >= 8 and len(b.pieces) > 1:  # stuck: undo 1, 2, 3, ... pieces (never the lead-in)
+                backtracks += 1
+                for _ in range(min(backtracks, len(b.pieces) - 1)):
+                    b.pop()
+                while len(b.pieces) > 1 and b.pieces[-1].tag == "corner":
+                    b.pop()
+                failures = 0
+        if attempts >= c.max_attempts:
+            raise GenerationError(f"no valid route in {c.max_attempts} piece draws: loosen the configuration {c}")
+        if not _close(rng, c, b):
+            continue
+        route = route_from_spec(b.pieces, c.start_xy_m, heading_deg, c.line_width_m, name)
+        if route_self_contacts(route, c.line_width_m + CLEARANCE_MARGIN_M):  # pragma: no cover - belt and braces
+            continue
+        floor = Floor(c.line_brightness, c.ground_brightness)
+        return Scenario(name, route, StartPose(), floor, "<random_route>", (ScenarioRobot(name="robot0"),),
+                        route_spec=tuple(b.pieces))  # fmt: skip
+
+
+def _next_piece(rng: np.random.Generator, c: RouteGeneratorConfig, b: _Builder, target: float) -> PieceSpec:
+    assert c.straight_length_m and c.arc_radius_m and c.corner_straight_m
+    last = b.pieces[-1]
+    direction = "left" if rng.random() < 0.5 else "right"
+    if last.tag == "straight":
+        if last.length_m >= c.corner_straight_m and rng.random() < c.corner_probability:
+            return PieceSpec("corner", angle_deg=_uniform(rng, c.corner_angle_deg, 2), direction=direction)
+        kind = "arc"
+    else:
+        kind = "arc" if rng.random() < c.arc_probability else "straight"
+    if kind == "straight":
+        return PieceSpec("straight", length_m=_uniform(rng, c.straight_length_m, 3))
+    radius = _uniform(rng, c.arc_radius_m, 3)
+    angle = _uniform(rng, c.arc_angle_deg, 2)
+    # Do not overshoot the target by more than a short straight.
+    room = target + c.straight_length_m[0] - b.length
+    if radius * math.radians(angle) > room:
+        angle = max(c.arc_angle_deg[0], round(math.degrees(room / radius), 2))
+    return PieceSpec("arc", radius_m=radius, angle_deg=angle, direction=direction)
+
+
+def _close(rng: np.random.Generator, c: RouteGeneratorConfig, b: _Builder) -> bool:
+    """End with a straight (after a corner: a long one) inside the total-length bounds."""
+    assert c.total_length_m and c.straight_length_m and c.corner_straight_m
+    shortest = c.corner_straight_m if b.pieces[-1].tag == "corner" else c.straight_length_m[0]
+    room = c.total_length_m[1] - b.length
+    if room < shortest:
+        return False
+    low = max(shortest, c.total_length_m[0] - b.length)
+    length = _uniform(rng, (low, min(room, max(low, c.straight_length_m[1]))), 3)
+    length = min(max(length, low), room)
+    if b.pieces[-1].tag == "straight":
+        # Lengthen the last straight rather than add a second one.
+        last = b.pop()
+        merged = PieceSpec("straight", length_m=round(last.length_m + length, 3))
+        if merged.length_m + b.length > c.total_length_m[1] or not b.fits(merged, c.clearance_m or 0.0):
+            b.push(last)
+            return False
+        b.push(merged)
+        return True
+    piece = PieceSpec("straight", length_m=round(length, 3))
+    if not b.fits(piece, c.clearance_m or 0.0):
+        return False
+    b.push(piece)
+    return True
+
+
+# ====================================================================== the completion study
+def completion_study(
+    n: int = 1000,
+    seed: int = 0,
+    config: RouteGeneratorConfig | None = None,
+    robot: RobotParams | None = None,
+    levels: int = 5,
+) -> dict[str, Any]:
+    """Drive the paper's ``levels``-manoeuvre controller on the routes of seeds ``seed .. seed+n-1``
+    (all at once, one route per robot on one :class:`~linefollow_env.simulator.BatchSimulator`).
+
+    Returns ``completed``/``n``/``rate``, ``causes`` (a Counter of how episodes ended:
+    ``completed``, ``off_route`` (|e_y| beyond the bound), ``line_lost`` (unseen too long),
+    ``time_limit``) and ``failures``: per failed route its seed, cause, progress and the piece
+    being driven (tag and parameters), to see what kind of geometry defeats the controller.
+    """
+    from linefollow_agents.manoeuvre import batch_actions, level_table
+
+    from .manoeuvres import manoeuvre_duties
+    from .simulator import BatchSimulator
+
+    robot = robot or default_robot()
+    scenarios = [random_route(np.random.default_rng(seed + i), config, robot) for i in range(n)]
+    sim = BatchSimulator([s.route for s in scenarios], robot, num_robots=n, floor=[s.floor for s in scenarios])
+    sim.reset(np.arange(n), StartPose())
+    table = level_table(levels)
+    duties = manoeuvre_duties(robot.manoeuvres, levels)
+    last = np.zeros(n, dtype=np.int64)
+    cause = np.full(n, "", dtype=object)
+    where = np.zeros(n)
+    bound = sim.episode.off_route_lateral_m
+    for _ in range(sim.max_steps):
+        active = cause == ""
+        if not active.any():
+            break
+        result = sim.step(duties[batch_actions(sim.reading, last, table, levels)])
+        for i in np.flatnonzero(active & (result["terminated"] | result["truncated"])):
+            if result["completed"][i]:
+                cause[i] = "completed"
+            elif result["off_route"][i]:
+                cause[i] = "off_route" if abs(sim.lateral_error_m[i]) > bound else "line_lost"
+            else:
+                cause[i] = "time_limit"
+            where[i] = sim.progress_m[i]
+    cause[cause == ""] = "time_limit"
+    failures = []
+    for i in np.flatnonzero(cause != "completed"):
+        failures.append({"seed": seed + int(i), "cause": cause[i], "progress_m": float(where[i]),
+                         "piece": _piece_at(scenarios[i], float(where[i]))})  # fmt: skip
+    completed = int(np.sum(cause == "completed"))
+    return {"n": n, "completed": completed, "rate": completed / n, "causes": Counter(cause.tolist()),
+            "failures": failures}  # fmt: skip
+
+
+def _piece_at(scenario: Scenario, s: float) -> str:
+    """The written piece covering arc length ``s`` (or the last one), as text."""
+    length = 0.0
+    spec = scenario.route_spec or ()
+    previous = ""
+    for piece in spec:
+        extent = piece.length_m if piece.tag == "straight" else piece.radius_m * math.radians(piece.angle_deg)
+        if piece.tag == "corner":
+            previous = f"corner {piece.angle_deg:g} deg {piece.direction}"
+            continue
+        if length <= s <= length + extent:
+            what = (f"straight {piece.length_m:g} m" if piece.tag == "straight"
+                    else f"arc R={piece.radius_m:g} m {piece.angle_deg:g} deg {piece.direction}")  # fmt: skip
+            return f"{what} (at {s - length:.1f} m into it{'; after ' + previous if previous else ''})"
+        previous = ""
+        length += extent
+    return "end"
+
+
+def main() -> None:  # pragma: no cover - a script entry for the full study
+    import sys
+    import time
+
+    n = int(sys.argv[1]) if len(sys.argv) > 1 else 1000
+    start = time.perf_counter()
+    study = completion_study(n)
+    elapsed = time.perf_counter() - start
+    print(f"{study['completed']}/{study['n']} completed ({100 * study['rate']:.1f} %) in {elapsed:.1f} s")
+    print("causes:", dict(study["causes"]))
+    for failure in study["failures"][:50]:
+        print(failure)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()
