@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="utf-8"?>
 <!-- A showcase of format 2's optional parts (docs/scenario_schema.md): a textured ground (noise
-     and patches; the simulator does not render textures yet), a polyline piece, a robot with its
+     and patches, which the sensors read), a polyline piece, a robot with its
      own sensor array and motor, placed by an absolute pose, and obstacles without collisions. -->
 <scenario name="textured_ground" format_version="2">
   <simulation time_step_s="0.02"/>
