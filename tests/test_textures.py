@@ -20,8 +20,8 @@ def sim_on(ground, backend="auto"):
 
 def test_a_bright_patch_under_the_left_sensors_lights_them():
     # Heading +y, the array 0.25 m ahead of the axle at (0, 2): left is -x, so sensors 0..2 lie at
-    # x = -0.35, -0.25, -0.15 (pitch 0.1 m) and a bright patch over x in [-0.45, -0.15] covers them.
-    patch = Shape("rectangle", x_m=-0.3, y_m=2.25, length_m=0.3, width_m=0.3, heading_rad=0.0, value=0.9)
+    # x = -0.35, -0.25, -0.15 (pitch 0.1 m) and a bright patch over x in [-0.5, -0.1] covers them.
+    patch = Shape("rectangle", x_m=-0.3, y_m=2.25, length_m=0.4, width_m=0.3, heading_rad=0.0, value=0.9)
     plain, textured = sim_on(Ground(0.15)), sim_on(Ground(0.15, patches=(patch,)))
     assert format(int(plain.reading[0]), "08b") == "00011000"
     assert format(int(textured.reading[0]), "08b") == "11111000"
