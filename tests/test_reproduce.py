@@ -1,0 +1,78 @@
+"""The main job's pipeline (linefollow reproduce) on a shortened route set, end to end."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from linefollow_agents.manoeuvre import ManoeuvreController
+from linefollow_agents.rollout import rollout
+from linefollow_env import LineFollowEnv, Route, Scenario, StartPose, Straight
+from linefollow_env.route import Arc
+from linefollow_experiments import paper
+from linefollow_experiments.reproduce import reproduce
+
+pytest.importorskip("matplotlib")
+
+
+def short_routes() -> dict[str, Scenario]:
+    """The four paper routes' shapes and starts, a few metres long each."""
+    up = math.pi / 2
+
+    def scenario(name, pieces, heading_offset_deg):
+        route = Route(pieces, (0.0, 0.0), up, name=name)
+        return Scenario(name, route, StartPose(heading_offset_rad=math.radians(heading_offset_deg)))
+
+    return {
+        "route1": scenario("route1", [Straight(12.0)], 35.0),
+        "route2": scenario("route2", [Straight(3.0), Arc(50.0, -math.radians(8.0)), Straight(3.0)], 0.0),
+        "route3": scenario(
+            "route3", [Straight(8.0), Arc(0.0, -up), Straight(6.0), Arc(0.0, up), Straight(6.0)], -50.0
+        ),
+        "route4": scenario("route4", [Straight(6.0), Arc(4.0, -2 * math.pi), Straight(6.0)], -45.0),
+    }
+
+
+@pytest.fixture(scope="module")
+def job(tmp_path_factory):
+    out = tmp_path_factory.mktemp("results")
+    printed: list[str] = []
+    results, rows, claims = reproduce(out, routes=short_routes(), progress=False, echo=printed.append)
+    return out, results, rows, claims, "\n".join(printed)
+
+
+def test_the_job_writes_tables_claims_report_figures_and_logs(job):
+    out, _, rows, claims, printed = job
+    assert len(rows) == 16 and {r["table"] for r in rows} == {"heading", "lateral"}
+    stored = json.loads((out / "tables.json").read_text())
+    assert len(stored["rows"]) == 16
+    assert [c["number"] for c in json.loads((out / "claims.json").read_text())] == [1, 2, 3, 4, 5, 6, 7]
+    assert [c.number for c in claims] == [1, 2, 3, 4, 5, 6, 7]
+    report = (out / "report.md").read_text()
+    assert "Table I" in report and "Table II" in report and "![fig8_heading]" in report
+    figures = sorted(p.name for p in (out / "figures").glob("*.png"))
+    assert figures == sorted([
+        "fig7a_manoeuvre_profiles.png", "fig7b_route3_omega.png", "fig8_heading.png", "fig9_lateral.png",
+        "fig10_wheel_speed_difference.png", "trajectories.png",
+    ])
+    assert all((out / "figures" / name).stat().st_size > 10_000 for name in figures)
+    assert len(list((out / "logs").glob("*.csv"))) == 8
+    assert "Table I" in printed and "Claims of the paper" in printed
+
+
+def test_table_cells_are_the_paper_values_and_our_runs(job):
+    _, _, rows, _, _ = job
+    scenarios = short_routes()
+    for row in rows:
+        index = paper.ROUTES.index(row["route"])
+        table = paper.HEADING_TABLE if row["table"] == "heading" else paper.LATERAL_TABLE
+        assert row["paper"] == table[row["mode"]][index]
+        assert row["ratio"] == pytest.approx(row["ours"] / row["paper"])
+    # One cell recomputed independently of the job's bookkeeping: a plain rollout of the env.
+    env = LineFollowEnv(route=scenarios["route3"], action_mode="manoeuvre5")
+    metrics = rollout(env, ManoeuvreController(5)).metrics
+    cell = next(r for r in rows if r["route"] == "route3" and r["mode"] == "manoeuvre5" and r["table"] == "lateral")
+    assert cell["ours"] == metrics["lateral_rmse_m"] and cell["mse"] == metrics["lateral_mse_m2"]
+    assert cell["completed"] is True
