@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from linefollow_env import BatchSimulator, LineFollowEnv, Route, StartPose, Straight, default_robot
+from linefollow_env import BatchSimulator, LineFollowEnv, RobotParams, Route, StartPose, Straight, default_robot
 from linefollow_env.parameters import TIME_STEP_S
 
 DT = TIME_STEP_S
@@ -53,6 +53,14 @@ def eq7_chord_radius(v: float, omega: float, dt: float) -> float:
 def robot():
     """The shipped (calibrated) robot parameters."""
     return default_robot()
+
+
+@pytest.fixture(scope="session")
+def reference_robot():
+    """A robot of fixed, round parameters (the dataclass defaults: K = 20 rad/s, taus 0.10/0.03/0.01 s,
+    track 0.40 m, array 0.25 m ahead at 0.10 m pitch, cruise 0.6, deltas 0.04..0.40): for tests whose
+    expected numbers are worked out by hand, so that recalibrating the shipped robot cannot move them."""
+    return RobotParams()
 
 
 @pytest.fixture

@@ -104,8 +104,8 @@ def test_info_keys_every_step_and_is_success_at_the_end(make_env):
     assert info["line_lost"] == (info["reading"] == 0)
 
 
-def test_five_manoeuvre_controller_completes_route1(make_env):
-    env = make_env(route="route1", action_mode="manoeuvre5")
+def test_five_manoeuvre_controller_completes_route1(make_env, reference_robot):
+    env = make_env(route="route1", action_mode="manoeuvre5", robot=reference_robot)
     controller = ManoeuvreController(5)
     observation, info = env.reset(seed=0)
     controller.reset()
@@ -144,11 +144,11 @@ def test_terminal_info_has_is_success(make_env):
     assert reward > 10.0  # completion bonus
 
 
-def test_driving_off_the_route_terminates_when_hand_computed(make_env):
+def test_driving_off_the_route_terminates_when_hand_computed(make_env, reference_robot):
     """Route-1 runs up +y. Reset perpendicular (heading offset +90 deg about the array centre at
     y = 10.25): the axle starts at x = +0.25 (lateral -0.25) and drives along -x at cruise speed
     0.6 m/s, 0.012 m per step; |e_y| first exceeds 1 m at step 105 (-0.25 + 105 * 0.012 = 1.01)."""
-    env = make_env(route="route1", action_mode="pwm")
+    env = make_env(route="route1", action_mode="pwm", robot=reference_robot)
     _, info = env.reset(options={"progress": 10.0, "heading_offset": math.pi / 2, "lateral_offset": 0.0})
     assert info["lateral_error"] == pytest.approx(-0.25, abs=1e-12)
     steps, terminated, truncated = 0, False, False
@@ -176,9 +176,10 @@ def test_reward_is_one_per_step_on_the_line_at_cruise(make_env):
     [("manoeuvre5", 0, 0.2, 1.0), ("manoeuvre5", 10, 1.0, 0.2), ("manoeuvre3", 0, 0.28, 0.92),
      ("manoeuvre3", 4, 0.68, 0.52)],
 )  # fmt: skip
-def test_discrete_actions_reach_their_wheel_speeds_and_turn_rate(make_env, robot, mode, action, left, right):
+def test_discrete_actions_reach_their_wheel_speeds_and_turn_rate(make_env, reference_robot, mode, action, left, right):
     """Level -N (action 0) turns left: steady omega = r K (u_r - u_l) / d > 0 (counter-clockwise)."""
-    env = make_env(route="route1", action_mode=mode)
+    robot = reference_robot
+    env = make_env(route="route1", action_mode=mode, robot=robot)
     env.reset()
     for _ in range(150):
         _, _, _, _, info = env.step(action)
@@ -265,8 +266,8 @@ def test_reset_lateral_offset_gives_the_derived_reading(make_env):
     np.testing.assert_array_equal(observation, [1, 1, 0, 0, 0, 0, 0, 0])
 
 
-def test_reset_progress_and_heading_offset(make_env):
-    env = make_env(route="route1")
+def test_reset_progress_and_heading_offset(make_env, reference_robot):
+    env = make_env(route="route1", robot=reference_robot)
     observation, info = env.reset(options={"progress": 10.0, "heading_offset": 0.0})
     assert info["progress"] == pytest.approx(10.0, abs=1e-12)
     assert (info["x"], info["y"], info["theta"]) == pytest.approx((0.0, 10.0, math.pi / 2), abs=1e-12)

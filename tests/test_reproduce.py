@@ -29,7 +29,7 @@ def short_routes() -> dict[str, Scenario]:
         "route1": scenario("route1", [Straight(12.0)], 35.0),
         "route2": scenario("route2", [Straight(3.0), Arc(50.0, -math.radians(8.0)), Straight(3.0)], 0.0),
         "route3": scenario(
-            "route3", [Straight(8.0), Arc(0.0, -up), Straight(6.0), Arc(0.0, up), Straight(6.0)], -50.0
+            "route3", [Straight(15.0), Arc(0.0, -up), Straight(8.0), Arc(0.0, up), Straight(8.0)], -50.0
         ),
         "route4": scenario("route4", [Straight(6.0), Arc(4.0, -2 * math.pi), Straight(6.0)], -45.0),
     }

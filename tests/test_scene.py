@@ -7,7 +7,7 @@ import pytest
 
 from linefollow_agents.manoeuvre import ManoeuvreController
 from linefollow_env import LineFollowEnv
-from linefollow_env.scenario import example_path, parse_scenario
+from linefollow_env.scenario import example_path, load_scenario, parse_scenario
 from linefollow_env.scene import Scene
 
 
@@ -34,9 +34,12 @@ def test_two_robots_both_move_and_are_reported():
     assert [m["name"] for m in results] == ["lead", "slow"]
     moved = np.hypot(*(scene.poses[:, :2] - start[:, :2]).T)
     assert np.all(moved > 2.0)
-    # Each at its own cruise speed: 400 steps of 20 ms at 0.6 and 0.45 m/s.
-    assert results[0]["distance_m"] == pytest.approx(0.6 * 8.0, rel=0.05)
-    assert results[1]["distance_m"] == pytest.approx(0.45 * 8.0, rel=0.05)
+    # Each at its own cruise speed r K u (from the file's or the default robot's data), for 8 s.
+    for result, robot in zip(results, load_scenario(example_path("two_robots")).robots, strict=True):
+        p = robot.params
+        speed = p.wheel_radius_m * p.motor.gain_rad_s_per_duty * p.manoeuvres.cruise_duty
+        assert result["distance_m"] == pytest.approx(speed * 8.0, rel=0.05)
+    assert results[0]["distance_m"] != pytest.approx(results[1]["distance_m"], rel=0.05)
     assert not any(m["collision"] for m in results)
 
 
