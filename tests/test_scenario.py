@@ -189,7 +189,10 @@ from linefollow_env.scenario import (  # noqa: E402
 )
 
 REPO = Path(__file__).resolve().parents[1]
-SHIPPED = ("route1", "route2", "route3", "route4", "two_robots", "textured_ground")
+SHIPPED = ("route1", "route2", "route2_gentle", "route3", "route4", "two_robots", "textured_ground")
+#: The file that now holds each version-1 paper route: Route-2's right-hand curve moved to
+#: route2_gentle.xml when the calibration chose the winding road for route2.xml (README).
+V1_FILE = {"route1": "route1", "route2": "route2_gentle", "route3": "route3", "route4": "route4"}
 
 
 def _old_paper_scenario(name: str) -> Scenario:
@@ -231,11 +234,20 @@ RECORDED_SHA256 = {
 
 @pytest.mark.parametrize("name", PAPER_ROUTES)
 def test_paper_files_give_bit_identical_trajectories(name):
-    from_file = _trajectory(name)
+    from_file = _trajectory(load_scenario(example_path(V1_FILE[name])))
     assert np.array_equal(from_file, _trajectory(_old_paper_scenario(name)))
-    assert load_scenario(paper_route_path(name)).route.pieces == _old_paper_scenario(name).route.pieces
+    assert load_scenario(example_path(V1_FILE[name])).route.pieces == _old_paper_scenario(name).route.pieces
     if default_robot() == RobotParams():  # the recording's robot; a recalibration changes the numbers
         assert hashlib.sha256(from_file.tobytes()).hexdigest() == RECORDED_SHA256[name]
+
+
+def test_route2_is_the_winding_road_of_the_same_length_and_curvature():
+    winding = load_scenario(paper_route_path("route2")).route
+    gentle = load_scenario(example_path("route2_gentle")).route
+    assert winding.pieces == (Straight(10.0), *(Arc(50.0, s * math.radians(15.0)) for s in (-1, 1, -1, 1)),
+                              Straight(10.0))
+    assert winding.total_length_m == pytest.approx(gentle.total_length_m, abs=1e-9)
+    assert winding.start_xy_m == gentle.start_xy_m and winding.start_heading_rad == gentle.start_heading_rad
 
 
 @pytest.mark.parametrize("name", PAPER_ROUTES)
@@ -273,7 +285,7 @@ def test_equality_compares_content():
     a, b = load_scenario(paper_route_path("route2")), load_scenario(paper_route_path("route2"))
     assert a == b and a.route is not b.route
     assert a != load_scenario(paper_route_path("route1"))
-    assert _old_paper_scenario("route2").route.pieces == a.route.pieces
+    assert _old_paper_scenario("route2").route.pieces == load_scenario(example_path("route2_gentle")).route.pieces
 
 
 def test_version_1_files_still_load(write):
@@ -283,7 +295,7 @@ def test_version_1_files_still_load(write):
         robot='<robot><start progress_m="0" lateral_offset_m="0" heading_offset_deg="0" pivot="sensors"/></robot>',
     )
     old = load_scenario(write("v1.xml", v1))
-    new = load_scenario(paper_route_path("route2"))
+    new = load_scenario(example_path("route2_gentle"))
     assert old.route.pieces == new.route.pieces and old.start == new.start and old.floor == new.floor
     with pytest.raises(ScenarioError, match="format_version 2"):
         load_scenario(write("v1_objects.xml", document(extra="<objects/>")))

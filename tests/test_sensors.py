@@ -22,6 +22,12 @@ from linefollow_env.sensors import (
 )
 
 
+@pytest.fixture(scope="module")
+def robot(reference_robot):
+    """Bit patterns below are worked out by hand for pitch 0.10 m, offset 0.25 m, line 0.15 m."""
+    return reference_robot
+
+
 def reading_at(make_sim, lateral=0.0, heading=0.0, **kwargs) -> int:
     sim = make_sim(StartPose(progress_m=5.0, lateral_offset_m=lateral, heading_offset_rad=heading), **kwargs)
     return int(sim.reading[0])

@@ -1,0 +1,723 @@
+"""Calibrate the robot's free parameters to the paper's Tables I and II (``linefollow calibrate``).
+
+The paper (Bakirci 2023) gives no robot parameters, only 16 numbers: the heading "MSE (rad)" of
+Table I and the lateral "MSE (m)" of Table II, for routes 1-4 and both manoeuvre modes. This tool
+fits the parameters below so that our metrics match those numbers, and ``--write`` stores them in
+``linefollow_env/data/robot_default.json`` (the shipped defaults).
+
+Objective
+---------
+``sum over the 16 cells of log(ours / paper)^2`` plus hinge penalties (in log units) that make
+the paper's qualitative claims hold:
+
+1. the 5-manoeuvre mode is below the 3-manoeuvre mode on every route, for both errors;
+2. Route-3 is the worst route and Route-2 the best, in both modes, for both errors;
+3. lateral error within 0.2 m on routes 1, 2 and 4 in both modes; on Route-3 over 0.2 m in the
+   3-mode and within it in the 5-mode (the table value, compared directly);
+4. heading (the table value, compared directly) within 0.0262 on every route but Route-3 (and
+   over it on Route-3, as the paper's numbers are);
+5. ("7" of the brief) the 3-mode makes fewer manoeuvre changes than the 5-mode on every route,
+   and the 5-mode has the smaller RMS wheel-speed difference;
+6. all eight runs complete their route (otherwise the candidate is rejected).
+
+Our readings: heading = ``heading_mse_rad2`` (mean of squared heading error). Lateral: either
+``lateral_rmse_m`` (Table II read as an RMS in metres) or ``lateral_mse_m2``; the fit is run under
+both and the better one is shipped (``calibration.lateral_reading``).
+
+Free parameters and their bounds
+--------------------------------
+=========================  =====================  ================================================
+parameter                  bounds                 note
+=========================  =====================  ================================================
+motor gain K               11.1-40 rad/s/duty     log-uniform; 5 is the nominal floor, but the
+                                                  cruise-speed floor below needs K >= 11.1
+tau_m (mechanical)         0.03-0.5 s             log-uniform; every pole >= 5 ms matters at 20 ms
+tau_d (drive)              0.01-0.1 s             log-uniform
+tau_e (electrical)         0.005-0.05 s           log-uniform
+track width W              0.15-0.8 m
+sensor pitch p             0.05-0.15 m
+sensor offset d            0.1-0.5 m              ahead of the axle midpoint
+line width w               p <= w < 2p            at most two sensors on the line (paper, II.E)
+cruise duty c              0.3-0.9                and cruise speed r K c >= 0.5 m/s (compute cost)
+deltas (3 and 5 levels)    0.05 <= top <= 1 - c   strictly increasing, each level 0.25-0.95 of the
+                                                  next; cruise +- delta within [-1, 1]
+wheel radius r             0.05 m                 fixed
+=========================  =====================  ================================================
+
+Route geometry is fixed except Route-2, fitted under two shapes built here in code: a gentle
+right-hand curve (10 m, radius 50 m right through 60 deg, 10 m; ``routes/route2_gentle.xml``) and
+a gently winding road of the same length and curvature magnitude (radius-50 m arcs of 15 deg
+alternating right/left; the shipped ``routes/route2.xml``, chosen by this fit).
+
+Search
+------
+Seeded (``numpy.random.default_rng(seed)``): an outer random search over the physical parameters;
+for each physical candidate, one batched simulation per route evaluates many manoeuvre tables at
+once (robots share the physics, each gets its own duties; every 3-mode table is paired with every
+5-mode table of the same cruise duty; all four reading x Route-2-shape objectives are scored
+from the same simulations). Then, for each lateral reading (65 % of the refinement budget for
+the RMSE reading, 35 % for the MSE one), a (1+lambda) local refinement in the unit cube of
+all parameters with step-size adaptation. The batched evaluation reproduces
+:class:`~linefollow_env.env.LineFollowEnv` with :class:`~linefollow_agents.manoeuvre.ManoeuvreController`
+exactly; the final fit is re-checked with them.
+
+``--budget`` is the number of physical candidates (an integer, reproducible) or minutes (``15m``).
+``--line-width 0.15`` fixes the line width to the shipped route files' value instead of fitting it
+(the line width is a property of the route files, not of ``robot_default.json``: a fitted width
+other than 0.15 m is recorded as ``calibration.line_width_m`` and needs the route files to follow).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import multiprocessing as mp
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from linefollow_agents.manoeuvre import ManoeuvreController, batch_actions, level_table
+from linefollow_agents.rollout import rollout
+from linefollow_env.env import LineFollowEnv
+from linefollow_env.manoeuvres import manoeuvre_duties
+from linefollow_env.parameters import (
+    TIME_STEP_S,
+    EpisodeParams,
+    ManoeuvreTable,
+    MotorParams,
+    RobotParams,
+    SensorParams,
+)
+from linefollow_env.route import Arc, Route, Straight
+from linefollow_env.scenario import Scenario, resolve_scenario
+from linefollow_env.simulator import BatchSimulator
+
+ROUTES = ("route1", "route2", "route3", "route4")
+MODES = (3, 5)
+#: Table I, "Mean Square Error (rad)", routes 1-4.
+PAPER_HEADING = {3: (0.005662, 0.000459, 0.086536, 0.012396), 5: (0.004379, 0.000151, 0.051023, 0.008152)}
+#: Table II, "Mean Square Error (m)", routes 1-4.
+PAPER_LATERAL = {3: (0.07327, 0.02999, 0.20415, 0.08672), 5: (0.04282, 0.01483, 0.14176, 0.05286)}
+LATERAL_READINGS = ("lateral_rmse_m", "lateral_mse_m2")
+#: Share of the refinement budget per reading (the random phase is shared by both readings).
+REFINE_WEIGHTS = {"lateral_rmse_m": 0.65, "lateral_mse_m2": 0.35}
+ROUTE2_SHAPES = ("gentle", "winding")
+LATERAL_LIMIT = 0.2
+HEADING_LIMIT = 0.0262
+WHEEL_RADIUS_M = 0.05
+MIN_CRUISE_SPEED_M_S = 0.5
+CRUISE_BOUNDS = (0.3, 0.9)
+MIN_TOP_DELTA = 0.05
+RATIO_BOUNDS = (0.25, 0.95)
+#: Penalty per log unit of a violated ordering (plus a margin of MARGIN log units).
+PENALTY_WEIGHT = 5.0
+MARGIN = 0.01
+INFEASIBLE = 1e3
+#: During the search a run is abandoned after this many times its cruise time (+10 s).
+SEARCH_PATIENCE = 1.5
+#: Placeholder deltas of the mode a robot does not drive (valid for any cruise duty <= 0.9).
+DUMMY_3 = (0.01, 0.02, 0.03)
+DUMMY_5 = (0.01, 0.02, 0.03, 0.04, 0.05)
+
+#: Physical parameters: name, low, high, log-scaled.
+PHYSICAL_BOUNDS: tuple[tuple[str, float, float, bool], ...] = (
+    ("gain", MIN_CRUISE_SPEED_M_S / (WHEEL_RADIUS_M * CRUISE_BOUNDS[1]), 40.0, True),
+    ("tau_m", 0.03, 0.5, True),
+    ("tau_d", 0.01, 0.1, True),
+    ("tau_e", 0.005, 0.05, True),
+    ("track_width", 0.15, 0.8, False),
+    ("pitch", 0.05, 0.15, False),
+    ("offset", 0.1, 0.5, False),
+    ("width_ratio", 1.0, 1.98, False),
+)
+PHYS_DIM = len(PHYSICAL_BOUNDS)
+#: Manoeuvre-table unit vector: cruise, 3-mode (top, 2 ratios), 5-mode (top, 4 ratios).
+TABLE3_DIM = 3
+TABLE5_DIM = 5
+
+# ---------------------------------------------------------------------------- parameters
+@dataclass(frozen=True)
+class Physical:
+    """The physical parameters shared by all robots of one batched simulation."""
+
+    gain: float
+    tau_m: float
+    tau_d: float
+    tau_e: float
+    track_width: float
+    pitch: float
+    offset: float
+    line_width: float
+
+    @property
+    def min_cruise(self) -> float:
+        """Lowest cruise duty allowed by the cruise-speed floor."""
+        return max(CRUISE_BOUNDS[0], MIN_CRUISE_SPEED_M_S / (WHEEL_RADIUS_M * self.gain))
+
+
+def physical_from_unit(u: np.ndarray, fixed_width: float | None = None) -> Physical:
+    """Map a point of the unit cube ``[0, 1]^8`` to physical parameters.
+
+    With ``fixed_width`` the line width is that (m), the pitch ranges over
+    ``[max(0.05, w / 1.98), min(0.15, w)]`` and the unit cube's width coordinate is unused.
+    """
+    values = {}
+    for x, (name, lo, hi, log) in zip(np.clip(u, 0.0, 1.0), PHYSICAL_BOUNDS, strict=True):
+        if name == "pitch" and fixed_width is not None:
+            lo, hi = max(lo, fixed_width / PHYSICAL_BOUNDS[-1][2]), min(hi, fixed_width)
+        values[name] = float(math.exp(math.log(lo) + x * (math.log(hi) - math.log(lo))) if log else lo + x * (hi - lo))
+    ratio = values.pop("width_ratio")
+    width = values["pitch"] * ratio if fixed_width is None else float(fixed_width)
+    return Physical(**values, line_width=width)
+
+
+@dataclass(frozen=True)
+class Tables:
+    """Manoeuvre tables of a batch of robots of one mode: cruise duty and deltas per robot."""
+
+    cruise: np.ndarray  # (M,)
+    deltas: np.ndarray  # (M, levels)
+
+
+def cruise_from_unit(u: np.ndarray, phys: Physical) -> np.ndarray:
+    lo = phys.min_cruise
+    return lo + np.clip(u, 0.0, 1.0) * (CRUISE_BOUNDS[1] - lo)
+
+
+def deltas_from_unit(u: np.ndarray, cruise: np.ndarray) -> np.ndarray:
+    """Deltas ``(M, levels)`` from unit rows ``(M, levels)``: [top, ratio_{L-1}, ..., ratio_1]."""
+    u = np.clip(u, 0.0, 1.0)
+    top_hi = np.log(0.999 * (1.0 - cruise))
+    top = np.exp(np.log(MIN_TOP_DELTA) + u[:, 0] * (top_hi - np.log(MIN_TOP_DELTA)))
+    levels = u.shape[1]
+    deltas = np.empty_like(u)
+    deltas[:, levels - 1] = top
+    for k in range(levels - 2, -1, -1):
+        ratio = RATIO_BOUNDS[0] + u[:, levels - 1 - k] * (RATIO_BOUNDS[1] - RATIO_BOUNDS[0])
+        deltas[:, k] = deltas[:, k + 1] * ratio
+    return deltas
+
+
+def robot_params(phys: Physical, cruise: float, deltas_3: Sequence[float], deltas_5: Sequence[float]) -> RobotParams:
+    """The :class:`RobotParams` of a physical candidate and one manoeuvre table."""
+    base = RobotParams()
+    return dataclasses.replace(
+        base,
+        track_width_m=float(phys.track_width),
+        wheel_radius_m=WHEEL_RADIUS_M,
+        motor=MotorParams(
+            gain_rad_s_per_duty=float(phys.gain),
+            time_constants_s=(float(phys.tau_m), float(phys.tau_d), float(phys.tau_e)),
+        ),
+        sensors=dataclasses.replace(SensorParams(), pitch_m=float(phys.pitch), offset_m=float(phys.offset)),
+        manoeuvres=ManoeuvreTable(
+            cruise_duty=float(cruise),
+            deltas_3=tuple(float(d) for d in deltas_3),
+            deltas_5=tuple(float(d) for d in deltas_5),
+        ),
+    )
+
+
+# ---------------------------------------------------------------------------- routes
+#: The paper's scenarios, read once (before the worker processes fork) so that a run does not
+#: depend on the route files staying readable while it lasts.
+_BASE_SCENARIOS: dict[str, Scenario] = {}
+
+
+def base_scenario(name: str) -> Scenario:
+    """A shipped paper scenario, read on first use and cached."""
+    if name not in _BASE_SCENARIOS:
+        _BASE_SCENARIOS[name] = resolve_scenario(name)
+    return _BASE_SCENARIOS[name]
+
+
+#: The two Route-2 shapes the fit chooses between (both 72.36 m long, curvature 1/50 m).
+ROUTE2_PIECES = {
+    "route2_gentle": (Straight(10.0), Arc(50.0, -math.radians(60.0)), Straight(10.0)),
+    "route2_winding": (Straight(10.0), *(Arc(50.0, sign * math.radians(15.0)) for sign in (-1, 1, -1, 1)),
+                       Straight(10.0)),
+}
+
+
+def route2_shape(key: str, line_width: float) -> Scenario:
+    """Route-2 in one of its two candidate shapes, with the shipped Route-2's start and floor."""
+    shipped = base_scenario("route2")
+    route = Route(list(ROUTE2_PIECES[key]), shipped.route.start_xy_m, shipped.route.start_heading_rad,
+                  line_width_m=line_width, name=key, window_m=shipped.route.window_m)
+    return Scenario(key, route, shipped.start, shipped.floor, f"<{key}>")
+
+
+def scenario(route_key: str, line_width: float) -> Scenario:
+    """A paper route (or a Route-2 shape, ``'route2_gentle'``/``'route2_winding'``) with the given line width."""
+    if route_key in ROUTE2_PIECES:
+        return route2_shape(route_key, line_width)
+    sc = base_scenario(route_key)
+    r = sc.route
+    route = Route(r.pieces, r.start_xy_m, r.start_heading_rad, line_width_m=line_width, name=r.name,
+                  window_m=r.window_m)
+    return Scenario(sc.name, route, sc.start, sc.floor, sc.source)
+
+
+# ---------------------------------------------------------------------------- batched evaluation
+METRIC_KEYS = ("heading_mse_rad2", "lateral_mse_m2", "lateral_rmse_m", "completed", "manoeuvre_changes",
+               "rms_wheel_speed_difference_m_s", "steps")
+
+
+def max_steps_of(route_length: float, gain: float, cruise: float, episode: EpisodeParams) -> int:
+    """The env's time limit for a robot of this cruise duty (same float operations as the simulator)."""
+    speed = WHEEL_RADIUS_M * gain * cruise
+    limit_s = episode.time_limit_factor * (route_length / speed) + episode.time_limit_margin_s
+    return math.ceil(limit_s / TIME_STEP_S)
+
+
+def simulate(job: tuple[str, Physical, Tables, Tables, float | None]) -> dict[int, dict[str, np.ndarray]]:
+    """Run every 3-mode and 5-mode table of ``job`` on one route; the metrics of each robot.
+
+    Reproduces ``rollout(LineFollowEnv(route, "manoeuvreN", robot), ManoeuvreController(N))``
+    for each robot, with the robot's own cruise duty, deltas and time limit. The job's last
+    item, when not None, is a search-time limit factor: a robot still driving after that many
+    times its route's cruise time (plus the env's margin) is stopped and counts as not completed
+    (the env would let it go on to 3x; such a slow run is no fit anyway).
+    """
+    route_key, phys, tables3, tables5, patience = job
+    sc = scenario(route_key, phys.line_width)
+    m3, m5 = len(tables3.cruise), len(tables5.cruise)
+    n = m3 + m5
+    cruise = np.concatenate([tables3.cruise, tables5.cruise])
+    reference = robot_params(phys, float(np.median(cruise)), DUMMY_3, DUMMY_5)
+    sim = BatchSimulator(sc.route, reference, num_robots=n, floor=sc.floor)
+    duties3 = np.stack([manoeuvre_duties(ManoeuvreTable(float(c), tuple(map(float, d)), DUMMY_5), 3)
+                        for c, d in zip(tables3.cruise, tables3.deltas, strict=True)]) if m3 else np.zeros((0, 7, 2))
+    duties5 = np.stack([manoeuvre_duties(ManoeuvreTable(float(c), DUMMY_3, tuple(map(float, d))), 5)
+                        for c, d in zip(tables5.cruise, tables5.deltas, strict=True)]) if m5 else np.zeros((0, 11, 2))
+    table3, table5 = level_table(3), level_table(5)
+    episode = sim.episode
+    if patience is not None:
+        episode = dataclasses.replace(episode, time_limit_factor=min(patience, episode.time_limit_factor))
+    limits = np.array([max_steps_of(sc.route.total_length_m, phys.gain, float(c), episode) for c in cruise])
+    sim.reset(np.arange(n), sc.start, initial_duty=cruise)
+    last = np.zeros(n, dtype=np.int64)
+    duty = np.zeros((n, 2))
+    rows3, rows5 = np.arange(m3), np.arange(m5)
+    done = np.zeros(n, dtype=bool)
+    snap = {key: np.zeros(n) for key in ("sum_heading_sq", "sum_lateral_sq", "sum_speed_difference_sq",
+                                          "manoeuvre_changes", "completed", "steps")}
+    for _ in range(int(limits.max())):
+        readings = sim.reading
+        if m3:
+            duty[:m3] = duties3[rows3, batch_actions(readings[:m3], last[:m3], table3, 3)]
+        if m5:
+            duty[m3:] = duties5[rows5, batch_actions(readings[m3:], last[m3:], table5, 5)]
+        out = sim.step(duty)
+        ended = ~done & (out["terminated"] | (sim.steps >= limits))
+        if ended.any():
+            for key in snap:
+                snap[key][ended] = getattr(sim, key)[ended]
+            done |= ended
+            if done.all():
+                break
+    steps = np.maximum(snap["steps"], 1)
+    lateral_mse = snap["sum_lateral_sq"] / steps
+    metrics = {
+        "heading_mse_rad2": snap["sum_heading_sq"] / steps,
+        "lateral_mse_m2": lateral_mse,
+        "lateral_rmse_m": np.sqrt(lateral_mse),
+        "completed": snap["completed"].astype(bool),
+        "manoeuvre_changes": snap["manoeuvre_changes"],
+        "rms_wheel_speed_difference_m_s": np.sqrt(snap["sum_speed_difference_sq"] / steps),
+        "steps": snap["steps"],
+    }
+    return {3: {k: v[:m3] for k, v in metrics.items()}, 5: {k: v[m3:] for k, v in metrics.items()}}
+
+
+# ---------------------------------------------------------------------------- objective
+def route_keys(shape: str) -> tuple[str, str, str, str]:
+    return ("route1", f"route2_{shape}", "route3", "route4")
+
+
+def _hinge(smaller: np.ndarray, larger: np.ndarray) -> np.ndarray:
+    """Penalty of 'smaller < larger' in log units (0 when it holds with a margin)."""
+    gap = np.log(np.maximum(smaller, 1e-12)) - np.log(np.maximum(larger, 1e-12)) + MARGIN
+    return np.maximum(gap, 0.0)
+
+
+def constraint_terms(h3: np.ndarray, h5: np.ndarray, l3: np.ndarray, l5: np.ndarray, c3: np.ndarray,
+                     c5: np.ndarray, w3: np.ndarray, w5: np.ndarray) -> list[tuple[str, np.ndarray]]:
+    """Named ordering violations (log units, 0 = holds); arrays ``(..., 4)`` per route, broadcastable."""
+    terms: list[tuple[str, np.ndarray]] = []
+    for r in range(4):
+        name = f"R{r + 1}"
+        terms.append((f"(1) heading 5 < 3 on {name}", _hinge(h5[..., r], h3[..., r])))
+        terms.append((f"(1) lateral 5 < 3 on {name}", _hinge(l5[..., r], l3[..., r])))
+        terms.append((f"(7) changes 3 < 5 on {name}", _hinge(c3[..., r] + 1.0, c5[..., r] + 1.0)))
+        terms.append((f"(7) wheel-speed diff 5 < 3 on {name}", _hinge(w5[..., r], w3[..., r])))
+    for label, arrays in (("heading", (h3, h5)), ("lateral", (l3, l5))):
+        for mode, a in zip(MODES, arrays, strict=True):
+            for r in (0, 1, 3):
+                terms.append((f"(2) {label} {mode}-mode R3 worst vs R{r + 1}", _hinge(a[..., r], a[..., 2])))
+            for r in (0, 2, 3):
+                terms.append((f"(2) {label} {mode}-mode R2 best vs R{r + 1}", _hinge(a[..., 1], a[..., r])))
+    for mode, a in zip(MODES, (l3, l5), strict=True):
+        for r in (0, 1, 3):
+            terms.append((f"(3) lateral {mode}-mode R{r + 1} < 0.2", _hinge(a[..., r], np.asarray(LATERAL_LIMIT))))
+    terms.append(("(3) lateral 3-mode R3 > 0.2", _hinge(np.asarray(LATERAL_LIMIT), l3[..., 2])))
+    terms.append(("(3) lateral 5-mode R3 < 0.2", _hinge(l5[..., 2], np.asarray(LATERAL_LIMIT))))
+    for mode, a in zip(MODES, (h3, h5), strict=True):
+        for r in (0, 1, 3):
+            terms.append((f"(4) heading {mode}-mode R{r + 1} < 0.0262", _hinge(a[..., r], np.asarray(HEADING_LIMIT))))
+        terms.append((f"(4) heading {mode}-mode R3 > 0.0262", _hinge(np.asarray(HEADING_LIMIT), a[..., 2])))
+    return terms
+
+
+def fit_term(h3: np.ndarray, h5: np.ndarray, l3: np.ndarray, l5: np.ndarray) -> np.ndarray:
+    """Sum over the 16 cells of log(ours / paper)^2."""
+    total = np.zeros(np.broadcast_shapes(h3.shape, h5.shape)[:-1])
+    for ours, paper in ((h3, PAPER_HEADING[3]), (h5, PAPER_HEADING[5])):
+        total = total + np.sum(np.log(np.maximum(ours, 1e-12) / np.asarray(paper)) ** 2, axis=-1)
+    for ours, paper in ((l3, PAPER_LATERAL[3]), (l5, PAPER_LATERAL[5])):
+        total = total + np.sum(np.log(np.maximum(ours, 1e-12) / np.asarray(paper)) ** 2, axis=-1)
+    return total
+
+
+def objective(m3: dict[str, np.ndarray], m5: dict[str, np.ndarray], reading: str) -> np.ndarray:
+    """Objective of every pairing: ``m3`` arrays ``(A, 1, 4)``, ``m5`` arrays ``(1, B, 4)`` -> ``(A, B)``."""
+    h3, h5 = m3["heading_mse_rad2"], m5["heading_mse_rad2"]
+    l3, l5 = m3[reading], m5[reading]
+    terms = constraint_terms(h3, h5, l3, l5, m3["manoeuvre_changes"], m5["manoeuvre_changes"],
+                             m3["rms_wheel_speed_difference_m_s"], m5["rms_wheel_speed_difference_m_s"])
+    penalty = sum(t for _, t in terms)
+    completed = np.all(m3["completed"], axis=-1) & np.all(m5["completed"], axis=-1)
+    value = fit_term(h3, h5, l3, l5) + PENALTY_WEIGHT * penalty
+    return np.where(completed, value, INFEASIBLE + value)
+
+
+# ---------------------------------------------------------------------------- search state
+@dataclass
+class Candidate:
+    """A full parameter point in the unit cube and its objective."""
+
+    value: float
+    phys_u: np.ndarray
+    cruise_u: float
+    t3_u: np.ndarray
+    t5_u: np.ndarray
+
+
+@dataclass
+class Design:
+    """One physical candidate's batch: G cruise values x (A 3-mode + B 5-mode) tables each."""
+
+    phys_u: np.ndarray
+    cruise_u: np.ndarray  # (G,)
+    t3_u: np.ndarray  # (G, A, 3)
+    t5_u: np.ndarray  # (G, B, 5)
+    fixed_width: float | None = None
+
+    def jobs(self) -> list[tuple[str, Physical, Tables, Tables, float | None]]:
+        phys = physical_from_unit(self.phys_u, self.fixed_width)
+        g, a, _ = self.t3_u.shape
+        b = self.t5_u.shape[1]
+        cruise = cruise_from_unit(self.cruise_u, phys)
+        c3, c5 = np.repeat(cruise, a), np.repeat(cruise, b)
+        tables3 = Tables(c3, deltas_from_unit(self.t3_u.reshape(g * a, TABLE3_DIM), c3))
+        tables5 = Tables(c5, deltas_from_unit(self.t5_u.reshape(g * b, TABLE5_DIM), c5))
+        keys = ("route1", "route2_gentle", "route2_winding", "route3", "route4")
+        return [(key, phys, tables3, tables5, SEARCH_PATIENCE) for key in keys]
+
+
+def best_of_design(design: Design, results: dict[str, dict[int, dict[str, np.ndarray]]],
+                   reading: str, shape: str) -> Candidate:
+    """The best pairing of a design's tables under one lateral reading and Route-2 shape."""
+    g, a, _ = design.t3_u.shape
+    b = design.t5_u.shape[1]
+    keys = route_keys(shape)
+    best: Candidate | None = None
+    for gi in range(g):
+        m3 = {k: np.stack([results[r][3][k][gi * a:(gi + 1) * a] for r in keys], axis=-1)[:, None, :]
+              for k in METRIC_KEYS}
+        m5 = {k: np.stack([results[r][5][k][gi * b:(gi + 1) * b] for r in keys], axis=-1)[None, :, :]
+              for k in METRIC_KEYS}
+        values = objective(m3, m5, reading)
+        i, j = np.unravel_index(int(np.argmin(values)), values.shape)
+        if best is None or values[i, j] < best.value:
+            best = Candidate(float(values[i, j]), design.phys_u.copy(), float(design.cruise_u[gi]),
+                             design.t3_u[gi, i].copy(), design.t5_u[gi, j].copy())
+    assert best is not None
+    return best
+
+
+def random_design(rng: np.random.Generator, g: int, a: int, b: int, fixed_width: float | None) -> Design:
+    return Design(rng.random(PHYS_DIM), rng.random(g), rng.random((g, a, TABLE3_DIM)), rng.random((g, b, TABLE5_DIM)),
+                  fixed_width)
+
+
+def local_design(rng: np.random.Generator, centre: Candidate, sigma: float, g: int, a: int, b: int,
+                 perturb_phys: bool, fixed_width: float | None) -> Design:
+    """Perturbations around ``centre``; the first cruise value and first tables are the centre's."""
+    phys_u = np.clip(centre.phys_u + (sigma * rng.standard_normal(PHYS_DIM) if perturb_phys else 0.0), 0.0, 1.0)
+    cruise_u = np.clip(centre.cruise_u + sigma * rng.standard_normal(g), 0.0, 1.0)
+    cruise_u[0] = centre.cruise_u
+    t3 = np.clip(centre.t3_u + sigma * rng.standard_normal((g, a, TABLE3_DIM)), 0.0, 1.0)
+    t5 = np.clip(centre.t5_u + sigma * rng.standard_normal((g, b, TABLE5_DIM)), 0.0, 1.0)
+    t3[:, 0], t5[:, 0] = centre.t3_u, centre.t5_u
+    return Design(phys_u, cruise_u, t3, t5, fixed_width)
+
+
+def run_designs(pool: Any, designs: list[Design]) -> list[dict[str, dict[int, dict[str, np.ndarray]]]]:
+    """Simulate every design on every route (in parallel); results per design, per route key."""
+    jobs = [job for d in designs for job in d.jobs()]
+    outputs = pool.map(simulate, jobs, chunksize=1) if pool is not None else [simulate(j) for j in jobs]
+    results: list[dict[str, dict[int, dict[str, np.ndarray]]]] = []
+    for i in range(len(designs)):
+        chunk = outputs[5 * i:5 * (i + 1)]
+        keys = [job[0] for job in jobs[5 * i:5 * (i + 1)]]
+        results.append(dict(zip(keys, chunk, strict=True)))
+    return results
+
+
+# ---------------------------------------------------------------------------- final check and report
+def candidate_robot(c: Candidate, fixed_width: float | None = None) -> tuple[RobotParams, Physical]:
+    phys = physical_from_unit(c.phys_u, fixed_width)
+    cruise = cruise_from_unit(np.array([c.cruise_u]), phys)
+    d3 = deltas_from_unit(c.t3_u[None, :], cruise)[0]
+    d5 = deltas_from_unit(c.t5_u[None, :], cruise)[0]
+    return robot_params(phys, float(cruise[0]), d3, d5), phys
+
+
+def env_metrics(robot: RobotParams, line_width: float, shape: str) -> dict[tuple[str, int], dict[str, Any]]:
+    """The eight runs with the single env and the hand-coded controller (the reference)."""
+    out = {}
+    for key in route_keys(shape):
+        for mode in MODES:
+            env = LineFollowEnv(route=scenario(key, line_width), action_mode=f"manoeuvre{mode}", robot=robot)
+            out[(key, mode)] = rollout(env, ManoeuvreController(mode)).metrics
+    return out
+
+
+def cells_of(metrics: dict[tuple[str, int], dict[str, Any]], reading: str, shape: str) -> list[dict[str, Any]]:
+    cells = []
+    for table, metric, paper in (("I", "heading_mse_rad2", PAPER_HEADING), ("II", reading, PAPER_LATERAL)):
+        for r, key in enumerate(route_keys(shape)):
+            for mode in MODES:
+                ours = float(metrics[(key, mode)][metric])
+                cells.append({"table": table, "route": r + 1, "mode": mode, "metric": metric,
+                              "paper": paper[mode][r], "ours": ours, "ratio": ours / paper[mode][r]})
+    return cells
+
+
+def metric_arrays(metrics: dict[tuple[str, int], dict[str, Any]], shape: str, mode: int) -> dict[str, np.ndarray]:
+    return {k: np.array([float(metrics[(key, mode)][k]) for key in route_keys(shape)]) for k in METRIC_KEYS}
+
+
+def report(metrics: dict[tuple[str, int], dict[str, Any]], reading: str, shape: str) -> tuple[float, list[str]]:
+    """Print the 16 cells and the orderings; the objective and the list of violated orderings."""
+    cells = cells_of(metrics, reading, shape)
+    print(f"\n{'table':5} {'route':5} {'mode':4} {'paper':>10} {'ours':>10} {'ratio':>7}  flag")
+    for c in cells:
+        factor = max(c["ratio"], 1.0 / c["ratio"])
+        flag = "" if factor <= 1.5 else (">x1.5" if factor <= 2.0 else ">x2")
+        print(f"{c['table']:5} {c['route']:<5} {c['mode']:<4} {c['paper']:>10.6f} {c['ours']:>10.6f} "
+              f"{c['ratio']:>7.3f}  {flag}")
+    m3, m5 = metric_arrays(metrics, shape, 3), metric_arrays(metrics, shape, 5)
+    terms = constraint_terms(m3["heading_mse_rad2"], m5["heading_mse_rad2"], m3[reading], m5[reading],
+                             m3["manoeuvre_changes"], m5["manoeuvre_changes"],
+                             m3["rms_wheel_speed_difference_m_s"], m5["rms_wheel_speed_difference_m_s"])
+    strict = [name for name, _ in terms]
+    violated = []
+    # Re-check strictly (no margin) for the report.
+    for name, value in terms:
+        if float(value) > MARGIN + 1e-12:
+            violated.append(name)
+    completed = all(bool(metrics[(k, m)]["completed"]) for k in route_keys(shape) for m in MODES)
+    print(f"\norderings: {len(strict) - len(violated)}/{len(strict)} hold; all 8 runs completed: {completed}")
+    for name in violated:
+        print(f"  VIOLATED: {name}")
+    for mode in MODES:
+        arr = metric_arrays(metrics, shape, mode)
+        print(f"  {mode}-mode manoeuvre changes {arr['manoeuvre_changes'].astype(int).tolist()}, "
+              f"rms wheel-speed diff {np.round(arr['rms_wheel_speed_difference_m_s'], 4).tolist()} m/s")
+    value = float(objective({k: v[None, None, :] for k, v in m3.items()},
+                            {k: v[None, None, :] for k, v in m5.items()}, reading)[0, 0])
+    return value, violated
+
+
+def write_defaults(robot: RobotParams, calibration: dict[str, Any]) -> Path:
+    path = Path(__file__).resolve().parent.parent / "linefollow_env" / "data" / "robot_default.json"
+    data = {"robot": robot.to_dict(), "calibration": calibration}
+    path.write_text(json.dumps(data, indent=2) + "\n")
+    return path
+
+
+def parse_budget(text: str) -> tuple[int | None, float | None]:
+    """``'120'`` -> 120 physical candidates; ``'15m'`` -> 15 minutes."""
+    if text.endswith("m"):
+        return None, float(text[:-1])
+    return int(text), None
+
+
+# ---------------------------------------------------------------------------- main
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="linefollow calibrate", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--budget", default="600", help="physical candidates (e.g. 600) or minutes (e.g. 15m)")
+    parser.add_argument("--random-share", type=float, default=0.3, help="share of the budget spent on random search")
+    parser.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
+    parser.add_argument("--write", action="store_true", help="write the fit into the shipped defaults"
+                        " (linefollow_env/data/robot_default.json)")
+    parser.add_argument("--line-width", type=float, default=None,
+                        help="fix the line width (m, e.g. 0.15 of the shipped route files) instead of fitting it")
+    parser.add_argument("--quick", action="store_true", help="a tiny smoke run (well under a minute)")
+    parser.add_argument("--no-check", action="store_true", help="skip the single-env re-check of the fit")
+    args = parser.parse_args(argv)
+    started = time.monotonic()
+    rng = np.random.default_rng(args.seed)
+    evaluations, minutes = parse_budget(args.budget)
+    if args.quick:
+        minutes = None
+    g, a, b = (1, 3, 3) if args.quick else (4, 16, 16)
+    per_batch = 1 if args.quick else 4
+    if args.quick:
+        evaluations = 3
+
+    def remaining(spent: int, share: float, t0: float) -> bool:
+        if minutes is not None:
+            return time.monotonic() - t0 < share * minutes * 60.0
+        assert evaluations is not None
+        return spent < max(1, round(share * evaluations))
+
+    combos = [(r, s) for r in LATERAL_READINGS for s in ROUTE2_SHAPES]
+    best: dict[tuple[str, str], Candidate] = {}
+    for name in ROUTES:
+        base_scenario(name)
+    pool = mp.get_context("fork").Pool(args.workers) if args.workers > 1 else None
+    try:
+        try:
+            from tqdm import tqdm
+        except ImportError:  # pragma: no cover - tqdm is an experiments extra
+            tqdm = None
+
+        def consider(designs: list[Design], results: list[dict[str, Any]]) -> list[dict[tuple[str, str], Candidate]]:
+            found = []
+            for d, res in zip(designs, results, strict=True):
+                per = {combo: best_of_design(d, res, *combo) for combo in combos}
+                for combo, cand in per.items():
+                    if combo not in best or cand.value < best[combo].value:
+                        best[combo] = cand
+                found.append(per)
+            return found
+
+        def status() -> str:
+            return " ".join(f"{r.split('_')[1]}/{s}={best[(r, s)].value:.3f}" for r, s in combos if (r, s) in best)
+
+        # Phase 1: random physical candidates, batched random tables.
+        spent = 0
+        t_phase = time.monotonic()
+        bar = tqdm(desc="random search", unit="cand") if tqdm else None
+        while remaining(spent, args.random_share, t_phase) or not best:
+            batch = [random_design(rng, g, a, b, args.line_width) for _ in range(per_batch)]
+            consider(batch, run_designs(pool, batch))
+            spent += len(batch)
+            if bar is not None:
+                bar.update(len(batch))
+                bar.set_postfix_str(status())
+        if bar is not None:
+            bar.close()
+        # Phase 2: local refinement per lateral reading, guided by its better Route-2 shape.
+        for reading in LATERAL_READINGS:
+            share = (1.0 - args.random_share) * REFINE_WEIGHTS[reading]
+            sigma = 0.1
+            refined = 0
+            t_phase = time.monotonic()
+            bar = tqdm(desc=f"refine {reading}", unit="cand") if tqdm else None
+            while remaining(refined, share, t_phase) or refined == 0:
+                shape = min(ROUTE2_SHAPES, key=lambda s, r=reading: best[(r, s)].value)
+                centre = best[(reading, shape)]
+                before = centre.value
+                batch = [local_design(rng, centre, sigma, g, a, b, True, args.line_width)
+                         for _ in range(per_batch)]
+                consider(batch, run_designs(pool, batch))
+                refined += len(batch)
+                improved = min(best[(reading, s)].value for s in ROUTE2_SHAPES) < before - 1e-9
+                sigma = min(0.3, sigma * 1.3) if improved else max(0.01, sigma * 0.85)
+                if bar is not None:
+                    bar.update(len(batch))
+                    bar.set_postfix_str(f"sigma={sigma:.3f} " + status())
+            if bar is not None:
+                bar.close()
+    finally:
+        if pool is not None:
+            pool.close()
+            pool.join()
+
+    print("\nbest objective (batched evaluation) per lateral reading and Route-2 shape:")
+    for combo in combos:
+        print(f"  {combo[0]:15} {combo[1]:8} {best[combo].value:.4f}")
+    reading = min(LATERAL_READINGS, key=lambda r: min(best[(r, s)].value for s in ROUTE2_SHAPES))
+    shape = min(ROUTE2_SHAPES, key=lambda s: best[(reading, s)].value)
+    chosen = best[(reading, shape)]
+    robot, phys = candidate_robot(chosen, args.line_width)
+    print(f"\nchosen: lateral reading {reading}, Route-2 shape {shape}, objective {chosen.value:.4f}")
+    print(json.dumps({"robot": robot.to_dict(), "line_width_m": phys.line_width}, indent=1))
+
+    metrics: dict[tuple[str, int], dict[str, Any]] = {}
+    for key in route_keys(shape):
+        cruise = np.array([robot.manoeuvres.cruise_duty])
+        tables3 = Tables(cruise, np.array([robot.manoeuvres.deltas_3]))
+        tables5 = Tables(cruise, np.array([robot.manoeuvres.deltas_5]))
+        res = simulate((key, phys, tables3, tables5, None))
+        for mode in MODES:
+            metrics[(key, mode)] = {k: v[0] for k, v in res[mode].items()}
+    value, violated = report(metrics, reading, shape)
+    exact = None
+    if not args.no_check:
+        reference = env_metrics(robot, phys.line_width, shape)
+        exact = all(float(reference[k][m]) == float(metrics[k][m]) for k in reference for m in METRIC_KEYS)
+        print(f"\nsingle-env re-check: batched metrics {'identical' if exact else 'DIFFER'} "
+              f"(objective {value:.6f}, search {chosen.value:.6f})")
+        if not exact:
+            for k in reference:
+                for m in METRIC_KEYS:
+                    if float(reference[k][m]) != float(metrics[k][m]):
+                        print(f"  {k} {m}: env {reference[k][m]} batched {metrics[k][m]}")
+    elapsed = time.monotonic() - started
+    print(f"\nwall time {elapsed:.0f} s")
+    if args.write:
+        if args.quick:
+            print("--quick: not writing the defaults (a smoke run is not a fit)")
+        else:
+            command = f"linefollow calibrate --seed {args.seed} --budget {args.budget}"
+            if args.line_width is not None:
+                command += f" --line-width {args.line_width}"
+            command += " --write"
+            calibration = {
+                "seed": args.seed,
+                "objective": value,
+                "lateral_reading": reading,
+                "route2_shape": shape,
+                "line_width_m": phys.line_width,
+                "best_objective_per_reading": {r: min(best[(r, s)].value for s in ROUTE2_SHAPES)
+                                               for r in LATERAL_READINGS},
+                "best_objective_per_route2_shape": {s: best[(reading, s)].value for s in ROUTE2_SHAPES},
+                "violated_orderings": violated,
+                "env_check_identical": exact,
+                "cells": cells_of(metrics, reading, shape),
+                "command": command,
+                "wall_time_s": round(elapsed, 1),
+            }
+            print(f"wrote {write_defaults(robot, calibration)}")
+            if shape != "winding":
+                print(f"note: the fit prefers Route-2 {shape}; the shipped routes/route2.xml is the winding road "
+                      "(routes/route2_gentle.xml holds the other shape)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
