@@ -19,7 +19,7 @@ LATERAL_TABLE = {
 
 #: Our metric compared with each table. Table I's values are means of squared heading errors
 #: (rad^2; the paper writes "rad"). Table II's "MSE (m)" values behave as an RMS in metres (the
-#: calibration's evidence, docs/paper_metrics.md), so we compare them with our lateral RMSE.
+#: calibration's evidence, docs/calibration.md), so we compare them with our lateral RMSE.
 HEADING_METRIC = "heading_mse_rad2"
 LATERAL_METRIC = "lateral_rmse_m"
 
