@@ -140,6 +140,9 @@ class BatchSimulator:
         if len(grounds) != n:
             raise ValueError(f"got {len(grounds)} grounds for {n} robots: expected one shared ground or one per robot")
         self.grounds = [g if g is not None and g.textured else None for g in grounds]
+        self._textured_robots = sum(g is not None for g in self.grounds)
+        #: Whether any robot drives on textured ground (which only the numpy path reads).
+        self.textured = self._textured_robots > 0
         self._kernel_buffers: tuple[np.ndarray, ...] | None = None
 
     #: Attributes that are views of ``float_state``/``int_state`` (rebuilt on unpickling).
@@ -243,11 +246,6 @@ class BatchSimulator:
         self.line_brightness[index] = floor.line_brightness
         self.ground_brightness[index] = floor.ground_brightness
 
-    @property
-    def textured(self) -> bool:
-        """Whether any robot drives on textured ground (read by the numpy path only)."""
-        return any(g is not None for g in self.grounds)
-
     def set_route(self, index: int, route: Route, floor: Floor | None = None, ground: Any = None) -> None:
         """Give robot ``index`` a route of its own (takes effect at its next :meth:`reset`)."""
         if self.shared_route:
@@ -262,7 +260,10 @@ class BatchSimulator:
             self.bank = RouteBank(self.bank.routes, capacity)
             self.segment[:] = self.robot_slot * capacity + local
         self.bank.assign(int(self.robot_slot[index]), route)
+        was_textured = self.grounds[index] is not None
         self.grounds[index] = ground if ground is not None and ground.textured else None
+        self._textured_robots += (self.grounds[index] is not None) - was_textured
+        self.textured = self._textured_robots > 0
         self._set_route_properties(index)
 
     def _check_floor(self, floor: Floor, threshold: float | None = None) -> None:
@@ -313,16 +314,19 @@ class BatchSimulator:
             raise ValueError(f"got {len(starts)} starts for {len(indices)} robots")
         duty = self.robot.manoeuvres.cruise_duty if initial_duty is None else initial_duty
         duty = np.broadcast_to(np.asarray(duty, dtype=float).reshape(-1, 1), (len(indices), 2))
+        keys = list(zip(self.robot_slot[indices].tolist(), starts, strict=True))
         placed: dict[tuple[int, StartPose], tuple[np.ndarray, float, int]] = {}
-        for index, robot_start in zip(indices, starts, strict=True):
-            slot = int(self.robot_slot[index])
-            key = (slot, robot_start)
-            if key not in placed:  # robots on one route from one start: place them once
-                route = self.bank.routes[slot]
-                progress = min(max(robot_start.progress_m, 0.0), route.total_length_m)
-                segment = self.bank.base(slot) + int(route.segment_at(progress))
-                placed[key] = (self.start_pose(robot_start, route), progress, segment)
-            self.pose[index], self.progress_m[index], self.segment[index] = placed[key]
+        for slot, robot_start in dict.fromkeys(keys):  # robots on one route from one start: place once
+            route = self.bank.routes[slot]
+            progress = min(max(robot_start.progress_m, 0.0), route.total_length_m)
+            segment = self.bank.base(slot) + int(route.segment_at(progress))
+            placed[slot, robot_start] = (self.start_pose(robot_start, route), progress, segment)
+        if len(placed) == 1:
+            pose, progress, segment = next(iter(placed.values()))
+            self.pose[indices], self.progress_m[indices], self.segment[indices] = pose, progress, segment
+        else:
+            for index, key in zip(indices, keys, strict=True):
+                self.pose[index], self.progress_m[index], self.segment[index] = placed[key]
         self.start_xy[indices] = self.pose[indices, :2]
         self.duty[indices] = duty
         self.motor_state[indices] = self.motor.steady_state(duty, self.wheel_gain_scale[indices])
@@ -483,27 +487,35 @@ class BatchSimulator:
         }
 
     # ------------------------------------------------------------------ metrics
-    def episode_metrics(self, index: int) -> dict[str, float | int | bool]:
-        """Metrics of robot ``index``'s episode so far (the paper's and a few more)."""
-        steps = max(int(self.steps[index]), 1)
-        lateral_mse = float(self.sum_lateral_sq[index] / steps)
-        heading_mse = float(self.sum_heading_sq[index] / steps)
+    def episode_metrics_batch(self, indices: np.ndarray) -> dict[str, np.ndarray]:
+        """Metrics of robots ``indices``' episodes so far, one array per metric (float64, int64 or bool)."""
+        indices = np.asarray(indices, dtype=np.int64)
+        raw_steps = self.steps[indices].copy()
+        steps = np.maximum(raw_steps, 1)
+        time_s = raw_steps * self.dt_s
+        completed = self.completed[indices] != 0
+        lateral_mse = self.sum_lateral_sq[indices] / steps
+        heading_mse = self.sum_heading_sq[indices] / steps
         return {
-            "steps": int(self.steps[index]),
-            "time_s": float(self.steps[index] * self.dt_s),
-            "completed": bool(self.completed[index]),
-            "time_to_complete_s": float(self.steps[index] * self.dt_s) if self.completed[index] else float("nan"),
-            "progress_m": float(self.progress_m[index]),
-            "route_length_m": float(self.route_length_m[index]),
-            "distance_m": float(self.distance_m[index]),
+            "steps": raw_steps,
+            "time_s": time_s,
+            "completed": completed,
+            "time_to_complete_s": np.where(completed, time_s, np.nan),
+            "progress_m": self.progress_m[indices].copy(),
+            "route_length_m": self.route_length_m[indices].copy(),
+            "distance_m": self.distance_m[indices].copy(),
             "lateral_mse_m2": lateral_mse,
-            "lateral_rmse_m": math.sqrt(lateral_mse),
+            "lateral_rmse_m": np.sqrt(lateral_mse),
             "heading_mse_rad2": heading_mse,
-            "heading_rmse_rad": math.sqrt(heading_mse),
-            "max_abs_lateral_m": float(self.max_abs_lateral_m[index]),
-            "share_within_0_2m": float(self.steps_within_lateral[index] / steps),
-            "share_within_1_5deg": float(self.steps_within_heading[index] / steps),
-            "line_lost_s": float(self.steps_line_lost[index] * self.dt_s),
-            "rms_wheel_speed_difference_m_s": math.sqrt(float(self.sum_speed_difference_sq[index] / steps)),
-            "manoeuvre_changes": int(self.manoeuvre_changes[index]),
+            "heading_rmse_rad": np.sqrt(heading_mse),
+            "max_abs_lateral_m": self.max_abs_lateral_m[indices].copy(),
+            "share_within_0_2m": self.steps_within_lateral[indices] / steps,
+            "share_within_1_5deg": self.steps_within_heading[indices] / steps,
+            "line_lost_s": self.steps_line_lost[indices] * self.dt_s,
+            "rms_wheel_speed_difference_m_s": np.sqrt(self.sum_speed_difference_sq[indices] / steps),
+            "manoeuvre_changes": self.manoeuvre_changes[indices].copy(),
         }
+
+    def episode_metrics(self, index: int) -> dict[str, float | int | bool]:
+        """Metrics of robot ``index``'s episode so far (the paper's and a few more), as Python scalars."""
+        return {key: value[0].item() for key, value in self.episode_metrics_batch(np.array([index])).items()}

@@ -193,28 +193,37 @@ class LineFollowVectorEnv(VectorEnv):
                 terminated[pending] = False
                 truncated[pending] = False
             infos = info_arrays(sim, self._omega)
-            for i in done[ended_by_env[done]]:
-                self._add_info(infos, self._episode_end(result, int(i)), int(i))
+            ended = done[ended_by_env[done]]
+            if ended.size:
+                infos.update(self._episode_ends(result, ended))
             observations = self._observations.batch(sim)
             self._autoreset = terminated | truncated
         else:
             if done.size:
                 final_obs = self._observations.batch(sim)
-                final_arrays = info_arrays(sim, self._omega)
+                finals = np.full(self.num_envs, None, dtype=object)
                 for i in done:
-                    final_info = {key: value[i].item() for key, value in final_arrays.items()}
-                    if ended_by_env[i]:
-                        final_info.update(self._episode_end(result, int(i)))
-                    infos = self._add_info(
-                        infos, {"final_obs": _take(final_obs, i), "final_info": final_info}, int(i)
-                    )
+                    finals[i] = _take(final_obs, i)
+                final_info = _masked(info_arrays(sim, self._omega), done, self.num_envs)
+                ended = done[ended_by_env[done]]
+                if ended.size:
+                    final_info.update(self._episode_ends(result, ended))
+                mask = _mask(done, self.num_envs)
+                infos = {"final_obs": finals, "_final_obs": mask, "final_info": final_info, "_final_info": mask.copy()}
                 self._reset_envs(done)
             infos.update(info_arrays(sim, self._omega))
             observations = self._observations.batch(sim)
         return observations, rewards, terminated, truncated, _with_masks(infos, None, self.num_envs)
 
-    def _episode_end(self, result: dict[str, np.ndarray], index: int) -> dict[str, Any]:
-        return {"is_success": bool(result["completed"][index]), "episode_metrics": self.sim.episode_metrics(index)}
+    def _episode_ends(self, result: dict[str, np.ndarray], ended: np.ndarray) -> dict[str, Any]:
+        """``is_success`` and ``episode_metrics`` of the envs ``ended``, as Gymnasium's info
+        batching lays out what single envs report (arrays over all envs with ``_key`` masks)."""
+        n = self.num_envs
+        success = np.zeros(n, dtype=bool)
+        success[ended] = result["completed"][ended]
+        metrics = _masked(self.sim.episode_metrics_batch(ended), ended, n, rows_given=True)
+        mask = _mask(ended, n)
+        return {"is_success": success, "_is_success": mask, "episode_metrics": metrics, "_episode_metrics": mask.copy()}
 
     # ------------------------------------------------------------------ render
     def render(self) -> tuple[np.ndarray, ...] | None:
@@ -254,6 +263,27 @@ def _take(observations: Any, index: int) -> Any:
     if isinstance(observations, dict):
         return {key: value[index].copy() for key, value in observations.items()}
     return observations[index].copy() if isinstance(observations[index], np.ndarray) else observations[index].item()
+
+
+def _mask(indices: np.ndarray, num_envs: int) -> np.ndarray:
+    mask = np.zeros(num_envs, dtype=bool)
+    mask[indices] = True
+    return mask
+
+
+def _masked(
+    arrays: dict[str, np.ndarray], indices: np.ndarray, num_envs: int, rows_given: bool = False
+) -> dict[str, np.ndarray]:
+    """Arrays over all envs holding ``arrays``' values at ``indices`` (zeros elsewhere) with masks.
+
+    ``arrays`` hold one value per env (``rows_given=False``) or one per index (``True``)."""
+    out: dict[str, np.ndarray] = {}
+    for key, values in arrays.items():
+        full = np.zeros(num_envs, dtype=values.dtype)
+        full[indices] = values if rows_given else values[indices]
+        out[key] = full
+        out[f"_{key}"] = _mask(indices, num_envs)
+    return out
 
 
 def _with_masks(infos: dict[str, Any], indices: np.ndarray | None, num_envs: int) -> dict[str, Any]:
