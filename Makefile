@@ -12,7 +12,7 @@ $(BIN)/python:
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --upgrade pip
 
 reproduce: $(BIN)/python
-	$(PIP) -e ".[experiments]"
+	$(PIP) -e ".[experiments,train]"
 	$(BIN)/linefollow reproduce --out results
 
 test: $(BIN)/python

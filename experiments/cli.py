@@ -1,4 +1,4 @@
-"""The ``linefollow`` command: ``reproduce``, ``calibrate``, ``play`` (each with ``--help``)."""
+"""The ``linefollow`` command: reproduce, calibrate, benchmark, play, view, train, evaluate (each with ``--help``)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,9 @@ from pathlib import Path
 def _reproduce(args: argparse.Namespace) -> int:
     from .reproduce import reproduce
 
-    _, rows, _ = reproduce(Path(args.out), figures=not args.no_figures, progress=not args.no_progress)
+    _, rows, _ = reproduce(
+        Path(args.out), figures=not args.no_figures, progress=not args.no_progress, learned=not args.no_learned
+    )
     return 0 if all(row["completed"] for row in rows if row["mode"] == "manoeuvre5") else 1
 
 
@@ -26,17 +28,27 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", default="results", help="results folder (default: results)")
     rep.add_argument("--no-figures", action="store_true", help="skip the figures (no matplotlib needed)")
     rep.add_argument("--no-progress", action="store_true", help="no progress bar")
+    rep.add_argument("--no-learned", action="store_true", help="skip the shipped learned policies' table")
     rep.set_defaults(func=_reproduce)
     # Listed for --help only: main() hands these to their own modules before parsing.
     sub.add_parser("calibrate", help="fit the robot's free parameters to the paper's tables")
     sub.add_parser("play", help="drive the robot by keyboard (needs the [render] extra)")
     sub.add_parser("benchmark", help="speed against CartPole and Gymnasium's vector envs (prints a table)")
     sub.add_parser("view", help="draw a scenario file (route, start poses, objects) to a PNG")
+    sub.add_parser("train", help="train PPO or DQN on generated routes (needs the [train] extra)")
+    sub.add_parser("evaluate", help="evaluate a policy (learned or hand-coded) on a route; --json prints metrics")
     return parser
 
 
 #: Subcommands with their own argparse (so their --help is theirs): module under experiments/.
-FORWARDED = {"calibrate": "calibrate", "play": "play", "benchmark": "benchmark", "view": "view_scenario"}
+FORWARDED = {
+    "calibrate": "calibrate",
+    "play": "play",
+    "benchmark": "benchmark",
+    "view": "view_scenario",
+    "train": "train",
+    "evaluate": "evaluate",
+}
 
 
 def main(argv: list[str] | None = None) -> int:

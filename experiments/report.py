@@ -19,6 +19,8 @@ def write_report(
     figures: list[Path],
     robot: RobotParams,
     elapsed_s: float,
+    learned: list[dict[str, Any]] | None = None,
+    learned_text: str = "",
 ) -> Path:
     lines = [
         "# linefollow-env: reproduction of Bakirci (2023), Tables I and II",
@@ -50,6 +52,25 @@ def write_report(
         lines += ["## The paper's claims", ""]
         lines += [f"- **{mark[c.passed]}** ({c.number}) {c.text}: {c.detail}" for c in claims]
         lines.append("")
+    lines += ["## Learned policies beside the hand-coded 5-manoeuvre mode", ""]
+    if learned:
+        lines += [
+            "Trained on procedurally generated routes only (never on these four); lateral RMSE (m); "
+            "ratio = ours / 5-manoeuvre mode's.",
+            "",
+            "| policy | route | lateral RMSE | 5-mode | ratio | heading MSE (rad²) | max abs e_y (m) | time (s) "
+            "| completed |",
+            "|---|---|---:|---:|---:|---:|---:|---:|---|",
+        ]
+        for r in learned:
+            lines.append(
+                f"| {r['policy']} | {r['route']} | {r['lateral_rmse_m']:.4f} | {r['manoeuvre5_lateral_rmse_m']:.4f} | "
+                f"{r['lateral_rmse_ratio_to_manoeuvre5']:.2f} | {r['heading_mse_rad2']:.6f} | "
+                f"{r['max_abs_lateral_m']:.3f} | {r['time_s']:.1f} | {'yes' if r['completed'] else 'no'} |"
+            )
+    else:
+        lines.append(learned_text)
+    lines.append("")
     lines += ["## Per-run metrics", "", "| route | mode | time (s) | max abs e_y (m) | line lost (s) | changes |"
               " RMS dv (m/s) | within 0.2 m | within 1.5° |", "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
     for (route, mode), run in results.items():

@@ -280,6 +280,18 @@ def write_results(
     )
 
 
+def learned_policy_rows(robot: RobotParams, enabled: bool = True) -> tuple[list[dict[str, Any]], str]:
+    """The shipped PPO and DQN policies on Route-1..4 (our own files only, SHA-256 checked)."""
+    if not enabled:
+        return [], "Learned policies: not evaluated (--no-learned)."
+    try:
+        from linefollow_agents.evaluate import evaluate_shipped_on_paper_routes, format_shipped_table
+    except ImportError as exc:  # torch / stable-baselines3 are the [train] extra
+        return [], f"Learned policies: skipped ({exc.name} is not installed: pip install 'linefollow-env[train]')."
+    rows = evaluate_shipped_on_paper_routes(robot=robot)
+    return rows, format_shipped_table(rows)
+
+
 def reproduce(
     out_dir: Path,
     routes: dict[str, str | Path | Scenario] | None = None,
@@ -287,8 +299,12 @@ def reproduce(
     figures: bool = True,
     progress: bool = True,
     echo: Any = print,
+    learned: bool = True,
 ) -> tuple[Results, list[dict[str, Any]], list[Claim]]:
-    """The whole main job; returns the runs, the table rows and the claims."""
+    """The whole main job; returns the runs, the table rows and the claims.
+
+    ``learned``: also evaluate the shipped learned policies on the four paper routes, beside
+    the 5-manoeuvre mode (needs the ``[train]`` extra; skipped with a note without it)."""
     started = time.perf_counter()
     robot = robot or default_robot()
     routes = routes or {name: name for name in paper.ROUTES}
@@ -303,13 +319,18 @@ def reproduce(
         from .figures import make_figures
 
         figure_paths = make_figures(results, scenarios, robot, out_dir / "figures")
+    learned, learned_text = learned_policy_rows(robot, learned)
+    if learned:
+        (out_dir / "learned_policies.json").write_text(json.dumps(learned, indent=2, default=float))
     from .report import write_report
 
     elapsed = time.perf_counter() - started
-    report = write_report(out_dir, rows, claims, results, figure_paths, robot, elapsed)
+    report = write_report(out_dir, rows, claims, results, figure_paths, robot, elapsed, learned, learned_text)
     echo(format_tables(rows))
     if claims:
         echo("Claims of the paper, checked:")
         echo(format_claims(claims))
+    echo("")
+    echo(learned_text)
     echo(f"\nwrote {report} and {out_dir / 'tables.json'} in {elapsed:.1f} s")
     return results, rows, claims
