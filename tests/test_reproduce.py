@@ -39,7 +39,7 @@ def short_routes() -> dict[str, Scenario]:
 def job(tmp_path_factory):
     out = tmp_path_factory.mktemp("results")
     printed: list[str] = []
-    results, rows, claims = reproduce(out, routes=short_routes(), progress=False, echo=printed.append)
+    results, rows, claims = reproduce(out, routes=short_routes(), progress=False, echo=printed.append, learned=False)
     return out, results, rows, claims, "\n".join(printed)
 
 
