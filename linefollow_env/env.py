@@ -14,7 +14,7 @@ from .interface import ActionDecoder, ObservationBuilder, single_info
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams
 from .randomization import DomainRandomization
 from .route import Route
-from .scenario import Scenario, resolve_scenario
+from .scenario import Footprint, Scenario, obstacle_hits, resolve_scenario
 from .simulator import BatchSimulator, Floor, StartPose
 
 RESET_OPTIONS = {"progress", "lateral_offset", "heading_offset"}
@@ -186,6 +186,9 @@ class LineFollowEnv(gym.Env):
         self.randomize = DomainRandomization.coerce(randomize)
         if self.randomize is not None:
             self.randomize.check(self.robot, self.scenario.floor)
+        # Obstacles end the episode only when the scenario enables object collisions.
+        self._obstacles = self.scenario.objects if self.scenario.collisions.objects else ()
+        self._body = self.scenario.robots[0].footprint or Footprint.default(self.robot)
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -210,6 +213,15 @@ class LineFollowEnv(gym.Env):
         terminated = bool(result["terminated"][0])
         truncated = bool(result["truncated"][0])
         info = single_info(self.sim, self._omega)
+        reward = float(result["reward"][0])
+        if self._obstacles:
+            touching = obstacle_hits(self._body.rectangle(self.sim.pose[0]), self._obstacles)[0]
+            info["collision"] = bool(touching.any())
+            if info["collision"]:
+                info["collided_with"] = self._obstacles[int(np.argmax(touching))].name
+                if not terminated:
+                    reward -= self.sim.episode.off_route_penalty
+                terminated, truncated = True, False
         if terminated or truncated:
             info["is_success"] = bool(result["completed"][0])
             info["episode_metrics"] = self.sim.episode_metrics(0)
@@ -217,7 +229,7 @@ class LineFollowEnv(gym.Env):
             self._trail.append((info["x"], info["y"]))
             if self.render_mode == "human":
                 self.render()
-        return self._observations.single(self.sim), float(result["reward"][0]), terminated, truncated, info
+        return self._observations.single(self.sim), reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
         """An RGB frame (``rgb_array``), or draw the window (``human``); needs pygame-ce."""

@@ -84,6 +84,11 @@ class LineFollowVectorEnv(VectorEnv):
             self.scenarios = [resolve_scenario(spec) for spec in route]
         else:
             self.scenarios = [resolve_scenario(route)]
+        if any(s.collisions.objects and s.objects for s in self.scenarios):
+            raise ValueError(
+                "scenarios with object collisions are not supported by the vector env yet: use LineFollowEnv "
+                "(or linefollow_env.Scene for several robots)"
+            )
         self.robot = robot or self.scenarios[0].robots[0].params
         self.action_mode = action_mode
         self._actions = ActionDecoder(action_mode, self.robot)
