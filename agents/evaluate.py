@@ -1,0 +1,315 @@
+"""Deterministic evaluation of learned and hand-coded line followers, with the same metrics.
+
+Every policy — a trained SB3 model or the paper's 3-/5-manoeuvre mode — is run the same way:
+all routes at once on one batched :class:`~linefollow_env.vector.LineFollowVectorEnv` (one
+route per robot; step for step identical to single envs), the learned policy acting greedily
+(``deterministic=True``), no randomisation, each route from its scenario's own start. The
+metrics are the env's ``episode_metrics`` (lateral and heading MSE/RMSE, max |e_y|, completion,
+time, time within the tolerances, RMS wheel-speed difference (comfort), manoeuvre changes),
+exactly what :func:`linefollow_agents.rollout.rollout` reports for the hand-coded controllers.
+
+Routes (``ROUTE`` of ``linefollow evaluate``): a paper route's name (``route1`` .. ``route4``),
+a scenario file, or ``random:SEED`` (the generator's route of that seed; training uses seeds
+below 1_000_000, the held-out set is :data:`~linefollow_agents.train.HELDOUT_SEEDS`).
+
+**Security.** An SB3 model file is a zip whose loading unpickles Python objects: a malicious
+file runs code. Load model files only from sources you trust. :func:`load_policy` checks the
+file's SHA-256 against the metadata JSON beside it when one is there, and with
+``shipped_only=True`` (what :func:`evaluate_shipped_on_paper_routes` and the main job use)
+refuses anything outside this package's ``policies`` folder or without a matching hash.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from linefollow_env.interface import ACTION_MODES
+from linefollow_env.parameters import EpisodeParams, RobotParams, default_robot
+from linefollow_env.scenario import PAPER_ROUTES, Scenario, resolve_scenario
+from linefollow_env.vector import LineFollowVectorEnv
+
+from .manoeuvre import batch_actions, level_table
+from .observations import FeatureBuilder, ObservationConfig
+from .train import HELDOUT_SEEDS, POLICIES_DIR, generated_route, sha256_of
+
+#: The shipped policies the main job evaluates (files ``agents/policies/<name>.zip`` + ``.json``).
+SHIPPED_POLICIES = ("ppo_pwm", "dqn_manoeuvre5")
+HAND_CODED = {"manoeuvre5": 5, "manoeuvre3": 3}
+#: Metric keys copied into table rows.
+ROW_METRICS = ("lateral_rmse_m", "lateral_mse_m2", "heading_mse_rad2", "heading_rmse_rad", "max_abs_lateral_m",
+               "completed", "time_s", "time_to_complete_s", "share_within_0_2m", "share_within_1_5deg",
+               "rms_wheel_speed_difference_m_s", "manoeuvre_changes", "line_lost_s", "progress_m")  # fmt: skip
+
+
+class UntrustedModelError(RuntimeError):
+    """A model file failed the trust check (outside the shipped folder, or its SHA-256 differs)."""
+
+
+# ---------------------------------------------------------------------- policies
+class HandCodedPolicy:
+    """The paper's N-manoeuvre mode as a batch policy (repeats its last command while the line is lost)."""
+
+    observation_mode = "index"
+
+    def __init__(self, levels: int) -> None:
+        self.levels = levels
+        self.name = f"manoeuvre{levels}"
+        self.action_mode = self.name
+        self.table = level_table(levels)
+        self._readings = np.zeros(0, dtype=np.int64)
+        self._last = np.zeros(0, dtype=np.int64)
+
+    def begin(self, observation: np.ndarray) -> None:
+        self._readings = np.asarray(observation, dtype=np.int64)
+        self._last = np.zeros(len(self._readings), dtype=np.int64)
+
+    def act(self) -> np.ndarray:
+        return batch_actions(self._readings, self._last, self.table, self.levels)
+
+    def observe(self, actions: np.ndarray, observation: np.ndarray) -> None:
+        self._readings = np.asarray(observation, dtype=np.int64)
+
+
+@dataclass
+class LearnedPolicy:
+    """A trained SB3 model with the metadata that says what it sees and how it acts."""
+
+    model: Any
+    metadata: dict[str, Any]
+    path: Path
+
+    def __post_init__(self) -> None:
+        self.name = str(self.metadata.get("name", self.path.stem))
+        self.action_mode = str(self.metadata["action_mode"])
+        obs = {k: v for k, v in self.metadata["observation"].items()
+               if k in ObservationConfig.__dataclass_fields__}  # fmt: skip
+        self.config = ObservationConfig.from_dict(obs)
+        self.observation_mode = self.config.env_observation_mode
+        #: The policy decides every ``action_repeat`` env steps and holds its action in between.
+        self.action_repeat = int(self.metadata.get("action_repeat", 1))
+        self._step = 0
+        self._held = np.zeros(0)
+        self._builder: FeatureBuilder | None = None
+        self._features = np.zeros((0, 0), dtype=np.float32)
+
+    def begin(self, observation: Any) -> None:
+        n = len(observation["reading"] if isinstance(observation, dict) else observation)
+        self._builder = FeatureBuilder(self.config, self.action_mode, n)
+        self._features = self._builder.reset(observation)
+        self._step = 0
+
+    def act(self) -> np.ndarray:
+        if self._step % self.action_repeat == 0:
+            actions, _ = self.model.predict(self._features, deterministic=True)
+            self._held = np.asarray(actions)
+        return self._held
+
+    def observe(self, actions: np.ndarray, observation: Any) -> None:
+        assert self._builder is not None
+        self._step += 1
+        if self._step % self.action_repeat == 0:  # the features of the next decision
+            self._features = self._builder.step(actions, observation)
+
+    def predict_features(self, features: np.ndarray) -> np.ndarray:
+        """Greedy actions of a batch of feature vectors (for export and checks)."""
+        actions, _ = self.model.predict(np.asarray(features, dtype=np.float32), deterministic=True)
+        return np.asarray(actions)
+
+
+def _metadata_of(path: Path) -> dict[str, Any] | None:
+    meta = path.with_suffix(".json")
+    return json.loads(meta.read_text()) if meta.is_file() else None
+
+
+def load_policy(path: str | Path, shipped_only: bool = False) -> LearnedPolicy:
+    """Load a model file (``.zip``) and its metadata (``.json`` beside it).
+
+    Loading unpickles: only load files you trust. The file's SHA-256 must match the metadata's
+    ``sha256`` when recorded; ``shipped_only`` also requires the file to be inside this
+    package's ``policies`` folder with a recorded hash (raises :class:`UntrustedModelError`).
+    """
+    path = Path(path).resolve()
+    if path.suffix != ".zip":
+        path = path.with_suffix(".zip")
+    if not path.is_file():
+        raise FileNotFoundError(f"no model file {path}")
+    metadata = _metadata_of(path)
+    if metadata is None:
+        raise FileNotFoundError(f"{path}: no metadata file {path.with_suffix('.json').name} beside it (what the "
+                                "policy sees and how it acts is recorded there)")  # fmt: skip
+    if shipped_only and POLICIES_DIR.resolve() not in path.parents:
+        raise UntrustedModelError(f"{path} is not a shipped policy (not in {POLICIES_DIR}): refusing to unpickle it")
+    recorded = metadata.get("sha256")
+    if recorded is None and shipped_only:
+        raise UntrustedModelError(f"{path}: no SHA-256 recorded in its metadata: refusing to unpickle it")
+    if recorded is not None and sha256_of(path) != recorded:
+        raise UntrustedModelError(f"{path}: SHA-256 differs from the one recorded in its metadata: refusing to load")
+    from stable_baselines3 import DQN, PPO
+
+    algo = {"ppo": PPO, "dqn": DQN}[metadata["algo"]]
+    model = algo.load(path, device="cpu")
+    return LearnedPolicy(model, metadata, path)
+
+
+def resolve_policy(spec: str | Path, shipped_only: bool = False) -> HandCodedPolicy | LearnedPolicy:
+    """``manoeuvre5`` / ``manoeuvre3``, a shipped policy's name (``ppo_pwm``) or a model path."""
+    spec = str(spec)
+    if spec in HAND_CODED:
+        return HandCodedPolicy(HAND_CODED[spec])
+    shipped = POLICIES_DIR / f"{spec}.zip"
+    if "/" not in spec and not spec.endswith(".zip") and shipped.is_file():
+        return load_policy(shipped, shipped_only=True)
+    return load_policy(spec, shipped_only=shipped_only)
+
+
+# ---------------------------------------------------------------------- routes
+def resolve_route(spec: str | Path | Scenario, robot: RobotParams | None = None) -> Scenario:
+    """A paper route's name, a scenario file, a :class:`Scenario` or ``random:SEED``."""
+    if isinstance(spec, str) and spec.startswith("random:"):
+        try:
+            seed = int(spec.split(":", 1)[1])
+        except ValueError:
+            raise ValueError(f"route {spec!r} is invalid: expected random:SEED with an integer SEED") from None
+        return generated_route(seed, robot=robot)
+    return resolve_scenario(spec)
+
+
+def route_label(spec: str | Path | Scenario) -> str:
+    return spec.name if isinstance(spec, Scenario) else str(spec)
+
+
+# ---------------------------------------------------------------------- evaluation
+def evaluate_batch(
+    policy: HandCodedPolicy | LearnedPolicy,
+    routes: Sequence[str | Path | Scenario],
+    robot: RobotParams | None = None,
+    episode: EpisodeParams | None = None,
+) -> list[dict[str, Any]]:
+    """One deterministic episode of ``policy`` on each route (all at once): its ``episode_metrics``.
+
+    ``episode`` defaults to the env's (the paper's) end conditions, so the metrics compare with
+    the hand-coded controllers' whatever reward a policy was trained with.
+    """
+    robot = robot or default_robot()
+    scenarios = [resolve_route(r, robot) for r in routes]
+    n = len(scenarios)
+    env = LineFollowVectorEnv(n, route=scenarios if n > 1 else scenarios[0], action_mode=policy.action_mode,
+                              robot=robot, episode=episode, observation_mode=policy.observation_mode)  # fmt: skip
+    observation, _ = env.reset(seed=0)
+    policy.begin(observation)
+    results: list[dict[str, Any] | None] = [None] * n
+    while any(r is None for r in results):
+        actions = policy.act()
+        observation, _, terminated, truncated, infos = env.step(actions)
+        ended = np.flatnonzero((terminated | truncated) & infos.get("_episode_metrics", np.zeros(n, bool)))
+        for i in ended:
+            if results[i] is None:
+                metrics = infos["episode_metrics"]
+                results[i] = {k: v[i].item() for k, v in metrics.items() if not k.startswith("_")}
+        # A time-out by the registry's limit would not report metrics; the env's own limit always does.
+        policy.observe(actions, observation)
+    env.close()
+    return [r for r in results if r is not None]
+
+
+def evaluate_routes(policy: HandCodedPolicy | LearnedPolicy, routes: Sequence[str | Path | Scenario],
+                    robot: RobotParams | None = None) -> list[dict[str, Any]]:  # fmt: skip
+    """Rows ``{policy, route, <metrics>}`` of :func:`evaluate_batch`."""
+    metrics = evaluate_batch(policy, routes, robot)
+    return [{"policy": policy.name, "route": route_label(r), **m} for r, m in zip(routes, metrics, strict=True)]
+
+
+def evaluate_heldout(policy: HandCodedPolicy | LearnedPolicy, seeds: Sequence[int] = HELDOUT_SEEDS,
+                     robot: RobotParams | None = None) -> dict[str, Any]:  # fmt: skip
+    """Generalisation: completion and errors on generated routes never used in training."""
+    seeds = list(seeds)
+    rows = evaluate_batch(policy, [f"random:{s}" for s in seeds], robot)
+    done = [r for r in rows if r["completed"]]
+    lateral = np.array([r["lateral_rmse_m"] for r in done]) if done else np.zeros(0)
+    return {
+        "policy": policy.name,
+        "seeds": [seeds[0], seeds[-1]] if seeds else [],
+        "n": len(rows),
+        "completed": len(done),
+        "completion_rate": len(done) / len(rows) if rows else float("nan"),
+        "failed_seeds": [s for s, r in zip(seeds, rows, strict=True) if not r["completed"]],
+        "lateral_rmse_m_mean": float(lateral.mean()) if done else None,
+        "lateral_rmse_m_median": float(np.median(lateral)) if done else None,
+        "lateral_rmse_m_max": float(lateral.max()) if done else None,
+        "heading_mse_rad2_mean": float(np.mean([r["heading_mse_rad2"] for r in done])) if done else None,
+        "max_abs_lateral_m_max": float(max(r["max_abs_lateral_m"] for r in done)) if done else None,
+        "time_s_mean": float(np.mean([r["time_s"] for r in done])) if done else None,
+    }
+
+
+def paper_route_rows(policy: HandCodedPolicy | LearnedPolicy, baseline: dict[str, float] | None = None,
+                     robot: RobotParams | None = None) -> list[dict[str, Any]]:  # fmt: skip
+    """Rows on the four paper routes, with the 5-manoeuvre mode's lateral RMS and the ratio to it."""
+    if baseline is None:
+        baseline = {r["route"]: r["lateral_rmse_m"] for r in evaluate_routes(HandCodedPolicy(5), PAPER_ROUTES, robot)}
+    rows = []
+    for row in evaluate_routes(policy, PAPER_ROUTES, robot):
+        out = {"policy": row["policy"], "action_mode": policy.action_mode, "route": row["route"],
+               **{k: row[k] for k in ROW_METRICS if k in row}}  # fmt: skip
+        out["manoeuvre5_lateral_rmse_m"] = baseline[row["route"]]
+        out["lateral_rmse_ratio_to_manoeuvre5"] = row["lateral_rmse_m"] / baseline[row["route"]]
+        rows.append(out)
+    return rows
+
+
+def evaluate_shipped_on_paper_routes(names: Sequence[str] = SHIPPED_POLICIES,
+                                     robot: RobotParams | None = None) -> list[dict[str, Any]]:  # fmt: skip
+    """The main job's table: each shipped policy on Route-1..4, one row per (policy, route).
+
+    Loads only this package's own files (inside ``policies/`` with a matching SHA-256). Rows:
+    ``policy, action_mode, route, lateral_rmse_m, lateral_mse_m2, heading_mse_rad2,
+    heading_rmse_rad, max_abs_lateral_m, completed, time_s, ...`` plus
+    ``manoeuvre5_lateral_rmse_m`` and ``lateral_rmse_ratio_to_manoeuvre5``.
+    """
+    baseline = {r["route"]: r["lateral_rmse_m"] for r in evaluate_routes(HandCodedPolicy(5), PAPER_ROUTES, robot)}
+    rows: list[dict[str, Any]] = []
+    for name in names:
+        policy = load_policy(POLICIES_DIR / f"{name}.zip", shipped_only=True)
+        rows.extend(paper_route_rows(policy, baseline, robot))
+    return rows
+
+
+def format_shipped_table(rows: Sequence[dict[str, Any]]) -> str:
+    """The rows of :func:`evaluate_shipped_on_paper_routes` as a text table (for the main job's output)."""
+    lines = ["Learned policies (trained on generated routes only) vs the 5-manoeuvre mode, lateral RMSE (m)",
+             f"{'policy':<16}{'route':<8}{'ours':>9}{'5-mode':>9}{'ratio':>7}{'heading MSE':>13}{'max |e_y|':>11}"
+             f"{'time s':>8}  done"]  # fmt: skip
+    for r in rows:
+        lines.append(f"{r['policy']:<16}{r['route']:<8}{r['lateral_rmse_m']:>9.4f}{r['manoeuvre5_lateral_rmse_m']:>9.4f}"
+                     f"{r['lateral_rmse_ratio_to_manoeuvre5']:>7.2f}{r['heading_mse_rad2']:>13.6f}"
+                     f"{r['max_abs_lateral_m']:>11.3f}{r['time_s']:>8.1f}  {'yes' if r['completed'] else 'NO'}")
+    return "\n".join(lines)
+
+
+def shipped_metadata(name: str) -> dict[str, Any]:
+    """The metadata JSON of a shipped policy (what it sees, its training run and metrics)."""
+    return json.loads((POLICIES_DIR / f"{name}.json").read_text())
+
+
+__all__ = [
+    "ACTION_MODES",
+    "SHIPPED_POLICIES",
+    "HandCodedPolicy",
+    "LearnedPolicy",
+    "UntrustedModelError",
+    "evaluate_batch",
+    "evaluate_heldout",
+    "evaluate_routes",
+    "evaluate_shipped_on_paper_routes",
+    "format_shipped_table",
+    "load_policy",
+    "paper_route_rows",
+    "resolve_policy",
+    "resolve_route",
+]

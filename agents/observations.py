@@ -1,0 +1,300 @@
+"""What a learned policy sees: observation features a real line-following robot can compute.
+
+The paper's 8-bit reading alone hides the heading: ``00011000`` looks the same whether the
+robot drives along the line or crosses it at 30 degrees. A real robot's microcontroller knows
+more than its current reading, at no extra hardware cost, and these are the training options
+(chosen in a hyper-parameter file's ``[observation]`` table, recorded in each shipped policy's
+metadata JSON under ``"observation"``):
+
+============  =======================================================================  ==========
+option        what the policy gets (concatenated, in this order, as float32)           size
+============  =======================================================================  ==========
+``stack``     the last ``stack`` readings (8 bits each, newest first); at an           8 x stack
+              episode's start the first reading repeated (a robot's ring buffer)
+``previous``  the last reading that *differs* from the current one (8 bits; zeros      8
+              until the reading has changed): which side the line came from
+``age``       steps since the reading last changed, ``min(age, age_max) / age_max``    1
+              (a timer: how long the robot has been in this band of the line)
+``last_action``  the command sent last step: one-hot for the manoeuvre modes, the two  n or 2
+              duties for ``pwm`` (the cruise command at the start)
+``wheel_speeds``  the two wheel speeds from the encoders, divided by the cruise speed   2
+============  =======================================================================  ==========
+
+``ObservationConfig()`` (``stack=1`` and nothing else) is the paper's reading alone: a policy
+of it is a pure function of 256 readings and :mod:`linefollow_agents.export` turns it into a
+lookup table. Any other option gives the policy memory (history, timers, last command) or a
+continuous input (encoder speeds), so its action is no function of the current reading and it
+cannot be a 256-entry table: it needs the network (or a table over a far larger state) on the
+robot.
+
+A policy trained with ``action_repeat = k`` (DQN: a decision every k x 20 ms) sees these
+features at its decision steps: the stack holds the readings of its last decisions and ``age``
+counts decisions.
+
+The same :class:`FeatureBuilder` serves training (:class:`FeatureVecEnv`, an SB3
+``VecEnvWrapper``), batch evaluation (:mod:`linefollow_agents.evaluate`) and single envs
+(:class:`FeatureObservation`, a Gymnasium wrapper), so what a policy saw in training is what it
+sees when evaluated.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+from linefollow_env.interface import ACTION_MODES
+from linefollow_env.parameters import RobotParams, default_robot
+
+BITS = 8
+
+
+@dataclass(frozen=True)
+class ObservationConfig:
+    """Which features a policy sees (see the module docstring); the default is the reading alone."""
+
+    stack: int = 1
+    previous: bool = False
+    age: bool = False
+    age_max: int = 100
+    last_action: bool = False
+    wheel_speeds: bool = False
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.stack, int) or self.stack < 1:
+            raise ValueError(f"observation.stack={self.stack!r} is invalid: expected an integer >= 1")
+        if not isinstance(self.age_max, int) or self.age_max < 1:
+            raise ValueError(f"observation.age_max={self.age_max!r} is invalid: expected an integer >= 1")
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any] | None) -> ObservationConfig:
+        data = dict(data or {})
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ValueError(f"unknown observation option(s) {unknown}: expected any of {sorted(names)}")
+        return cls(**data)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @property
+    def reading_only(self) -> bool:
+        """True when the policy sees nothing but the current reading (exportable as a table)."""
+        return self == ObservationConfig(age_max=self.age_max)
+
+    @property
+    def env_observation_mode(self) -> str:
+        """The env's ``observation_mode`` the features are computed from."""
+        return "reading+speeds" if self.wheel_speeds else "reading"
+
+    def size(self, action_mode: str) -> int:
+        n = BITS * self.stack + BITS * self.previous + int(self.age)
+        if self.last_action:
+            levels = ACTION_MODES[action_mode]
+            n += 2 * levels + 1 if levels else 2
+        return n + 2 * self.wheel_speeds
+
+    def describe(self, action_mode: str) -> str:
+        """One line saying what the policy sees (for the metadata JSON and the docs)."""
+        parts = [f"the last {self.stack} IR readings (8 bits each, newest first)" if self.stack > 1
+                 else "the current IR reading (8 bits)"]
+        if self.previous:
+            parts.append("the last different reading (8 bits)")
+        if self.age:
+            parts.append(f"steps since the reading changed (min(age, {self.age_max}) / {self.age_max})")
+        if self.last_action:
+            parts.append("the last command (" + ("one-hot" if ACTION_MODES[action_mode] else "two duties") + ")")
+        if self.wheel_speeds:
+            parts.append("both wheel encoder speeds / cruise speed")
+        return "; ".join(parts) + f": {self.size(action_mode)} floats"
+
+
+class FeatureBuilder:
+    """Batched, stateful computation of the features of :class:`ObservationConfig` for N robots.
+
+    Call :meth:`reset` with the env's observations of the robots that (re)start and
+    :meth:`step` with the actions just sent and the observations that followed; both return
+    the features of all robots, shape ``(N, size)``, float32.
+    """
+
+    def __init__(self, config: ObservationConfig, action_mode: str, num_envs: int,
+                 robot: RobotParams | None = None) -> None:
+        if action_mode not in ACTION_MODES:
+            raise ValueError(f"action_mode={action_mode!r} is invalid: expected one of {list(ACTION_MODES)}")
+        self.config = config
+        self.action_mode = action_mode
+        self.levels = ACTION_MODES[action_mode]
+        self.num_envs = int(num_envs)
+        robot = robot or default_robot()
+        self.cruise_speed = robot.cruise_speed_m_s
+        self.cruise_duty = robot.manoeuvres.cruise_duty
+        self.size = config.size(action_mode)
+        n = self.num_envs
+        self.history = np.zeros((n, config.stack, BITS), dtype=np.float32)
+        self.previous = np.zeros((n, BITS), dtype=np.float32)
+        self.age = np.zeros(n, dtype=np.int64)
+        width = 2 * self.levels + 1 if self.levels else 2
+        self.action = np.zeros((n, width), dtype=np.float32)
+        self.speeds = np.zeros((n, 2), dtype=np.float32)
+
+    @property
+    def space(self) -> spaces.Box:
+        # Duties lie in [-1, 1], speeds / cruise within about +-1.7 (duty 1 over cruise duty 0.6).
+        return spaces.Box(-np.inf, np.inf, shape=(self.size,), dtype=np.float32)
+
+    @staticmethod
+    def split(observation: Any) -> tuple[np.ndarray, np.ndarray | None]:
+        """(bits (N, 8), wheel speeds (N, 2) or None) of a batch of env observations."""
+        if isinstance(observation, dict):
+            return np.asarray(observation["reading"]), np.asarray(observation["wheel_speeds"])
+        return np.asarray(observation), None
+
+    def _start_action(self) -> np.ndarray:
+        row = np.zeros(self.action.shape[1], dtype=np.float32)
+        if self.levels:
+            row[self.levels] = 1.0  # the robot starts driving straight at cruise
+        else:
+            row[:] = self.cruise_duty
+        return row
+
+    def reset(self, observation: Any, indices: np.ndarray | None = None) -> np.ndarray:
+        """Start robots ``indices`` (default all) afresh from ``observation`` (a batch of all N)."""
+        idx = np.arange(self.num_envs) if indices is None else np.asarray(indices, dtype=np.int64)
+        bits, speeds = self.split(observation)
+        self.history[idx] = bits[idx, None, :].astype(np.float32)
+        self.previous[idx] = 0.0
+        self.age[idx] = 0
+        self.action[idx] = self._start_action()
+        if speeds is not None:
+            self.speeds[idx] = speeds[idx]
+        return self.features()
+
+    def step(self, actions: Any, observation: Any) -> np.ndarray:
+        """Advance every robot by one step: ``actions`` sent, then ``observation`` seen."""
+        bits, speeds = self.split(observation)
+        bits = bits.astype(np.float32)
+        changed = np.any(bits != self.history[:, 0], axis=1)
+        self.previous[changed] = self.history[changed, 0]
+        self.age[changed] = 0
+        self.age[~changed] += 1
+        self.history[:, 1:] = self.history[:, :-1]
+        self.history[:, 0] = bits
+        actions = np.asarray(actions)
+        if self.levels:
+            self.action[:] = 0.0
+            self.action[np.arange(self.num_envs), actions.reshape(-1).astype(np.int64)] = 1.0
+        else:
+            self.action[:] = np.clip(actions.reshape(self.num_envs, 2), -1.0, 1.0)
+        if speeds is not None:
+            self.speeds[:] = speeds
+        return self.features()
+
+    def features(self) -> np.ndarray:
+        c = self.config
+        parts = [self.history.reshape(self.num_envs, -1)]
+        if c.previous:
+            parts.append(self.previous)
+        if c.age:
+            parts.append((np.minimum(self.age, c.age_max) / c.age_max).astype(np.float32)[:, None])
+        if c.last_action:
+            parts.append(self.action)
+        if c.wheel_speeds:
+            parts.append(self.speeds / self.cruise_speed)
+        return np.concatenate(parts, axis=1).astype(np.float32)
+
+    def snapshot(self, index: int) -> dict[str, np.ndarray]:
+        """Robot ``index``'s memory (to compute its terminal features before it is reset)."""
+        return {name: getattr(self, name)[index].copy() for name in ("history", "previous", "age", "action", "speeds")}
+
+
+class FeatureVecEnv(VecEnvWrapper):
+    """An SB3 ``VecEnvWrapper`` giving a vector env's policy the features of ``config``.
+
+    ``venv``'s observations must be its ``config.env_observation_mode``. Terminal observations
+    (``infos[i]["terminal_observation"]``, used by SB3 to bootstrap time-outs) are turned into
+    features from the history before the reset, so they are exactly what the policy would have
+    seen had the episode gone on.
+    """
+
+    def __init__(self, venv: Any, config: ObservationConfig, action_mode: str,
+                 robot: RobotParams | None = None) -> None:
+        self.builder = FeatureBuilder(config, action_mode, venv.num_envs, robot)
+        super().__init__(venv, observation_space=self.builder.space)
+        self._actions: np.ndarray | None = None
+
+    def reset(self) -> np.ndarray:
+        return self.builder.reset(self.venv.reset())
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+        self.venv.step_async(actions)
+
+    def step_wait(self) -> Any:
+        observations, rewards, dones, infos = self.venv.step_wait()
+        b = self.builder
+        done = np.flatnonzero(dones)
+        if done.size:
+            # Terminal features: step the builder on the terminal observations, keep those rows.
+            terminal = _replace_rows(observations, done, [infos[i]["terminal_observation"] for i in done])
+            final = b.step(self._actions, terminal)
+            for i in done:
+                infos[i]["terminal_observation"] = final[i]
+            features = b.reset(observations, done)
+        else:
+            features = b.step(self._actions, observations)
+        return features, rewards, dones, infos
+
+
+def _replace_rows(observations: Any, rows: np.ndarray, values: list[Any]) -> Any:
+    """A copy of a batch of observations with ``rows`` replaced by ``values`` (arrays or dicts)."""
+    if isinstance(observations, dict):
+        out = {key: np.array(value, copy=True) for key, value in observations.items()}
+        for row, value in zip(rows, values, strict=True):
+            for key in out:
+                out[key][row] = value[key]
+        return out
+    out = np.array(observations, copy=True)
+    for row, value in zip(rows, values, strict=True):
+        out[row] = value
+    return out
+
+
+class FeatureObservation(gym.ObservationWrapper):
+    """The features of ``config`` on a single :class:`~linefollow_env.env.LineFollowEnv`.
+
+    Build the env with ``observation_mode=config.env_observation_mode``. For users who step one
+    robot (a real robot's loop looks like this one); evaluation uses the batched builder.
+    """
+
+    def __init__(self, env: gym.Env, config: ObservationConfig) -> None:
+        super().__init__(env)
+        base = env.unwrapped
+        self.builder = FeatureBuilder(config, base.action_mode, 1, base.robot)
+        self.observation_space = self.builder.space
+        self._last_action: Any = None
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        observation, info = self.env.reset(seed=seed, options=options)
+        return self.builder.reset(_batch_of_one(observation))[0], info
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        features = self.builder.step(np.asarray(action)[None], _batch_of_one(observation))[0]
+        return features, reward, terminated, truncated, info
+
+    def observation(self, observation: Any) -> Any:  # pragma: no cover - reset/step do the work
+        return observation
+
+
+def _batch_of_one(observation: Any) -> Any:
+    if isinstance(observation, dict):
+        return {key: np.asarray(value)[None] for key, value in observation.items()}
+    return np.asarray(observation)[None]
+
+
+__all__ = ["FeatureBuilder", "FeatureObservation", "FeatureVecEnv", "ObservationConfig"]

@@ -1,0 +1,434 @@
+"""Training learned line followers with stable-baselines3 (needs the ``[train]`` extra).
+
+Why it is built this way:
+
+* **Hyper-parameters are data.** Each algorithm x action mode has one TOML file in
+  ``agents/hyperparams/`` (rl-zoo3 style: ``ppo_pwm.toml``, ``dqn_manoeuvre5.toml``, ...): the
+  algorithm's keyword arguments, the observation features (:mod:`linefollow_agents.observations`),
+  the reward weights (``[episode]``, :class:`~linefollow_env.parameters.EpisodeParams`), the
+  domain randomisation (``[randomize]``) and the route generator's bounds (``[routes]``,
+  :class:`~linefollow_env.generator.RouteGeneratorConfig`). Code holds no tuned numbers.
+* **Never the paper's routes.** Training routes are procedurally generated; env ``i``'s
+  ``k``-th episode drives the route of seed ``route_seed_start + (k-th new route overall)``,
+  always below :data:`HELDOUT_SEED_START`. The paper's four routes and the 100 held-out seeds
+  :data:`HELDOUT_SEEDS` (1_000_000 .. 1_000_099) are only ever evaluated on.
+* **Repeatable.** ``seed`` seeds the algorithm (torch, numpy, the action noise), the env's
+  start offsets and domain randomisation; route seeds follow a fixed sequence. With one torch
+  thread on CPU the same seed gives the same model, bit for bit (the tests hold it so).
+* **Fast.** All robots step in one batched simulator (:class:`~linefollow_agents.sb3.LineFollowSB3VecEnv`);
+  an env that ends an episode gets a fresh generated route and is reset at once.
+
+Model files are SB3 zip archives, which unpickle on load: never load a model file from a
+source you do not trust (see :mod:`linefollow_agents.evaluate`, which checks shipped files'
+SHA-256).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+from linefollow_env.generator import RouteGeneratorConfig, random_route
+from linefollow_env.parameters import EpisodeParams, RobotParams, default_robot
+from linefollow_env.scenario import Scenario
+
+from .observations import FeatureVecEnv, ObservationConfig
+from .sb3 import LineFollowSB3VecEnv
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+HYPERPARAMS_DIR = PACKAGE_DIR / "hyperparams"
+POLICIES_DIR = PACKAGE_DIR / "policies"
+ALGOS = ("ppo", "dqn")
+#: Which action modes each algorithm supports (DQN needs a discrete action space).
+ALGO_ACTION_MODES = {"ppo": ("pwm", "manoeuvre5", "manoeuvre3"), "dqn": ("manoeuvre5", "manoeuvre3")}
+#: Training route seeds lie in [0, HELDOUT_SEED_START); held-out evaluation uses HELDOUT_SEEDS.
+HELDOUT_SEED_START = 1_000_000
+HELDOUT_SEEDS = range(HELDOUT_SEED_START, HELDOUT_SEED_START + 100)
+#: Training-only reward terms on top of the env's (``[shaping]`` in a hyper-parameter file):
+#: ``lateral_abs_weight`` subtracts ``w |e_y| / 1 m`` per step. The env's lateral penalty is
+#: quadratic, so it hardly cares about the last centimetre; a linear term does, and the paper's
+#: score is the lateral RMS at that scale.
+SHAPING_TERMS = ("lateral_abs_weight",)
+
+
+@dataclass
+class TrainConfig:
+    """One training run, as read from a hyper-parameter file (see the module docstring)."""
+
+    name: str
+    algo: str
+    action_mode: str
+    total_timesteps: int
+    seed: int = 0
+    n_envs: int = 16
+    policy: str = "MlpPolicy"
+    action_repeat: int = 1
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    episode: dict[str, Any] = field(default_factory=dict)
+    randomize: dict[str, Any] = field(default_factory=dict)
+    routes: dict[str, Any] = field(default_factory=dict)
+    shaping: dict[str, float] = field(default_factory=dict)
+    route_seed_start: int = 0
+    algo_kwargs: dict[str, Any] = field(default_factory=dict)
+    source: str = "<memory>"
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo={self.algo!r} is invalid: expected one of {list(ALGOS)}")
+        if self.action_mode not in ALGO_ACTION_MODES[self.algo]:
+            raise ValueError(f"{self.algo} cannot drive action_mode={self.action_mode!r}: expected one of "
+                             f"{list(ALGO_ACTION_MODES[self.algo])}")
+        if not isinstance(self.action_repeat, int) or self.action_repeat < 1:
+            raise ValueError(f"action_repeat={self.action_repeat!r} is invalid: expected an integer >= 1")
+        unknown = sorted(set(self.shaping) - set(SHAPING_TERMS))
+        if unknown:
+            raise ValueError(f"unknown shaping term(s) {unknown}: expected any of {list(SHAPING_TERMS)}")
+        if not 0 <= self.route_seed_start < HELDOUT_SEED_START:
+            raise ValueError(f"route_seed_start={self.route_seed_start} must lie in [0, {HELDOUT_SEED_START})")
+
+    @property
+    def episode_params(self) -> EpisodeParams:
+        return EpisodeParams(**self.episode)
+
+    @property
+    def generator_config(self) -> RouteGeneratorConfig:
+        return RouteGeneratorConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in self.routes.items()})
+
+    def env_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of the env (without route), as in training; evaluation uses them too."""
+        return {"action_mode": self.action_mode, "observation_mode": self.observation.env_observation_mode,
+                "episode": self.episode_params, "randomize": self.randomize or None}  # fmt: skip
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "algo": self.algo, "action_mode": self.action_mode,
+                "total_timesteps": self.total_timesteps, "seed": self.seed, "n_envs": self.n_envs,
+                "policy": self.policy, "action_repeat": self.action_repeat, "observation": self.observation.to_dict(),
+                "episode": self.episode,
+                "randomize": self.randomize, "routes": self.routes, "shaping": self.shaping,
+                "route_seed_start": self.route_seed_start,
+                "algo_kwargs": self.algo_kwargs, "source": self.source}  # fmt: skip
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str = "<memory>") -> TrainConfig:
+        data = dict(data)
+        data["observation"] = ObservationConfig.from_dict(data.get("observation"))
+        data.setdefault("source", source)
+        known = set(cls.__dataclass_fields__)
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"{source}: unknown key(s) {unknown}: expected any of {sorted(known)}")
+        return cls(**data)
+
+
+def config_path(name_or_path: str | Path) -> Path:
+    """A hyper-parameter file: a path, or a name in ``agents/hyperparams`` (``ppo_pwm``)."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" and path.is_file():
+        return path
+    candidate = HYPERPARAMS_DIR / f"{name_or_path}.toml"
+    if candidate.is_file():
+        return candidate
+    known = sorted(p.stem for p in HYPERPARAMS_DIR.glob("*.toml"))
+    raise FileNotFoundError(f"no hyper-parameter file {name_or_path!r}: expected a .toml path or one of {known}")
+
+
+def load_config(name_or_path: str | Path) -> TrainConfig:
+    """Read a hyper-parameter file (see :func:`config_path`)."""
+    path = config_path(name_or_path)
+    with path.open("rb") as handle:
+        data = tomllib.load(handle)
+    data.setdefault("name", path.stem)
+    return TrainConfig.from_dict(data, source=path.name)
+
+
+# ---------------------------------------------------------------------- routes
+def generated_route(seed: int, config: RouteGeneratorConfig | None = None,
+                    robot: RobotParams | None = None) -> Scenario:  # fmt: skip
+    """The procedurally generated route of ``seed`` (``random:SEED``): same seed, same route."""
+    return random_route(np.random.default_rng(int(seed)), config, robot, name=f"random:{int(seed)}")
+
+
+class RandomRouteVecEnv(LineFollowSB3VecEnv):
+    """The SB3 adapter with a new generated route for every episode.
+
+    The route seeds come from one counter starting at ``route_seed_start``, handed out in env
+    order at each step's episode ends, so a run's route sequence depends only on its start.
+    """
+
+    def __init__(self, num_envs: int, route_config: RouteGeneratorConfig | None = None, route_seed_start: int = 0,
+                 robot: RobotParams | None = None, lateral_abs_weight: float = 0.0, **env_kwargs: Any) -> None:
+        self.route_config = route_config
+        self.lateral_abs_weight = float(lateral_abs_weight)
+        self.route_robot = robot or default_robot()
+        self.next_route_seed = int(route_seed_start)
+        first = [self._new_route() for _ in range(num_envs)]
+        super().__init__(num_envs, route=first, robot=robot, **env_kwargs)
+        self.routes_used = num_envs
+
+    def _new_route(self) -> Scenario:
+        seed = self.next_route_seed
+        if seed >= HELDOUT_SEED_START:
+            raise RuntimeError(f"training used every route seed below {HELDOUT_SEED_START}: the held-out seeds begin")
+        self.next_route_seed += 1
+        return generated_route(seed, self.route_config, self.route_robot)
+
+    def step_wait(self) -> Any:
+        observations, rewards, dones, infos = super().step_wait()
+        if self.lateral_abs_weight:
+            # Envs that just ended were reset in this step: their state is the next start's; keep their reward.
+            shaped = self.lateral_abs_weight * np.abs(self.venv.sim.lateral_error_m)
+            rewards = np.where(dones, rewards, rewards - shaped.astype(np.float32)).astype(np.float32)
+        done = np.flatnonzero(dones)
+        if done.size:
+            venv = self.venv
+            for i in done:
+                scenario = self._new_route()
+                venv.scenarios[i] = scenario
+                venv.sim.set_route(int(i), scenario.route, scenario.floor)
+            self.routes_used += done.size
+            mask = np.zeros(self.num_envs, dtype=bool)
+            mask[done] = True
+            fresh, _ = venv.reset(options={"reset_mask": mask})
+            observations = _set_rows(observations, done, fresh)
+        return observations, rewards, dones, infos
+
+
+def _set_rows(observations: Any, rows: np.ndarray, source: Any) -> Any:
+    if isinstance(observations, dict):
+        for key in observations:
+            observations[key][rows] = source[key][rows]
+        return observations
+    observations[rows] = source[rows]
+    return observations
+
+
+class ActionRepeatVecEnv(VecEnvWrapper):
+    """Hold each action for ``repeat`` env steps (a control loop ``repeat`` x 20 ms long).
+
+    Why: at 20 ms one command changes the return so little that a Q-network's error swamps the
+    difference between commands (the "action gap"); holding it a few steps, as Atari agents
+    skip frames, makes the choices distinguishable. Rewards are summed until an env's episode
+    ends; that env's info (terminal observation) is the one of its end. Evaluation holds the
+    actions the same way (:class:`linefollow_agents.evaluate.LearnedPolicy`).
+    """
+
+    def __init__(self, venv: Any, repeat: int) -> None:
+        super().__init__(venv)
+        self.repeat = int(repeat)
+        self._actions: np.ndarray | None = None
+
+    def reset(self) -> Any:
+        return self.venv.reset()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> Any:
+        n = self.num_envs
+        total = np.zeros(n, dtype=np.float32)
+        ended = np.zeros(n, dtype=bool)
+        out_infos: list[dict[str, Any]] = [{} for _ in range(n)]
+        observations: Any = None
+        for _ in range(self.repeat):
+            self.venv.step_async(self._actions)
+            observations, rewards, dones, infos = self.venv.step_wait()
+            total += np.where(ended, 0.0, rewards).astype(np.float32)
+            for i in np.flatnonzero(dones & ~ended):
+                out_infos[i] = infos[i]
+            ended |= dones
+        return observations, total, ended, out_infos
+
+
+def make_training_env(config: TrainConfig, robot: RobotParams | None = None) -> Any:
+    """The vector env of a training run: generated routes, actions held ``action_repeat`` steps,
+    features of ``config.observation``, episode statistics (``VecMonitor``) for the logs."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    venv: Any = RandomRouteVecEnv(config.n_envs, config.generator_config, config.route_seed_start, robot,
+                                  **config.shaping, **config.env_kwargs())  # fmt: skip
+    if config.action_repeat > 1:
+        venv = ActionRepeatVecEnv(venv, config.action_repeat)
+    return VecMonitor(FeatureVecEnv(venv, config.observation, config.action_mode, robot),
+                      info_keywords=("is_success",))  # fmt: skip
+
+
+# ---------------------------------------------------------------------- callbacks
+def _callbacks(total: int, progress: bool, checkpoint_every: int | None, out_dir: Path, name: str,
+               n_envs: int) -> list[Any]:  # fmt: skip
+    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+
+    callbacks: list[Any] = []
+    if progress:
+
+        class TqdmCallback(BaseCallback):
+            """A tqdm bar over timesteps (SB3's own bar needs rich; tqdm is enough)."""
+
+            def _on_training_start(self) -> None:
+                from tqdm import tqdm
+
+                self.bar = tqdm(total=total, unit="step", unit_scale=True, desc=name, dynamic_ncols=True)
+
+            def _on_step(self) -> bool:
+                self.bar.update(self.model.num_timesteps - self.bar.n)
+                return True
+
+            def _on_training_end(self) -> None:
+                self.bar.close()
+
+        callbacks.append(TqdmCallback())
+    if checkpoint_every:
+        callbacks.append(CheckpointCallback(save_freq=max(1, checkpoint_every // n_envs),
+                                            save_path=str(out_dir / "checkpoints"), name_prefix=name))  # fmt: skip
+    return callbacks
+
+
+# ---------------------------------------------------------------------- train
+@dataclass
+class TrainResult:
+    """What a run produced: the model file, its metadata file and the metadata itself."""
+
+    model_path: Path
+    metadata_path: Path
+    metadata: dict[str, Any]
+    model: Any = None
+
+
+def build_model(config: TrainConfig, env: Any, tensorboard: str | Path | None = None) -> Any:
+    from stable_baselines3 import DQN, PPO
+
+    algo = {"ppo": PPO, "dqn": DQN}[config.algo]
+    kwargs = dict(config.algo_kwargs)
+    return algo(config.policy, env, seed=config.seed, device="cpu", verbose=0,
+                tensorboard_log=None if tensorboard is None else str(tensorboard), **kwargs)  # fmt: skip
+
+
+def sha256_of(path: str | Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def robot_record() -> dict[str, Any]:
+    """The robot a policy is trained for: its parameters and whether the calibration had landed."""
+    from importlib import resources
+
+    text = resources.files("linefollow_env").joinpath("data/robot_default.json").read_text()
+    data = json.loads(text)
+    return {"robot": default_robot().to_dict(), "calibrated": data.get("calibration") is not None,
+            "robot_file_sha256": hashlib.sha256(text.encode()).hexdigest()}  # fmt: skip
+
+
+def train(
+    config: TrainConfig,
+    out_dir: str | Path,
+    *,
+    total_timesteps: int | None = None,
+    seed: int | None = None,
+    progress: bool = True,
+    tensorboard: str | Path | None = None,
+    checkpoint_every: int | None = None,
+    threads: int = 1,
+) -> TrainResult:
+    """Train ``config`` and save ``<out_dir>/<name>.zip`` with ``<name>.json`` (its metadata:
+    the full config, what the policy sees, steps, wall time, robot, SHA-256 of the model)."""
+    import stable_baselines3
+    import torch
+
+    torch.set_num_threads(threads)  # small MLPs: one thread is fastest, and makes runs repeatable
+    if total_timesteps is not None:
+        config.total_timesteps = int(total_timesteps)
+    if seed is not None:
+        config.seed = int(seed)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    env = make_training_env(config)
+    model = build_model(config, env, tensorboard)
+    start = time.perf_counter()
+    model.learn(total_timesteps=config.total_timesteps, tb_log_name=config.name,
+                callback=_callbacks(config.total_timesteps, progress, checkpoint_every, out_dir, config.name,
+                                    config.n_envs))  # fmt: skip
+    wall = time.perf_counter() - start
+    routes_used = _route_env(env).routes_used
+    env.close()
+    model_path = out_dir / f"{config.name}.zip"
+    model.save(model_path, exclude=["tensorboard_log"])
+    metadata = {
+        "name": config.name,
+        "algo": config.algo,
+        "action_mode": config.action_mode,
+        "action_repeat": config.action_repeat,
+        "observation": {**config.observation.to_dict(), "env_observation_mode": config.observation.env_observation_mode,
+                        "size": config.observation.size(config.action_mode),
+                        "description": config.observation.describe(config.action_mode),
+                        "reading_only": config.observation.reading_only},
+        "config": config.to_dict(),
+        "training": {
+            "timesteps": int(model.num_timesteps),
+            "action_repeat": config.action_repeat,
+            "env_steps": int(model.num_timesteps) * config.action_repeat,
+            "wall_time_s": round(wall, 1),
+            "threads": threads,
+            "route_seeds": [config.route_seed_start, config.route_seed_start + routes_used - 1],
+            "heldout_seeds": [HELDOUT_SEEDS.start, HELDOUT_SEEDS.stop - 1],
+            "command": f"linefollow train {config.name} --seed {config.seed}",
+            "stable_baselines3": stable_baselines3.__version__,
+            "torch": torch.__version__,
+        },
+        **robot_record(),
+        "model_file": model_path.name,
+        "sha256": sha256_of(model_path),
+        "warning": "SB3 model files unpickle when loaded: load only files from a source you trust.",
+    }
+    metadata_path = out_dir / f"{config.name}.json"
+    metadata_path.write_text(json.dumps(metadata, indent=2) + "\n")
+    return TrainResult(model_path, metadata_path, metadata, model)
+
+
+def _route_env(env: Any) -> RandomRouteVecEnv:
+    while not isinstance(env, RandomRouteVecEnv):
+        env = env.venv
+    return env
+
+
+def update_metadata(metadata_path: str | Path, **sections: Any) -> dict[str, Any]:
+    """Add or replace top-level sections (e.g. ``evaluation``) of a metadata file."""
+    path = Path(metadata_path)
+    data = json.loads(path.read_text())
+    data.update(sections)
+    path.write_text(json.dumps(_jsonable(data), indent=2) + "\n")
+    return data
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        return None if not math.isfinite(float(value)) else float(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+__all__ = [
+    "HELDOUT_SEEDS",
+    "HYPERPARAMS_DIR",
+    "POLICIES_DIR",
+    "RandomRouteVecEnv",
+    "TrainConfig",
+    "TrainResult",
+    "generated_route",
+    "load_config",
+    "make_training_env",
+    "train",
+]

@@ -1,0 +1,77 @@
+"""``linefollow evaluate``: a policy's deterministic metrics on a route, as text or one JSON object.
+
+Examples::
+
+    linefollow evaluate --policy ppo_pwm --route route3 --json
+    linefollow evaluate --policy manoeuvre5 --route random:1000000 --json
+    linefollow evaluate --policy runs/dqn_manoeuvre5.zip --route my_route.xml
+    linefollow evaluate --policy dqn_manoeuvre5 --heldout 100 --json
+
+``--policy``: ``manoeuvre5`` / ``manoeuvre3`` (the paper's hand-coded modes), a shipped policy's
+name (``ppo_pwm``, ``dqn_manoeuvre5``) or a model file with its metadata JSON beside it.
+Model files unpickle when loaded: evaluate only files you trust (a recorded SHA-256 is checked).
+``--route``: a paper route (``route1`` .. ``route4``), a scenario file, or ``random:SEED``.
+The metrics are those of the hand-coded controllers (lateral and heading MSE/RMSE, max |e_y|,
+completion, time, comfort as RMS wheel-speed difference, manoeuvre changes, ...).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="linefollow evaluate", description="Evaluate a learned or hand-coded "
+                                     "line follower deterministically on a route (metrics as the paper's "
+                                     "controllers report them).")  # fmt: skip
+    parser.add_argument("--policy", required=True, help="manoeuvre5, manoeuvre3, a shipped policy name "
+                        "(ppo_pwm, dqn_manoeuvre5) or a model .zip (trusted files only: loading unpickles)")
+    parser.add_argument("--route", action="append", help="route1..route4, a scenario file or random:SEED "
+                        "(repeatable; default route1)")  # fmt: skip
+    parser.add_argument("--heldout", type=int, metavar="N", help="instead: the first N held-out generated routes "
+                        "(seeds 1_000_000..), summarised")  # fmt: skip
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    return parser
+
+
+def _fmt(value: Any) -> str:
+    return f"{value:.6g}" if isinstance(value, float) else str(value)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the metrics; returns 0 when every route was completed, 1 otherwise, 2 on bad input."""
+    args = build_parser().parse_args(argv)
+    from linefollow_agents.evaluate import evaluate_heldout, evaluate_routes, resolve_policy
+    from linefollow_agents.train import HELDOUT_SEEDS
+
+    try:
+        policy = resolve_policy(args.policy)
+    except (FileNotFoundError, RuntimeError, ValueError) as exc:
+        print(f"linefollow evaluate: {exc}", file=sys.stderr)
+        return 2
+    if args.heldout:
+        summary = evaluate_heldout(policy, HELDOUT_SEEDS[: args.heldout])
+        print(json.dumps(summary) if args.json else "\n".join(f"{k}: {_fmt(v)}" for k, v in summary.items()))
+        return 0 if summary["completed"] == summary["n"] else 1
+    routes = args.route or ["route1"]
+    try:
+        rows = evaluate_routes(policy, routes)
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"linefollow evaluate: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(rows[0] if len(rows) == 1 else {"policy": policy.name, "runs": rows}))
+    else:
+        for row in rows:
+            print(f"{row['policy']} on {row['route']}:")
+            for key, value in row.items():
+                if key not in ("policy", "route"):
+                    print(f"  {key}: {_fmt(value)}")
+    return 0 if all(row["completed"] for row in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,172 @@
+"""Training and evaluation commands: smoke runs of PPO and DQN, repeatability, features, CLI, trust."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+import torch
+
+from linefollow_agents.evaluate import (
+    HandCodedPolicy,
+    UntrustedModelError,
+    evaluate_routes,
+    load_policy,
+    resolve_route,
+)
+from linefollow_agents.manoeuvre import ManoeuvreController
+from linefollow_agents.observations import FeatureBuilder, FeatureObservation, FeatureVecEnv, ObservationConfig
+from linefollow_agents.rollout import rollout
+from linefollow_agents.train import (
+    ALGO_ACTION_MODES,
+    HELDOUT_SEED_START,
+    HYPERPARAMS_DIR,
+    RandomRouteVecEnv,
+    TrainConfig,
+    load_config,
+    train,
+)
+from linefollow_env.env import LineFollowEnv
+from linefollow_env.parameters import default_robot
+from linefollow_experiments import evaluate as evaluate_cli
+from linefollow_experiments import train as train_cli
+
+FULL = ObservationConfig(stack=3, previous=True, age=True, last_action=True, wheel_speeds=True)
+
+
+def tiny(algo: str, action_mode: str, observation: ObservationConfig = FULL, action_repeat: int = 1,
+         **algo_kwargs) -> TrainConfig:  # fmt: skip
+    """A config small enough for a test: few envs, small nets, short rollouts."""
+    kwargs = {"ppo": {"n_steps": 64, "batch_size": 128, "n_epochs": 2},
+              "dqn": {"learning_starts": 200, "buffer_size": 5000, "batch_size": 32, "train_freq": 1}}[algo]
+    kwargs = {**kwargs, "policy_kwargs": {"net_arch": [16, 16]}, **algo_kwargs}
+    return TrainConfig(name=f"{algo}_{action_mode}_test", algo=algo, action_mode=action_mode, total_timesteps=2048,
+                       n_envs=4, action_repeat=action_repeat, observation=observation,
+                       episode={"lateral_weight": 20.0}, shaping={"lateral_abs_weight": 1.0},
+                       randomize={"start_heading_rad": 0.8}, routes={"corner_probability": 0.5},
+                       algo_kwargs=kwargs)  # fmt: skip
+
+
+def test_every_algo_and_action_mode_has_a_hyperparameter_file():
+    files = {p.stem for p in HYPERPARAMS_DIR.glob("*.toml")}
+    for algo, modes in ALGO_ACTION_MODES.items():
+        for mode in modes:
+            assert f"{algo}_{mode}" in files
+            config = load_config(f"{algo}_{mode}")
+            assert (config.algo, config.action_mode) == (algo, mode)
+            assert config.route_seed_start < HELDOUT_SEED_START
+
+
+@pytest.mark.parametrize(("algo", "action_mode", "repeat"), [("ppo", "pwm", 1), ("dqn", "manoeuvre5", 3)])
+def test_short_training_run_saves_a_model_that_evaluates(tmp_path, algo, action_mode, repeat):
+    result = train(tiny(algo, action_mode, action_repeat=repeat), tmp_path, progress=False)
+    meta = json.loads(result.metadata_path.read_text())
+    assert meta["training"]["timesteps"] >= 2048
+    assert meta["observation"]["size"] == FULL.size(action_mode)
+    assert meta["training"]["route_seeds"][1] < HELDOUT_SEED_START
+    assert meta["training"]["env_steps"] == meta["training"]["timesteps"] * repeat
+    policy = load_policy(result.model_path)
+    assert policy.action_repeat == repeat
+    route = resolve_route("random:1000000")
+    metrics = evaluate_routes(policy, [route])[0]
+    for key in ("lateral_rmse_m", "heading_mse_rad2", "max_abs_lateral_m", "completed", "time_s",
+                "rms_wheel_speed_difference_m_s"):  # fmt: skip
+        assert key in metrics
+
+
+def _params(model) -> list[np.ndarray]:
+    return [p.detach().numpy().copy() for p in model.policy.parameters()]
+
+
+@pytest.mark.parametrize("algo", ["ppo", "dqn"])
+def test_same_seed_gives_the_same_model(tmp_path, algo):
+    mode = "pwm" if algo == "ppo" else "manoeuvre3"
+    first = train(tiny(algo, mode), tmp_path / "a", total_timesteps=1024, progress=False)
+    second = train(tiny(algo, mode), tmp_path / "b", total_timesteps=1024, progress=False)
+    other = train(tiny(algo, mode), tmp_path / "c", total_timesteps=1024, seed=1, progress=False)
+    for a, b in zip(_params(first.model), _params(second.model), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert any(not np.array_equal(a, c) for a, c in zip(_params(first.model), _params(other.model), strict=True))
+    assert torch.get_num_threads() == 1
+
+
+def test_training_routes_are_generated_never_paper_or_heldout():
+    env = RandomRouteVecEnv(3, action_mode="manoeuvre5")
+    env.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(3000):
+        env.step(rng.integers(0, 11, size=3))
+    names = [s.name for s in env.venv.scenarios]
+    assert all(name.startswith("random:") and int(name.split(":")[1]) < HELDOUT_SEED_START for name in names)
+    assert env.routes_used > 3  # random actions leave the route: new episodes got new routes
+
+
+def test_feature_vec_env_matches_the_single_env_wrapper():
+    """Batch features (training) == single-env features (a robot's loop), terminal observations too."""
+    from linefollow_agents.sb3 import LineFollowSB3VecEnv
+
+    kwargs = {"route": "route3", "action_mode": "manoeuvre5", "observation_mode": "reading+speeds"}
+    vec = FeatureVecEnv(LineFollowSB3VecEnv(1, **kwargs), FULL, "manoeuvre5")
+    single = FeatureObservation(LineFollowEnv(**kwargs), FULL)
+    vec.seed(0)
+    np.testing.assert_array_equal(vec.reset()[0], single.reset(seed=0)[0])
+    rng = np.random.default_rng(0)
+    ended = False
+    for _ in range(400):
+        action = int(rng.integers(0, 11))
+        obs, _, done, infos = vec.step(np.array([action]))
+        features, *_ = single.step(action)
+        if done[0]:
+            np.testing.assert_array_equal(infos[0]["terminal_observation"], features)
+            ended = True
+            break
+        np.testing.assert_array_equal(obs[0], features)
+    assert ended
+
+
+def test_feature_builder_layout():
+    builder = FeatureBuilder(FULL, "manoeuvre5", 1)
+    bits = np.zeros((1, 8), dtype=np.int8)
+    bits[0, 3:5] = 1
+    cruise = default_robot().cruise_speed_m_s
+    obs = {"reading": bits, "wheel_speeds": np.full((1, 2), cruise, dtype=np.float32)}
+    f = builder.reset(obs)
+    assert f.shape == (1, FULL.size("manoeuvre5")) == (1, 3 * 8 + 8 + 1 + 11 + 2)
+    assert f[0, 24 + 8 + 1 + 5] == 1.0  # the start command: straight (index 5)
+    np.testing.assert_allclose(f[0, -2:], 1.0, rtol=1e-6)  # speeds / cruise
+    assert ObservationConfig().reading_only and not FULL.reading_only
+
+
+def test_hand_coded_evaluation_equals_rollout():
+    env = LineFollowEnv(route="route3", action_mode="manoeuvre5")
+    expected = rollout(env, ManoeuvreController(5)).metrics
+    got = evaluate_routes(HandCodedPolicy(5), ["route3"])[0]
+    assert {k: got[k] for k in expected} == expected
+
+
+def test_evaluate_cli_prints_one_json_object(capsys):
+    assert evaluate_cli.main(["--policy", "manoeuvre3", "--route", "random:1000001", "--json"]) == 0
+    row = json.loads(capsys.readouterr().out)
+    assert row["policy"] == "manoeuvre3" and row["route"] == "random:1000001" and row["completed"]
+    assert evaluate_cli.main(["--policy", "no_such_policy.zip", "--json"]) == 2
+
+
+def test_cli_help(capsys):
+    for main in (train_cli.main, evaluate_cli.main):
+        with pytest.raises(SystemExit) as exit_info:
+            main(["--help"])
+        assert exit_info.value.code == 0
+    assert "--tensorboard" in capsys.readouterr().out
+
+
+def test_untrusted_model_files_are_refused(tmp_path):
+    result = train(tiny("ppo", "manoeuvre3"), tmp_path, total_timesteps=256, progress=False)
+    with pytest.raises(UntrustedModelError, match="not a shipped policy"):
+        load_policy(result.model_path, shipped_only=True)
+    data = result.model_path.read_bytes()
+    result.model_path.write_bytes(data + b"\0")
+    with pytest.raises(UntrustedModelError, match="SHA-256"):
+        load_policy(result.model_path)

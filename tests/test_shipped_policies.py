@@ -1,0 +1,89 @@
+"""The shipped policies: our own files (hash-checked), their metadata, and they still complete Route-1..4."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from linefollow_agents.evaluate import SHIPPED_POLICIES, evaluate_shipped_on_paper_routes, load_policy
+from linefollow_agents.train import HELDOUT_SEED_START, POLICIES_DIR, sha256_of
+from linefollow_env.parameters import RobotParams, default_robot
+from linefollow_env.scenario import PAPER_ROUTES
+
+MAX_FILE_BYTES = 1_000_000
+
+
+@pytest.mark.parametrize("name", SHIPPED_POLICIES)
+def test_shipped_files_are_small_hashed_and_documented(name):
+    model = POLICIES_DIR / f"{name}.zip"
+    meta = json.loads((POLICIES_DIR / f"{name}.json").read_text())
+    assert model.stat().st_size < MAX_FILE_BYTES
+    assert meta["sha256"] == sha256_of(model)
+    assert meta["observation"]["description"]  # what the policy sees
+    assert meta["training"]["route_seeds"][1] < HELDOUT_SEED_START  # never the held-out routes
+    assert meta["training"]["wall_time_s"] > 0 and meta["training"]["timesteps"] > 0
+    assert meta["heldout"]["n"] == 100 and meta["heldout"]["seeds"][0] == HELDOUT_SEED_START
+    assert (POLICIES_DIR / f"{name}.toml").is_file()  # its training config
+
+
+@pytest.mark.parametrize("name", SHIPPED_POLICIES)
+def test_shipped_policies_were_trained_for_the_calibrated_robot(name):
+    """A policy is tuned to one robot: a recalibration means retraining (see the metadata's command)."""
+    meta = json.loads((POLICIES_DIR / f"{name}.json").read_text())
+    assert meta["calibrated"]
+    assert RobotParams.from_dict(meta["robot"]) == default_robot(), f"robot changed since {name} was trained"
+
+
+#: Known misses of the shipped policies (strict: the test fails once one is fixed, to update this list).
+KNOWN_FAILURES = {("dqn_manoeuvre5", "route3"): "leaves the line at Route-3's first sharp 90 deg corner"}
+
+
+@pytest.fixture(scope="module")
+def shipped_rows():
+    return {(r["policy"], r["route"]): r for r in evaluate_shipped_on_paper_routes()}
+
+
+@pytest.mark.parametrize(("name", "route"), [
+    pytest.param(n, r, marks=pytest.mark.xfail(reason=KNOWN_FAILURES[n, r], strict=True))
+    if (n, r) in KNOWN_FAILURES else (n, r) for n in SHIPPED_POLICIES for r in PAPER_ROUTES])  # fmt: skip
+def test_shipped_policies_complete_the_four_paper_routes(shipped_rows, name, route):
+    row = shipped_rows[name, route]
+    for key in ("lateral_rmse_m", "heading_mse_rad2", "max_abs_lateral_m", "time_s",
+                "lateral_rmse_ratio_to_manoeuvre5"):  # fmt: skip
+        assert row[key] >= 0
+    assert row["completed"], row
+
+
+def test_shipped_metadata_records_the_current_evaluation(shipped_rows):
+    """The numbers in the metadata are what the files do now (deterministic evaluation)."""
+    for name in SHIPPED_POLICIES:
+        meta = json.loads((POLICIES_DIR / f"{name}.json").read_text())
+        for recorded in meta["paper_routes"]:
+            now = shipped_rows[name, recorded["route"]]
+            assert now["completed"] == recorded["completed"]
+            assert now["lateral_rmse_m"] == pytest.approx(recorded["lateral_rmse_m"], rel=1e-6)
+
+
+def test_shipped_loading_refuses_a_tampered_file(tmp_path):
+    from linefollow_agents.evaluate import UntrustedModelError
+
+    name = SHIPPED_POLICIES[0]
+    copy = tmp_path / f"{name}.zip"
+    copy.write_bytes((POLICIES_DIR / f"{name}.zip").read_bytes())
+    (tmp_path / f"{name}.json").write_text((POLICIES_DIR / f"{name}.json").read_text())
+    with pytest.raises(UntrustedModelError):
+        load_policy(copy, shipped_only=True)  # a copy outside the package is not "ours"
+
+
+def test_exported_table_matches_the_shipped_reading_only_policy():
+    from linefollow_agents.export import policy_table
+
+    name = "dqn_manoeuvre5_reading"
+    policy = load_policy(POLICIES_DIR / f"{name}.zip", shipped_only=True)
+    record = json.loads((POLICIES_DIR / f"{name}.table.json").read_text())
+    assert record["actions"] == policy_table(policy).tolist()
+    assert record["model_sha256"] == policy.metadata["sha256"]
+    assert f"LF_PERIOD_MS {round(20 * policy.action_repeat)}" in (POLICIES_DIR / f"{name}.h").read_text()
