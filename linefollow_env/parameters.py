@@ -254,6 +254,15 @@ class EpisodeParams:
     def __post_init__(self) -> None:
         for name in ("off_route_lateral_m", "line_lost_timeout_s", "time_limit_factor"):
             _finite_positive(f"episode.{name}", getattr(self, name))
+        for name in ("time_limit_margin_s", "progress_weight", "lateral_weight", "heading_weight",
+                     "completion_bonus", "off_route_penalty"):  # fmt: skip
+            value = getattr(self, name)
+            _require(
+                isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
+                f"episode.{name}",
+                value,
+                "a finite number >= 0",
+            )
 
 
 #: Thresholds of the paper's "autonomous driving standard" [34]: lateral 0.2 m, heading 1.5 deg.

@@ -108,3 +108,12 @@ def test_randomization_is_off_by_default_and_seeded_when_on():
 def test_invalid_randomization_is_rejected(randomize, message):
     with pytest.raises(ParameterError, match=message):
         LineFollowEnv(randomize=randomize)
+
+
+@pytest.mark.parametrize("field", ["lateral_weight", "progress_weight", "off_route_penalty", "time_limit_margin_s"])
+def test_episode_parameters_reject_nan_and_negative_values(field):
+    from linefollow_env import EpisodeParams
+
+    for bad in (float("nan"), -1.0):
+        with pytest.raises(ParameterError, match=f"episode.{field}"):
+            EpisodeParams(**{field: bad})
