@@ -8,6 +8,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from linefollow_env.interface import INFO_KEYS
+from linefollow_env.parameters import TIME_STEP_S
 
 #: Per-step info keys kept in a trajectory: all of them.
 TRACE_KEYS = INFO_KEYS
@@ -27,10 +28,11 @@ class Trajectory:
     actions: np.ndarray
     metrics: dict[str, Any]
     rewards: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    dt_s: float = TIME_STEP_S
 
     @property
     def time_s(self) -> np.ndarray:
-        return np.arange(len(self.trace["x"])) * 0.02
+        return np.arange(len(self.trace["x"])) * self.dt_s
 
 
 def rollout(env: Any, policy: Policy, seed: int | None = 0, options: dict[str, Any] | None = None) -> Trajectory:
@@ -48,4 +50,5 @@ def rollout(env: Any, policy: Policy, seed: int | None = 0, options: dict[str, A
         if terminated or truncated:
             break
     trace = {key: np.array([row[key] for row in rows]) for key in TRACE_KEYS}
-    return Trajectory(trace, np.array(actions), dict(info["episode_metrics"]), np.array(rewards))
+    dt_s = env.unwrapped.sim.dt_s
+    return Trajectory(trace, np.array(actions), dict(info["episode_metrics"]), np.array(rewards), dt_s)

@@ -99,18 +99,19 @@ from linefollow_env.route import Arc, Route, Straight
 from linefollow_env.scenario import Scenario, resolve_scenario
 from linefollow_env.simulator import BatchSimulator
 
-ROUTES = ("route1", "route2", "route3", "route4")
+from . import paper as published
+
+ROUTES = published.ROUTES
 MODES = (3, 5)
-#: Table I, "Mean Square Error (rad)", routes 1-4.
-PAPER_HEADING = {3: (0.005662, 0.000459, 0.086536, 0.012396), 5: (0.004379, 0.000151, 0.051023, 0.008152)}
-#: Table II, "Mean Square Error (m)", routes 1-4.
-PAPER_LATERAL = {3: (0.07327, 0.02999, 0.20415, 0.08672), 5: (0.04282, 0.01483, 0.14176, 0.05286)}
+#: Tables I and II (experiments/paper.py), keyed by the number of manoeuvre levels.
+PAPER_HEADING = {levels: published.HEADING_TABLE[f"manoeuvre{levels}"] for levels in MODES}
+PAPER_LATERAL = {levels: published.LATERAL_TABLE[f"manoeuvre{levels}"] for levels in MODES}
 LATERAL_READINGS = ("lateral_rmse_m", "lateral_mse_m2")
 #: Share of the refinement budget per reading (the random phase is shared by both readings).
 REFINE_WEIGHTS = {"lateral_rmse_m": 0.65, "lateral_mse_m2": 0.35}
 ROUTE2_SHAPES = ("gentle", "winding")
-LATERAL_LIMIT = 0.2
-HEADING_LIMIT = 0.0262
+LATERAL_LIMIT = published.LATERAL_LIMIT_M
+HEADING_LIMIT = published.HEADING_LIMIT
 WHEEL_RADIUS_M = 0.05
 MIN_CRUISE_SPEED_M_S = 0.5
 CRUISE_BOUNDS = (0.3, 0.9)
