@@ -154,7 +154,7 @@ def _step(duty, motor_state, bits, fs, ints, seg_f, seg_i, transition, input_gai
         out_b[OUT_TRUNCATED, i] = (not ended) and ints[i, st.STEPS] >= ints[i, st.MAX_STEPS]
         out_b[OUT_OFF_ROUTE, i] = off and not done
         out_b[OUT_COMPLETED, i] = done
-        progress_step = (fs[i, st.PROGRESS] - previous_progress) / (p[st.P_CRUISE] * dt)
+        progress_step = min((fs[i, st.PROGRESS] - previous_progress) / (p[st.P_CRUISE] * dt), p[st.P_PROGRESS_CAP])
         out_f[OUT_REWARD, i] = (
             p[st.P_W_PROGRESS] * progress_step
             - p[st.P_W_LATERAL] * min(abs_lateral / p[st.P_OFF_ROUTE], 1.0) ** 2

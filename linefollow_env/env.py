@@ -71,7 +71,9 @@ class LineFollowEnv(gym.Env):
 
     Per step: ``ds / (v_cruise dt)`` (about +1 per step driven along the line at cruise speed)
     ``- 0.5 (e_y / 1 m)^2 - 0.5 (1 - cos e_psi) / 2``; +10 on completing the route, -10 on
-    leaving it. The weights are :class:`~linefollow_env.parameters.EpisodeParams`.
+    leaving it. The weights are :class:`~linefollow_env.parameters.EpisodeParams`; its
+    ``progress_cap`` (off by default) caps the progress term, e.g. at 1 so that speed above
+    cruise earns nothing (the shipped PPO policy trains so).
 
     ## Starting State
 
@@ -127,7 +129,8 @@ class LineFollowEnv(gym.Env):
 
     ## Version History
 
-    * v0: initial release.
+    * v0: initial release. Later added without a version bump, as the default rewards are
+      unchanged: ``EpisodeParams.progress_cap`` (off by default).
     """
 
     metadata: ClassVar[dict[str, Any]] = {

@@ -234,11 +234,16 @@ class RobotParams:
 class EpisodeParams:
     """When an episode ends and how it is rewarded.
 
-    Reward per step = ``progress_weight * (ds / (v_cruise * dt))``
+    Reward per step = ``progress_weight * min(ds / (v_cruise * dt), progress_cap)``
     ``- lateral_weight * (e_y / off_route_lateral_m)^2 - heading_weight * (1 - cos e_psi) / 2``,
     plus ``completion_bonus`` on finishing the route and ``- off_route_penalty`` on leaving it.
     The progress term is about 1 per step at cruise speed on the line; both penalties lie in
     [0, weight], so the reward per step is bounded.
+
+    ``progress_cap`` (default: none) caps the progress term, in units of cruise speed: with
+    ``progress_cap=1`` driving faster than the hand-coded modes' cruise earns nothing, so a
+    learned PWM policy is compared with them at their speed (errors averaged over time favour
+    a faster robot's transients less than they would otherwise, and precision costs no reward).
     """
 
     off_route_lateral_m: float = 1.0
@@ -250,6 +255,7 @@ class EpisodeParams:
     heading_weight: float = 0.5
     completion_bonus: float = 10.0
     off_route_penalty: float = 10.0
+    progress_cap: float = math.inf
 
     def __post_init__(self) -> None:
         for name in ("off_route_lateral_m", "line_lost_timeout_s", "time_limit_factor"):
@@ -263,6 +269,9 @@ class EpisodeParams:
                 value,
                 "a finite number >= 0",
             )
+        cap = self.progress_cap
+        _require(isinstance(cap, (int, float)) and not math.isnan(cap) and cap > 0, "episode.progress_cap", cap,
+                 "a number > 0 (math.inf: no cap)")
 
 
 #: Thresholds of the paper's "autonomous driving standard" [34]: lateral 0.2 m, heading 1.5 deg.

@@ -418,7 +418,8 @@ class BatchSimulator:
         truncated = ~terminated & (self.steps >= self.max_steps_per_robot)
 
         ep = self.episode
-        progress_step = (self.progress_m - previous_progress) / (self.robot.cruise_speed_m_s * self.dt_s)
+        progress_step = np.minimum((self.progress_m - previous_progress) / (self.robot.cruise_speed_m_s * self.dt_s),
+                                   ep.progress_cap)
         reward = (
             ep.progress_weight * progress_step
             - ep.lateral_weight * np.minimum(abs_lateral / ep.off_route_lateral_m, 1.0) ** 2
@@ -458,6 +459,7 @@ class BatchSimulator:
                 "w_heading": ep.heading_weight,
                 "w_completion": ep.completion_bonus,
                 "w_off_route": ep.off_route_penalty,
+                "progress_cap": ep.progress_cap,
             }
             self._kernel_buffers = (
                 np.array([float(values[name]) for name in state.PARAMS]),

@@ -16,6 +16,7 @@ from gymnasium.utils.env_checker import check_env
 from linefollow_agents.manoeuvre import ManoeuvreController
 from linefollow_agents.rollout import rollout
 from linefollow_env import PAPER_ROUTES
+from linefollow_env.parameters import ParameterError
 
 INFO_KEYS = {
     "x", "y", "theta", "v_left", "v_right", "omega", "lateral_error", "heading_error", "progress",
@@ -169,6 +170,37 @@ def test_reward_is_one_per_step_on_the_line_at_cruise(make_env):
     for _ in range(20):
         _, reward, *_ = env.step(3)
         assert reward == pytest.approx(1.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_progress_cap_stops_rewarding_speed_above_cruise(backend):
+    """Full duty on both wheels drives 1/cruise_duty x cruise: the progress term is then worth exactly the cap."""
+    from linefollow_env import BatchSimulator, EpisodeParams, default_robot
+    from linefollow_env.scenario import resolve_scenario
+    from linefollow_env.simulator import StartPose
+
+    if backend == "numba":
+        pytest.importorskip("numba")
+    robot, scenario = default_robot(), resolve_scenario("route1")
+    rewards = {}
+    for cap in (math.inf, 1.0):
+        episode = EpisodeParams(lateral_weight=0.0, heading_weight=0.0, progress_cap=cap)
+        sim = BatchSimulator([scenario.route], robot, 1, [scenario.floor], episode=episode, backend=backend)
+        sim.reset(np.arange(1), StartPose(progress_m=1.0))  # aligned on Route-1's 30 m straight
+        for _ in range(150):  # the motors settle (time constants <= 0.1 s); still on the straight
+            reward = sim.step(np.ones((1, 2)))["reward"][0]
+        rewards[cap] = reward
+    full_duty_speed = 1.0 / robot.manoeuvres.cruise_duty  # in cruise speeds: the steady speed is linear in duty
+    assert rewards[math.inf] == pytest.approx(full_duty_speed, rel=1e-3)
+    assert rewards[1.0] == 1.0
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan")])
+def test_progress_cap_must_be_positive(bad):
+    from linefollow_env import EpisodeParams
+
+    with pytest.raises(ParameterError, match=r"episode\.progress_cap"):
+        EpisodeParams(progress_cap=bad)
 
 
 @pytest.mark.parametrize(
