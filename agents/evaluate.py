@@ -22,6 +22,7 @@ refuses anything outside this package's ``policies`` folder or without a matchin
 from __future__ import annotations
 
 import json
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -153,7 +154,11 @@ def load_policy(path: str | Path, shipped_only: bool = False) -> LearnedPolicy:
     from stable_baselines3 import DQN, PPO
 
     algo = {"ppo": PPO, "dqn": DQN}[metadata["algo"]]
-    model = algo.load(path, device="cpu")
+    with warnings.catch_warnings():
+        # An n-step DQN saves its replay buffer class (NStepReplayBuffer); on loading SB3 then warns
+        # that n_steps "is ignored". Evaluation never touches the replay buffer: nothing is lost.
+        warnings.filterwarnings("ignore", message=r"`n_steps=\d+` is ignored", category=UserWarning)
+        model = algo.load(path, device="cpu")
     return LearnedPolicy(model, metadata, path)
 
 
@@ -248,17 +253,27 @@ def evaluate_heldout(policy: HandCodedPolicy | LearnedPolicy, seeds: Sequence[in
     }
 
 
-def paper_route_rows(policy: HandCodedPolicy | LearnedPolicy, baseline: dict[str, float] | None = None,
+#: The 5-manoeuvre mode's metrics copied beside a policy's (``manoeuvre5_<key>``): what it is compared with.
+BASELINE_METRICS = ("lateral_rmse_m", "heading_mse_rad2", "rms_wheel_speed_difference_m_s")
+
+
+def manoeuvre5_baseline(robot: RobotParams | None = None) -> dict[str, dict[str, Any]]:
+    """The 5-manoeuvre mode's metrics on each paper route (route name -> metrics)."""
+    return {r["route"]: r for r in evaluate_routes(HandCodedPolicy(5), PAPER_ROUTES, robot)}
+
+
+def paper_route_rows(policy: HandCodedPolicy | LearnedPolicy, baseline: dict[str, dict[str, Any]] | None = None,
                      robot: RobotParams | None = None) -> list[dict[str, Any]]:  # fmt: skip
-    """Rows on the four paper routes, with the 5-manoeuvre mode's lateral RMS and the ratio to it."""
+    """Rows on the four paper routes, with the 5-manoeuvre mode's metrics and the lateral RMS ratio to it."""
     if baseline is None:
-        baseline = {r["route"]: r["lateral_rmse_m"] for r in evaluate_routes(HandCodedPolicy(5), PAPER_ROUTES, robot)}
+        baseline = manoeuvre5_baseline(robot)
     rows = []
     for row in evaluate_routes(policy, PAPER_ROUTES, robot):
         out = {"policy": row["policy"], "action_mode": policy.action_mode, "route": row["route"],
                **{k: row[k] for k in ROW_METRICS if k in row}}  # fmt: skip
-        out["manoeuvre5_lateral_rmse_m"] = baseline[row["route"]]
-        out["lateral_rmse_ratio_to_manoeuvre5"] = row["lateral_rmse_m"] / baseline[row["route"]]
+        hand_coded = baseline[row["route"]]
+        out.update({f"manoeuvre5_{k}": hand_coded[k] for k in BASELINE_METRICS})
+        out["lateral_rmse_ratio_to_manoeuvre5"] = row["lateral_rmse_m"] / hand_coded["lateral_rmse_m"]
         rows.append(out)
     return rows
 
@@ -272,7 +287,7 @@ def evaluate_shipped_on_paper_routes(names: Sequence[str] = SHIPPED_POLICIES,
     heading_rmse_rad, max_abs_lateral_m, completed, time_s, ...`` plus
     ``manoeuvre5_lateral_rmse_m`` and ``lateral_rmse_ratio_to_manoeuvre5``.
     """
-    baseline = {r["route"]: r["lateral_rmse_m"] for r in evaluate_routes(HandCodedPolicy(5), PAPER_ROUTES, robot)}
+    baseline = manoeuvre5_baseline(robot)
     rows: list[dict[str, Any]] = []
     for name in names:
         policy = load_policy(POLICIES_DIR / f"{name}.zip", shipped_only=True)
@@ -282,13 +297,16 @@ def evaluate_shipped_on_paper_routes(names: Sequence[str] = SHIPPED_POLICIES,
 
 def format_shipped_table(rows: Sequence[dict[str, Any]]) -> str:
     """The rows of :func:`evaluate_shipped_on_paper_routes` as a text table (for the main job's output)."""
-    lines = ["Learned policies (trained on generated routes only) vs the 5-manoeuvre mode, lateral RMSE (m)",
-             f"{'policy':<16}{'route':<8}{'ours':>9}{'5-mode':>9}{'ratio':>7}{'heading MSE':>13}{'max |e_y|':>11}"
-             f"{'time s':>8}  done"]  # fmt: skip
+    lines = ["Learned policies (trained on generated routes only) vs the 5-manoeuvre mode (ours / 5-mode's):",
+             "lateral RMSE (m) and their ratio, heading mean square (rad^2), RMS wheel-speed difference (m/s: comfort)",
+             f"{'policy':<16}{'route':<8}{'ours':>8}{'5-mode':>8}{'ratio':>7}{'heading MSE':>20}{'RMS dv':>14}"
+             f"{'max |e_y|':>10}{'time s':>8}  done"]  # fmt: skip
     for r in rows:
-        lines.append(f"{r['policy']:<16}{r['route']:<8}{r['lateral_rmse_m']:>9.4f}{r['manoeuvre5_lateral_rmse_m']:>9.4f}"
-                     f"{r['lateral_rmse_ratio_to_manoeuvre5']:>7.2f}{r['heading_mse_rad2']:>13.6f}"
-                     f"{r['max_abs_lateral_m']:>11.3f}{r['time_s']:>8.1f}  {'yes' if r['completed'] else 'NO'}")
+        heading = f"{r['heading_mse_rad2']:.5f} / {r['manoeuvre5_heading_mse_rad2']:.5f}"
+        comfort = f"{r['rms_wheel_speed_difference_m_s']:.3f} / {r['manoeuvre5_rms_wheel_speed_difference_m_s']:.3f}"
+        lines.append(f"{r['policy']:<16}{r['route']:<8}{r['lateral_rmse_m']:>8.4f}{r['manoeuvre5_lateral_rmse_m']:>8.4f}"
+                     f"{r['lateral_rmse_ratio_to_manoeuvre5']:>7.2f}{heading:>20}{comfort:>14}"
+                     f"{r['max_abs_lateral_m']:>10.3f}{r['time_s']:>8.1f}  {'yes' if r['completed'] else 'NO'}")
     return "\n".join(lines)
 
 

@@ -77,6 +77,22 @@ def test_short_training_run_saves_a_model_that_evaluates(tmp_path, algo, action_
         assert key in metrics
 
 
+@pytest.mark.parametrize("name", ["ppo_pwm", "dqn_manoeuvre5"])
+def test_shipped_hyperparameter_files_train_as_written(tmp_path, name):
+    """The shipped policies' own files (n-step DQN, capped progress, their features), briefly."""
+    config = load_config(name)
+    if config.algo == "dqn":  # start learning within the short run; everything else as in the file
+        config.algo_kwargs = {**config.algo_kwargs, "learning_starts": 256, "buffer_size": 10_000}
+    result = train(config, tmp_path, total_timesteps=config.n_envs * 256, progress=False)
+    meta = json.loads(result.metadata_path.read_text())
+    assert meta["config"]["episode"] == config.episode and meta["config"]["shaping"] == config.shaping
+    assert meta["observation"]["size"] == config.observation.size(config.action_mode)
+    assert result.model.num_timesteps >= config.n_envs * 256
+    if config.algo == "dqn":
+        assert result.model.n_steps == config.algo_kwargs.get("n_steps", 1)
+        assert result.model._n_updates > 0
+
+
 def _params(model) -> list[np.ndarray]:
     return [p.detach().numpy().copy() for p in model.policy.parameters()]
 

@@ -38,7 +38,11 @@ def test_shipped_policies_were_trained_for_the_calibrated_robot(name):
 
 
 #: Known misses of the shipped policies (strict: the test fails once one is fixed, to update this list).
-KNOWN_FAILURES = {("dqn_manoeuvre5", "route3"): "leaves the line at Route-3's first sharp 90 deg corner"}
+KNOWN_FAILURES: dict[tuple[str, str], str] = {}
+#: The issue's bar: lateral RMS at most this fraction of the 5-manoeuvre mode's on every paper route.
+TARGET_RATIO = 0.7
+#: ... and at least this many of the 100 held-out generated routes completed.
+TARGET_HELDOUT_COMPLETED = 95
 
 
 @pytest.fixture(scope="module")
@@ -55,6 +59,26 @@ def test_shipped_policies_complete_the_four_paper_routes(shipped_rows, name, rou
                 "lateral_rmse_ratio_to_manoeuvre5"):  # fmt: skip
         assert row[key] >= 0
     assert row["completed"], row
+
+
+@pytest.mark.parametrize(("name", "route"), [(n, r) for n in SHIPPED_POLICIES for r in PAPER_ROUTES])
+def test_shipped_policies_track_the_line_closer_than_the_5_manoeuvre_mode(shipped_rows, name, route):
+    """Lateral RMS against the hand-coded 5-manoeuvre mode's, both evaluated now on the same route."""
+    row = shipped_rows[name, route]
+    assert row["completed"]
+    assert row["lateral_rmse_ratio_to_manoeuvre5"] <= TARGET_RATIO, row
+
+
+@pytest.mark.parametrize("name", SHIPPED_POLICIES)
+def test_shipped_policies_complete_the_heldout_routes(name):
+    """Generalisation, recomputed: the 100 held-out generated routes (seeds never used in training)."""
+    from linefollow_agents.evaluate import evaluate_heldout
+
+    heldout = evaluate_heldout(load_policy(POLICIES_DIR / f"{name}.zip", shipped_only=True))
+    meta = json.loads((POLICIES_DIR / f"{name}.json").read_text())
+    assert heldout["n"] == 100
+    assert heldout["completed"] == meta["heldout"]["completed"]
+    assert heldout["completed"] >= TARGET_HELDOUT_COMPLETED, heldout["failed_seeds"]
 
 
 def test_shipped_metadata_records_the_current_evaluation(shipped_rows):
