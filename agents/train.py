@@ -214,9 +214,11 @@ def _set_rows(observations: Any, rows: np.ndarray, source: Any) -> Any:
 class ActionRepeatVecEnv(VecEnvWrapper):
     """Hold each action for ``repeat`` env steps (a control loop ``repeat`` x 20 ms long).
 
-    Why: at 20 ms one command changes the return so little that a Q-network's error swamps the
-    difference between commands (the "action gap"); holding it a few steps, as Atari agents
-    skip frames, makes the choices distinguishable. Rewards are summed until an env's episode
+    Why: at 20 ms one command changes the return so little that a Q-network's error can swamp
+    the difference between commands (the "action gap"); holding it a few steps, as Atari agents
+    skip frames, makes the choices distinguishable, at the price of coarser control (the shipped
+    DQN instead decides every 20 ms and learns from 8-step returns, DQN's ``n_steps``, which
+    Route-2's centimetres need). Rewards are summed until an env's episode
     ends; that env's info (terminal observation) is the one of its end. Evaluation holds the
     actions the same way (:class:`linefollow_agents.evaluate.LearnedPolicy`).
     """
