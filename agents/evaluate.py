@@ -285,7 +285,8 @@ def evaluate_shipped_on_paper_routes(names: Sequence[str] = SHIPPED_POLICIES,
     Loads only this package's own files (inside ``policies/`` with a matching SHA-256). Rows:
     ``policy, action_mode, route, lateral_rmse_m, lateral_mse_m2, heading_mse_rad2,
     heading_rmse_rad, max_abs_lateral_m, completed, time_s, ...`` plus
-    ``manoeuvre5_lateral_rmse_m`` and ``lateral_rmse_ratio_to_manoeuvre5``.
+    the 5-manoeuvre mode's ``manoeuvre5_<key>`` for each key of :data:`BASELINE_METRICS`, and
+    ``lateral_rmse_ratio_to_manoeuvre5``.
     """
     baseline = manoeuvre5_baseline(robot)
     rows: list[dict[str, Any]] = []

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from test_malformed_scenarios import BILLION_LAUGHS as BILLION_LAUGHS_V2
 
 from linefollow_env import PAPER_ROUTES, LineFollowEnv, ScenarioError, load_scenario
 from linefollow_env.scenario import MAX_FILE_BYTES, paper_route_path, resolve_scenario
@@ -88,16 +89,8 @@ def test_a_valid_file_loads_and_runs_in_the_env(write):
 
 
 # ------------------------------------------------------------------ malformed files
-BILLION_LAUGHS = """<?xml version="1.0"?>
-<!DOCTYPE scenario [
-  <!ENTITY lol "lol">
-  <!ENTITY lol1 "&lol;&lol;&lol;&lol;&lol;&lol;&lol;&lol;&lol;&lol;">
-  <!ENTITY lol2 "&lol1;&lol1;&lol1;&lol1;&lol1;&lol1;&lol1;&lol1;&lol1;&lol1;">
-  <!ENTITY lol3 "&lol2;&lol2;&lol2;&lol2;&lol2;&lol2;&lol2;&lol2;&lol2;&lol2;">
-]>
-<scenario name="&lol3;" format_version="1"><route><start x_m="0" y_m="0" heading_deg="0"/>
-<straight length_m="1"/></route></scenario>
-"""
+# The same entity bomb as the version-2 one of test_malformed_scenarios, in a version-1 file.
+BILLION_LAUGHS = BILLION_LAUGHS_V2.replace('format_version="2"', 'format_version="1"')
 
 EXTERNAL_ENTITY = """<?xml version="1.0"?>
 <!DOCTYPE scenario [ <!ENTITY x SYSTEM "file:///etc/passwd"> ]>
