@@ -15,9 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
+from linefollow_env.collisions import rectangle_corners
 from linefollow_env.scenario import Scenario, example_path, resolve_scenario
 from linefollow_env.sensors import sensor_positions
-from linefollow_env.simulator import BatchSimulator
+from linefollow_env.start import start_pose_on_route
 
 ROBOT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
 
@@ -81,8 +82,7 @@ def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
     for index, robot in enumerate(scenario.robots):
         colour = ROBOT_COLOURS[index % len(ROBOT_COLOURS)]
         params = robot.params
-        sim = BatchSimulator(scenario.route, params, 1, scenario.floor)
-        pose = sim.start_pose(robot.start, scenario.route)
+        pose = np.array(start_pose_on_route(scenario.route, robot.start, params))
         body = robot.body.rectangle(pose)[0]
         ax.add_patch(Polygon(_corners(body), closed=True, fill=False, edgecolor=colour, lw=1.5, zorder=7,
                              label=f"robot {robot.name!r}"))  # fmt: skip
@@ -131,8 +131,6 @@ def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
 
 
 def _corners(rect: Sequence[float]) -> np.ndarray:
-    from linefollow_env.geometry import rectangle_corners
-
     return rectangle_corners(np.asarray(rect, dtype=float))
 
 

@@ -7,13 +7,15 @@
 from gymnasium.envs.registration import register, registry
 
 from .env import LineFollowEnv
+from .floor import Floor
 from .generator import RouteGeneratorConfig, random_route
 from .interface import ACTION_MODES, OBSERVATION_MODES
 from .parameters import EpisodeParams, ManoeuvreTable, MotorParams, RobotParams, SensorParams, default_robot
 from .route import Arc, Route, Straight
 from .scenario import PAPER_ROUTES, Scenario, ScenarioError, load_scenario, save_scenario
 from .scene import Scene
-from .simulator import BatchSimulator, Floor, StartPose
+from .simulator import BatchSimulator
+from .start import StartPose
 from .vector import LineFollowVectorEnv
 
 __version__ = "0.1.0"

@@ -9,13 +9,16 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
+from .collisions import Footprint, obstacle_hits
+from .floor import Floor
 from .generator import RouteGeneratorConfig, random_route
 from .interface import ActionDecoder, ObservationBuilder, single_info
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams
 from .randomization import DomainRandomization
 from .route import Route
-from .scenario import Footprint, Scenario, obstacle_hits, resolve_scenario
-from .simulator import BatchSimulator, Floor, StartPose
+from .scenario import Scenario, resolve_scenario
+from .simulator import BatchSimulator
+from .start import StartPose
 
 RESET_OPTIONS = {"progress", "lateral_offset", "heading_offset"}
 #: ``route="random"``: a new procedurally generated route at every reset, from the env's seed.

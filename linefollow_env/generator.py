@@ -33,10 +33,11 @@ from typing import Any
 
 import numpy as np
 
+from .floor import Floor
 from .geometry import neighbour_length, route_self_contacts
 from .parameters import GROUND_BRIGHTNESS, LINE_BRIGHTNESS, RobotParams, default_robot
 from .scenario import CLEARANCE_MARGIN_M, PieceSpec, Scenario, ScenarioRobot, route_from_spec
-from .simulator import Floor, StartPose
+from .start import StartPose
 
 Range = tuple[float, float]
 

@@ -1,13 +1,10 @@
-"""Plane geometry shared by the scenario checks, the route generator and multi-robot scenes.
+"""Route geometry shared by the scenario checks and the route generator: sampling, distances,
+self-contact.
 
 Everything is vectorised numpy: the scenario loader checks a route of thousands of metres for
-self-contact in milliseconds, the generator checks a thousand random routes in seconds, and a
-:class:`~linefollow_env.scene.Scene` tests every robot footprint against every obstacle each
-step. Nothing here knows about XML or robots; shapes are plain arrays.
-
-Conventions: points are ``(..., 2)`` arrays in metres; an oriented rectangle is
-``(cx, cy, heading_rad, half_length, half_width)`` (half_length along the heading); a circle is
-``(cx, cy, radius)``.
+self-contact in milliseconds, the generator checks a thousand random routes in seconds. Nothing
+here knows about XML or robots. Points are ``(..., 2)`` arrays in metres. (Shapes and their
+overlap tests are in :mod:`linefollow_env.collisions`.)
 """
 
 from __future__ import annotations
@@ -266,49 +263,3 @@ def route_self_contacts(
     where = points[ci]
     return [SelfContact(float(s[ci[k]]), float(s[cj[k]]), float(distance[k]), (float(where[k, 0]), float(where[k, 1])))
             for k in order]  # fmt: skip
-
-
-# ---------------------------------------------------------------------- collision shapes
-def rectangle_corners(rect: np.ndarray) -> np.ndarray:
-    """Corners ``(..., 4, 2)`` of oriented rectangles ``(..., 5)``, counter-clockwise."""
-    rect = np.asarray(rect, dtype=float)
-    cx, cy, heading, hl, hw = np.moveaxis(rect, -1, 0)
-    c, s = np.cos(heading), np.sin(heading)
-    local = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float)
-    lx = local[:, 0] * hl[..., None]
-    ly = local[:, 1] * hw[..., None]
-    x = cx[..., None] + lx * c[..., None] - ly * s[..., None]
-    y = cy[..., None] + lx * s[..., None] + ly * c[..., None]
-    return np.stack([x, y], axis=-1)
-
-
-def rectangles_overlap_circles(rects: np.ndarray, circles: np.ndarray) -> np.ndarray:
-    """``(N, M)`` bool: does oriented rectangle n overlap circle m (touching counts)."""
-    rects = np.asarray(rects, dtype=float).reshape(-1, 5)
-    circles = np.asarray(circles, dtype=float).reshape(-1, 3)
-    dx = circles[None, :, 0] - rects[:, None, 0]
-    dy = circles[None, :, 1] - rects[:, None, 1]
-    c, s = np.cos(rects[:, None, 2]), np.sin(rects[:, None, 2])
-    along = dx * c + dy * s
-    across = -dx * s + dy * c
-    nearest_along = np.clip(along, -rects[:, None, 3], rects[:, None, 3])
-    nearest_across = np.clip(across, -rects[:, None, 4], rects[:, None, 4])
-    return np.hypot(along - nearest_along, across - nearest_across) <= circles[None, :, 2]
-
-
-def rectangles_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``(N, M)`` bool: do oriented rectangles overlap (separating-axis test; touching counts)."""
-    a = np.asarray(a, dtype=float).reshape(-1, 5)
-    b = np.asarray(b, dtype=float).reshape(-1, 5)
-    corners_a = rectangle_corners(a)[:, None]  # (N, 1, 4, 2)
-    corners_b = rectangle_corners(b)[None, :]  # (1, M, 4, 2)
-    separated = np.zeros((len(a), len(b)), dtype=bool)
-    for rects, first in ((a, True), (b, False)):
-        for angle_offset in (0.0, math.pi / 2):
-            heading = rects[:, 2] + angle_offset
-            axis = np.stack([np.cos(heading), np.sin(heading)], axis=-1)
-            axis = axis[:, None, None, :] if first else axis[None, :, None, :]
-            pa = np.sum(corners_a * axis, axis=-1)
-            pb = np.sum(corners_b * axis, axis=-1)
-            separated |= (pa.max(axis=-1) < pb.min(axis=-1)) | (pb.max(axis=-1) < pa.min(axis=-1))
-    return ~separated

@@ -12,8 +12,9 @@ from typing import Any
 
 import numpy as np
 
+from .floor import Floor
 from .parameters import ParameterError, RobotParams
-from .simulator import Floor, StartPose
+from .start import StartPose
 
 
 @dataclass(frozen=True)

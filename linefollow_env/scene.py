@@ -22,10 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from .geometry import rectangles_overlap
+from .collisions import obstacle_hits, rectangles_overlap
 from .manoeuvres import manoeuvre_duties
 from .parameters import EpisodeParams, RobotParams
-from .scenario import Scenario, obstacle_hits, resolve_scenario
+from .scenario import Scenario, resolve_scenario
 from .simulator import BatchSimulator
 
 

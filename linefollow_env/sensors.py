@@ -1,4 +1,6 @@
-"""The downward IR array: where the sensors are, what brightness each sees, the 8-bit reading.
+"""The downward IR array: where the sensors are, which see the line, the 8-bit reading.
+
+(What brightness the floor has under them is :mod:`linefollow_env.floor`.)
 
 Sensor 0 is the leftmost (of the direction of travel) and the reading's most significant bit,
 so ``0b00011000`` is the line under the two middle sensors, ``0b00000001`` the line under the
@@ -24,17 +26,6 @@ def sensor_positions(pose: np.ndarray, sensors: SensorParams) -> np.ndarray:
     sx = x + sensors.offset_m * cos_t - lateral * sin_t
     sy = y + sensors.offset_m * sin_t + lateral * cos_t
     return np.stack([sx, sy], axis=-1)
-
-
-def floor_brightness(
-    distance_to_centreline_m: np.ndarray,
-    line_width_m: float,
-    line_brightness: float,
-    ground_brightness: float,
-) -> np.ndarray:
-    """Brightness under each sensor: the line's within half a line width of the centreline."""
-    on_line = distance_to_centreline_m <= 0.5 * line_width_m
-    return np.where(on_line, line_brightness, ground_brightness)
 
 
 def detect_line(

@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from . import accelerated, state
+from .floor import Floor, check_floor, floor_brightness
 from .kinematics import body_rates, integrate_pose
 from .motor import DiscreteMotor, wheel_speeds_rad_s
 from .parameters import (
@@ -30,45 +30,13 @@ from .parameters import (
     RobotParams,
 )
 from .route import Route, RouteBank
-from .sensors import detect_line, floor_brightness, pack_reading, sensor_positions
+from .sensors import detect_line, pack_reading, sensor_positions
+from .start import StartPose, start_pose_on_route
 
 #: Tolerance (m) on reaching the route's end: projection clamps at the end, so a robot past it
 #: has progress equal to the length up to rounding.
 END_TOLERANCE_M = 1e-9
 BACKENDS = ("auto", "numpy", "numba")
-
-
-@dataclass(frozen=True)
-class StartPose:
-    """Where a robot starts, relative to the route.
-
-    The robot's reference point is placed ``lateral_offset_m`` (left positive) off the route at
-    arc length ``progress_m``, aligned with the tangent; it is then turned by
-    ``heading_offset_rad`` (CCW positive) about a pivot: ``"axle"`` (its axle midpoint) or
-    ``"sensors"`` (the centre of its sensor array, so that the line stays centred under the
-    array whatever the heading offset: the paper's starts, first reading ``00011000``).
-    """
-
-    progress_m: float = 0.0
-    lateral_offset_m: float = 0.0
-    heading_offset_rad: float = 0.0
-    pivot: str = "sensors"
-
-    def __post_init__(self) -> None:
-        for name in ("progress_m", "lateral_offset_m", "heading_offset_rad"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value)):
-                raise ValueError(f"start {name}={value!r} is invalid: expected a finite number")
-        if self.pivot not in ("axle", "sensors"):
-            raise ValueError(f"start pivot={self.pivot!r} is invalid: expected 'axle' or 'sensors'")
-
-
-@dataclass(frozen=True)
-class Floor:
-    """Brightness (0 black .. 1 white) of the line and of the ground around it."""
-
-    line_brightness: float = 0.85
-    ground_brightness: float = 0.15
 
 
 def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
@@ -134,7 +102,7 @@ class BatchSimulator:
             self._set_route_properties(index)
         #: Draws sensor noise; the envs seed it from their own seeded generators.
         self.rng = np.random.default_rng(0)
-        # Textured ground (noise, patches: scenario.Ground, anything with .textured and
+        # Textured ground (noise, patches: floor.Ground, anything with .textured and
         # .brightness_at(points)), one shared or one per robot; None or untextured: plain ground.
         grounds = ground if isinstance(ground, (list, tuple)) else [ground] * n
         if len(grounds) != n:
@@ -267,35 +235,12 @@ class BatchSimulator:
         self._set_route_properties(index)
 
     def _check_floor(self, floor: Floor, threshold: float | None = None) -> None:
-        sensors = self.robot.sensors
-        threshold = sensors.threshold if threshold is None else threshold
-        line, ground = floor.line_brightness, floor.ground_brightness
-        for name, value in (("line_brightness", line), ("ground_brightness", ground)):
-            if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
-                raise ValueError(f"floor {name}={value!r} is invalid: expected a brightness in [0, 1]")
-        seen = (line > threshold, ground > threshold)
-        wanted = (True, False) if sensors.polarity == "bright" else (False, True)
-        if seen != wanted:
-            raise ValueError(
-                f"sensors polarity={sensors.polarity!r} with threshold {threshold} cannot tell the "
-                f"line (brightness {line}) from the ground ({ground}): the line must be on the "
-                f"{'bright' if sensors.polarity == 'bright' else 'dark'} side of the threshold, the ground on the other"
-            )
+        check_floor(floor, self.robot.sensors, threshold)
 
     # ------------------------------------------------------------------ reset
     def start_pose(self, start: StartPose, route: Route | None = None) -> np.ndarray:
         """Axle-midpoint pose (x, y, theta) of a start specification on ``route`` (default: robot 0's)."""
-        route = route or self.route
-        x, y, tangent = (float(a) for a in route.point_at(start.progress_m))
-        x -= start.lateral_offset_m * math.sin(tangent)
-        y += start.lateral_offset_m * math.cos(tangent)
-        theta = tangent + start.heading_offset_rad
-        if start.pivot == "axle":
-            return np.array([x, y, theta])
-        # Turn about the array centre of the aligned robot (straight ahead of the axle).
-        offset = self.robot.sensors.offset_m
-        cx, cy = x + offset * math.cos(tangent), y + offset * math.sin(tangent)
-        return np.array([cx - offset * math.cos(theta), cy - offset * math.sin(theta), theta])
+        return np.array(start_pose_on_route(route or self.route, start, self.robot))
 
     def reset(
         self,

@@ -9,9 +9,9 @@ import pytest
 
 from linefollow_agents.manoeuvre import batch_actions, level_table
 from linefollow_env import BatchSimulator, default_robot
+from linefollow_env.floor import Floor
 from linefollow_env.manoeuvres import manoeuvre_duties
 from linefollow_env.scenario import resolve_scenario
-from linefollow_env.simulator import Floor
 
 pytest.importorskip("numba")
 

@@ -177,7 +177,7 @@ def test_progress_cap_stops_rewarding_speed_above_cruise(backend):
     """Full duty on both wheels drives 1/cruise_duty x cruise: the progress term is then worth exactly the cap."""
     from linefollow_env import BatchSimulator, EpisodeParams, default_robot
     from linefollow_env.scenario import resolve_scenario
-    from linefollow_env.simulator import StartPose
+    from linefollow_env.start import StartPose
 
     if backend == "numba":
         pytest.importorskip("numba")

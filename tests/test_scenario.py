@@ -342,10 +342,3 @@ def test_route4_rejoin_is_allowed_but_a_second_lap_is_not(write):
     )
     with pytest.raises(ScenarioError, match="cross or touch itself"):
         load_scenario(write("laps.xml", lap))
-
-
-def test_ground_texture_reference():
-    ground = load_scenario(example_path("textured_ground")).ground
-    values = ground.brightness_at(np.array([[5.0, 10.0], [-3.0, 20.0], [30.0, 30.0]]))
-    assert values[0] == pytest.approx(0.35) and values[1] == pytest.approx(0.05)
-    assert abs(values[2] - 0.2) <= 0.05 + 1e-12

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from linefollow_env import Floor, SensorParams, StartPose
+from linefollow_env.floor import floor_brightness
 from linefollow_env.sensors import (
     detect_line,
-    floor_brightness,
     format_reading,
     pack_reading,
     sensor_positions,

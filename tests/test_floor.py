@@ -1,4 +1,5 @@
-"""Textured ground (scenario noise and patches) reaches the sensors."""
+"""The floor (linefollow_env.floor): textured ground (noise, patches) as the model defines it and as it
+reaches the sensors."""
 
 from __future__ import annotations
 
@@ -8,8 +9,9 @@ import numpy as np
 import pytest
 
 from linefollow_env import BatchSimulator, Route, StartPose, Straight, default_robot
-from linefollow_env.scenario import Ground, GroundNoise, Shape, example_path, load_scenario
-from linefollow_env.simulator import Floor
+from linefollow_env.collisions import Shape
+from linefollow_env.floor import Floor, Ground, GroundNoise
+from linefollow_env.scenario import example_path, load_scenario
 
 
 def sim_on(ground, backend="auto"):
@@ -53,32 +55,8 @@ def test_the_example_scenario_with_texture_loads_and_steps():
     assert sim.steps[0] == 50
 
 
-def test_an_obstacle_on_the_route_ends_the_episode_with_info_collision():
-    import math
-
-    from linefollow_env import LineFollowEnv, LineFollowVectorEnv, Scenario
-    from linefollow_env.scenario import Collisions
-
-    route = Route([Straight(20.0)], (0.0, 0.0), math.pi / 2, name="coned")
-    cone = Shape("circle", x_m=0.0, y_m=5.0, radius_m=0.2, name="cone")
-    scenario = Scenario("coned", route, objects=(cone,), collisions=Collisions(objects=True))
-    env = LineFollowEnv(route=scenario, action_mode="pwm")
-    _, info = env.reset(seed=0)
-    assert info.get("collision") is None  # reported from the first step on
-    body = env._body.rectangle(env.sim.pose[0])[0]  # (cx, cy, heading, half_length, half_width)
-    front_y = body[1] + body[3]
-    terminated, steps = False, 0
-    while not terminated:
-        _, reward, terminated, _, info = env.step(np.array([0.6, 0.6], dtype=np.float32))
-        steps += 1
-    assert info["collision"] is True and info["collided_with"] == "cone" and info["is_success"] is False
-    # The front of the body reaches the cone's near edge (y = 4.8): it has driven about 4.8 - front_y.
-    assert info["y"] - env.sim.start_xy[0, 1] == pytest.approx(4.8 - front_y, abs=0.03)
-    assert reward < -env.sim.episode.off_route_penalty + 2.0
-    with pytest.raises(ValueError, match="object collisions"):
-        LineFollowVectorEnv(2, route=scenario)
-    plain = LineFollowEnv(route=Scenario("coned", route, objects=(cone,)), action_mode="pwm")
-    plain.reset(seed=0)
-    for _ in range(steps + 5):
-        _, _, terminated, _, info = plain.step(np.array([0.6, 0.6], dtype=np.float32))
-    assert not terminated and "collision" not in info, "without collisions on, obstacles are ghosts"
+def test_ground_texture_reference():
+    ground = load_scenario(example_path("textured_ground")).ground
+    values = ground.brightness_at(np.array([[5.0, 10.0], [-3.0, 20.0], [30.0, 30.0]]))
+    assert values[0] == pytest.approx(0.35) and values[1] == pytest.approx(0.05)
+    assert abs(values[2] - 0.2) <= 0.05 + 1e-12

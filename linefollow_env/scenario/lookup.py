@@ -1,0 +1,37 @@
+"""The scenario files shipped with the package (``linefollow_env.routes``), by name."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from .model import Scenario
+from .reader import ScenarioError, load_scenario
+
+PAPER_ROUTES = ("route1", "route2", "route3", "route4")
+
+
+def paper_route_path(name: str) -> Path:
+    """Path of a shipped paper scenario (``'route1'`` .. ``'route4'``)."""
+    if name not in PAPER_ROUTES:
+        raise ScenarioError(f"unknown route {name!r}: expected one of {list(PAPER_ROUTES)} or a path to a file")
+    return Path(str(resources.files("linefollow_env.routes").joinpath(f"{name}.xml")))
+
+
+def example_path(name: str) -> Path:
+    """Path of any shipped scenario file by stem (``'route3'``, ``'two_robots'``)."""
+    path = Path(str(resources.files("linefollow_env.routes").joinpath(f"{name}.xml")))
+    if not path.is_file():
+        raise ScenarioError(f"no shipped scenario {name!r}")
+    return path
+
+
+def resolve_scenario(route: str | Path | Scenario) -> Scenario:
+    """A scenario from a paper route's name, a file path or a :class:`Scenario`."""
+    if isinstance(route, Scenario):
+        return route
+    if isinstance(route, str) and route in PAPER_ROUTES:
+        return load_scenario(paper_route_path(route))
+    if isinstance(route, (str, Path)):
+        return load_scenario(route)
+    raise ScenarioError(f"route={route!r} is invalid: expected one of {list(PAPER_ROUTES)}, a path or a Scenario")

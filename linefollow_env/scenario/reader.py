@@ -1,0 +1,568 @@
+"""Reading scenario files, strictly and safely.
+
+Loading is strict: a DTD, entities or external references (defusedxml), a file over
+:data:`MAX_FILE_BYTES`, malformed XML, an unknown element or attribute (``length_cm`` is told
+it is in the wrong unit), a missing or out-of-range value, a non-finite number, a route that
+touches itself (:func:`linefollow_env.geometry.route_self_contacts`), a line narrower than a
+robot's sensor pitch, a robot starting off the route or inside an obstacle: each raises
+:class:`ScenarioError` naming the file, the line, the element and field, and what is valid.
+Nothing is clamped.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import warnings
+import xml.etree.ElementTree as ET
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from defusedxml import DefusedXmlException
+from defusedxml.ElementTree import DefusedXMLParser
+
+from ..collisions import Collisions, Footprint, Shape, obstacle_hits, rectangles_overlap
+from ..floor import Floor, Ground, GroundNoise, check_floor
+from ..geometry import piece_bounds, route_self_contacts
+from ..parameters import (
+    GROUND_BRIGHTNESS,
+    LINE_BRIGHTNESS,
+    LINE_WIDTH_M,
+    TIME_STEP_S,
+    EpisodeParams,
+    ParameterError,
+    RobotParams,
+    default_robot,
+)
+from ..route import Route, RouteError, Straight
+from ..start import StartPose, start_pose_on_route
+from .model import (
+    ROBOT_FIELDS,
+    AbsolutePose,
+    PieceSpec,
+    Scenario,
+    ScenarioRobot,
+    robot_with_properties,
+    route_from_spec,
+)
+from .schema import READABLE_VERSIONS, SCHEMA, AttributeSpec, ElementSpec
+
+MAX_FILE_BYTES = 1_000_000
+_DECIMAL = re.compile(r"[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?")
+_INTEGER = re.compile(r"[+-]?\d+")
+#: Extra distance (m), beyond the line width, that non-neighbouring parts of a route keep apart.
+CLEARANCE_MARGIN_M = 0.10
+
+
+class ScenarioError(ValueError):
+    """A scenario is invalid; the message names the file, the line, the element, the field and
+    what would be valid (also kept as attributes for programs)."""
+
+    def __init__(
+        self, message: str, source: str = "<memory>", line: int | None = None, element: str = "", field: str = ""
+    ) -> None:
+        where = source if line is None else f"{source}, line {line}"
+        super().__init__(f"{where}: {message}")
+        self.source = source
+        self.line = line
+        self.element = element
+        self.field = field
+
+
+@dataclass
+class Node:
+    """A parsed element with the line its start tag is on (ElementTree keeps no line numbers)."""
+
+    tag: str
+    attrib: dict[str, str]
+    line: int
+    path: str = ""
+    children: list[Node] = field(default_factory=list)
+    text: str = ""
+
+
+class _LineTreeBuilder:
+    """Parser target building :class:`Node` trees, reading the expat parser's current line.
+
+    It is driven by defusedxml's :class:`DefusedXMLParser` (the pure-Python XMLParser around
+    expat), so the DTD / entity / external-reference guards stay in force.
+    """
+
+    def __init__(self) -> None:
+        self.parser: Any = None
+        self.stack: list[Node] = []
+        self.root: Node | None = None
+
+    def start(self, tag: str, attrib: dict[str, str]) -> None:
+        line = int(self.parser.parser.CurrentLineNumber) if self.parser is not None else 0
+        node = Node(tag, dict(attrib), line)
+        if self.stack:
+            node.path = f"{self.stack[-1].path}/{tag}"
+            self.stack[-1].children.append(node)
+        else:
+            node.path = tag
+            self.root = node
+        self.stack.append(node)
+
+    def end(self, tag: str) -> None:
+        self.stack.pop()
+
+    def data(self, text: str) -> None:
+        if self.stack:
+            self.stack[-1].text += text
+
+    def close(self) -> Node | None:
+        return self.root
+
+
+def parse_xml(data: bytes | str, source: str = "<memory>") -> Node:
+    """Parse scenario XML into a :class:`Node` tree with line numbers; hostile input is refused."""
+    if isinstance(data, str):
+        data = data.encode("utf-8")
+    if len(data) > MAX_FILE_BYTES:
+        raise ScenarioError(f"{len(data)} bytes is larger than the {MAX_FILE_BYTES}-byte limit", source)
+    builder = _LineTreeBuilder()
+    parser = DefusedXMLParser(target=builder, forbid_dtd=True, forbid_entities=True, forbid_external=True)
+    builder.parser = parser
+    try:
+        parser.feed(data)
+        root = parser.close()
+    except DefusedXmlException as exc:
+        line = getattr(parser.parser, "CurrentLineNumber", None)
+        raise ScenarioError(
+            f"forbidden XML construct: {type(exc).__name__} (no DTD, entities or external references allowed)",
+            source, line, field="DTD",
+        ) from None
+    except ET.ParseError as exc:
+        line = exc.position[0] if getattr(exc, "position", None) else None
+        raise ScenarioError(f"not well-formed XML ({exc})", source, line, field="xml") from None
+    if root is None:  # pragma: no cover - expat reports an empty document itself
+        raise ScenarioError("empty document", source)
+    return root
+
+
+class _Reader:
+    """Validates a :class:`Node` tree against :data:`SCHEMA` and reads typed values from it."""
+
+    def __init__(self, source: str, version: int) -> None:
+        self.source = source
+        self.version = version
+
+    def error(self, node: Node, message: str, attribute: str = "") -> ScenarioError:
+        return ScenarioError(f"<{node.tag}> {message}", self.source, node.line, node.tag, attribute)
+
+    def check(self, node: Node) -> None:
+        """Every element and attribute known, counts respected, no stray text (recursively)."""
+        spec = SCHEMA.get(node.path)
+        if spec is None or spec.since > self.version:
+            raise self.error(node, "is not a known element here")  # parent reports it better; fallback
+        if node.text.strip():
+            raise self.error(node, f"contains text {node.text.strip()[:40]!r}: expected values in attributes only")
+        known = {a.name: a for a in spec.attributes if a.since <= self.version}
+        for name in node.attrib:
+            if name not in known:
+                raise self.error(node, self._unknown_attribute(name, known, spec), name)
+        for attribute in known.values():
+            if attribute.required and attribute.name not in node.attrib:
+                message = f"is missing required attribute {attribute.name!r}: expected {attribute.valid()}"
+                raise self.error(node, message, attribute.name)
+        allowed = {tag: (lo, hi) for tag, lo, hi in spec.children if SCHEMA[f"{spec.path}/{tag}"].since <= self.version}
+        counts: dict[str, int] = {}
+        for child in node.children:
+            if child.tag not in allowed:
+                later = f"{spec.path}/{child.tag}" in SCHEMA
+                hint = " (it needs format_version 2)" if later and self.version < 2 else ""
+                raise ScenarioError(
+                    f"<{node.tag}> has unknown element <{child.tag}>{hint}; allowed: {sorted(allowed)}",
+                    self.source, child.line, child.tag, child.tag,
+                )
+            counts[child.tag] = counts.get(child.tag, 0) + 1
+        for tag, (lo, hi) in allowed.items():
+            n = counts.get(tag, 0)
+            if n < lo or (hi is not None and n > hi):
+                want = f"exactly {lo}" if lo == hi else (f"at least {lo}" if hi is None else f"at most {hi}")
+                raise self.error(node, f"needs {want} <{tag}>, found {n}", tag)
+        for child in node.children:
+            self.check(child)
+
+    def _unknown_attribute(self, name: str, known: dict[str, AttributeSpec], spec: ElementSpec) -> str:
+        stem, _, unit = name.rpartition("_")
+        for other in known:
+            other_stem, _, other_unit = other.rpartition("_")
+            if stem and stem == other_stem and unit != other_unit:
+                return (
+                    f"has attribute {name!r} in the wrong unit: this format takes {other!r} "
+                    f"({known[other].unit}); allowed: {sorted(known)}"
+                )
+        later = spec.attribute(name)
+        hint = " (it needs format_version 2)" if later is not None else ""
+        return f"has unknown attribute {name!r}{hint}; allowed: {sorted(known)}"
+
+    def value(self, node: Node, name: str, default: Any = None) -> Any:
+        """The typed, range-checked value of an attribute (``default`` when absent)."""
+        spec = SCHEMA[node.path].attribute(name)
+        assert spec is not None, f"{node.path}@{name} not in SCHEMA"
+        text = node.attrib.get(name)
+        if text is None:
+            return default
+        shown = f"{name}={text!r}"
+        if spec.kind == "text":
+            return text
+        if spec.kind == "choice":
+            if text not in spec.choices:
+                raise self.error(node, f"{shown} is invalid: expected {spec.valid()}", name)
+            return text
+        if spec.kind == "boolean":
+            if text not in ("true", "false"):
+                raise self.error(node, f"{shown} is invalid: expected {spec.valid()}", name)
+            return text == "true"
+        if spec.kind == "integer":
+            if not _INTEGER.fullmatch(text.strip()):
+                raise self.error(node, f"{shown} is invalid: expected {spec.valid()}", name)
+            number: Any = int(text)
+            if not spec.in_range(number):
+                raise self.error(node, f"{shown} is out of range: expected {spec.valid()}", name)
+            return number
+        parts = text.split() if spec.kind == "numbers" else [text.strip()]
+        if len(parts) != spec.size:
+            raise self.error(node, f"{shown} is invalid: expected {spec.valid()} separated by spaces", name)
+        values = []
+        for part in parts:
+            # float() alone would also take "1_000", "nan" and "inf".
+            if not _DECIMAL.fullmatch(part):
+                raise self.error(
+                    node, f"{shown} is invalid: expected {spec.valid()} (finite decimal, e.g. 12.5 or -3e-2)", name
+                )
+            number = float(part)
+            if not math.isfinite(number):  # e.g. 1e999
+                raise self.error(node, f"{shown} is invalid: expected a finite number ({spec.valid()})", name)
+            if not spec.in_range(number):
+                unit = f" ({spec.unit})" if spec.unit not in ("-", "") else ""
+                raise self.error(node, f"{shown} is out of range: expected {spec.valid()}{unit}", name)
+            values.append(number)
+        return tuple(values) if spec.kind == "numbers" else values[0]
+
+
+def _children(node: Node, tag: str) -> Iterator[Node]:
+    return (child for child in node.children if child.tag == tag)
+
+
+def _child(node: Node, tag: str) -> Node | None:
+    return next(_children(node, tag), None)
+
+
+def _parse_route(reader: _Reader, node: Node, name: str) -> tuple[Route, tuple[PieceSpec, ...], list[Node]]:
+    if node.children[0].tag != "start":
+        raise reader.error(node.children[0], "comes before <start>: expected <route> to begin with <start>", "start")
+    start = node.children[0]
+    pieces = node.children[1:]
+    if not pieces:
+        raise reader.error(node, "has no pieces: expected a <straight>, <arc> or <polyline>", "straight")
+    specs: list[PieceSpec] = []
+    for child in pieces:
+        v = reader.value
+        if child.tag == "straight":
+            specs.append(PieceSpec("straight", length_m=v(child, "length_m")))
+        elif child.tag == "arc":
+            specs.append(PieceSpec("arc", radius_m=v(child, "radius_m"), angle_deg=v(child, "angle_deg"),
+                                   direction=v(child, "direction")))  # fmt: skip
+        elif child.tag == "corner":
+            specs.append(PieceSpec("corner", angle_deg=v(child, "angle_deg"), direction=v(child, "direction")))
+        else:
+            points = tuple((v(p, "x_m"), v(p, "y_m")) for p in _children(child, "point"))
+            specs.append(PieceSpec("polyline", points=points))
+    xy = (reader.value(start, "x_m"), reader.value(start, "y_m"))
+    heading = reader.value(start, "heading_deg")
+    width = reader.value(node, "line_width_m", LINE_WIDTH_M)
+    try:
+        route = route_from_spec(specs, xy, heading, width, name)
+    except RouteError as exc:
+        # Name the piece: find which one by building prefixes (errors are rare; cost is fine).
+        for count in range(1, len(specs) + 1):
+            try:
+                route_from_spec(specs[:count], xy, heading, width, name)
+            except RouteError:
+                raise reader.error(pieces[count - 1], f"makes an invalid route: {exc}", pieces[count - 1].tag) from None
+        raise reader.error(node, f"is invalid: {exc}") from None
+    return route, tuple(specs), pieces
+
+
+def _piece_nodes_by_s(route: Route, specs: tuple[PieceSpec, ...], nodes: list[Node]) -> list[tuple[float, float, Node]]:
+    """Arc-length ranges of each written piece (a polyline's whole range maps to its element)."""
+    bounds = piece_bounds(route)
+    ranges = []
+    index = 0
+    for spec, node in zip(specs, nodes, strict=True):
+        count = _polyline_piece_count(route, index, spec) if spec.tag == "polyline" else 1
+        first, last = bounds[index], bounds[index + count - 1]
+        ranges.append((first[0], last[1], node))
+        index += count
+    return ranges
+
+
+def _polyline_piece_count(route: Route, index: int, spec: PieceSpec) -> int:
+    """How many route pieces (corners + straights) polyline ``spec`` became, starting at ``index``."""
+    count = 0
+    straights = 0
+    while straights < len(spec.points):
+        if isinstance(route.pieces[index + count], Straight):
+            straights += 1
+        count += 1
+    return count
+
+
+def _node_at(ranges: list[tuple[float, float, Node]], s: float) -> Node:
+    for lo, hi, node in ranges:
+        if lo <= s <= hi and hi > lo:
+            return node
+    return ranges[-1][2]
+
+
+def _check_route_geometry(reader: _Reader, route: Route, specs: tuple[PieceSpec, ...], nodes: list[Node],
+                          route_node: Node) -> None:  # fmt: skip
+    clearance = route.line_width_m + CLEARANCE_MARGIN_M
+    contacts = route_self_contacts(route, clearance)
+    if not contacts:
+        return
+    contact = contacts[0]
+    ranges = _piece_nodes_by_s(route, specs, nodes)
+    first, second = _node_at(ranges, contact.s1), _node_at(ranges, contact.s2)
+    raise ScenarioError(
+        f"<{second.tag}> makes the route cross or touch itself: at arc length {contact.s2:.3f} m (this piece) it comes "
+        f"within {contact.distance_m:.3f} m of its own line at {contact.s1:.3f} m (<{first.tag}> on line "
+        f"{first.line}), near ({contact.xy_m[0]:.2f}, {contact.xy_m[1]:.2f}); expected parts more than "
+        f"{4 * clearance:g} m apart along the route to stay >= line_width_m + {CLEARANCE_MARGIN_M:g} = "
+        f"{clearance:g} m apart (only tangential rejoins at piece joints, like Route-4's circle, may touch)",
+        reader.source, second.line, second.tag, "route",
+    )
+
+
+def _parse_robot(reader: _Reader, node: Node, index: int, route: Route, floor: Floor,
+                 base: RobotParams) -> ScenarioRobot:  # fmt: skip
+    name = reader.value(node, "name", f"robot{index}")
+    properties: dict[tuple[str, str], Any] = {}
+    element_of: dict[tuple[str, str], Node] = {}
+    for key in ROBOT_FIELDS:
+        element = node if key[0] == "robot" else _child(node, key[0])
+        if element is not None and key[1] in element.attrib:
+            properties[key] = reader.value(element, key[1])
+            element_of[key] = element
+    try:
+        params = robot_with_properties(base, properties)
+    except ParameterError as exc:
+        # Name the element whose attribute the parameter came from.
+        key = next((k for k in properties if ROBOT_FIELDS[k][1].split("[")[0] in str(exc)), None)
+        culprit = node if key is None else element_of[key]
+        field_name = "" if key is None else key[1]
+        raise reader.error(culprit, f"{field_name} of robot {name!r} is invalid: {exc}", field_name) from None
+    footprint = None
+    fp = _child(node, "footprint")
+    if fp is not None:
+        default = Footprint.default(params)
+        footprint = Footprint(
+            reader.value(fp, "length_m", default.length_m),
+            reader.value(fp, "width_m", default.width_m),
+            reader.value(fp, "rear_m", default.rear_m),
+        )
+        if footprint.rear_m >= footprint.length_m:
+            raise reader.error(fp, f"rear_m={footprint.rear_m} is invalid: expected < length_m={footprint.length_m}",
+                               "rear_m")  # fmt: skip
+    # The floor must be readable by this robot's sensors.
+    sensors_node = _child(node, "sensors") or node
+    try:
+        check_floor(floor, params.sensors)
+    except ValueError as exc:
+        raise reader.error(sensors_node, f"polarity of robot {name!r} cannot see this route's line: {exc}; expected "
+                           "a polarity and threshold that separate line and ground", "polarity") from None
+    start, pose = _parse_start(reader, node, name, route, params)
+    return ScenarioRobot(name, params, start, pose, tuple(properties.items()), footprint)
+
+
+def _parse_start(reader: _Reader, robot_node: Node, name: str, route: Route,
+                 params: RobotParams) -> tuple[StartPose, AbsolutePose | None]:  # fmt: skip
+    node = _child(robot_node, "start")
+    if node is None:
+        return StartPose(), None
+    bound = EpisodeParams().off_route_lateral_m
+    absolute = [a for a in ("x_m", "y_m", "heading_deg") if a in node.attrib]
+    relative = [a for a in ("progress_m", "lateral_offset_m", "heading_offset_deg", "pivot") if a in node.attrib]
+    if absolute and relative:
+        raise reader.error(node, f"mixes an absolute pose {absolute} with a route-relative one {relative}: expected "
+                           "one form",
+                           absolute[0])  # fmt: skip
+    pose = None
+    if absolute:
+        missing = sorted({"x_m", "y_m", "heading_deg"} - set(absolute))
+        if missing:
+            raise reader.error(node, f"absolute start is missing {missing}: expected x_m, y_m and heading_deg",
+                               missing[0])
+        pose = AbsolutePose(reader.value(node, "x_m"), reader.value(node, "y_m"),
+                            math.radians(reader.value(node, "heading_deg")))  # fmt: skip
+        projection = route.project_global([pose.x_m, pose.y_m])
+        progress = float(projection.progress_m)
+        lateral = float(projection.lateral_m)
+        if progress >= route.total_length_m:
+            raise reader.error(node, f"(x_m, y_m) = ({pose.x_m}, {pose.y_m}) projects onto the route's end: expected "
+                               f"a point beside the route before its end ({route.total_length_m:g} m)",
+                               "x_m")  # fmt: skip
+        if abs(lateral) > bound:
+            raise reader.error(node, f"(x_m, y_m) = ({pose.x_m}, {pose.y_m}) is {abs(lateral):.3f} m off the route: "
+                               f"expected within the off-route bound {bound:g} m", "x_m")  # fmt: skip
+        heading = (pose.heading_rad - float(projection.tangent_rad) + math.pi) % (2 * math.pi) - math.pi
+        return StartPose(progress, lateral, heading, "axle"), pose
+    progress = reader.value(node, "progress_m", 0.0)
+    if not progress < route.total_length_m:
+        raise reader.error(node, f"progress_m={progress:g} is off the route: expected [0, {route.total_length_m:g}) m",
+                           "progress_m")  # fmt: skip
+    lateral = reader.value(node, "lateral_offset_m", 0.0)
+    if abs(lateral) > bound:
+        raise reader.error(node, f"lateral_offset_m={lateral:g} is off the route: expected |offset| <= {bound:g} m "
+                           "(the env's off-route bound)", "lateral_offset_m")  # fmt: skip
+    start = StartPose(progress, lateral, math.radians(reader.value(node, "heading_offset_deg", 0.0)),
+                      reader.value(node, "pivot", "sensors"))  # fmt: skip
+    return start, None
+
+
+def _parse_shape(reader: _Reader, node: Node, index: int, obstacle: bool) -> Shape:
+    v = reader.value
+    name = v(node, "name", f"{node.tag}{index}") if obstacle else ""
+    value = 0.0 if obstacle else v(node, "brightness")
+    if node.tag == "circle":
+        return Shape("circle", v(node, "x_m"), v(node, "y_m"), radius_m=v(node, "radius_m"), name=name, value=value)
+    return Shape("rectangle", v(node, "x_m"), v(node, "y_m"), length_m=v(node, "length_m"), width_m=v(node, "width_m"),
+                 heading_rad=math.radians(v(node, "heading_deg", 0.0)), name=name, value=value)  # fmt: skip
+
+
+def parse_scenario(data: bytes | str, source: str = "<memory>", robot: RobotParams | None = None) -> Scenario:
+    """Build a validated :class:`Scenario` from XML text (see :func:`load_scenario`).
+
+    ``robot`` is the base the robots' properties apply to (default: :func:`default_robot`).
+    """
+    root = parse_xml(data, source)
+    if root.tag != "scenario":
+        raise ScenarioError(f"the root element must be <scenario>, not <{root.tag}>", source, root.line, root.tag,
+                            "scenario")  # fmt: skip
+    version_text = root.attrib.get("format_version")
+    if version_text not in READABLE_VERSIONS:
+        raise ScenarioError(
+            f"<scenario format_version={version_text!r}> is invalid: expected one of {list(READABLE_VERSIONS)}",
+            source, root.line, "scenario", "format_version",
+        )
+    reader = _Reader(source, int(version_text))
+    reader.check(root)
+    name = reader.value(root, "name") or Path(source).stem
+    route_node = _child(root, "route")
+    assert route_node is not None
+    route, specs, piece_nodes = _parse_route(reader, route_node, name)
+    _check_route_geometry(reader, route, specs, piece_nodes, route_node)
+    ground_node = _child(root, "ground")
+    ground_brightness = GROUND_BRIGHTNESS if ground_node is None else reader.value(ground_node, "brightness",
+                                                                                   GROUND_BRIGHTNESS)
+    noise = None
+    patches: list[Shape] = []
+    if ground_node is not None:
+        noise_node = _child(ground_node, "noise")
+        if noise_node is not None:
+            noise = GroundNoise(reader.value(noise_node, "amplitude"), reader.value(noise_node, "cell_m", 0.5),
+                                reader.value(noise_node, "seed", 0))  # fmt: skip
+        patches = [_parse_shape(reader, c, i, False) for i, c in enumerate(ground_node.children) if c.tag != "noise"]
+    floor = Floor(reader.value(route_node, "line_brightness", LINE_BRIGHTNESS), ground_brightness)
+    if floor.line_brightness == floor.ground_brightness:
+        raise reader.error(route_node, f"line_brightness={floor.line_brightness} equals the ground's: the line "
+                           "cannot be seen; expected a brightness on the other side of the sensors' threshold",
+                           "line_brightness")  # fmt: skip
+    base = robot or default_robot()
+    robot_nodes = list(_children(root, "robot"))
+    robots = tuple(_parse_robot(reader, n, i, route, floor, base) for i, n in enumerate(robot_nodes))
+    names = [r.name for r in robots]
+    for i, r in enumerate(robots):
+        if names.index(r.name) != i:
+            raise reader.error(robot_nodes[i], f"name={r.name!r} is already used by another robot: expected a unique "
+                               "name", "name")  # fmt: skip
+    if not robots:  # one default robot at the route's start
+        robots = (ScenarioRobot(params=base),)
+    for r in robots:
+        width = route.line_width_m
+        pitch = r.params.sensors.pitch_m
+        if width < pitch:
+            raise ScenarioError(
+                f"<route> line_width_m={width:g} is narrower than robot {r.name!r}'s sensor pitch {pitch:g} m: "
+                f"the line would fall between sensors; expected line_width_m >= {pitch:g}",
+                source, route_node.line, "route", "line_width_m",
+            )
+        if width >= 2 * pitch:
+            warnings.warn(
+                f"{source}, line {route_node.line}: line_width_m={width:g} is at least two sensor pitches of robot "
+                f"{r.name!r} ({pitch:g} m): three sensors can see the line at once (the paper assumes at most two)",
+                stacklevel=3,
+            )
+    objects_node = _child(root, "objects")
+    objects = () if objects_node is None else tuple(
+        _parse_shape(reader, c, i, True) for i, c in enumerate(objects_node.children)
+    )
+    collisions_node = _child(root, "collisions")
+    collisions = Collisions() if collisions_node is None else Collisions(
+        reader.value(collisions_node, "robots", False), reader.value(collisions_node, "objects", False)
+    )
+    simulation = _child(root, "simulation")
+    time_step = TIME_STEP_S if simulation is None else reader.value(simulation, "time_step_s", TIME_STEP_S)
+    scenario = Scenario(
+        name, route, robots[0].start, floor, source, robots,
+        Ground(ground_brightness, noise, tuple(patches)), objects, collisions, time_step, specs,
+    )
+    _check_start_overlaps(reader, scenario, robot_nodes, objects_node)
+    return scenario
+
+
+def _check_start_overlaps(reader: _Reader, scenario: Scenario, robot_nodes: list[Node],
+                          objects_node: Node | None) -> None:  # fmt: skip
+    """With collisions on, no robot may start touching an obstacle or another robot."""
+    if not (scenario.collisions.objects or scenario.collisions.robots) or not robot_nodes:
+        return
+    rects = np.concatenate([start_rectangle(scenario, i) for i in range(len(scenario.robots))])
+    if scenario.collisions.objects and scenario.objects:
+        hits = obstacle_hits(rects, scenario.objects)
+        for i, j in zip(*np.nonzero(hits), strict=True):
+            obstacle = scenario.objects[j]
+            node = robot_nodes[i]
+            line = objects_node.children[j].line if objects_node is not None else "?"
+            raise reader.error(_child(node, "start") or node, f"of robot {scenario.robots[i].name!r} starts touching "
+                               f"obstacle {obstacle.name!r} (line {line}): expected a start clear of every obstacle",
+                               "start")  # fmt: skip
+    if scenario.collisions.robots:
+        overlap = rectangles_overlap(rects, rects)
+        np.fill_diagonal(overlap, False)
+        for i, j in zip(*np.nonzero(np.triu(overlap)), strict=True):
+            node = robot_nodes[j]
+            raise reader.error(_child(node, "start") or node, f"of robot {scenario.robots[j].name!r} starts touching "
+                               f"robot {scenario.robots[i].name!r}: expected starts that do not overlap", "start")
+
+
+def start_rectangle(scenario: Scenario, index: int) -> np.ndarray:
+    """Footprint rectangle ``(1, 5)`` of robot ``index`` at its start pose."""
+    robot = scenario.robots[index]
+    return robot.body.rectangle(np.array(start_pose_on_route(scenario.route, robot.start, robot.params)))
+
+
+def _read_bounded(path: Path) -> bytes:
+    """The file's bytes, refusing more than :data:`MAX_FILE_BYTES` without reading them all."""
+    try:
+        with path.open("rb") as handle:
+            data = handle.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ScenarioError(f"cannot read scenario file ({exc.strerror})", str(path)) from None
+    if len(data) > MAX_FILE_BYTES:
+        size = path.stat().st_size if path.is_file() else len(data)
+        raise ScenarioError(f"{size} bytes is larger than the {MAX_FILE_BYTES}-byte limit", str(path))
+    return data
+
+
+def load_scenario(path: str | Path, robot: RobotParams | None = None) -> Scenario:
+    """Load and validate a scenario XML file (format 1 or 2); any fault is a :class:`ScenarioError`."""
+    path = Path(path)
+    return parse_scenario(_read_bounded(path), str(path), robot)
+
+

@@ -1,0 +1,55 @@
+"""Where a robot starts: a start specification relative to the route, and the pose it gives.
+
+One implementation: :meth:`linefollow_env.simulator.BatchSimulator.reset` places robots with
+:func:`start_pose_on_route`, and the scenario loader checks starts (overlaps with obstacles and
+other robots) with the same function, without building a simulator.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .parameters import RobotParams
+from .route import Route
+
+PIVOTS = ("axle", "sensors")
+
+
+@dataclass(frozen=True)
+class StartPose:
+    """Where a robot starts, relative to the route.
+
+    The robot's reference point is placed ``lateral_offset_m`` (left positive) off the route at
+    arc length ``progress_m``, aligned with the tangent; it is then turned by
+    ``heading_offset_rad`` (CCW positive) about a pivot: ``"axle"`` (its axle midpoint) or
+    ``"sensors"`` (the centre of its sensor array, so that the line stays centred under the
+    array whatever the heading offset: the paper's starts, first reading ``00011000``).
+    """
+
+    progress_m: float = 0.0
+    lateral_offset_m: float = 0.0
+    heading_offset_rad: float = 0.0
+    pivot: str = "sensors"
+
+    def __post_init__(self) -> None:
+        for name in ("progress_m", "lateral_offset_m", "heading_offset_rad"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value)):
+                raise ValueError(f"start {name}={value!r} is invalid: expected a finite number")
+        if self.pivot not in PIVOTS:
+            raise ValueError(f"start pivot={self.pivot!r} is invalid: expected 'axle' or 'sensors'")
+
+
+def start_pose_on_route(route: Route, start: StartPose, robot: RobotParams) -> tuple[float, float, float]:
+    """Axle-midpoint pose ``(x_m, y_m, theta_rad)`` of ``robot`` placed at ``start`` on ``route``."""
+    x, y, tangent = (float(a) for a in route.point_at(start.progress_m))
+    x -= start.lateral_offset_m * math.sin(tangent)
+    y += start.lateral_offset_m * math.cos(tangent)
+    theta = tangent + start.heading_offset_rad
+    if start.pivot == "axle":
+        return x, y, theta
+    # Turn about the array centre of the aligned robot (straight ahead of the axle).
+    offset = robot.sensors.offset_m
+    cx, cy = x + offset * math.cos(tangent), y + offset * math.sin(tangent)
+    return cx - offset * math.cos(theta), cy - offset * math.sin(theta), theta
