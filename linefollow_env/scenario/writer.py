@@ -1,6 +1,5 @@
 """Writing scenarios: :func:`save_scenario` writes a format-2 file that loads back equal
-(``load_scenario(save_scenario(s, path)) == s``; for a shipped file, ``save(load(f))`` is ``f``'s content
-written again identically).
+(``load_scenario(save_scenario(s, path)) == s``), and saving what it loaded writes the same text again.
 """
 
 from __future__ import annotations
