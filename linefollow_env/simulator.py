@@ -7,7 +7,8 @@ implementation. A step, for every robot at once:
 2. the wheel speeds at the end of the step drive eq. (7)'s midpoint kinematics;
 3. the axle midpoint and the sensors are projected onto the route near each robot's progress;
 4. the sensors threshold the floor brightness into the 8-bit reading;
-5. per-step errors, reward, episode-end flags and running episode metrics are updated.
+5. per-step errors, reward, episode-end flags and running episode metrics are updated
+   (the rules live in :mod:`linefollow_env.metrics`).
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from . import accelerated, state
+from . import accelerated, metrics, state
 from .kinematics import body_rates, integrate_pose
+from .metrics import END_TOLERANCE_M
 from .motor import DiscreteMotor, wheel_speeds_rad_s
 from .parameters import (
     HEADING_TOLERANCE_RAD,
@@ -32,9 +34,6 @@ from .parameters import (
 from .route import Route, RouteBank
 from .sensors import detect_line, floor_brightness, pack_reading, sensor_positions
 
-#: Tolerance (m) on reaching the route's end: projection clamps at the end, so a robot past it
-#: has progress equal to the length up to rounding.
-END_TOLERANCE_M = 1e-9
 BACKENDS = ("auto", "numpy", "numba")
 
 
@@ -120,7 +119,7 @@ class BatchSimulator:
         self.floors = [floors[0]] * n if len(floors) == 1 else floors
         for item in set(self.floors):
             self._check_floor(item)
-        self.line_lost_limit_steps = round(self.episode.line_lost_timeout_s / self.dt_s)
+        self.line_lost_limit_steps = metrics.line_lost_limit_steps(self.episode, self.dt_s)
         # All per-robot scalars live in two arrays (see state.py); the attributes are column views.
         self.float_state = np.zeros((n, len(state.FLOATS)))
         self.int_state = np.zeros((n, len(state.INTS)), dtype=np.int64)
@@ -152,6 +151,7 @@ class BatchSimulator:
         "wheel_gain_scale", "start_xy", "sum_lateral_sq", "sum_heading_sq", "max_abs_lateral_m",
         "sum_speed_difference_sq", "segment", "reading", "steps", "line_lost_steps", "steps_within_lateral",
         "steps_within_heading", "steps_line_lost", "manoeuvre_changes", "max_steps_per_robot", "completed",
+        "totals",
     )  # fmt: skip
 
     def _bind_views(self) -> None:
@@ -188,6 +188,8 @@ class BatchSimulator:
         self.manoeuvre_changes = integer[:, state.CHANGES]
         self.max_steps_per_robot = integer[:, state.MAX_STEPS]
         self.completed = integer[:, state.COMPLETED]
+        #: The running totals of metrics.RUNNING_TOTALS, by name (the views above).
+        self.totals = {name: getattr(self, name) for name in metrics.RUNNING_TOTALS}
 
     def __getstate__(self) -> dict[str, object]:
         # Views would pickle as separate copies; keep the packed arrays and rebuild the views.
@@ -217,9 +219,9 @@ class BatchSimulator:
         self.line_width_m[index] = route.line_width_m
         self.line_brightness[index] = floor.line_brightness
         self.ground_brightness[index] = floor.ground_brightness
-        cruise_time = route.total_length_m / self.robot.cruise_speed_m_s
-        limit_s = self.episode.time_limit_factor * cruise_time + self.episode.time_limit_margin_s
-        self.max_steps_per_robot[index] = math.ceil(limit_s / self.dt_s)
+        self.max_steps_per_robot[index] = metrics.time_limit_steps(
+            route.total_length_m, self.robot.cruise_speed_m_s, self.episode, self.dt_s
+        )
 
     def set_variation(
         self,
@@ -331,21 +333,8 @@ class BatchSimulator:
         self.duty[indices] = duty
         self.motor_state[indices] = self.motor.steady_state(duty, self.wheel_gain_scale[indices])
         self.wheel_speed_m_s[indices] = wheel_speeds_rad_s(self.motor_state[indices]) * self.robot.wheel_radius_m
-        for name in (
-            "distance_m",
-            "steps",
-            "line_lost_steps",
-            "sum_lateral_sq",
-            "sum_heading_sq",
-            "max_abs_lateral_m",
-            "steps_within_lateral",
-            "steps_within_heading",
-            "steps_line_lost",
-            "sum_speed_difference_sq",
-            "manoeuvre_changes",
-            "completed",
-        ):
-            getattr(self, name)[indices] = 0
+        for total in self.totals.values():
+            total[indices] = 0
         self._observe(indices)
 
     # ------------------------------------------------------------------ step
@@ -393,46 +382,31 @@ class BatchSimulator:
         self.wheel_speed_m_s[:] = wheel_speeds_rad_s(self.motor_state) * self.robot.wheel_radius_m
         v, omega = body_rates(self.wheel_speed_m_s[:, 0], self.wheel_speed_m_s[:, 1], self.robot.track_width_m)
         integrate_pose(self.pose, v, omega, self.dt_s)
-        self.distance_m += np.abs(v) * self.dt_s
         self._observe(slice(None))
-        self.steps += 1
-
-        lost = self.reading == 0
-        self.line_lost_steps[:] = np.where(lost, self.line_lost_steps + 1, 0)
-        abs_lateral = np.abs(self.lateral_error_m)
-        self.sum_lateral_sq += self.lateral_error_m**2
-        self.sum_heading_sq += self.heading_error_rad**2
-        np.maximum(self.max_abs_lateral_m, abs_lateral, out=self.max_abs_lateral_m)
-        self.steps_within_lateral += abs_lateral <= LATERAL_TOLERANCE_M
-        self.steps_within_heading += np.abs(self.heading_error_rad) <= HEADING_TOLERANCE_RAD
-        self.steps_line_lost += lost
-        self.sum_speed_difference_sq += (self.wheel_speed_m_s[:, 1] - self.wheel_speed_m_s[:, 0]) ** 2
-        self.manoeuvre_changes += changed
-
-        completed = self.progress_m >= self.route_length_m - END_TOLERANCE_M
-        off_route = (abs_lateral > self.episode.off_route_lateral_m) | (
-            self.line_lost_steps > self.line_lost_limit_steps
+        errors = (self.lateral_error_m, self.heading_error_rad)
+        metrics.accumulate_step(self.totals, v, self.dt_s, *errors, self.reading, self.wheel_speed_m_s, changed)
+        end = metrics.episode_end(
+            self.progress_m,
+            self.route_length_m,
+            self.lateral_error_m,
+            self.line_lost_steps,
+            self.steps,
+            self.max_steps_per_robot,
+            self.episode,
+            self.line_lost_limit_steps,
         )
-        self.completed |= completed
-        terminated = completed | off_route
-        truncated = ~terminated & (self.steps >= self.max_steps_per_robot)
-
-        ep = self.episode
-        progress_step = np.minimum((self.progress_m - previous_progress) / (self.robot.cruise_speed_m_s * self.dt_s),
-                                   ep.progress_cap)
-        reward = (
-            ep.progress_weight * progress_step
-            - ep.lateral_weight * np.minimum(abs_lateral / ep.off_route_lateral_m, 1.0) ** 2
-            - ep.heading_weight * 0.5 * (1.0 - np.cos(self.heading_error_rad))
-            + ep.completion_bonus * completed
-            - ep.off_route_penalty * (off_route & ~completed)
+        self.completed |= end["completed"]
+        progress_gain = self.progress_m - previous_progress
+        cruise = self.robot.cruise_speed_m_s
+        reward = metrics.step_reward(
+            progress_gain, *errors, end["completed"], end["off_route"], self.episode, cruise, self.dt_s
         )
         return {
             "reward": reward,
-            "terminated": terminated,
-            "truncated": truncated,
-            "off_route": off_route & ~completed,
-            "completed": completed,
+            "terminated": end["terminated"],
+            "truncated": end["truncated"],
+            "off_route": end["off_route"],
+            "completed": end["completed"],
             "omega": omega,
         }
 
@@ -492,31 +466,8 @@ class BatchSimulator:
     def episode_metrics_batch(self, indices: np.ndarray) -> dict[str, np.ndarray]:
         """Metrics of robots ``indices``' episodes so far, one array per metric (float64, int64 or bool)."""
         indices = np.asarray(indices, dtype=np.int64)
-        raw_steps = self.steps[indices].copy()
-        steps = np.maximum(raw_steps, 1)
-        time_s = raw_steps * self.dt_s
-        completed = self.completed[indices] != 0
-        lateral_mse = self.sum_lateral_sq[indices] / steps
-        heading_mse = self.sum_heading_sq[indices] / steps
-        return {
-            "steps": raw_steps,
-            "time_s": time_s,
-            "completed": completed,
-            "time_to_complete_s": np.where(completed, time_s, np.nan),
-            "progress_m": self.progress_m[indices].copy(),
-            "route_length_m": self.route_length_m[indices].copy(),
-            "distance_m": self.distance_m[indices].copy(),
-            "lateral_mse_m2": lateral_mse,
-            "lateral_rmse_m": np.sqrt(lateral_mse),
-            "heading_mse_rad2": heading_mse,
-            "heading_rmse_rad": np.sqrt(heading_mse),
-            "max_abs_lateral_m": self.max_abs_lateral_m[indices].copy(),
-            "share_within_0_2m": self.steps_within_lateral[indices] / steps,
-            "share_within_1_5deg": self.steps_within_heading[indices] / steps,
-            "line_lost_s": self.steps_line_lost[indices] * self.dt_s,
-            "rms_wheel_speed_difference_m_s": np.sqrt(self.sum_speed_difference_sq[indices] / steps),
-            "manoeuvre_changes": self.manoeuvre_changes[indices].copy(),
-        }
+        state_at_end = {name: getattr(self, name)[indices] for name in metrics.METRIC_INPUTS}
+        return metrics.episode_metrics_from_totals(state_at_end, self.dt_s)
 
     def episode_metrics(self, index: int) -> dict[str, float | int | bool]:
         """Metrics of robot ``index``'s episode so far (the paper's and a few more), as Python scalars."""
