@@ -62,6 +62,21 @@ def _nearest(x, y, lo, hi, s_from, s_to, seg_f, seg_i):
     return best_distance, best_tau, best_segment
 
 
+# What the kernel's short names hold (kept short: the formulas below read as the numpy path's):
+#   st              the state module: column indices (st.X, st.SUM_LATERAL_SQ, ...), segment columns
+#                   (st.S0, st.KIND, ...) and parameter slots (st.P_DT, st.P_W_PROGRESS, ...)
+#   fs              float_state (N, len(st.FLOATS)): the simulator's per-robot float columns
+#   ints            int_state (N, len(st.INTS)): its per-robot int columns (segment hint, reading, counters)
+#   p               the simulator's scalars packed in st.PARAMS order, read as p[st.P_...]
+#   seg_f, seg_i    the route bank's packed segments (RouteBank.packed()): float and int columns per segment
+#   motor_state     (N, 2, 3) motor states per wheel; transition, input_gain: the ZOH motor model
+#                   (DiscreteMotor); wheel_gains: per-wheel duty gains (rad/s per duty)
+#   duty            (N, 2) duties of this step; bits (N, count): the sensor bits written back
+#   sensor_lateral  (count,) lateral positions of the sensors (m, left positive); noise (N, count) brightness noise
+#   out_f, out_b    outputs: rows OUT_REWARD, OUT_OMEGA (float) and OUT_TERMINATED .. OUT_COMPLETED (bool)
+#   i robot, w wheel (0 left, 1 right), k sensor; u, drive: the wheel's clipped duty and its motor input;
+#   z1..z3 / n1..n3: the motor state before / after the step; j, tau: nearest segment and arc length along it;
+#   lo, hi: the window of segments searched; done / off / ended: completed / off route / terminated.
 def _step(duty, motor_state, bits, fs, ints, seg_f, seg_i, transition, input_gain, wheel_gains, sensor_lateral,
           noise, p, out_f, out_b):  # fmt: skip
     n = fs.shape[0]
@@ -132,7 +147,10 @@ def _step(duty, motor_state, bits, fs, ints, seg_f, seg_i, transition, input_gai
         ints[i, st.READING] = value
         ints[i, st.STEPS] += 1
 
-        # Metrics, episode end, reward: as BatchSimulator.step's numpy path.
+        # Metrics, episode end, reward: the compiled per-robot twin of metrics.accumulate_step,
+        # metrics.episode_end and metrics.step_reward (numba cannot call those batched numpy
+        # functions on one robot's scalars), operation for operation; tests/test_backends.py holds
+        # the twins to the same trajectories, rewards, flags and episode metrics.
         lost = value == 0
         ints[i, st.LINE_LOST_STEPS] = ints[i, st.LINE_LOST_STEPS] + 1 if lost else 0
         abs_lateral = abs(lateral)

@@ -4,6 +4,15 @@ Every per-robot scalar lives in one column of two arrays, ``(N, len(FLOATS))`` f
 ``(N, len(INTS))`` int64; the simulator's named attributes (``pose``, ``progress_m``, ...) are
 views of those columns. The kernel then takes a handful of arrays instead of dozens (numba's
 dispatch cost grows with the argument count), and a robot's whole state is two rows.
+
+Short names (the numba kernel, ``accelerated._step``, reads these): ``F`` / ``I`` map a column's
+name to its index in ``FLOATS`` / ``INTS``; the upper-case constants (``X``, ``PROGRESS``,
+``SUM_LATERAL_SQ``, ...) are those indices. ``SEGMENT_FLOATS`` / ``SEGMENT_INTS`` are the columns
+of a packed route segment: ``s0`` its start's arc length, ``length``, ``px, py`` its start
+point, ``h0`` the heading at its start, ``tx, ty`` a straight's unit tangent, ``cx, cy`` an arc's
+centre, ``radius``, ``turn`` (+1 left (CCW), -1 right), ``phi0`` the angle of the arc's start about
+its centre; ``kind`` (0 straight, 1 arc), ``window_lo, window_hi`` the segments near it.
+``PARAMS`` are the simulator's scalars, read by the kernel as ``p[P_...]``.
 """
 
 from __future__ import annotations
