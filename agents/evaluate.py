@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from linefollow_env.interface import ACTION_MODES
+from linefollow_env.action_modes import ACTION_MODES
 from linefollow_env.parameters import EpisodeParams, RobotParams, default_robot
 from linefollow_env.scenario import PAPER_ROUTES, Scenario, resolve_scenario
 from linefollow_env.vector import LineFollowVectorEnv

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from linefollow_env.interface import ACTION_MODES
+from linefollow_env.action_modes import ACTION_MODES
 from linefollow_env.manoeuvres import manoeuvre_duties
 from linefollow_env.parameters import TIME_STEP_S, RobotParams, default_robot
 from linefollow_env.sensors import unpack_reading

@@ -47,7 +47,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
-from linefollow_env.interface import ACTION_MODES
+from linefollow_env.action_modes import ACTION_MODES
 from linefollow_env.parameters import RobotParams, default_robot
 
 BITS = 8

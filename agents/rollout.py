@@ -7,7 +7,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from linefollow_env.interface import INFO_KEYS
+from linefollow_env.infos import INFO_KEYS
 from linefollow_env.parameters import TIME_STEP_S
 
 #: Per-step info keys kept in a trajectory: all of them.

@@ -14,7 +14,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from linefollow_env.interface import INFO_KEYS
+from linefollow_env.infos import INFO_KEYS
 from linefollow_env.vector import LineFollowVectorEnv
 
 

@@ -6,9 +6,10 @@
 
 from gymnasium.envs.registration import register, registry
 
+from .action_modes import ACTION_MODES
 from .env import LineFollowEnv
 from .generator import RouteGeneratorConfig, random_route
-from .interface import ACTION_MODES, OBSERVATION_MODES
+from .observation_modes import OBSERVATION_MODES
 from .parameters import EpisodeParams, ManoeuvreTable, MotorParams, RobotParams, SensorParams, default_robot
 from .route import Arc, Route, Straight
 from .scenario import PAPER_ROUTES, Scenario, ScenarioError, load_scenario, save_scenario

@@ -2,25 +2,22 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 
+from .action_modes import ActionDecoder
 from .generator import RouteGeneratorConfig, random_route
-from .interface import ActionDecoder, ObservationBuilder, single_info
+from .infos import single_info
+from .observation_modes import ObservationBuilder
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams
 from .randomization import DomainRandomization
-from .route import Route
+from .rendering import VIEWS, Renderer
+from .resets import RANDOM_ROUTE, apply_randomization, start_from_options
 from .scenario import Footprint, Scenario, obstacle_hits, resolve_scenario
-from .simulator import BatchSimulator, Floor, StartPose
-
-RESET_OPTIONS = {"progress", "lateral_offset", "heading_offset"}
-#: ``route="random"``: a new procedurally generated route at every reset, from the env's seed.
-RANDOM_ROUTE = "random"
-VIEWS = ("top", "driver")
+from .simulator import BatchSimulator
 
 
 class LineFollowEnv(gym.Env):
@@ -240,8 +237,6 @@ class LineFollowEnv(gym.Env):
             gym.logger.warn('render() called without a render_mode: pass render_mode="rgb_array" or "human"')
             return None
         if self._renderer is None:
-            from .rendering import Renderer
-
             self._renderer = Renderer(self.scenario, self.robot, self.render_mode, self.view)
         return self._renderer.draw_robot(self.sim, 0, self._actions, self._omega, self._trail)
 
@@ -255,46 +250,3 @@ class LineFollowEnv(gym.Env):
         state = self.__dict__.copy()
         state["_renderer"] = None
         return state
-
-
-def apply_randomization(
-    sim: BatchSimulator,
-    index: int,
-    randomize: DomainRandomization | None,
-    rng: np.random.Generator,
-    floor: Floor,
-    start: StartPose,
-) -> StartPose:
-    """Draw robot ``index``'s variation for the coming episode; returns its (varied) start."""
-    if randomize is None or not randomize.enabled:
-        return start
-    variation = randomize.sample(rng, sim.robot, floor, start)
-    start = variation.pop("start")
-    sim.set_variation(index, **variation)
-    return start
-
-
-def start_from_options(start: StartPose, options: dict[str, Any] | None, route: Route) -> StartPose:
-    """The scenario's start with ``reset(options=...)`` overrides, validated."""
-    if not options:
-        return start
-    unknown = sorted(set(options) - RESET_OPTIONS)
-    if unknown:
-        raise ValueError(f"unknown reset option(s) {unknown}: expected any of {sorted(RESET_OPTIONS)}")
-    values = {}
-    for key, field_name in (
-        ("progress", "progress_m"),
-        ("lateral_offset", "lateral_offset_m"),
-        ("heading_offset", "heading_offset_rad"),
-    ):
-        value = options.get(key, getattr(start, field_name))
-        if isinstance(value, (bool, np.bool_)) or not (
-            isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value)
-        ):
-            raise ValueError(f"reset option {key}={value!r} is invalid: expected a finite number")
-        values[field_name] = float(value)
-    if not 0.0 <= values["progress_m"] < route.total_length_m:
-        raise ValueError(
-            f"reset option progress={values['progress_m']} is off the route: expected [0, {route.total_length_m:g}) m"
-        )
-    return StartPose(pivot=start.pivot, **values)

@@ -1,7 +1,7 @@
 """pygame drawing of a robot on its route: the observer's top view and the driver's view.
 
-Imported only by ``render()``, so pygame (the ``[render]`` extra, pygame-ce) is needed only to
-render. ``rgb_array`` draws on an off-screen surface: no display, no window.
+pygame (the ``[render]`` extra, pygame-ce) is imported only when a :class:`Renderer` is built,
+so it is needed only to render. ``rgb_array`` draws on an off-screen surface: no display, no window.
 """
 
 from __future__ import annotations
@@ -12,13 +12,14 @@ from typing import Any
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
 
-from .interface import ActionDecoder
+from .action_modes import ActionDecoder
 from .manoeuvres import level_name
 from .parameters import RobotParams
 from .scenario import Scenario
 from .sensors import format_reading, sensor_positions
 from .simulator import BatchSimulator
 
+#: The camera views of ``view=``: the observer's top view, the driver's (turning with the robot).
 VIEWS = ("top", "driver")
 SCREEN_SIZE_PX = (640, 480)
 #: Pixels per metre of each view; the driver's view is closer.

@@ -11,11 +11,14 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .env import RANDOM_ROUTE, LineFollowEnv, apply_randomization, start_from_options
+from .action_modes import ActionDecoder
 from .generator import RouteGeneratorConfig, random_route
-from .interface import ActionDecoder, ObservationBuilder, info_arrays
+from .infos import info_arrays
+from .observation_modes import ObservationBuilder
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams
 from .randomization import DomainRandomization
+from .rendering import VIEWS, Renderer
+from .resets import RANDOM_ROUTE, apply_randomization, start_from_options
 from .scenario import Scenario, resolve_scenario
 from .simulator import BatchSimulator
 
@@ -63,6 +66,8 @@ class LineFollowVectorEnv(VectorEnv):
             raise ValueError(f"autoreset_mode={autoreset_mode!r} is invalid: expected NEXT_STEP or SAME_STEP")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r} is invalid: expected None or 'rgb_array'")
+        if view not in VIEWS:
+            raise ValueError(f"view={view!r} is invalid: expected one of {list(VIEWS)}")
         self.metadata = {**self.metadata, "autoreset_mode": autoreset_mode}
         self.autoreset_mode = autoreset_mode
         self.num_envs = int(num_envs)
@@ -234,8 +239,6 @@ class LineFollowVectorEnv(VectorEnv):
     def render(self) -> tuple[np.ndarray, ...] | None:
         if self.render_mode is None:
             return None
-        from .rendering import Renderer
-
         if self._renderers is None:
             self._renderers = [
                 Renderer(self.scenario_of(i), self.robot, "rgb_array", self.view) for i in range(self.num_envs)
@@ -301,4 +304,4 @@ def _with_masks(infos: dict[str, Any], indices: np.ndarray | None, num_envs: int
     return infos
 
 
-__all__ = ["LineFollowEnv", "LineFollowVectorEnv"]
+__all__ = ["LineFollowVectorEnv"]

@@ -16,7 +16,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from .interface import INFO_KEYS
+from .infos import INFO_KEYS
 
 FORMATS = ("auto", "csv", "parquet")
 

@@ -1,0 +1,74 @@
+"""The per-step info of the envs: its keys, as arrays for a batch or as scalars for one robot."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .simulator import BatchSimulator
+
+#: Per-step info keys (all floats but ``reading`` (int) and ``line_lost`` (bool)).
+INFO_KEYS = (
+    "x",
+    "y",
+    "theta",
+    "v_left",
+    "v_right",
+    "omega",
+    "lateral_error",
+    "heading_error",
+    "progress",
+    "distance",
+    "reading",
+    "line_lost",
+    "pwm_left",
+    "pwm_right",
+    "route_length",
+)
+
+
+def info_arrays(sim: BatchSimulator, omega: np.ndarray) -> dict[str, np.ndarray]:
+    """The per-step info of every robot, as arrays of shape (N,)."""
+    return {
+        "x": sim.pose[:, 0].copy(),
+        "y": sim.pose[:, 1].copy(),
+        "theta": sim.pose[:, 2].copy(),
+        "v_left": sim.wheel_speed_m_s[:, 0].copy(),
+        "v_right": sim.wheel_speed_m_s[:, 1].copy(),
+        "omega": np.asarray(omega, dtype=np.float64).copy(),
+        "lateral_error": sim.lateral_error_m.copy(),
+        "heading_error": sim.heading_error_rad.copy(),
+        "progress": sim.progress_m.copy(),
+        "distance": sim.distance_m.copy(),
+        "reading": sim.reading.copy(),
+        "line_lost": sim.reading == 0,
+        "pwm_left": sim.duty[:, 0].copy(),
+        "pwm_right": sim.duty[:, 1].copy(),
+        "route_length": sim.route_length_m.copy(),
+    }
+
+
+def single_info(sim: BatchSimulator, omega: float) -> dict[str, Any]:
+    """The per-step info of robot 0, as Python scalars (the same values as :func:`info_arrays`)."""
+    x, y, theta = sim.pose[0].tolist()
+    v_left, v_right = sim.wheel_speed_m_s[0].tolist()
+    pwm_left, pwm_right = sim.duty[0].tolist()
+    reading = int(sim.reading[0])
+    return {
+        "x": x,
+        "y": y,
+        "theta": theta,
+        "v_left": v_left,
+        "v_right": v_right,
+        "omega": float(omega),
+        "lateral_error": float(sim.lateral_error_m[0]),
+        "heading_error": float(sim.heading_error_rad[0]),
+        "progress": float(sim.progress_m[0]),
+        "distance": float(sim.distance_m[0]),
+        "reading": reading,
+        "line_lost": reading == 0,
+        "pwm_left": pwm_left,
+        "pwm_right": pwm_right,
+        "route_length": float(sim.route_length_m[0]),
+    }
