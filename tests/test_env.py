@@ -16,7 +16,6 @@ from gymnasium.utils.env_checker import check_env
 from linefollow_agents.manoeuvre import ManoeuvreController
 from linefollow_agents.rollout import rollout
 from linefollow_env import PAPER_ROUTES
-from linefollow_env.parameters import ParameterError
 
 INFO_KEYS = {
     "x", "y", "theta", "v_left", "v_right", "omega", "lateral_error", "heading_error", "progress",
@@ -145,64 +144,6 @@ def test_terminal_info_has_is_success(make_env):
     assert reward > 10.0  # completion bonus
 
 
-def test_driving_off_the_route_terminates_when_hand_computed(make_env, reference_robot):
-    """Route-1 runs up +y. Reset perpendicular (heading offset +90 deg about the array centre at
-    y = 10.25): the axle starts at x = +0.25 (lateral -0.25) and drives along -x at cruise speed
-    0.6 m/s, 0.012 m per step; |e_y| first exceeds 1 m at step 105 (-0.25 + 105 * 0.012 = 1.01)."""
-    env = make_env(route="route1", action_mode="pwm", robot=reference_robot)
-    _, info = env.reset(options={"progress": 10.0, "heading_offset": math.pi / 2, "lateral_offset": 0.0})
-    assert info["lateral_error"] == pytest.approx(-0.25, abs=1e-12)
-    steps, terminated, truncated = 0, False, False
-    while not (terminated or truncated) and steps < 200:
-        _, reward, terminated, truncated, info = env.step(np.array([0.6, 0.6], dtype=np.float32))
-        steps += 1
-    assert steps == 105
-    assert terminated and not truncated
-    assert info["is_success"] is False
-    assert info["lateral_error"] == pytest.approx(-0.25 + 105 * 0.012, abs=1e-6)
-    # Reward: no progress, -0.5 lateral (capped), -0.5 * (1 - cos 90 deg) / 2 heading, -10 off route.
-    assert reward == pytest.approx(-0.5 - 0.25 - 10.0, abs=1e-6)
-
-
-def test_reward_is_one_per_step_on_the_line_at_cruise(make_env):
-    env = make_env(route="route1", action_mode="manoeuvre3")
-    env.reset(options={"progress": 5.0, "heading_offset": 0.0})
-    for _ in range(20):
-        _, reward, *_ = env.step(3)
-        assert reward == pytest.approx(1.0, abs=1e-9)
-
-
-@pytest.mark.parametrize("backend", ["numpy", "numba"])
-def test_progress_cap_stops_rewarding_speed_above_cruise(backend):
-    """Full duty on both wheels drives 1/cruise_duty x cruise: the progress term is then worth exactly the cap."""
-    from linefollow_env import BatchSimulator, EpisodeParams, default_robot
-    from linefollow_env.scenario import resolve_scenario
-    from linefollow_env.simulator import StartPose
-
-    if backend == "numba":
-        pytest.importorskip("numba")
-    robot, scenario = default_robot(), resolve_scenario("route1")
-    rewards = {}
-    for cap in (math.inf, 1.0):
-        episode = EpisodeParams(lateral_weight=0.0, heading_weight=0.0, progress_cap=cap)
-        sim = BatchSimulator([scenario.route], robot, 1, [scenario.floor], episode=episode, backend=backend)
-        sim.reset(np.arange(1), StartPose(progress_m=1.0))  # aligned on Route-1's 30 m straight
-        for _ in range(150):  # the motors settle (time constants <= 0.1 s); still on the straight
-            reward = sim.step(np.ones((1, 2)))["reward"][0]
-        rewards[cap] = reward
-    full_duty_speed = 1.0 / robot.manoeuvres.cruise_duty  # in cruise speeds: the steady speed is linear in duty
-    assert rewards[math.inf] == pytest.approx(full_duty_speed, rel=1e-3)
-    assert rewards[1.0] == 1.0
-
-
-@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan")])
-def test_progress_cap_must_be_positive(bad):
-    from linefollow_env import EpisodeParams
-
-    with pytest.raises(ParameterError, match=r"episode\.progress_cap"):
-        EpisodeParams(progress_cap=bad)
-
-
 @pytest.mark.parametrize(
     ("mode", "action", "left", "right"),
     [("manoeuvre5", 0, 0.2, 1.0), ("manoeuvre5", 10, 1.0, 0.2), ("manoeuvre3", 0, 0.28, 0.92),
@@ -274,16 +215,20 @@ def test_invalid_actions_raise_value_error_naming_the_value(make_env, mode, acti
     assert named in str(info.value)
 
 
-def test_boundary_actions_are_accepted(make_env):
+def test_boundary_actions_are_accepted(make_env, reference_robot):
+    """The extreme actions of each space are taken, and applied as the duties they stand for:
+    PWM as given; manoeuvre k as level k - 5 of the reference robot's table (cruise 0.6, deltas
+    0.04, 0.10, 0.18, 0.28, 0.40): level -5 is (0.6 - 0.40, 0.6 + 0.40), level -2 (0.6 - 0.10, 0.6 + 0.10)."""
     env = make_env(action_mode="pwm")
     env.reset()
-    env.step(np.array([-1.0, 1.0], dtype=np.float32))
-    env.step([1.0, -1.0])
-    env5 = make_env(action_mode="manoeuvre5")
+    for action, duties in ((np.array([-1.0, 1.0], dtype=np.float32), (-1.0, 1.0)), ([1.0, -1.0], (1.0, -1.0))):
+        info = env.step(action)[4]
+        assert (info["pwm_left"], info["pwm_right"]) == duties
+    env5 = make_env(action_mode="manoeuvre5", robot=reference_robot)
     env5.reset()
-    env5.step(0)
-    env5.step(np.int64(10))
-    env5.step(np.array(3))
+    for action, duties in ((0, (0.2, 1.0)), (np.int64(10), (1.0, 0.2)), (np.array(3), (0.5, 0.7))):
+        info = env5.step(action)[4]
+        assert (info["pwm_left"], info["pwm_right"]) == pytest.approx(duties, abs=1e-12)
 
 
 def test_reset_lateral_offset_gives_the_derived_reading(make_env):

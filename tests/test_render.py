@@ -53,6 +53,8 @@ def test_lit_sensors_are_drawn():
 def test_unknown_view_is_rejected():
     with pytest.raises(ValueError, match="view='side'"):
         gym.make("LineFollow-v0", view="side")
+    with pytest.raises(ValueError, match="view='side'"):  # the vector env checks at construction too
+        gym.make_vec("LineFollow-v0", num_envs=2, vectorization_mode="vector_entry_point", view="side")
 
 
 def test_record_video_writes_an_mp4(tmp_path):
