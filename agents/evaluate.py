@@ -30,12 +30,12 @@ from typing import Any
 
 import numpy as np
 
+from linefollow_env.controller import batch_actions, level_table
 from linefollow_env.interface import ACTION_MODES
 from linefollow_env.parameters import EpisodeParams, RobotParams, default_robot
 from linefollow_env.scenario import PAPER_ROUTES, Scenario, resolve_scenario
 from linefollow_env.vector import LineFollowVectorEnv
 
-from .manoeuvre import batch_actions, level_table
 from .observations import FeatureBuilder, ObservationConfig
 from .train import HELDOUT_SEEDS, POLICIES_DIR, generated_route, sha256_of
 

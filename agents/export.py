@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from linefollow_env.controller import manoeuvre_duties
 from linefollow_env.interface import ACTION_MODES
-from linefollow_env.manoeuvres import manoeuvre_duties
 from linefollow_env.parameters import TIME_STEP_S, RobotParams, default_robot
 from linefollow_env.sensors import unpack_reading
 

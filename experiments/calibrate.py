@@ -65,6 +65,7 @@ exactly; the final fit is re-checked with them.
 ``--line-width 0.15`` fixes the line width to the shipped route files' value instead of fitting it
 (the line width is a property of the route files, not of ``robot_default.json``: a fitted width
 other than 0.15 m is recorded as ``calibration.line_width_m`` and needs the route files to follow).
+``--json FILE`` writes the fit in the defaults' layout to FILE (any run, ``--quick`` included).
 """
 
 from __future__ import annotations
@@ -83,13 +84,11 @@ from typing import Any
 
 import numpy as np
 
-from linefollow_agents.manoeuvre import ManoeuvreController, batch_actions, level_table
+from linefollow_agents.manoeuvre import ManoeuvreController
 from linefollow_agents.rollout import rollout
+from linefollow_env.controller import BatchManoeuvreController, drive, manoeuvre_duties
 from linefollow_env.env import LineFollowEnv
-from linefollow_env.manoeuvres import manoeuvre_duties
 from linefollow_env.parameters import (
-    TIME_STEP_S,
-    EpisodeParams,
     ManoeuvreTable,
     MotorParams,
     RobotParams,
@@ -97,7 +96,7 @@ from linefollow_env.parameters import (
 )
 from linefollow_env.route import Arc, Route, Straight
 from linefollow_env.scenario import Scenario, resolve_scenario
-from linefollow_env.simulator import BatchSimulator
+from linefollow_env.simulator import BatchSimulator, time_limit_steps
 
 from . import paper as published
 
@@ -112,7 +111,8 @@ REFINE_WEIGHTS = {"lateral_rmse_m": 0.65, "lateral_mse_m2": 0.35}
 ROUTE2_SHAPES = ("gentle", "winding")
 LATERAL_LIMIT = published.LATERAL_LIMIT_M
 HEADING_LIMIT = published.HEADING_LIMIT
-WHEEL_RADIUS_M = 0.05
+#: The parameters the fit leaves as they are (the wheel radius, the sensors' count, threshold, ...).
+BASE_ROBOT = RobotParams()
 MIN_CRUISE_SPEED_M_S = 0.5
 CRUISE_BOUNDS = (0.3, 0.9)
 MIN_TOP_DELTA = 0.05
@@ -129,7 +129,7 @@ DUMMY_5 = (0.01, 0.02, 0.03, 0.04, 0.05)
 
 #: Physical parameters: name, low, high, log-scaled.
 PHYSICAL_BOUNDS: tuple[tuple[str, float, float, bool], ...] = (
-    ("gain", MIN_CRUISE_SPEED_M_S / (WHEEL_RADIUS_M * CRUISE_BOUNDS[1]), 40.0, True),
+    ("gain", MIN_CRUISE_SPEED_M_S / (BASE_ROBOT.wheel_radius_m * CRUISE_BOUNDS[1]), 40.0, True),
     ("tau_m", 0.03, 0.5, True),
     ("tau_d", 0.01, 0.1, True),
     ("tau_e", 0.005, 0.05, True),
@@ -160,7 +160,7 @@ class Physical:
     @property
     def min_cruise(self) -> float:
         """Lowest cruise duty allowed by the cruise-speed floor."""
-        return max(CRUISE_BOUNDS[0], MIN_CRUISE_SPEED_M_S / (WHEEL_RADIUS_M * self.gain))
+        return max(CRUISE_BOUNDS[0], MIN_CRUISE_SPEED_M_S / (BASE_ROBOT.wheel_radius_m * self.gain))
 
 
 def physical_from_unit(u: np.ndarray, fixed_width: float | None = None) -> Physical:
@@ -208,11 +208,9 @@ def deltas_from_unit(u: np.ndarray, cruise: np.ndarray) -> np.ndarray:
 
 def robot_params(phys: Physical, cruise: float, deltas_3: Sequence[float], deltas_5: Sequence[float]) -> RobotParams:
     """The :class:`RobotParams` of a physical candidate and one manoeuvre table."""
-    base = RobotParams()
     return dataclasses.replace(
-        base,
+        BASE_ROBOT,
         track_width_m=float(phys.track_width),
-        wheel_radius_m=WHEEL_RADIUS_M,
         motor=MotorParams(
             gain_rad_s_per_duty=float(phys.gain),
             time_constants_s=(float(phys.tau_m), float(phys.tau_d), float(phys.tau_e)),
@@ -271,11 +269,8 @@ METRIC_KEYS = ("heading_mse_rad2", "lateral_mse_m2", "lateral_rmse_m", "complete
                "rms_wheel_speed_difference_m_s", "steps")
 
 
-def max_steps_of(route_length: float, gain: float, cruise: float, episode: EpisodeParams) -> int:
-    """The env's time limit for a robot of this cruise duty (same float operations as the simulator)."""
-    speed = WHEEL_RADIUS_M * gain * cruise
-    limit_s = episode.time_limit_factor * (route_length / speed) + episode.time_limit_margin_s
-    return math.ceil(limit_s / TIME_STEP_S)
+#: The simulator's running totals the metrics derive from, kept as each robot's run ended.
+TOTALS = ("sum_heading_sq", "sum_lateral_sq", "sum_speed_difference_sq", "manoeuvre_changes", "completed", "steps")
 
 
 def simulate(job: tuple[str, Physical, Tables, Tables, float | None]) -> dict[int, dict[str, np.ndarray]]:
@@ -298,32 +293,19 @@ def simulate(job: tuple[str, Physical, Tables, Tables, float | None]) -> dict[in
                         for c, d in zip(tables3.cruise, tables3.deltas, strict=True)]) if m3 else np.zeros((0, 7, 2))
     duties5 = np.stack([manoeuvre_duties(ManoeuvreTable(float(c), DUMMY_3, tuple(map(float, d))), 5)
                         for c, d in zip(tables5.cruise, tables5.deltas, strict=True)]) if m5 else np.zeros((0, 11, 2))
-    table3, table5 = level_table(3), level_table(5)
+    controller = BatchManoeuvreController(n, [3] * m3 + [5] * m5, [*duties3, *duties5])
     episode = sim.episode
     if patience is not None:
         episode = dataclasses.replace(episode, time_limit_factor=min(patience, episode.time_limit_factor))
-    limits = np.array([max_steps_of(sc.route.total_length_m, phys.gain, float(c), episode) for c in cruise])
+    # Each robot's own time limit (the simulator's is its reference robot's, of the median cruise duty).
+    limits = np.array([
+        time_limit_steps(sc.route.total_length_m, robot_params(phys, float(c), DUMMY_3, DUMMY_5).cruise_speed_m_s,
+                         episode, sim.dt_s)
+        for c in cruise
+    ])  # fmt: skip
     sim.reset(np.arange(n), sc.start, initial_duty=cruise)
-    last = np.zeros(n, dtype=np.int64)
-    duty = np.zeros((n, 2))
-    rows3, rows5 = np.arange(m3), np.arange(m5)
-    done = np.zeros(n, dtype=bool)
-    snap = {key: np.zeros(n) for key in ("sum_heading_sq", "sum_lateral_sq", "sum_speed_difference_sq",
-                                          "manoeuvre_changes", "completed", "steps")}
-    for _ in range(int(limits.max())):
-        readings = sim.reading
-        if m3:
-            duty[:m3] = duties3[rows3, batch_actions(readings[:m3], last[:m3], table3, 3)]
-        if m5:
-            duty[m3:] = duties5[rows5, batch_actions(readings[m3:], last[m3:], table5, 5)]
-        out = sim.step(duty)
-        ended = ~done & (out["terminated"] | (sim.steps >= limits))
-        if ended.any():
-            for key in snap:
-                snap[key][ended] = getattr(sim, key)[ended]
-            done |= ended
-            if done.all():
-                break
+    run = drive(sim, controller, max_steps=limits, record=TOTALS)
+    snap = {key: values.astype(float) for key, values in run.recorded.items()}
     steps = np.maximum(snap["steps"], 1)
     lateral_mse = snap["sum_lateral_sq"] / steps
     metrics = {
@@ -549,10 +531,14 @@ def report(metrics: dict[tuple[str, int], dict[str, Any]], reading: str, shape: 
     return value, violated
 
 
+def fit_text(robot: RobotParams, calibration: dict[str, Any]) -> str:
+    """The fit as JSON text: ``{"robot": ..., "calibration": ...}`` (the shipped defaults' layout)."""
+    return json.dumps({"robot": robot.to_dict(), "calibration": calibration}, indent=2) + "\n"
+
+
 def write_defaults(robot: RobotParams, calibration: dict[str, Any]) -> Path:
     path = Path(__file__).resolve().parent.parent / "linefollow_env" / "data" / "robot_default.json"
-    data = {"robot": robot.to_dict(), "calibration": calibration}
-    path.write_text(json.dumps(data, indent=2) + "\n")
+    path.write_text(fit_text(robot, calibration))
     return path
 
 
@@ -572,11 +558,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
     parser.add_argument("--write", action="store_true", help="write the fit into the shipped defaults"
                         " (linefollow_env/data/robot_default.json)")
+    parser.add_argument("--json", metavar="FILE", help="also write the fit (robot, the 16 cells, orderings, "
+                        "re-check) to FILE as JSON, as --write would (also with --quick)")
     parser.add_argument("--line-width", type=float, default=None,
                         help="fix the line width (m, e.g. 0.15 of the shipped route files) instead of fitting it")
     parser.add_argument("--quick", action="store_true", help="a tiny smoke run (well under a minute)")
     parser.add_argument("--no-check", action="store_true", help="skip the single-env re-check of the fit")
     args = parser.parse_args(argv)
+    if args.json is not None and not (folder := Path(args.json).resolve().parent).is_dir():
+        parser.error(f"--json {args.json!r} is invalid: its folder {str(folder)!r} does not exist")
     started = time.monotonic()
     rng = np.random.default_rng(args.seed)
     evaluations, minutes = parse_budget(args.budget)
@@ -689,29 +679,33 @@ def main(argv: list[str] | None = None) -> int:
                         print(f"  {k} {m}: env {reference[k][m]} batched {metrics[k][m]}")
     elapsed = time.monotonic() - started
     print(f"\nwall time {elapsed:.0f} s")
+    command = f"linefollow calibrate --seed {args.seed} --budget {args.budget}"
+    if args.line_width is not None:
+        command += f" --line-width {args.line_width}"
+    command += " --quick" * args.quick + " --write" * args.write
+    calibration = {
+        "seed": args.seed,
+        "objective": value,
+        "lateral_reading": reading,
+        "route2_shape": shape,
+        "line_width_m": phys.line_width,
+        "best_objective_per_reading": {r: min(best[(r, s)].value for s in ROUTE2_SHAPES)
+                                       for r in LATERAL_READINGS},
+        "best_objective_per_route2_shape": {s: best[(reading, s)].value for s in ROUTE2_SHAPES},
+        "violated_orderings": violated,
+        "env_check_identical": exact,
+        "cells": cells_of(metrics, reading, shape),
+        "command": command,
+        "wall_time_s": round(elapsed, 1),
+    }  # fmt: skip
+    if args.json:
+        path = Path(args.json)
+        path.write_text(fit_text(robot, calibration))
+        print(f"wrote {path}")
     if args.write:
         if args.quick:
             print("--quick: not writing the defaults (a smoke run is not a fit)")
         else:
-            command = f"linefollow calibrate --seed {args.seed} --budget {args.budget}"
-            if args.line_width is not None:
-                command += f" --line-width {args.line_width}"
-            command += " --write"
-            calibration = {
-                "seed": args.seed,
-                "objective": value,
-                "lateral_reading": reading,
-                "route2_shape": shape,
-                "line_width_m": phys.line_width,
-                "best_objective_per_reading": {r: min(best[(r, s)].value for s in ROUTE2_SHAPES)
-                                               for r in LATERAL_READINGS},
-                "best_objective_per_route2_shape": {s: best[(reading, s)].value for s in ROUTE2_SHAPES},
-                "violated_orderings": violated,
-                "env_check_identical": exact,
-                "cells": cells_of(metrics, reading, shape),
-                "command": command,
-                "wall_time_s": round(elapsed, 1),
-            }
             print(f"wrote {write_defaults(robot, calibration)}")
             if shape != "winding":
                 print(f"note: the fit prefers Route-2 {shape}; the shipped routes/route2.xml is the winding road "

@@ -46,8 +46,8 @@ FORWARDED = {
     "play": "play",
     "benchmark": "benchmark",
     "view": "view_scenario",
-    "train": "train",
-    "evaluate": "evaluate",
+    "train": "train_command",
+    "evaluate": "evaluate_command",
 }
 
 

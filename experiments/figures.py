@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from linefollow_env.controller import level_name, manoeuvre_duties
 from linefollow_env.kinematics import body_rates
-from linefollow_env.manoeuvres import level_name, manoeuvre_duties
 from linefollow_env.motor import DiscreteMotor, wheel_speeds_rad_s
 from linefollow_env.parameters import TIME_STEP_S, RobotParams
 from linefollow_env.scenario import Scenario

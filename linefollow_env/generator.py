@@ -33,10 +33,11 @@ from typing import Any
 
 import numpy as np
 
+from .controller import BatchManoeuvreController, drive, manoeuvre_duties
 from .geometry import neighbour_length, route_self_contacts
 from .parameters import GROUND_BRIGHTNESS, LINE_BRIGHTNESS, RobotParams, default_robot
 from .scenario import CLEARANCE_MARGIN_M, PieceSpec, Scenario, ScenarioRobot, route_from_spec
-from .simulator import Floor, StartPose
+from .simulator import BatchSimulator, Floor, StartPose
 
 Range = tuple[float, float]
 
@@ -337,35 +338,13 @@ def completion_study(
     ``time_limit``) and ``failures``: per failed route its seed, cause, progress and the piece
     being driven (tag and parameters), to see what kind of geometry defeats the controller.
     """
-    from linefollow_agents.manoeuvre import batch_actions, level_table
-
-    from .manoeuvres import manoeuvre_duties
-    from .simulator import BatchSimulator
-
     robot = robot or default_robot()
     scenarios = [random_route(np.random.default_rng(seed + i), config, robot) for i in range(n)]
     sim = BatchSimulator([s.route for s in scenarios], robot, num_robots=n, floor=[s.floor for s in scenarios])
     sim.reset(np.arange(n), StartPose())
-    table = level_table(levels)
-    duties = manoeuvre_duties(robot.manoeuvres, levels)
-    last = np.zeros(n, dtype=np.int64)
-    cause = np.full(n, "", dtype=object)
-    where = np.zeros(n)
-    bound = sim.episode.off_route_lateral_m
-    for _ in range(sim.max_steps):
-        active = cause == ""
-        if not active.any():
-            break
-        result = sim.step(duties[batch_actions(sim.reading, last, table, levels)])
-        for i in np.flatnonzero(active & (result["terminated"] | result["truncated"])):
-            if result["completed"][i]:
-                cause[i] = "completed"
-            elif result["off_route"][i]:
-                cause[i] = "off_route" if abs(sim.lateral_error_m[i]) > bound else "line_lost"
-            else:
-                cause[i] = "time_limit"
-            where[i] = sim.progress_m[i]
-    cause[cause == ""] = "time_limit"
+    controller = BatchManoeuvreController(n, levels, manoeuvre_duties(robot.manoeuvres, levels))
+    run = drive(sim, controller, record=("progress_m",))
+    cause, where = run.cause, run.recorded["progress_m"]
     failures = []
     for i in np.flatnonzero(cause != "completed"):
         failures.append({"seed": seed + int(i), "cause": cause[i], "progress_m": float(where[i]),

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from .manoeuvres import manoeuvre_duties
+from .controller import manoeuvre_duties
 from .parameters import RobotParams
 from .simulator import BatchSimulator
 

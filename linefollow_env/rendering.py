@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
 
+from .controller import level_name
 from .interface import ActionDecoder
-from .manoeuvres import level_name
 from .parameters import RobotParams
 from .scenario import Scenario
 from .sensors import format_reading, sensor_positions

@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from .controller import BatchManoeuvreController, drive, manoeuvre_duties
 from .geometry import rectangles_overlap
-from .manoeuvres import manoeuvre_duties
 from .parameters import EpisodeParams, RobotParams
 from .scenario import Scenario, obstacle_hits, resolve_scenario
 from .simulator import BatchSimulator
@@ -92,8 +92,24 @@ class Scene:
         return reading
 
     @property
+    def reading(self) -> np.ndarray:
+        """:attr:`readings` under the name :class:`BatchSimulator` uses (so that
+        :func:`~linefollow_env.controller.drive` steps either)."""
+        return self.readings
+
+    @property
     def progress_m(self) -> np.ndarray:
         return self._gather("progress_m")
+
+    @property
+    def lateral_error_m(self) -> np.ndarray:
+        """Signed lateral error (m, left positive) of each robot's axle midpoint."""
+        return self._gather("lateral_error_m")
+
+    @property
+    def max_steps(self) -> int:
+        """The longest time limit (steps) of any robot."""
+        return max(sim.max_steps for sim, _ in self.groups)
 
     def footprints(self, poses: np.ndarray | None = None) -> np.ndarray:
         """Oriented body rectangles ``(k, 5)`` (see :mod:`linefollow_env.geometry`)."""
@@ -200,17 +216,8 @@ class Scene:
     def run_controllers(self, levels: int = 5, max_steps: int | None = None, seed: int | None = None) -> list[dict]:
         """Reset and drive every robot with the paper's ``levels``-manoeuvre line follower (its
         own manoeuvre table) until all episodes end; returns each robot's :meth:`episode_metrics`."""
-        from linefollow_agents.manoeuvre import batch_actions, level_table
-
-        table = level_table(levels)
         duty_tables = [manoeuvre_duties(r.params.manoeuvres, levels) for r in self.scenario.robots]
-        last = np.zeros(self.num_robots, dtype=np.int64)
+        controller = BatchManoeuvreController(self.num_robots, levels, duty_tables)
         self.reset(seed)
-        limit = max_steps or max(sim.max_steps for sim, _ in self.groups)
-        for _ in range(limit):
-            if self.done.all():
-                break
-            actions = batch_actions(self.readings, last, table, levels)
-            duties = np.stack([duty_tables[i][actions[i]] for i in range(self.num_robots)])
-            self.step(duties)
+        drive(self, controller, max_steps or None)
         return [self.episode_metrics(i) for i in range(self.num_robots)]

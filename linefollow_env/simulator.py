@@ -71,6 +71,14 @@ class Floor:
     ground_brightness: float = 0.15
 
 
+def time_limit_steps(route_length_m: float, cruise_speed_m_s: float, episode: EpisodeParams, dt_s: float) -> int:
+    """An episode's time limit in steps: ``time_limit_factor`` times the route's cruise time plus
+    ``time_limit_margin_s``, rounded up to whole steps."""
+    cruise_time = route_length_m / cruise_speed_m_s
+    limit_s = episode.time_limit_factor * cruise_time + episode.time_limit_margin_s
+    return math.ceil(limit_s / dt_s)
+
+
 def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
     """Wrap to [-pi, pi)."""
     return np.mod(angle_rad + math.pi, 2.0 * math.pi) - math.pi
@@ -217,9 +225,9 @@ class BatchSimulator:
         self.line_width_m[index] = route.line_width_m
         self.line_brightness[index] = floor.line_brightness
         self.ground_brightness[index] = floor.ground_brightness
-        cruise_time = route.total_length_m / self.robot.cruise_speed_m_s
-        limit_s = self.episode.time_limit_factor * cruise_time + self.episode.time_limit_margin_s
-        self.max_steps_per_robot[index] = math.ceil(limit_s / self.dt_s)
+        self.max_steps_per_robot[index] = time_limit_steps(
+            route.total_length_m, self.robot.cruise_speed_m_s, self.episode, self.dt_s
+        )
 
     def set_variation(
         self,

@@ -31,8 +31,8 @@ from linefollow_agents.train import (
 )
 from linefollow_env.env import LineFollowEnv
 from linefollow_env.parameters import default_robot
-from linefollow_experiments import evaluate as evaluate_cli
-from linefollow_experiments import train as train_cli
+from linefollow_experiments import evaluate_command as evaluate_cli
+from linefollow_experiments import train_command as train_cli
 
 FULL = ObservationConfig(stack=3, previous=True, age=True, last_action=True, wheel_speeds=True)
 

@@ -7,9 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from linefollow_agents.manoeuvre import batch_actions, level_table
 from linefollow_env import BatchSimulator, default_robot
-from linefollow_env.manoeuvres import manoeuvre_duties
+from linefollow_env.controller import BatchManoeuvreController, drive, manoeuvre_duties
 from linefollow_env.scenario import resolve_scenario
 from linefollow_env.simulator import Floor
 
@@ -25,17 +24,21 @@ def run(backend, route, steps, levels=5, noise=0.0, pwm_seed=None, robot=None):
         sim.set_variation(i, gain_scale=(1.0, 1.0 + 0.02 * i), noise_std=noise, floor=Floor())
     sim.rng = np.random.default_rng(0)
     sim.reset(np.arange(3), scenario.start)
-    duties = manoeuvre_duties(robot.manoeuvres, levels)
-    table, last = level_table(levels), np.zeros(3, dtype=np.int64)
-    rng = np.random.default_rng(pwm_seed) if pwm_seed is not None else None
+    if pwm_seed is None:
+        policy = BatchManoeuvreController(3, levels, manoeuvre_duties(robot.manoeuvres, levels))
+    else:
+        rng = np.random.default_rng(pwm_seed)
+
+        def policy(reading):
+            return rng.uniform(-1, 1, size=(3, 2))
+
     trace = []
-    for _ in range(steps):
-        if rng is None:
-            duty = duties[batch_actions(sim.reading, last, table, levels)]
-        else:
-            duty = rng.uniform(-1, 1, size=(3, 2))
-        out = sim.step(duty)
+
+    def keep(out):
         trace.append((sim.pose.copy(), sim.reading.copy(), out["reward"], out["terminated"], out["truncated"]))
+
+    drive(sim, policy, max_steps=steps, on_step=keep)
+    assert len(trace) == steps, "no episode may end early: the traces compare every step"
     return trace, [sim.episode_metrics(i) for i in range(3)]
 
 
@@ -91,10 +94,7 @@ def test_parallel_kernel_matches_numpy_path_for_many_robots():
         for i in range(n):
             sim.set_variation(i, gain_scale=(1.0, float(gains[i])))
         sim.reset(np.arange(n), scenario.start)
-        duties = manoeuvre_duties(robot.manoeuvres, 5)
-        table, last = level_table(5), np.zeros(n, dtype=np.int64)
-        for _ in range(200):
-            sim.step(duties[batch_actions(sim.reading, last, table, 5)])
+        drive(sim, BatchManoeuvreController(n, 5, manoeuvre_duties(robot.manoeuvres, 5)), max_steps=200)
         sims[backend] = sim
     np.testing.assert_allclose(sims["numba"].pose, sims["numpy"].pose, rtol=0, atol=1e-9)
     np.testing.assert_array_equal(sims["numba"].reading, sims["numpy"].reading)

@@ -7,6 +7,7 @@ import pytest
 
 from linefollow_agents.manoeuvre import ManoeuvreController
 from linefollow_env import LineFollowEnv
+from linefollow_env.controller import BatchManoeuvreController, drive, manoeuvre_duties
 from linefollow_env.scenario import example_path, load_scenario, parse_scenario
 from linefollow_env.scene import Scene
 
@@ -93,6 +94,20 @@ def test_robot_collision_and_ghost_mode():
         if expect:
             assert scene.collided_with == ["behind", "ahead"]
             assert scene.episode_metrics(1)["collision"]
+
+
+def test_drive_reports_a_collision_as_how_the_episode_ended():
+    """The core's drive loop steps a Scene like a simulator; a cone ends "a", the other completes."""
+    cone = '<circle name="cone" x_m="4" y_m="0" radius_m="0.3"/>'
+    robots = '<robot name="a"><start progress_m="0"/></robot><robot name="b"><start progress_m="20"/></robot>'
+    scene = Scene(parse_scenario(scene_text(robots, cone)))
+    scene.reset()
+    duties = manoeuvre_duties(scene.scenario.robots[0].params.manoeuvres, 5)
+    run = drive(scene, BatchManoeuvreController(2, 5, duties), record=("progress_m",))
+    assert run.cause.tolist() == ["collision", "completed"]
+    assert scene.collided_with == ["cone", ""]
+    assert run.recorded["progress_m"][1] == pytest.approx(30.0)
+    assert run.steps[0] == scene.episode_metrics(0)["steps"] and run.steps[1] == scene.episode_metrics(1)["steps"]
 
 
 def test_step_validates_duties():

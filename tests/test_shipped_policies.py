@@ -10,8 +10,8 @@ pytest.importorskip("stable_baselines3")
 
 from linefollow_agents.evaluate import SHIPPED_POLICIES, evaluate_shipped_on_paper_routes, load_policy
 from linefollow_agents.train import HELDOUT_SEED_START, POLICIES_DIR, sha256_of
-from linefollow_env.parameters import RobotParams, default_robot
-from linefollow_env.scenario import PAPER_ROUTES
+from linefollow_env.parameters import EpisodeParams, RobotParams, default_robot
+from linefollow_env.scenario import PAPER_ROUTES, resolve_scenario
 
 MAX_FILE_BYTES = 1_000_000
 
@@ -55,10 +55,19 @@ def shipped_rows():
     if (n, r) in KNOWN_FAILURES else (n, r) for n in SHIPPED_POLICIES for r in PAPER_ROUTES])  # fmt: skip
 def test_shipped_policies_complete_the_four_paper_routes(shipped_rows, name, route):
     row = shipped_rows[name, route]
+    assert row["completed"], row
+    assert row["progress_m"] == pytest.approx(resolve_scenario(route).route.total_length_m, abs=1e-6)
+    assert row["time_to_complete_s"] == row["time_s"]
+    # An RMS is at most the largest value it averages; the ratio is to the 5-mode's RMS of this row.
+    assert 0 < row["lateral_rmse_m"] <= row["max_abs_lateral_m"] < EpisodeParams().off_route_lateral_m
+    assert row["heading_rmse_rad"] == pytest.approx(row["heading_mse_rad2"] ** 0.5, rel=1e-12)
+    assert row["lateral_rmse_ratio_to_manoeuvre5"] == row["lateral_rmse_m"] / row["manoeuvre5_lateral_rmse_m"]
+    # ... and each number is the one recorded in the metadata when the policy was shipped.
+    meta = json.loads((POLICIES_DIR / f"{name}.json").read_text())
+    recorded = next(r for r in meta["paper_routes"] if r["route"] == route)
     for key in ("lateral_rmse_m", "heading_mse_rad2", "max_abs_lateral_m", "time_s",
                 "lateral_rmse_ratio_to_manoeuvre5"):  # fmt: skip
-        assert row[key] >= 0
-    assert row["completed"], row
+        assert row[key] == pytest.approx(recorded[key], rel=1e-6), key
 
 
 @pytest.mark.parametrize(("name", "route"), [(n, r) for n in SHIPPED_POLICIES for r in PAPER_ROUTES])

@@ -1,4 +1,4 @@
-"""The paper's hand-coded 3- and 5-manoeuvre line followers."""
+"""The paper's hand-coded 3- and 5-manoeuvre line followers: the rule, its tables, the drive loop."""
 
 from __future__ import annotations
 
@@ -7,9 +7,19 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from linefollow_agents.manoeuvre import ManoeuvreController, batch_actions, level_table, steering_level
-from linefollow_env import ManoeuvreTable
-from linefollow_env.manoeuvres import level_name, manoeuvre_duties
+from linefollow_agents.manoeuvre import ManoeuvreController
+from linefollow_agents.rollout import rollout
+from linefollow_env import BatchSimulator, LineFollowEnv, ManoeuvreTable, StartPose, default_robot
+from linefollow_env.controller import (
+    BatchManoeuvreController,
+    batch_actions,
+    drive,
+    level_name,
+    level_table,
+    manoeuvre_duties,
+    steering_level,
+)
+from linefollow_env.scenario import resolve_scenario
 
 
 def mirror(reading: int) -> int:
@@ -171,3 +181,102 @@ def test_action_duties_turn_the_right_way(levels):
         # level -j (left): left wheel slower, right faster; level +j mirrored.
         np.testing.assert_allclose(duties[levels - j], [0.6 - delta, 0.6 + delta])
         np.testing.assert_allclose(duties[levels + j], [0.6 + delta, 0.6 - delta])
+
+
+# ---------------------------------------------------------------------- the batched controller
+def test_batched_controller_mixes_modes_and_tables_as_the_scalar_controllers_do():
+    """Robots of either mode and of their own manoeuvre tables on one batch, against one
+    ManoeuvreController per robot looking its action up in the robot's own duties."""
+    rng = np.random.default_rng(11)
+    modes = [3, 5, 5, 3, 5, 3]
+    tables = [ManoeuvreTable(cruise_duty=0.4 + 0.03 * i) for i in range(len(modes))]
+    duties = [manoeuvre_duties(t, m) for t, m in zip(tables, modes, strict=True)]
+    batch = BatchManoeuvreController(len(modes), modes, duties)
+    scalars = [ManoeuvreController(m) for m in modes]
+    readings = rng.integers(0, 256, size=(200, len(modes)))
+    readings[rng.random(readings.shape) < 0.3] = 0
+    for row in readings:
+        expected = [d[c.act(int(r))] for d, c, r in zip(duties, scalars, row, strict=True)]
+        np.testing.assert_array_equal(batch(row), expected)
+    batch.reset()
+    assert batch.last_levels.tolist() == [0] * len(modes)
+
+
+def test_batched_controller_with_one_table_for_all_equals_the_batch_rule():
+    duties = manoeuvre_duties(ManoeuvreTable(), 5)
+    batch = BatchManoeuvreController(4, 5, duties)
+    last, table = np.zeros(4, dtype=np.int64), level_table(5)
+    for row in np.random.default_rng(2).integers(0, 256, size=(100, 4)):
+        np.testing.assert_array_equal(batch(row), duties[batch_actions(row, last, table, 5)])
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        ((2, 4, np.zeros((9, 2))), "levels=4"),
+        ((2, [3, 5, 5], np.zeros((11, 2))), "3 levels for 2 robots"),
+        ((2, 5, np.zeros((7, 2))), r"shape \(7, 2\).*expected \(11, 2\)"),
+        ((2, [3, 5], [np.zeros((7, 2))]), "1 duty tables for 2 robots"),
+        ((0, 5, np.zeros((11, 2))), "num_robots=0"),
+    ],
+)
+def test_batched_controller_rejects_bad_input_by_name(args, match):
+    with pytest.raises(ValueError, match=match):
+        BatchManoeuvreController(*args)
+
+
+# ---------------------------------------------------------------------- the drive loop
+def test_drive_equals_the_single_env_rollout_for_both_modes():
+    """Both modes on one simulator (the calibration's and completion study's way) against
+    LineFollowEnv + ManoeuvreController, metric for metric."""
+    scenario = resolve_scenario("route1")
+    robot = default_robot()
+    sim = BatchSimulator(scenario.route, robot, 2, scenario.floor)
+    sim.reset(np.arange(2), scenario.start)
+    modes = [3, 5]
+    controller = BatchManoeuvreController(2, modes, [manoeuvre_duties(robot.manoeuvres, m) for m in modes])
+    run = drive(sim, controller, record=("progress_m", "sum_lateral_sq", "sum_heading_sq"))
+    assert run.cause.tolist() == ["completed", "completed"]
+    np.testing.assert_array_equal(run.recorded["progress_m"], [scenario.route.total_length_m] * 2)
+    last = int(np.argmax(run.steps))
+    assert run.steps[1 - last] < run.steps[last], "one finishes first and drives on: the recording must hold"
+    for row, mode in enumerate(modes):
+        alone = rollout(LineFollowEnv(route=scenario, action_mode=f"manoeuvre{mode}"), ManoeuvreController(mode))
+        assert run.steps[row] == alone.metrics["steps"]
+        assert run.recorded["sum_lateral_sq"][row] / run.steps[row] == alone.metrics["lateral_mse_m2"]
+        assert run.recorded["sum_heading_sq"][row] / run.steps[row] == alone.metrics["heading_mse_rad2"]
+        if row == last:  # the loop stopped at its end: everything is as it was then
+            assert sim.episode_metrics(row) == alone.metrics
+
+
+def test_drive_reports_how_and_when_each_episode_ended():
+    scenario = resolve_scenario("route1")
+    sim = BatchSimulator(scenario.route, default_robot(), 3, scenario.floor)
+    sim.reset(np.arange(3), [
+        StartPose(progress_m=5.0, heading_offset_rad=1.2),  # full speed away from the line
+        StartPose(progress_m=5.0, lateral_offset_m=0.8),  # beside the line, never sees it
+        StartPose(progress_m=5.0),  # spins on the spot
+    ])  # fmt: skip
+    duties = np.array([[1.0, 1.0], [0.5, 0.5], [0.5, -0.5]])
+    run = drive(sim, lambda reading: duties, max_steps=[1000, 1000, 300],
+                record=("lateral_error_m", "line_lost_steps", "steps"))  # fmt: skip
+    assert run.cause.tolist() == ["off_route", "line_lost", "time_limit"]
+    lateral = np.abs(run.recorded["lateral_error_m"])
+    assert lateral[0] > sim.episode.off_route_lateral_m
+    # Line lost: unseen for more than the 3 s timeout, from the first step on, never 1 m off.
+    assert run.steps[1] == run.recorded["line_lost_steps"][1] == round(3.0 / sim.dt_s) + 1
+    assert lateral[1] < sim.episode.off_route_lateral_m
+    assert run.steps[2] == 300
+    np.testing.assert_array_equal(run.recorded["steps"], run.steps)
+    assert sim.steps.tolist() == [300] * 3  # the loop stopped when the last episode ended
+
+
+def test_drive_calls_on_step_once_per_step():
+    scenario = resolve_scenario("route1")
+    sim = BatchSimulator(scenario.route, default_robot(), 2, scenario.floor)
+    sim.reset(np.arange(2), scenario.start)
+    seen = []
+    controller = BatchManoeuvreController(2, 5, manoeuvre_duties(default_robot().manoeuvres, 5))
+    run = drive(sim, controller, max_steps=[40, 25], on_step=lambda out: seen.append(out["reward"]))
+    assert len(seen) == 40 and run.steps.tolist() == [40, 25]
+    assert run.cause.tolist() == ["time_limit", "time_limit"]
