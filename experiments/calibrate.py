@@ -280,7 +280,8 @@ def simulate(job: tuple[str, Physical, Tables, Tables, float | None]) -> dict[in
     for each robot, with the robot's own cruise duty, deltas and time limit. The job's last
     item, when not None, is a search-time limit factor: a robot still driving after that many
     times its route's cruise time (plus the env's margin) is stopped and counts as not completed
-    (the env would let it go on to 3x; such a slow run is no fit anyway).
+    (the env would let it go on to 3x; such a slow run is no fit anyway). The robots drive
+    through the core's :func:`~linefollow_env.controller.drive`, as the completion study's do.
     """
     route_key, phys, tables3, tables5, patience = job
     sc = scenario(route_key, phys.line_width)
@@ -289,11 +290,11 @@ def simulate(job: tuple[str, Physical, Tables, Tables, float | None]) -> dict[in
     cruise = np.concatenate([tables3.cruise, tables5.cruise])
     reference = robot_params(phys, float(np.median(cruise)), DUMMY_3, DUMMY_5)
     sim = BatchSimulator(sc.route, reference, num_robots=n, floor=sc.floor)
-    duties3 = np.stack([manoeuvre_duties(ManoeuvreTable(float(c), tuple(map(float, d)), DUMMY_5), 3)
-                        for c, d in zip(tables3.cruise, tables3.deltas, strict=True)]) if m3 else np.zeros((0, 7, 2))
-    duties5 = np.stack([manoeuvre_duties(ManoeuvreTable(float(c), DUMMY_3, tuple(map(float, d))), 5)
-                        for c, d in zip(tables5.cruise, tables5.deltas, strict=True)]) if m5 else np.zeros((0, 11, 2))
-    controller = BatchManoeuvreController(n, [3] * m3 + [5] * m5, [*duties3, *duties5])
+    duties = [manoeuvre_duties(ManoeuvreTable(float(c), tuple(map(float, d)), DUMMY_5), 3)
+              for c, d in zip(tables3.cruise, tables3.deltas, strict=True)]
+    duties += [manoeuvre_duties(ManoeuvreTable(float(c), DUMMY_3, tuple(map(float, d))), 5)
+               for c, d in zip(tables5.cruise, tables5.deltas, strict=True)]
+    controller = BatchManoeuvreController(n, [3] * m3 + [5] * m5, duties)
     episode = sim.episode
     if patience is not None:
         episode = dataclasses.replace(episode, time_limit_factor=min(patience, episode.time_limit_factor))
