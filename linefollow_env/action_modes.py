@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from .manoeuvres import manoeuvre_duties
+from .controller import manoeuvre_duties
 from .parameters import RobotParams
 
 #: Action mode -> number of manoeuvre levels per side (0: continuous PWM duties).

@@ -13,7 +13,7 @@ import numpy as np
 from gymnasium.error import DependencyNotInstalled
 
 from .action_modes import ActionDecoder
-from .manoeuvres import level_name
+from .controller import level_name
 from .parameters import RobotParams
 from .scenario import Scenario
 from .sensors import format_reading, sensor_positions
