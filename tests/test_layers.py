@@ -108,3 +108,45 @@ def test_no_core_module_is_over_700_lines():
 
 def test_there_is_no_vague_interface_module():
     assert not (CORE / "interface.py").exists()
+
+
+# ---------------------------------------------------------------------------- the map stays true
+ARCHITECTURE = CORE.parent / "docs" / "architecture.md"
+
+
+def core_siblings(path: Path) -> set[str]:
+    """The core modules (first name below ``linefollow_env``) that ``path`` imports relatively."""
+    depth = len(path.relative_to(CORE).parts) - 1
+    names = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.level > 0:
+            if node.level == depth + 1 and node.module:
+                names.add(node.module.split(".")[0])
+            elif node.level == depth + 1:
+                names.update(alias.name for alias in node.names)
+    return names
+
+
+def architecture_rows() -> dict[str, set[str]]:
+    """The core table of docs/architecture.md: module (``x.py`` or package ``x/``) -> the imports it lists."""
+    rows = {}
+    for line in ARCHITECTURE.read_text().splitlines():
+        cells = [cell.strip() for cell in line.split("|")]
+        if len(cells) == 5 and cells[1].startswith("`") and cells[1].endswith(("py`", "/`")):
+            listed = cells[3]
+            rows[cells[1].strip("`")] = set() if listed == "—" else {name.strip() for name in listed.split(",")}
+    return rows
+
+
+def test_architecture_map_lists_every_core_module_with_its_real_imports():
+    """docs/architecture.md is the newcomer's map: every module of the core has a row, and the row's
+    import list is what the module really imports from the core (a package's rows: all its files)."""
+    actual: dict[str, set[str]] = {}
+    for path in core_files():
+        parts = path.relative_to(CORE).parts
+        if parts == ("__init__.py",):
+            continue
+        key = f"{parts[0]}/" if len(parts) > 1 else parts[0]
+        inner = {p.stem for p in (CORE / parts[0]).glob("*.py")} if len(parts) > 1 else set()
+        actual.setdefault(key, set()).update(core_siblings(path) - inner - {"__init__"})
+    assert architecture_rows() == actual
