@@ -179,6 +179,8 @@ def _step(duty, motor_state, bits, fs, ints, seg_f, seg_i, transition, input_gai
             - p[st.P_W_HEADING] * 0.5 * (1.0 - math.cos(heading))
             + p[st.P_W_COMPLETION] * done
             - p[st.P_W_OFF_ROUTE] * (off and not done)
+            - p[st.P_W_SPEED_TRACKING] * abs(v - p[st.P_CRUISE]) / p[st.P_CRUISE]
+            - p[st.P_W_COMFORT] * (difference / p[st.P_CRUISE]) ** 2
         )
 
 

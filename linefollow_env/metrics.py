@@ -150,20 +150,26 @@ def step_reward(
     episode: EpisodeParams,
     cruise_speed_m_s: float,
     dt_s: float,
+    wheel_speed_m_s: np.ndarray,
 ) -> np.ndarray:
     """The reward of a step (see :class:`~linefollow_env.parameters.EpisodeParams`).
 
     ``progress_gain_m``: arc length gained along the route this step; ``completed`` and
-    ``off_route`` as :func:`episode_end` returns them (``off_route`` excludes completed robots).
+    ``off_route`` as :func:`episode_end` returns them (``off_route`` excludes completed robots);
+    ``wheel_speed_m_s`` ``(N, 2)``: the (left, right) wheel speeds at the step's end.
     """
     ep = episode
     progress_step = np.minimum(progress_gain_m / (cruise_speed_m_s * dt_s), ep.progress_cap)
+    v_left, v_right = wheel_speed_m_s[:, 0], wheel_speed_m_s[:, 1]
+    speed_m_s = 0.5 * (v_left + v_right)
     return (
         ep.progress_weight * progress_step
         - ep.lateral_weight * np.minimum(np.abs(lateral_error_m) / ep.off_route_lateral_m, 1.0) ** 2
         - ep.heading_weight * 0.5 * (1.0 - np.cos(heading_error_rad))
         + ep.completion_bonus * completed
         - ep.off_route_penalty * off_route
+        - ep.speed_tracking_weight * np.abs(speed_m_s - cruise_speed_m_s) / cruise_speed_m_s
+        - ep.comfort_weight * ((v_right - v_left) / cruise_speed_m_s) ** 2
     )
 
 

@@ -244,6 +244,13 @@ class EpisodeParams:
     ``progress_cap=1`` driving faster than the hand-coded modes' cruise earns nothing, so a
     learned PWM policy is compared with them at their speed (errors averaged over time favour
     a faster robot's transients less than they would otherwise, and precision costs no reward).
+
+    Two more terms, both 0 by default (so the registered ids' rewards are unchanged):
+    ``- speed_tracking_weight * |v - v_cruise| / v_cruise`` holds a PWM policy to the hand-coded
+    modes' speed (v the body speed, the mean of the wheel speeds: a manoeuvre's duties keep it
+    at cruise), and ``- comfort_weight * ((v_r - v_l) / v_cruise)^2`` charges the squared
+    wheel-speed difference, whose root mean square is the comfort metric
+    (``rms_wheel_speed_difference_m_s``), so a learning sweep can trade comfort for precision.
     """
 
     off_route_lateral_m: float = 1.0
@@ -256,12 +263,14 @@ class EpisodeParams:
     completion_bonus: float = 10.0
     off_route_penalty: float = 10.0
     progress_cap: float = math.inf
+    speed_tracking_weight: float = 0.0
+    comfort_weight: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("off_route_lateral_m", "line_lost_timeout_s", "time_limit_factor"):
             _finite_positive(f"episode.{name}", getattr(self, name))
         for name in ("time_limit_margin_s", "progress_weight", "lateral_weight", "heading_weight",
-                     "completion_bonus", "off_route_penalty"):  # fmt: skip
+                     "completion_bonus", "off_route_penalty", "speed_tracking_weight", "comfort_weight"):  # fmt: skip
             value = getattr(self, name)
             _require(
                 isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,

@@ -344,7 +344,8 @@ class BatchSimulator:
         progress_gain = self.progress_m - previous_progress
         cruise = self.robot.cruise_speed_m_s
         reward = metrics.step_reward(
-            progress_gain, *errors, end["completed"], end["off_route"], self.episode, cruise, self.dt_s
+            progress_gain, *errors, end["completed"], end["off_route"], self.episode, cruise, self.dt_s,
+            self.wheel_speed_m_s,
         )
         return {
             "reward": reward,
@@ -379,6 +380,8 @@ class BatchSimulator:
                 "w_completion": ep.completion_bonus,
                 "w_off_route": ep.off_route_penalty,
                 "progress_cap": ep.progress_cap,
+                "w_speed_tracking": ep.speed_tracking_weight,
+                "w_comfort": ep.comfort_weight,
             }
             self._kernel_buffers = (
                 np.array([float(values[name]) for name in state.PARAMS]),

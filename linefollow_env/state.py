@@ -51,8 +51,9 @@ PARAMS = (
     "dead_band", "saturation", "wheel_radius", "track_width", "dt", "window_m", "sensor_offset", "bright_line",
     "end_tolerance", "off_route_lateral", "line_lost_limit", "lateral_tolerance", "heading_tolerance",
     "cruise_speed", "w_progress", "w_lateral", "w_heading", "w_completion", "w_off_route", "progress_cap",
+    "w_speed_tracking", "w_comfort",
 )  # fmt: skip
 (P_DEAD_BAND, P_SATURATION, P_WHEEL_RADIUS, P_TRACK_WIDTH, P_DT, P_WINDOW, P_SENSOR_OFFSET, P_BRIGHT_LINE,
  P_END_TOLERANCE, P_OFF_ROUTE, P_LOST_LIMIT, P_LATERAL_TOLERANCE, P_HEADING_TOLERANCE, P_CRUISE,
  P_W_PROGRESS, P_W_LATERAL, P_W_HEADING, P_W_COMPLETION, P_W_OFF_ROUTE,
- P_PROGRESS_CAP) = range(len(PARAMS))  # fmt: skip
+ P_PROGRESS_CAP, P_W_SPEED_TRACKING, P_W_COMFORT) = range(len(PARAMS))  # fmt: skip

@@ -10,15 +10,16 @@ import pytest
 from linefollow_env import BatchSimulator, default_robot
 from linefollow_env.controller import BatchManoeuvreController, drive, manoeuvre_duties
 from linefollow_env.floor import Floor
+from linefollow_env.parameters import EpisodeParams
 from linefollow_env.scenario import resolve_scenario
 
 pytest.importorskip("numba")
 
 
-def run(backend, route, steps, levels=5, noise=0.0, pwm_seed=None, robot=None):
+def run(backend, route, steps, levels=5, noise=0.0, pwm_seed=None, robot=None, episode=None):
     robot = robot or default_robot()
     scenario = resolve_scenario(route)
-    sim = BatchSimulator([scenario.route] * 3, robot, 3, [scenario.floor] * 3, backend=backend)
+    sim = BatchSimulator([scenario.route] * 3, robot, 3, [scenario.floor] * 3, backend=backend, episode=episode)
     assert sim.backend == backend
     for i in range(3):
         sim.set_variation(i, gain_scale=(1.0, 1.0 + 0.02 * i), noise_std=noise, floor=Floor())
@@ -63,6 +64,18 @@ def test_numba_kernel_matches_with_noise_and_random_pwm():
     for (pose_a, reading_a, *_), (pose_b, reading_b, *_) in zip(reference, fast, strict=True):
         np.testing.assert_allclose(pose_b, pose_a, rtol=0, atol=1e-9)
         np.testing.assert_array_equal(reading_b, reading_a)
+
+
+def test_numba_kernel_matches_with_speed_tracking_and_comfort_rewards():
+    """The two reward terms (0 by default) in both paths: random duties make both terms vary."""
+    episode = EpisodeParams(speed_tracking_weight=1.5, comfort_weight=0.7)
+    reference, _ = run("numpy", "route3", 300, pwm_seed=5, episode=episode)
+    fast, _ = run("numba", "route3", 300, pwm_seed=5, episode=episode)
+    plain, _ = run("numpy", "route3", 300, pwm_seed=5)
+    for (_, _, reward_a, *_), (_, _, reward_b, *_), (_, _, reward_0, *_) in zip(reference, fast, plain, strict=True):
+        np.testing.assert_allclose(reward_b, reward_a, rtol=1e-12, atol=1e-12)
+        assert np.all(reward_a < reward_0 + 1e-12)  # both terms only ever subtract
+    assert any(np.any(a[2] < p[2] - 0.1) for a, p in zip(reference, plain, strict=True))
 
 
 def test_numba_kernel_matches_with_dead_band_and_saturation():

@@ -146,6 +146,7 @@ def test_step_reward_terms_by_hand():
         episode=EpisodeParams(),
         cruise_speed_m_s=0.6,
         dt_s=DT,
+        wheel_speed_m_s=np.array([[0.6, 0.6], [0.5, 0.7], [0.6, 0.6], [0.3, 0.3], [1.2, 1.2]]),
     )
     np.testing.assert_allclose(reward, [1.0, 0.75, -9.5, 10.5, 2.0], rtol=0, atol=1e-12)
 
@@ -154,8 +155,33 @@ def test_progress_cap_caps_only_the_progress_term():
     """Cap 1: twice cruise earns 1, half cruise still 0.5."""
     no = np.zeros(2, dtype=bool)
     reward = metrics.step_reward(np.array([0.024, 0.006]), np.zeros(2), np.zeros(2), no, no,
-                                 EpisodeParams(progress_cap=1.0), 0.6, DT)
+                                 EpisodeParams(progress_cap=1.0), 0.6, DT, np.full((2, 2), 0.6))
     np.testing.assert_allclose(reward, [1.0, 0.5], rtol=0, atol=1e-12)
+
+
+def test_speed_tracking_and_comfort_terms_by_hand():
+    """Cruise 0.6 m/s, progress at cruise (1 per step), on the line. Wheels (l, r) in m/s:
+    0: (0.6, 0.6) at cruise, straight: no penalty, 1.
+    1: (0.9, 0.9), 1.5x cruise: speed term 2 x |0.9 - 0.6| / 0.6 = 1 -> 0; comfort 0.
+    2: (0.3, 0.9): mean 0.6, no speed penalty; difference 0.6 m/s = 1 cruise: comfort 3 x 1^2 -> -2.
+    3: (0.0, 0.3): mean 0.15 (|0.15 - 0.6| / 0.6 = 0.75 -> 1.5), difference 0.5 cruise (3 x 0.25 = 0.75):
+       1 - 1.5 - 0.75 = -1.25."""
+    n = 4
+    no = np.zeros(n, dtype=bool)
+    wheels = np.array([[0.6, 0.6], [0.9, 0.9], [0.3, 0.9], [0.0, 0.3]])
+    episode = EpisodeParams(speed_tracking_weight=2.0, comfort_weight=3.0)
+    reward = metrics.step_reward(np.full(n, 0.012), np.zeros(n), np.zeros(n), no, no, episode, 0.6, DT, wheels)
+    np.testing.assert_allclose(reward, [1.0, 0.0, -2.0, -1.25], rtol=0, atol=1e-12)
+    # Both weights 0 (the default): the reward is bit for bit the one without the terms.
+    plain = metrics.step_reward(np.full(n, 0.012), np.zeros(n), np.zeros(n), no, no, EpisodeParams(), 0.6, DT, wheels)
+    np.testing.assert_array_equal(plain, np.ones(n))
+
+
+@pytest.mark.parametrize("name", ["speed_tracking_weight", "comfort_weight"])
+@pytest.mark.parametrize("value", [-1.0, math.nan, math.inf])
+def test_new_reward_weights_are_validated(name, value):
+    with pytest.raises(ValueError, match=name):
+        EpisodeParams(**{name: value})
 
 
 def test_driving_off_the_route_terminates_when_hand_computed(make_env, reference_robot):
