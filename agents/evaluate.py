@@ -45,7 +45,8 @@ HAND_CODED = {"manoeuvre5": 5, "manoeuvre3": 3}
 #: Metric keys copied into table rows.
 ROW_METRICS = ("lateral_rmse_m", "lateral_mse_m2", "heading_mse_rad2", "heading_rmse_rad", "max_abs_lateral_m",
                "completed", "time_s", "time_to_complete_s", "share_within_0_2m", "share_within_1_5deg",
-               "rms_wheel_speed_difference_m_s", "manoeuvre_changes", "line_lost_s", "progress_m")  # fmt: skip
+               "rms_wheel_speed_difference_m_s", "manoeuvre_changes", "line_lost_s", "progress_m",
+               "mean_speed_m_s")  # fmt: skip
 
 
 class UntrustedModelError(RuntimeError):
@@ -98,6 +99,9 @@ class LearnedPolicy:
         self._held = np.zeros(0)
         self._builder: FeatureBuilder | None = None
         self._features = np.zeros((0, 0), dtype=np.float32)
+        # Discrete features (no encoder speeds, no PWM duties among them) repeat: remember their actions.
+        discrete = not self.config.wheel_speeds and not (self.config.last_action and self.action_mode == "pwm")
+        self._cache: dict[bytes, np.ndarray] | None = {} if discrete else None
 
     def begin(self, observation: Any) -> None:
         n = len(observation["reading"] if isinstance(observation, dict) else observation)
@@ -107,8 +111,7 @@ class LearnedPolicy:
 
     def act(self) -> np.ndarray:
         if self._step % self.action_repeat == 0:
-            actions, _ = self.model.predict(self._features, deterministic=True)
-            self._held = np.asarray(actions)
+            self._held = self.predict_features(self._features)
         return self._held
 
     def observe(self, actions: np.ndarray, observation: Any) -> None:
@@ -118,9 +121,76 @@ class LearnedPolicy:
             self._features = self._builder.step(actions, observation)
 
     def predict_features(self, features: np.ndarray) -> np.ndarray:
-        """Greedy actions of a batch of feature vectors (for export and checks)."""
-        actions, _ = self.model.predict(np.asarray(features, dtype=np.float32), deterministic=True)
-        return np.asarray(actions)
+        """Greedy actions of a batch of feature vectors, each row computed alone (see :func:`greedy_rows`)."""
+        return greedy_rows(self.model, features, self._cache)
+
+
+def greedy_rows(model: Any, features: np.ndarray, cache: dict[bytes, np.ndarray] | None = None) -> np.ndarray:
+    """The model's greedy (``deterministic=True``) actions of a batch of feature vectors, row by row.
+
+    Why row by row: a network's matrix products round differently with the batch's size (torch
+    picks its kernels and their summation order by shape), so a batched call gives a robot's
+    action a last-bit dependence on how many other robots are evaluated beside it, and over a
+    few thousand closed-loop steps that grows into different metrics (``ppo_pwm`` on Route-3:
+    heading MSE 0.009274 alone, 0.008944 beside Routes 1, 2, 4). Each row here is its own call
+    of batch size 1, as on the robot, so a route's metrics are the same whatever else is
+    evaluated with it. ``cache`` (optional) maps a row's bytes to its action: exact, since a
+    row's action depends on the row alone; worth it for policies of discrete features.
+    The actions are post-processed as SB3's ``predict`` does (PWM duties clipped to the box).
+    """
+    import torch
+    from gymnasium import spaces
+
+    policy = model.policy
+    rows = np.ascontiguousarray(features, dtype=np.float32)
+    out: list[np.ndarray | None] = [None] * len(rows)
+    todo = []
+    for i, row in enumerate(rows):
+        hit = None if cache is None else cache.get(row.tobytes())
+        if hit is None:
+            todo.append(i)
+        else:
+            out[i] = hit
+    if todo:
+        tensor = torch.as_tensor(rows[todo])
+        policy.set_training_mode(False)
+        network = greedy_network(policy)
+        with torch.inference_mode():
+            computed = [network(tensor[k : k + 1]).cpu().numpy()[0] for k in range(len(todo))]
+        for i, action in zip(todo, computed, strict=True):
+            out[i] = action
+            if cache is not None:
+                cache[rows[i].tobytes()] = action
+    actions = np.stack(out)  # type: ignore[arg-type]
+    space = policy.action_space
+    if isinstance(space, spaces.Box):
+        actions = policy.unscale_action(actions) if policy.squash_output else np.clip(actions, space.low, space.high)
+    return actions
+
+
+def greedy_network(policy: Any) -> Any:
+    """A callable of an observation tensor giving the SB3 policy's greedy action tensor.
+
+    For a Gaussian actor-critic (PPO on PWM) it is the actor's layers alone (features, actor
+    MLP, mean): the same operations as ``policy._predict(obs, deterministic=True)``, which
+    returns the distribution's mean, without building the distribution each call (5x faster
+    at batch size 1; ``tests/test_agents_train.py`` holds the two equal). Otherwise ``_predict``.
+    """
+    from stable_baselines3.common.distributions import DiagGaussianDistribution
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    if isinstance(policy, ActorCriticPolicy) and isinstance(policy.action_dist, DiagGaussianDistribution):
+
+        def network(obs: Any) -> Any:
+            features = policy.extract_features(obs, policy.pi_features_extractor)
+            return policy.action_net(policy.mlp_extractor.forward_actor(features))
+
+    else:
+
+        def network(obs: Any) -> Any:
+            return policy._predict(obs, deterministic=True)
+
+    return network
 
 
 def _metadata_of(path: Path) -> dict[str, Any] | None:
@@ -207,6 +277,7 @@ def evaluate_batch(
     env = LineFollowVectorEnv(n, route=scenarios if n > 1 else scenarios[0], action_mode=policy.action_mode,
                               robot=robot, episode=episode, observation_mode=policy.observation_mode)  # fmt: skip
     observation, _ = env.reset(seed=0)
+    start_progress_m = env.sim.progress_m.copy()
     policy.begin(observation)
     results: list[dict[str, Any] | None] = [None] * n
     while any(r is None for r in results):
@@ -217,10 +288,17 @@ def evaluate_batch(
             if results[i] is None:
                 metrics = infos["episode_metrics"]
                 results[i] = {k: v[i].item() for k, v in metrics.items() if not k.startswith("_")}
+                results[i]["mean_speed_m_s"] = mean_speed(results[i], float(start_progress_m[i]))
         # A time-out by the registry's limit would not report metrics; the env's own limit always does.
         policy.observe(actions, observation)
     env.close()
     return [r for r in results if r is not None]
+
+
+def mean_speed(metrics: dict[str, Any], start_progress_m: float = 0.0) -> float:
+    """Route progress per second of an episode (m/s): how fast the robot got along the route,
+    whatever its path (the errors it is compared by are time averages, comparable at equal speed)."""
+    return (metrics["progress_m"] - start_progress_m) / metrics["time_s"] if metrics["time_s"] > 0 else 0.0
 
 
 def evaluate_routes(policy: HandCodedPolicy | LearnedPolicy, routes: Sequence[str | Path | Scenario],
@@ -309,6 +387,24 @@ def format_shipped_table(rows: Sequence[dict[str, Any]]) -> str:
                      f"{r['lateral_rmse_ratio_to_manoeuvre5']:>7.2f}{heading:>20}{comfort:>14}"
                      f"{r['max_abs_lateral_m']:>10.3f}{r['time_s']:>8.1f}  {'yes' if r['completed'] else 'NO'}")
     return "\n".join(lines)
+
+
+def record_evaluation(model_path: str | Path, shipped_only: bool = False) -> dict[str, Any]:
+    """Evaluate a trained model on the paper routes and the held-out routes and record both in its
+    metadata JSON (``paper_routes``, ``heldout``; for a reading-only discrete policy also its
+    exported table, ``export``). Re-running it on a shipped file re-evaluates without retraining.
+    Returns the recorded sections."""
+    from .train import update_metadata
+
+    policy = load_policy(model_path, shipped_only=shipped_only)
+    sections: dict[str, Any] = {"paper_routes": paper_route_rows(policy), "heldout": evaluate_heldout(policy)}
+    if policy.config.reading_only and policy.action_mode != "pwm":
+        from .export import export_policy
+
+        header, table = export_policy(policy, policy.path.parent)
+        sections["export"] = {"c_header": header.name, "table_json": table.name}
+    update_metadata(policy.path.with_suffix(".json"), **sections)
+    return sections
 
 
 def shipped_metadata(name: str) -> dict[str, Any]:

@@ -28,6 +28,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import shlex
 import time
 import tomllib
 from dataclasses import dataclass, field
@@ -263,10 +264,38 @@ def make_training_env(config: TrainConfig, robot: RobotParams | None = None) -> 
                       info_keywords=("is_success",))  # fmt: skip
 
 
+# ---------------------------------------------------------------------- steps
+def rollout_timesteps(config: TrainConfig) -> int:
+    """Timesteps (decisions, summed over the envs) of one of the algorithm's collection rounds.
+
+    SB3 trains in whole rounds: PPO collects ``n_steps`` decisions per env before each update,
+    DQN ``train_freq`` per env between its gradient steps, and ``learn`` stops at the first
+    round's end at or past the asked total.
+    """
+    defaults = {"ppo": ("n_steps", 2048), "dqn": ("train_freq", 4)}
+    key, default = defaults[config.algo]
+    per_env = config.algo_kwargs.get(key, default)
+    if isinstance(per_env, (list, tuple)):  # DQN's (frequency, unit)
+        if len(per_env) != 2 or per_env[1] != "step":
+            raise ValueError(f"{config.source}: {key}={per_env!r}: only a frequency in steps rounds "
+                             "--timesteps predictably (an int, or [n, \"step\"])")  # fmt: skip
+        per_env = per_env[0]
+    return int(per_env) * config.n_envs
+
+
+def rounded_timesteps(config: TrainConfig, requested: int) -> int:
+    """The timesteps a run of ``requested`` steps trains: rounded up to whole collection rounds
+    (:func:`rollout_timesteps`; e.g. PPO with 16 envs x 256 steps trains 4096-step multiples)."""
+    if isinstance(requested, bool) or not isinstance(requested, (int, np.integer)) or requested < 1:
+        raise ValueError(f"total_timesteps={requested!r} is invalid: expected an integer >= 1")
+    per_round = rollout_timesteps(config)
+    return -(-int(requested) // per_round) * per_round
+
+
 # ---------------------------------------------------------------------- callbacks
-def _callbacks(total: int, progress: bool, checkpoint_every: int | None, out_dir: Path, name: str,
-               n_envs: int) -> list[Any]:  # fmt: skip
-    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+def _callbacks(config: TrainConfig, total: int, progress: bool, checkpoint_every: int | None, out_dir: Path,
+               record: Any) -> list[Any]:  # fmt: skip
+    from stable_baselines3.common.callbacks import BaseCallback
 
     callbacks: list[Any] = []
     if progress:
@@ -277,19 +306,38 @@ def _callbacks(total: int, progress: bool, checkpoint_every: int | None, out_dir
             def _on_training_start(self) -> None:
                 from tqdm import tqdm
 
-                self.bar = tqdm(total=total, unit="step", unit_scale=True, desc=name, dynamic_ncols=True)
+                self.bar = tqdm(total=total, unit="step", unit_scale=True, desc=config.name, dynamic_ncols=True)
 
             def _on_step(self) -> bool:
                 self.bar.update(self.model.num_timesteps - self.bar.n)
                 return True
 
             def _on_training_end(self) -> None:
+                self.bar.update(self.model.num_timesteps - self.bar.n)
                 self.bar.close()
 
         callbacks.append(TqdmCallback())
     if checkpoint_every:
-        callbacks.append(CheckpointCallback(save_freq=max(1, checkpoint_every // n_envs),
-                                            save_path=str(out_dir / "checkpoints"), name_prefix=name))  # fmt: skip
+        if isinstance(checkpoint_every, bool) or not isinstance(checkpoint_every, int) or checkpoint_every < 1:
+            raise ValueError(f"checkpoint_every={checkpoint_every!r} is invalid: expected an integer >= 1 (steps)")
+
+        class EvaluableCheckpoint(BaseCallback):
+            """Every ``checkpoint_every`` timesteps: ``checkpoints/<name>_<steps>_steps.zip`` and, beside
+            it, the metadata JSON that :func:`linefollow_agents.evaluate.load_policy` needs."""
+
+            def _on_training_start(self) -> None:
+                self.next_at = checkpoint_every
+
+            def _on_step(self) -> bool:
+                if self.model.num_timesteps >= self.next_at:
+                    steps = int(self.model.num_timesteps)
+                    path = out_dir / "checkpoints" / f"{config.name}_{steps}_steps.zip"
+                    path.parent.mkdir(parents=True, exist_ok=True)
+                    record(self.model, path, checkpoint=True)
+                    self.next_at = (steps // checkpoint_every + 1) * checkpoint_every
+                return True
+
+        callbacks.append(EvaluableCheckpoint())
     return callbacks
 
 
@@ -327,42 +375,24 @@ def robot_record() -> dict[str, Any]:
             "robot_file_sha256": hashlib.sha256(text.encode()).hexdigest()}  # fmt: skip
 
 
-def train(
-    config: TrainConfig,
-    out_dir: str | Path,
-    *,
-    total_timesteps: int | None = None,
-    seed: int | None = None,
-    progress: bool = True,
-    tensorboard: str | Path | None = None,
-    checkpoint_every: int | None = None,
-    threads: int = 1,
-) -> TrainResult:
-    """Train ``config`` and save ``<out_dir>/<name>.zip`` with ``<name>.json`` (its metadata:
-    the full config, what the policy sees, steps, wall time, robot, SHA-256 of the model)."""
+def default_command(config: TrainConfig, requested: int) -> str:
+    """The ``linefollow train`` line that repeats a run started from Python with a file's config."""
+    source = config.source if config.source.endswith(".toml") else f"{config.name}"
+    return shlex.join(["linefollow", "train", source, "--seed", str(config.seed), "--timesteps", str(requested)])
+
+
+def save_with_metadata(model: Any, model_path: Path, config: TrainConfig, *, requested: int, wall_s: float,
+                       routes_used: int, threads: int, command: str,
+                       checkpoint: bool = False) -> dict[str, Any]:  # fmt: skip
+    """Save ``model`` as ``model_path`` and write its metadata JSON beside it (``.json``): what the
+    policy sees and how it acts (all :func:`~linefollow_agents.evaluate.load_policy` needs), the
+    full config, steps, wall time, route seeds, robot and the model's SHA-256. Returns the metadata."""
     import stable_baselines3
     import torch
 
-    torch.set_num_threads(threads)  # small MLPs: one thread is fastest, and makes runs repeatable
-    if total_timesteps is not None:
-        config.total_timesteps = int(total_timesteps)
-    if seed is not None:
-        config.seed = int(seed)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    env = make_training_env(config)
-    model = build_model(config, env, tensorboard)
-    start = time.perf_counter()
-    model.learn(total_timesteps=config.total_timesteps, tb_log_name=config.name,
-                callback=_callbacks(config.total_timesteps, progress, checkpoint_every, out_dir, config.name,
-                                    config.n_envs))  # fmt: skip
-    wall = time.perf_counter() - start
-    routes_used = _route_env(env).routes_used
-    env.close()
-    model_path = out_dir / f"{config.name}.zip"
     model.save(model_path, exclude=["tensorboard_log"])
     metadata = {
-        "name": config.name,
+        "name": model_path.stem if checkpoint else config.name,
         "algo": config.algo,
         "action_mode": config.action_mode,
         "action_repeat": config.action_repeat,
@@ -373,24 +403,74 @@ def train(
         "config": config.to_dict(),
         "training": {
             "timesteps": int(model.num_timesteps),
+            "requested_timesteps": int(requested),
             "action_repeat": config.action_repeat,
             "env_steps": int(model.num_timesteps) * config.action_repeat,
-            "wall_time_s": round(wall, 1),
+            "wall_time_s": round(wall_s, 1),
             "threads": threads,
             "route_seeds": [config.route_seed_start, config.route_seed_start + routes_used - 1],
             "heldout_seeds": [HELDOUT_SEEDS.start, HELDOUT_SEEDS.stop - 1],
-            "command": f"linefollow train {config.name} --seed {config.seed}",
+            "command": command,
             "stable_baselines3": stable_baselines3.__version__,
             "torch": torch.__version__,
         },
+        **({"checkpoint_of": config.name} if checkpoint else {}),
         **robot_record(),
         "model_file": model_path.name,
         "sha256": sha256_of(model_path),
         "warning": "SB3 model files unpickle when loaded: load only files from a source you trust.",
     }
-    metadata_path = out_dir / f"{config.name}.json"
-    metadata_path.write_text(json.dumps(metadata, indent=2) + "\n")
-    return TrainResult(model_path, metadata_path, metadata, model)
+    model_path.with_suffix(".json").write_text(json.dumps(metadata, indent=2) + "\n")
+    return metadata
+
+
+def train(
+    config: TrainConfig,
+    out_dir: str | Path,
+    *,
+    total_timesteps: int | None = None,
+    seed: int | None = None,
+    progress: bool = True,
+    tensorboard: str | Path | None = None,
+    checkpoint_every: int | None = None,
+    threads: int = 1,
+    command: str | None = None,
+) -> TrainResult:
+    """Train ``config`` and save ``<out_dir>/<name>.zip`` with ``<name>.json`` (its metadata:
+    the full config, what the policy sees, steps, wall time, robot, SHA-256 of the model).
+
+    ``total_timesteps`` (default: the file's) is rounded up to whole collection rounds
+    (:func:`rounded_timesteps`): the run trains exactly that many, and the metadata records
+    both. ``checkpoint_every`` saves an evaluable checkpoint (model + metadata) every that many
+    timesteps under ``<out_dir>/checkpoints``. ``command``: the command line to record (the CLI
+    passes its own; by default the equivalent ``linefollow train`` line)."""
+    import torch
+
+    torch.set_num_threads(threads)  # small MLPs: one thread is fastest, and makes runs repeatable
+    if total_timesteps is not None:
+        config.total_timesteps = int(total_timesteps)
+    if seed is not None:
+        config.seed = int(seed)
+    requested = config.total_timesteps
+    total = rounded_timesteps(config, requested)
+    command = command or default_command(config, requested)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    env = make_training_env(config)
+    model = build_model(config, env, tensorboard)
+    start = time.perf_counter()
+
+    def record(model: Any, path: Path, checkpoint: bool = False) -> dict[str, Any]:
+        return save_with_metadata(model, path, config, requested=requested, wall_s=time.perf_counter() - start,
+                                  routes_used=_route_env(env).routes_used, threads=threads, command=command,
+                                  checkpoint=checkpoint)  # fmt: skip
+
+    model.learn(total_timesteps=total, tb_log_name=config.name,
+                callback=_callbacks(config, total, progress, checkpoint_every, out_dir, record))  # fmt: skip
+    model_path = out_dir / f"{config.name}.zip"
+    metadata = record(model, model_path)
+    env.close()
+    return TrainResult(model_path, model_path.with_suffix(".json"), metadata, model)
 
 
 def _route_env(env: Any) -> RandomRouteVecEnv:

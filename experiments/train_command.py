@@ -11,13 +11,19 @@ Everything tuned lives in the TOML file (``agents/hyperparams/<algo>_<action_mod
 flags only say where to write, how long, which seed, and what to log. ``--ship`` writes into
 the package's ``policies`` folder and adds the evaluation on the paper's four routes and the
 100 held-out generated routes to the metadata (and, for a reading-only discrete policy, the C
-header and JSON lookup table).
+header and JSON lookup table); it refuses to overwrite a shipped policy unless ``--force`` is
+given. ``--timesteps N`` trains N steps rounded up to the algorithm's whole collection rounds
+(PPO: ``n_steps`` x ``n_envs``; DQN: ``train_freq`` x ``n_envs``), which is also the progress
+bar's total. ``--checkpoint-every STEPS`` writes ``<out>/checkpoints/<name>_<steps>_steps.zip``
+with its metadata JSON beside it, so ``linefollow evaluate --policy CHECKPOINT.zip`` runs it.
+The metadata records the full command line (``training.command``).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import shutil
 import sys
 from pathlib import Path
@@ -34,10 +40,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", default="runs", help="output folder (default: runs; --ship: the policies folder)")
     parser.add_argument("--ship", action="store_true", help="write the model into agents/policies and record its "
                         "evaluation in the metadata (a shipped policy)")  # fmt: skip
-    parser.add_argument("--timesteps", type=int, help="override total_timesteps of the file")
+    parser.add_argument("--force", action="store_true", help="with --ship: overwrite a shipped policy of that name")
+    parser.add_argument("--timesteps", type=int, help="override total_timesteps of the file (rounded up to whole "
+                        "rollouts: PPO n_steps x n_envs, DQN train_freq x n_envs)")  # fmt: skip
     parser.add_argument("--seed", type=int, help="override the file's seed (same seed: same model on CPU)")
     parser.add_argument("--tensorboard", metavar="DIR", help="write TensorBoard logs to DIR (needs tensorboard)")
-    parser.add_argument("--checkpoint-every", type=int, metavar="STEPS", help="save a checkpoint every STEPS steps")
+    parser.add_argument("--checkpoint-every", type=int, metavar="STEPS", help="save a checkpoint (model and "
+                        "metadata: evaluable) every STEPS steps under OUT/checkpoints")  # fmt: skip
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1: fastest for small MLPs "
                         "and needed for bit-repeatable runs)")  # fmt: skip
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -46,9 +55,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Train, save ``<out>/<name>.zip`` + ``<name>.json`` (+ evaluation); print a summary. Returns 0."""
+    """Train, save ``<out>/<name>.zip`` + ``<name>.json`` (+ evaluation); print a summary.
+    Returns 0, or 2 (one line on stderr) when ``--ship`` would overwrite a shipped policy without ``--force``."""
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
-    from linefollow_agents.train import POLICIES_DIR, config_path, load_config, train, update_metadata
+    from linefollow_agents.evaluate import record_evaluation
+    from linefollow_agents.train import POLICIES_DIR, config_path, load_config, train
 
     if args.config is None:
         if not (args.algo and args.action_mode):
@@ -56,6 +68,10 @@ def main(argv: list[str] | None = None) -> int:
         args.config = f"{args.algo}_{args.action_mode}"
     config = load_config(args.config)
     out = POLICIES_DIR if args.ship else Path(args.out)
+    if args.ship and (out / f"{config.name}.zip").exists() and not args.force:
+        print(f"linefollow train: {out / (config.name + '.zip')} is a shipped policy: give --force to overwrite it "
+              "(or --out DIR to train beside it)", file=sys.stderr)  # fmt: skip
+        return 2
     if args.tensorboard:
         try:
             import tensorboard  # noqa: F401
@@ -64,23 +80,13 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     result = train(config, out, total_timesteps=args.timesteps, seed=args.seed, progress=not args.no_progress,
                    tensorboard=args.tensorboard, checkpoint_every=args.checkpoint_every,
-                   threads=args.threads)  # fmt: skip
+                   threads=args.threads, command=shlex.join(["linefollow", "train", *argv]))  # fmt: skip
     if args.ship:
         shutil.copyfile(config_path(args.config), out / f"{config.name}.toml")
     summary: dict = {"model": str(result.model_path), "training": result.metadata["training"]}
     if not args.no_eval:
-        from linefollow_agents.evaluate import evaluate_heldout, load_policy, paper_route_rows
-
-        policy = load_policy(result.model_path)
-        rows = paper_route_rows(policy)
-        heldout = evaluate_heldout(policy)
-        sections = {"paper_routes": rows, "heldout": heldout}
-        if policy.config.reading_only and policy.action_mode != "pwm":
-            from linefollow_agents.export import export_policy
-
-            header, table = export_policy(policy, out)
-            sections["export"] = {"c_header": header.name, "table_json": table.name}
-        update_metadata(result.metadata_path, **sections)
+        sections = record_evaluation(result.model_path)
+        rows, heldout = sections["paper_routes"], sections["heldout"]
         summary.update({"paper_routes": [{k: r[k] for k in ("route", "lateral_rmse_m", "lateral_rmse_ratio_to_"
                                                             "manoeuvre5", "completed", "time_s")} for r in rows],
                         "heldout": {k: heldout[k] for k in ("n", "completed", "completion_rate",
