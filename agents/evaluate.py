@@ -232,11 +232,16 @@ def load_policy(path: str | Path, shipped_only: bool = False) -> LearnedPolicy:
     return LearnedPolicy(model, metadata, path)
 
 
-def resolve_policy(spec: str | Path, shipped_only: bool = False) -> HandCodedPolicy | LearnedPolicy:
-    """``manoeuvre5`` / ``manoeuvre3``, a shipped policy's name (``ppo_pwm``) or a model path."""
+def resolve_policy(spec: str | Path, shipped_only: bool = False) -> Any:
+    """``manoeuvre5`` / ``manoeuvre3``, ``pid`` (the tuned PID, ``policies/pid.json``), a shipped
+    policy's name (``ppo_pwm``) or a model path."""
     spec = str(spec)
     if spec in HAND_CODED:
         return HandCodedPolicy(HAND_CODED[spec])
+    if spec == "pid":
+        from .pid import PIDPolicy, load_pid
+
+        return PIDPolicy(load_pid())
     shipped = POLICIES_DIR / f"{spec}.zip"
     if "/" not in spec and not spec.endswith(".zip") and shipped.is_file():
         return load_policy(shipped, shipped_only=True)
@@ -332,7 +337,11 @@ def evaluate_heldout(policy: HandCodedPolicy | LearnedPolicy, seeds: Sequence[in
 
 
 #: The 5-manoeuvre mode's metrics copied beside a policy's (``manoeuvre5_<key>``): what it is compared with.
-BASELINE_METRICS = ("lateral_rmse_m", "heading_mse_rad2", "rms_wheel_speed_difference_m_s")
+BASELINE_METRICS = ("lateral_rmse_m", "heading_mse_rad2", "rms_wheel_speed_difference_m_s", "mean_speed_m_s")
+#: Ratio keys of a row (``<key>_ratio_to_manoeuvre5``): the row's metric over the 5-mode's on the same route.
+RATIO_KEYS = {"lateral_rmse_m": "lateral_rmse", "heading_mse_rad2": "heading_mse",
+              "rms_wheel_speed_difference_m_s": "rms_wheel_speed_difference",
+              "mean_speed_m_s": "mean_speed"}  # fmt: skip
 
 
 def manoeuvre5_baseline(robot: RobotParams | None = None) -> dict[str, dict[str, Any]]:
@@ -340,9 +349,11 @@ def manoeuvre5_baseline(robot: RobotParams | None = None) -> dict[str, dict[str,
     return {r["route"]: r for r in evaluate_routes(HandCodedPolicy(5), PAPER_ROUTES, robot)}
 
 
-def paper_route_rows(policy: HandCodedPolicy | LearnedPolicy, baseline: dict[str, dict[str, Any]] | None = None,
+def paper_route_rows(policy: Any, baseline: dict[str, dict[str, Any]] | None = None,
                      robot: RobotParams | None = None) -> list[dict[str, Any]]:  # fmt: skip
-    """Rows on the four paper routes, with the 5-manoeuvre mode's metrics and the lateral RMS ratio to it."""
+    """Rows on the four paper routes, with the 5-manoeuvre mode's metrics and the ratios to them
+    (``lateral_rmse_ratio_to_manoeuvre5``, ``heading_mse_...``, ``rms_wheel_speed_difference_...``,
+    ``mean_speed_...``). ``policy``: any batch policy of :func:`evaluate_batch` (learned, hand-coded, PID)."""
     if baseline is None:
         baseline = manoeuvre5_baseline(robot)
     rows = []
@@ -351,7 +362,8 @@ def paper_route_rows(policy: HandCodedPolicy | LearnedPolicy, baseline: dict[str
                **{k: row[k] for k in ROW_METRICS if k in row}}  # fmt: skip
         hand_coded = baseline[row["route"]]
         out.update({f"manoeuvre5_{k}": hand_coded[k] for k in BASELINE_METRICS})
-        out["lateral_rmse_ratio_to_manoeuvre5"] = row["lateral_rmse_m"] / hand_coded["lateral_rmse_m"]
+        for key, label in RATIO_KEYS.items():
+            out[f"{label}_ratio_to_manoeuvre5"] = row[key] / hand_coded[key]
         rows.append(out)
     return rows
 
@@ -372,21 +384,6 @@ def evaluate_shipped_on_paper_routes(names: Sequence[str] = SHIPPED_POLICIES,
         policy = load_policy(POLICIES_DIR / f"{name}.zip", shipped_only=True)
         rows.extend(paper_route_rows(policy, baseline, robot))
     return rows
-
-
-def format_shipped_table(rows: Sequence[dict[str, Any]]) -> str:
-    """The rows of :func:`evaluate_shipped_on_paper_routes` as a text table (for the main job's output)."""
-    lines = ["Learned policies (trained on generated routes only) vs the 5-manoeuvre mode (ours / 5-mode's):",
-             "lateral RMSE (m) and their ratio, heading mean square (rad^2), RMS wheel-speed difference (m/s: comfort)",
-             f"{'policy':<16}{'route':<8}{'ours':>8}{'5-mode':>8}{'ratio':>7}{'heading MSE':>20}{'RMS dv':>14}"
-             f"{'max |e_y|':>10}{'time s':>8}  done"]  # fmt: skip
-    for r in rows:
-        heading = f"{r['heading_mse_rad2']:.5f} / {r['manoeuvre5_heading_mse_rad2']:.5f}"
-        comfort = f"{r['rms_wheel_speed_difference_m_s']:.3f} / {r['manoeuvre5_rms_wheel_speed_difference_m_s']:.3f}"
-        lines.append(f"{r['policy']:<16}{r['route']:<8}{r['lateral_rmse_m']:>8.4f}{r['manoeuvre5_lateral_rmse_m']:>8.4f}"
-                     f"{r['lateral_rmse_ratio_to_manoeuvre5']:>7.2f}{heading:>20}{comfort:>14}"
-                     f"{r['max_abs_lateral_m']:>10.3f}{r['time_s']:>8.1f}  {'yes' if r['completed'] else 'NO'}")
-    return "\n".join(lines)
 
 
 def record_evaluation(model_path: str | Path, shipped_only: bool = False) -> dict[str, Any]:
@@ -422,7 +419,6 @@ __all__ = [
     "evaluate_heldout",
     "evaluate_routes",
     "evaluate_shipped_on_paper_routes",
-    "format_shipped_table",
     "load_policy",
     "paper_route_rows",
     "resolve_policy",

@@ -37,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("view", help="draw a scenario file (route, start poses, objects) to a PNG")
     sub.add_parser("train", help="train PPO or DQN on generated routes (needs the [train] extra)")
     sub.add_parser("evaluate", help="evaluate a policy (learned or hand-coded) on a route; --json prints metrics")
+    sub.add_parser("tune-pid", help="grid-search the PID baseline's gains on generated routes")
     return parser
 
 
@@ -48,6 +49,7 @@ FORWARDED = {
     "view": "view_scenario",
     "train": "train_command",
     "evaluate": "evaluate_command",
+    "tune-pid": "tune_pid_command",
 }
 
 

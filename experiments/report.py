@@ -52,26 +52,21 @@ def write_report(
         lines += ["## The paper's claims", ""]
         lines += [f"- **{mark[c.passed]}** ({c.number}) {c.text}: {c.detail}" for c in claims]
         lines.append("")
-    lines += ["## Learned policies beside the hand-coded 5-manoeuvre mode", ""]
+    lines += ["## Every controller beside the hand-coded 5-manoeuvre mode", ""]
     if learned:
+        from linefollow_agents.compare import markdown_comparison
+
         lines += [
-            "Trained on procedurally generated routes only (never on these four); lateral RMSE (m); "
-            "ratio = ours / 5-manoeuvre mode's.",
+            "The 3- and 5-manoeuvre modes, the tuned PID (`agents/policies/pid.json`) and the shipped learned "
+            "policies (trained on procedurally generated routes only, never on these four); x 5-mode = the "
+            "value over the 5-manoeuvre mode's on the same route; speed = route progress / time (time-averaged "
+            "errors compare only at equal speed).",
             "",
-            "| policy | route | lateral RMSE | 5-mode | ratio | heading MSE (rad²) | 5-mode | RMS dv (m/s) "
-            "| 5-mode | max abs e_y (m) | time (s) | completed |",
-            "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
+            markdown_comparison(learned),
+            "",
+            "The learned policies keep the axle closer to the line by steering harder: compare the heading, "
+            "comfort (RMS wheel-speed difference) and speed columns with the 5-manoeuvre mode's.",
         ]
-        for r in learned:
-            lines.append(
-                f"| {r['policy']} | {r['route']} | {r['lateral_rmse_m']:.4f} | {r['manoeuvre5_lateral_rmse_m']:.4f} | "
-                f"{r['lateral_rmse_ratio_to_manoeuvre5']:.2f} | {r['heading_mse_rad2']:.6f} | "
-                f"{r['manoeuvre5_heading_mse_rad2']:.6f} | {r['rms_wheel_speed_difference_m_s']:.3f} | "
-                f"{r['manoeuvre5_rms_wheel_speed_difference_m_s']:.3f} | "
-                f"{r['max_abs_lateral_m']:.3f} | {r['time_s']:.1f} | {'yes' if r['completed'] else 'no'} |"
-            )
-        lines += ["", "The learned policies keep the axle closer to the line by steering harder: compare the "
-                  "heading and comfort (RMS wheel-speed difference) columns with the 5-manoeuvre mode's."]
     else:
         lines.append(learned_text)
     lines.append("")

@@ -281,15 +281,16 @@ def write_results(
 
 
 def learned_policy_rows(robot: RobotParams, enabled: bool = True) -> tuple[list[dict[str, Any]], str]:
-    """The shipped PPO and DQN policies on Route-1..4 (our own files only, SHA-256 checked)."""
+    """The comparison on Route-1..4: the 3- and 5-mode, the tuned PID and the shipped PPO and DQN
+    policies (our own files only, SHA-256 checked), each with its ratios to the 5-mode and its speed."""
     if not enabled:
         return [], "Learned policies: not evaluated (--no-learned)."
     try:
-        from linefollow_agents.evaluate import evaluate_shipped_on_paper_routes, format_shipped_table
+        from linefollow_agents.compare import comparison_rows, format_comparison
     except ImportError as exc:  # torch / stable-baselines3 are the [train] extra
         return [], f"Learned policies: skipped ({exc.name} is not installed: pip install 'linefollow-env[train]')."
-    rows = evaluate_shipped_on_paper_routes(robot=robot)
-    return rows, format_shipped_table(rows)
+    rows = comparison_rows(robot=robot)
+    return rows, format_comparison(rows)
 
 
 def reproduce(

@@ -1,0 +1,84 @@
+"""The comparison table: every controller beside the 5-manoeuvre mode on the paper's four routes.
+
+One row per (controller, route): the paper's two hand-coded modes, the tuned PID
+(:mod:`linefollow_agents.pid`) and each shipped learned policy, with lateral RMSE, heading mean
+square, RMS wheel-speed difference (comfort) and mean speed (route progress / time), each with
+its ratio to the 5-manoeuvre mode's on the same route, and completion. Time-averaged errors
+only compare at equal speed, hence the speed column. The main job prints it
+(:func:`format_comparison`) and writes it into its report (:func:`markdown_comparison`); both
+come from the one column list :data:`COLUMNS`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from linefollow_env.parameters import RobotParams
+
+from .evaluate import (
+    SHIPPED_POLICIES,
+    HandCodedPolicy,
+    evaluate_shipped_on_paper_routes,
+    manoeuvre5_baseline,
+    paper_route_rows,
+)
+from .pid import PID_FILE, PIDPolicy, load_pid
+
+#: (header, cell) of each column; a cell formats one row.
+COLUMNS: tuple[tuple[str, Callable[[dict[str, Any]], str]], ...] = (
+    ("controller", lambda r: r["policy"]),
+    ("route", lambda r: r["route"]),
+    ("lateral RMSE (m)", lambda r: f"{r['lateral_rmse_m']:.4f}"),
+    ("x 5-mode", lambda r: f"{r['lateral_rmse_ratio_to_manoeuvre5']:.2f}"),
+    ("heading MSE (rad2)", lambda r: f"{r['heading_mse_rad2']:.5f}"),
+    ("x 5-mode", lambda r: f"{r['heading_mse_ratio_to_manoeuvre5']:.2f}"),
+    ("RMS dv (m/s)", lambda r: f"{r['rms_wheel_speed_difference_m_s']:.3f}"),
+    ("x 5-mode", lambda r: f"{r['rms_wheel_speed_difference_ratio_to_manoeuvre5']:.2f}"),
+    ("speed (m/s)", lambda r: f"{r['mean_speed_m_s']:.3f}"),
+    ("x 5-mode", lambda r: f"{r['mean_speed_ratio_to_manoeuvre5']:.2f}"),
+    ("done", lambda r: "yes" if r["completed"] else "NO"),
+)
+
+
+def baseline_rows(robot: RobotParams | None = None, baseline: dict[str, dict[str, Any]] | None = None,
+                  pid: bool = True) -> list[dict[str, Any]]:  # fmt: skip
+    """Rows of the 3-mode, the 5-mode and (when ``pid`` and shipped) the tuned PID."""
+    baseline = baseline or manoeuvre5_baseline(robot)
+    policies: list[Any] = [HandCodedPolicy(3), HandCodedPolicy(5)]
+    if pid and PID_FILE.is_file():
+        policies.append(PIDPolicy(load_pid(), robot))
+    return [row for policy in policies for row in paper_route_rows(policy, baseline, robot)]
+
+
+def comparison_rows(names: Sequence[str] = SHIPPED_POLICIES, robot: RobotParams | None = None) -> list[dict[str, Any]]:
+    """The baselines' rows, then each shipped learned policy's (our own files only, hash-checked)."""
+    baseline = manoeuvre5_baseline(robot)
+    return baseline_rows(robot, baseline) + evaluate_shipped_on_paper_routes(names, robot)
+
+
+def format_comparison(rows: Sequence[dict[str, Any]]) -> str:
+    """The rows as a fixed-width text table (the main job's output)."""
+    cells = [[cell(r) for _, cell in COLUMNS] for r in rows]
+    headers = [header for header, _ in COLUMNS]
+    widths = [max(len(h), *(len(c[k]) for c in cells)) for k, h in enumerate(headers)]
+
+    def line(values: Sequence[str]) -> str:
+        return "  ".join(v.ljust(w) if k < 2 else v.rjust(w) for k, (v, w) in enumerate(zip(values, widths,
+                                                                                             strict=True)))  # fmt: skip
+
+    title = ("Every controller on the paper's routes beside the 5-manoeuvre mode (x 5-mode: ratio to its value on "
+             "the route; speed: route progress / time). Learned policies: trained on generated routes only.")
+    return "\n".join([title, line(headers), *(line(c) for c in cells)])
+
+
+def markdown_comparison(rows: Sequence[dict[str, Any]]) -> str:
+    """The rows as a Markdown table (the main job's report)."""
+    headers = [header.replace("rad2", "rad²") for header, _ in COLUMNS]
+    align = ["---" if k < 2 else "---:" for k in range(len(COLUMNS))]
+    lines = ["| " + " | ".join(headers) + " |", "|" + "|".join(align) + "|"]
+    lines += ["| " + " | ".join(cell(r) for _, cell in COLUMNS) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+__all__ = ["COLUMNS", "baseline_rows", "comparison_rows", "format_comparison", "markdown_comparison"]

@@ -1,0 +1,166 @@
+"""The PID baseline: its rule on hand-chosen readings, the lost line, batching, tuning, the shipped gains."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from linefollow_agents.pid import (
+    PID_FILE,
+    BatchPIDController,
+    PIDGains,
+    PIDPolicy,
+    centroid_table,
+    load_pid,
+    tune_pid,
+)
+from linefollow_env import BatchSimulator
+from linefollow_env.controller import drive
+from linefollow_env.parameters import RobotParams
+from linefollow_env.scenario import PAPER_ROUTES, resolve_scenario
+
+#: The reference robot: pitch 0.1 m, 8 sensors, cruise duty 0.6, 20 ms steps.
+ROBOT = RobotParams()
+DT = 0.02
+
+
+def reading(bits: str) -> int:
+    return int(bits, 2)
+
+
+def duties(gains: PIDGains, readings: list[str]) -> np.ndarray:
+    """The duties of one robot reading ``readings`` in turn, ``(len, 2)``."""
+    pid = BatchPIDController(1, gains, ROBOT, dt_s=DT)
+    return np.array([pid(np.array([reading(r)]))[0] for r in readings])
+
+
+def test_centroid_of_hand_chosen_readings():
+    """Sensor 0 is the leftmost; e = 0.1 m x (mean lit index - 3.5), right positive."""
+    table = centroid_table(ROBOT)
+    expected = {"00011000": 0.0, "00010000": -0.05, "00001000": 0.05, "10000000": -0.35, "00000001": 0.35,
+                "00000011": 0.30, "11000000": -0.30, "10000001": 0.0, "00111000": -0.05, "01110000": -0.15}  # fmt: skip
+    for bits, e in expected.items():
+        assert table[reading(bits)] == pytest.approx(e, abs=1e-12), bits
+    assert math.isnan(table[0])
+
+
+def test_proportional_rule_turns_toward_the_line():
+    """kp = 1 duty/m. Line 0.3 m right (00000011): u = 0.3, left 0.6 + 0.3, right 0.6 - 0.3 (turns right).
+    Line 0.05 m left (00010000): u = -0.05: left 0.55, right 0.65. Centred: cruise on both wheels."""
+    out = duties(PIDGains(kp=1.0), ["00000011", "00010000", "00011000"])
+    np.testing.assert_allclose(out, [[0.9, 0.3], [0.55, 0.65], [0.6, 0.6]], rtol=0, atol=1e-12)
+
+
+def test_derivative_and_its_filter_by_hand():
+    """kd = 0.1 duty s/m. Centred, then 0.05 m right: de/dt = 0.05 / 0.02 = 2.5 m/s, u = 0.25; no kick
+    on the first reading. Filtered (tau = 0.06 s, alpha = 0.02 / 0.08 = 0.25): u = 0.25 x 0.25 = 0.0625,
+    then, e constant (quotient 0), the filter decays by 0.75: 0.046875."""
+    raw = duties(PIDGains(kp=0.0, kd=0.1), ["00001000", "00011000", "00001000", "00001000"])
+    np.testing.assert_allclose(raw[:, 0] - 0.6, [0.0, -0.25, 0.25, 0.0], rtol=0, atol=1e-12)
+    filtered = duties(PIDGains(kp=0.0, kd=0.1, derivative_tau_s=0.06), ["00011000", "00001000", "00001000"])
+    np.testing.assert_allclose(filtered[:, 0] - 0.6, [0.0, 0.0625, 0.046875], rtol=0, atol=1e-12)
+
+
+def test_integral_and_its_limit_by_hand():
+    """ki = 2 duty/(m s), e = 0.05 m: integral 0.001 m s per step -> u = 0.002, 0.004, 0.006; with
+    integral_limit 0.0015 m s the integral stops at 0.0015 -> u = 0.003."""
+    out = duties(PIDGains(kp=0.0, ki=2.0), ["00001000"] * 3)
+    np.testing.assert_allclose(out[:, 0] - 0.6, [0.002, 0.004, 0.006], rtol=0, atol=1e-12)
+    capped = duties(PIDGains(kp=0.0, ki=2.0, integral_limit_m_s=0.0015), ["00001000"] * 3)
+    np.testing.assert_allclose(capped[:, 0] - 0.6, [0.002, 0.003, 0.003], rtol=0, atol=1e-12)
+
+
+def test_lost_line_turns_toward_the_side_last_seen():
+    """kp = 1: the lost error is half a pitch beyond the edge sensor, 0.4 m, on the last side seen.
+    Before any sighting it drives straight; a centred reading keeps the side it had."""
+    out = duties(PIDGains(kp=1.0), ["00000000", "00000011", "00000000", "00011000", "00000000", "11000000",
+                                    "00000000"])  # fmt: skip
+    u = out[:, 0] - 0.6
+    np.testing.assert_allclose(u, [0.0, 0.3, 0.4, 0.0, 0.4, -0.3, -0.4], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out[:, 1] - 0.6, -u, rtol=0, atol=1e-12)
+    custom = duties(PIDGains(kp=1.0, lost_error_m=0.25), ["10000000", "00000000"])
+    assert custom[1, 0] - 0.6 == pytest.approx(-0.25, abs=1e-12)
+
+
+def test_duties_clip_to_the_pwm_range():
+    out = duties(PIDGains(kp=10.0), ["00000001", "10000000"])  # u = +-3.5
+    np.testing.assert_array_equal(out, [[1.0, -1.0], [-1.0, 1.0]])
+
+
+def test_per_robot_gains_in_one_batch_equal_separate_controllers():
+    gains = [PIDGains(kp=1.0, kd=0.05), PIDGains(kp=2.0, ki=1.0, derivative_tau_s=0.1), PIDGains(kp=0.5)]
+    batch = BatchPIDController(3, gains, ROBOT, dt_s=DT)
+    singles = [BatchPIDController(1, g, ROBOT, dt_s=DT) for g in gains]
+    rng = np.random.default_rng(0)
+    choices = np.array([0, 0b00011000, 0b00000011, 0b11000000, 0b00100000, 0b00000100])
+    for _ in range(200):
+        readings = rng.choice(choices, size=3)
+        together = batch(readings)
+        for i, pid in enumerate(singles):
+            np.testing.assert_array_equal(together[i], pid(readings[i : i + 1])[0])
+    batch.reset(np.array([True, False, False]))
+    assert batch.last_side[0] == 0.0 and batch.integral[0] == 0.0
+
+
+@pytest.mark.parametrize(("field", "value"), [("kp", -1.0), ("kd", math.nan), ("ki", math.inf),
+                                              ("lost_error_m", 0.0), ("base_duty", 1.5)])  # fmt: skip
+def test_bad_gains_are_refused(field, value):
+    with pytest.raises(ValueError, match=field):
+        PIDGains(**{"kp": 1.0, field: value})
+    with pytest.raises(ValueError, match="unknown PID gain"):
+        PIDGains.from_dict({"kp": 1.0, "kq": 2.0})
+
+
+def test_the_pid_drives_the_batch_simulator_as_the_vector_env_evaluates():
+    """The same controller through the core's drive loop on a BatchSimulator and through evaluate_batch."""
+    from linefollow_agents.evaluate import evaluate_batch
+    from linefollow_env.parameters import default_robot
+
+    robot = default_robot()
+    scenario = resolve_scenario("route3")
+    gains = PIDGains(kp=1.5, kd=0.05)
+    sim = BatchSimulator(scenario.route, robot, 1, scenario.floor)
+    sim.reset(np.arange(1), scenario.start)
+    run = drive(sim, BatchPIDController(1, gains, robot), record=("sum_lateral_sq", "steps"))
+    expected = evaluate_batch(PIDPolicy(gains, robot), ["route3"], robot)[0]
+    assert run.cause[0] == "completed" and expected["completed"]
+    assert run.recorded["steps"][0] == expected["steps"]
+    assert run.recorded["sum_lateral_sq"][0] / expected["steps"] == pytest.approx(expected["lateral_mse_m2"],
+                                                                                  rel=1e-12)  # fmt: skip
+
+
+def test_tuning_picks_the_feasible_candidate_of_least_lateral_ratio():
+    """A two-route, three-candidate search against each candidate scored on its own (the comfort limit
+    is loosened to 1.45 so that, on these two gentle routes, more than one candidate is feasible)."""
+    from linefollow_agents.evaluate import HandCodedPolicy, evaluate_batch
+    from linefollow_agents.pid import score
+
+    seeds = [900_000, 900_001]
+    grid = {"kp": (0.75, 1.5, 3.0), "kd": (0.05,)}
+    result = tune_pid(seeds, grid, comfort_limit=1.45)
+    routes = [f"random:{s}" for s in seeds]
+    reference = evaluate_batch(HandCodedPolicy(5), routes)
+    alone = [score(PIDGains(kp=kp, kd=0.05), evaluate_batch(PIDPolicy(PIDGains(kp=kp, kd=0.05)), routes), reference)
+             for kp in grid["kp"]]  # fmt: skip
+    feasible = [s for s in alone if s["completed"] == 2 and s["comfort_ratio_mean"] <= 1.45]
+    assert 1 < len(feasible) < len(alone), alone  # the constraint bites, and there is a choice
+    assert result["gains"] == min(feasible, key=lambda s: s["lateral_ratio_mean"])["gains"]
+    assert result["search"]["candidates"] == 3 and result["search"]["feasible"] == len(feasible)
+
+
+def test_the_shipped_gains_reproduce_their_recorded_metrics():
+    pytest.importorskip("stable_baselines3")  # the evaluation path (agents.evaluate) needs the [train] extra
+    from linefollow_agents.evaluate import HELDOUT_SEEDS, paper_route_rows
+
+    record = json.loads(PID_FILE.read_text())
+    assert record["search"]["seeds"][1] < HELDOUT_SEEDS.start  # tuned on generated routes, never held-out ones
+    rows = paper_route_rows(PIDPolicy(load_pid()))
+    assert [r["route"] for r in rows] == list(PAPER_ROUTES)
+    for now, recorded in zip(rows, record["paper_routes"], strict=True):
+        assert now["completed"] and recorded["completed"]
+        for key in ("lateral_rmse_m", "heading_mse_rad2", "rms_wheel_speed_difference_m_s", "mean_speed_m_s",
+                    "steps", "lateral_rmse_ratio_to_manoeuvre5"):  # fmt: skip
+            assert now[key] == pytest.approx(recorded[key], rel=1e-9), (now["route"], key)

@@ -1,0 +1,138 @@
+"""What a training run and an evaluation promise: batch-independent metrics, exact step counts,
+evaluable checkpoints, the full command line recorded, shipped files kept unless forced."""
+
+from __future__ import annotations
+
+import json
+import shlex
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+import torch
+
+from linefollow_agents.evaluate import evaluate_routes, greedy_network, load_policy, resolve_policy
+from linefollow_agents.train import POLICIES_DIR, TrainConfig, rounded_timesteps, sha256_of, train
+from linefollow_experiments import evaluate_command as evaluate_cli
+from linefollow_experiments import train_command as train_cli
+
+#: A recipe small enough for a test (PPO: 4 envs x 64 steps = 256 timesteps per rollout).
+TINY_TOML = """
+algo = "ppo"
+action_mode = "pwm"
+total_timesteps = 256
+n_envs = 4
+[observation]
+stack = 2
+last_action = true
+wheel_speeds = true
+[algo_kwargs]
+n_steps = 64
+batch_size = 128
+n_epochs = 1
+policy_kwargs = { net_arch = [8, 8] }
+"""
+
+
+def tiny_config(algo: str = "ppo") -> TrainConfig:
+    if algo == "ppo":
+        kwargs = {"n_steps": 64, "batch_size": 128, "n_epochs": 1, "policy_kwargs": {"net_arch": [8, 8]}}
+        return TrainConfig(name="tiny_ppo", algo="ppo", action_mode="pwm", total_timesteps=256, n_envs=4,
+                           algo_kwargs=kwargs)  # fmt: skip
+    kwargs = {"learning_starts": 100, "buffer_size": 2000, "batch_size": 32, "train_freq": 3,
+              "policy_kwargs": {"net_arch": [8, 8]}}  # fmt: skip
+    return TrainConfig(name="tiny_dqn", algo="dqn", action_mode="manoeuvre5", total_timesteps=256, n_envs=4,
+                       algo_kwargs=kwargs)  # fmt: skip
+
+
+# ---------------------------------------------------------------------- evaluation
+@pytest.mark.parametrize("name", ["ppo_pwm", "dqn_manoeuvre5"])
+def test_a_routes_metrics_do_not_depend_on_the_routes_beside_it(name):
+    """The issue's case: ppo_pwm on Route-3 alone and beside other routes (batched network calls
+    used to give heading MSE 0.009274 alone and 0.008944 beside Routes 1, 2, 4)."""
+    policy = resolve_policy(name)
+    alone = evaluate_routes(policy, ["route3"])[0]
+    beside = evaluate_routes(resolve_policy(name), ["route1", "route3", "random:1000000", "route2"])[1]
+    assert beside["route"] == alone["route"] == "route3"
+    assert beside == alone  # every metric, exactly
+
+
+def test_the_fast_gaussian_actor_equals_sb3s_own_greedy_action():
+    policy = load_policy(POLICIES_DIR / "ppo_pwm.zip", shipped_only=True).model.policy
+    rows = torch.as_tensor(np.random.default_rng(0).uniform(-1, 2, size=(64, 45)).astype(np.float32))
+    network = greedy_network(policy)
+    with torch.inference_mode():
+        for k in range(len(rows)):
+            assert torch.equal(network(rows[k : k + 1]), policy._predict(rows[k : k + 1], deterministic=True))
+
+
+# ---------------------------------------------------------------------- training
+@pytest.mark.parametrize(("algo", "requested", "expected"), [("ppo", 300, 512), ("ppo", 256, 256), ("dqn", 301, 312)])
+def test_timesteps_are_rounded_up_to_whole_rollouts_and_trained_exactly(tmp_path, capsys, algo, requested, expected):
+    """PPO collects 64 steps x 4 envs = 256 per rollout; the DQN 3 (train_freq) x 4 = 12 per round."""
+    config = tiny_config(algo)
+    assert rounded_timesteps(config, requested) == expected
+    result = train(config, tmp_path, total_timesteps=requested, progress=True)
+    assert result.model.num_timesteps == expected
+    training = result.metadata["training"]
+    assert (training["requested_timesteps"], training["timesteps"]) == (requested, expected)
+    bar = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "100%" in bar and f"{expected}/{expected}" in bar.replace(".0", ""), bar
+
+
+@pytest.mark.parametrize("bad", [0, -5, 2.5, True])
+def test_bad_timesteps_are_refused(bad):
+    with pytest.raises(ValueError, match="total_timesteps"):
+        rounded_timesteps(tiny_config(), bad)
+
+
+def test_checkpoints_carry_metadata_and_evaluate(tmp_path, capsys):
+    result = train(tiny_config(), tmp_path, total_timesteps=768, checkpoint_every=256, progress=False)
+    checkpoints = sorted((tmp_path / "checkpoints").glob("*.zip"))
+    assert [p.name for p in checkpoints] == [f"tiny_ppo_{n}_steps.zip" for n in (256, 512, 768)]
+    for path in checkpoints:
+        meta = json.loads(path.with_suffix(".json").read_text())
+        assert meta["sha256"] == sha256_of(path) and meta["checkpoint_of"] == "tiny_ppo"
+        assert meta["training"]["timesteps"] == int(path.stem.split("_")[-2])
+    assert result.metadata["training"]["timesteps"] == 768
+    code = evaluate_cli.main(["--policy", str(checkpoints[0]), "--route", "random:1000000", "--json"])
+    row = json.loads(capsys.readouterr().out)
+    assert code == (0 if row["completed"] else 1)
+    assert row["policy"] == "tiny_ppo_256_steps" and row["route"] == "random:1000000" and row["steps"] > 0
+
+
+def test_the_cli_records_its_full_command_line(tmp_path, capsys):
+    recipe = tmp_path / "tiny.toml"
+    recipe.write_text(TINY_TOML)
+    argv = [str(recipe), "--out", str(tmp_path / "out"), "--timesteps", "200", "--seed", "3", "--no-progress",
+            "--no-eval", "--checkpoint-every", "256"]  # fmt: skip
+    assert train_cli.main(argv) == 0
+    meta = json.loads((tmp_path / "out" / "tiny.json").read_text())
+    assert meta["training"]["command"] == shlex.join(["linefollow", "train", *argv])
+    assert meta["training"]["timesteps"] == 256 and meta["config"]["seed"] == 3
+    capsys.readouterr()
+
+
+def test_ship_refuses_to_overwrite_a_shipped_policy_without_force(tmp_path, monkeypatch, capsys):
+    shipped = POLICIES_DIR / "ppo_pwm.zip"
+    before = sha256_of(shipped)
+    assert train_cli.main(["ppo_pwm", "--ship", "--timesteps", "256", "--no-progress", "--no-eval"]) == 2
+    err = capsys.readouterr().err
+    assert "--force" in err and "ppo_pwm.zip" in err and len(err.strip().splitlines()) == 1
+    assert sha256_of(shipped) == before
+    # With --force it overwrites: shown on a stand-in policies folder, never the real one.
+    import linefollow_agents.train as train_module
+
+    folder = tmp_path / "policies"
+    folder.mkdir()
+    (folder / "tiny.zip").write_bytes(b"an older model")
+    monkeypatch.setattr(train_module, "POLICIES_DIR", folder)
+    recipe = tmp_path / "tiny.toml"
+    recipe.write_text(TINY_TOML)
+    assert train_cli.main([str(recipe), "--ship", "--no-progress", "--no-eval"]) == 2
+    assert (folder / "tiny.zip").read_bytes() == b"an older model"
+    assert train_cli.main([str(recipe), "--ship", "--force", "--no-progress", "--no-eval"]) == 0
+    assert load_policy(folder / "tiny.zip").metadata["training"]["timesteps"] == 256
+    assert (folder / "tiny.toml").read_text() == TINY_TOML
+    assert sha256_of(shipped) == before
