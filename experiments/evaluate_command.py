@@ -7,8 +7,10 @@ Examples::
     linefollow evaluate --policy runs/dqn_manoeuvre5.zip --route my_route.xml
     linefollow evaluate --policy dqn_manoeuvre5 --heldout 100 --json
 
-``--policy``: ``manoeuvre5`` / ``manoeuvre3`` (the paper's hand-coded modes), a shipped policy's
-name (``ppo_pwm``, ``dqn_manoeuvre5``) or a model file with its metadata JSON beside it.
+``--policy``: ``manoeuvre5`` / ``manoeuvre3`` (the paper's hand-coded modes), ``pid`` (the tuned
+PID baseline), a shipped policy's name (``ppo_pwm``, ``dqn_manoeuvre5``) or a model file with its
+metadata JSON beside it (a training checkpoint too). A route's metrics do not depend on the
+other routes evaluated with it (the network runs per robot).
 Model files unpickle when loaded: evaluate only files you trust (a recorded SHA-256 is checked).
 ``--route``: a paper route (``route1`` .. ``route4``), a scenario file, or ``random:SEED``.
 The metrics are those of the hand-coded controllers (lateral and heading MSE/RMSE, max |e_y|,
@@ -27,7 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="linefollow evaluate", description="Evaluate a learned or hand-coded "
                                      "line follower deterministically on a route (metrics as the paper's "
                                      "controllers report them).")  # fmt: skip
-    parser.add_argument("--policy", required=True, help="manoeuvre5, manoeuvre3, a shipped policy name "
+    parser.add_argument("--policy", required=True, help="manoeuvre5, manoeuvre3, pid, a shipped policy name "
                         "(ppo_pwm, dqn_manoeuvre5) or a model .zip (trusted files only: loading unpickles)")
     parser.add_argument("--route", action="append", help="route1..route4, a scenario file or random:SEED "
                         "(repeatable; default route1)")  # fmt: skip
