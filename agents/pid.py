@@ -23,7 +23,9 @@ readings of N robots to their duties in a few array operations, and is a policy 
 
 **Tuning** (:func:`tune_pid`, ``linefollow tune-pid``): a documented grid search on generated
 routes only (:data:`TUNING_SEEDS`, disjoint from the held-out seeds), every candidate beside
-the 5-manoeuvre mode on the same routes; the result ships as ``policies/pid.json``.
+the 5-manoeuvre mode on the same routes: the least lateral RMSE whose comfort (RMS wheel-speed
+difference) and heading mean square are no worse than the 5-mode's, over all the tuning
+driving; the result ships as ``policies/pid.json``.
 """
 
 from __future__ import annotations
@@ -204,13 +206,15 @@ def load_pid(path: str | Path = PID_FILE) -> PIDGains:
 # ---------------------------------------------------------------------- tuning
 #: The documented search: every combination of these (duty/m, duty s/m, duty/(m s), s).
 GRID: dict[str, tuple[float, ...]] = {
-    "kp": (0.5, 0.75, 1.0, 1.5, 2.0, 3.0),
-    "kd": (0.0, 0.02, 0.05, 0.1, 0.2),
-    "ki": (0.0, 0.5, 2.0),
-    "derivative_tau_s": (0.0, 0.1),
+    "kp": (0.75, 1.0, 1.5, 2.0, 2.5, 3.0),
+    "kd": (0.02, 0.05, 0.1, 0.15, 0.2, 0.3),
+    "ki": (0.0, 0.2, 0.5),
+    "derivative_tau_s": (0.0, 0.05, 0.1, 0.2),
 }
-#: The comfort constraint: mean RMS wheel-speed difference at most this multiple of the 5-mode's.
+#: The constraints: over all the tuning driving, the RMS wheel-speed difference (comfort) and the
+#: heading mean square at most these multiples of the 5-mode's.
 COMFORT_LIMIT = 1.0
+HEADING_LIMIT = 1.0
 
 
 def grid_candidates(grid: dict[str, Iterable[float]] = GRID) -> list[PIDGains]:
@@ -222,16 +226,20 @@ def tune_pid(
     seeds: Sequence[int] = TUNING_SEEDS,
     grid: dict[str, Iterable[float]] = GRID,
     comfort_limit: float = COMFORT_LIMIT,
+    heading_limit: float = HEADING_LIMIT,
     robot: RobotParams | None = None,
     chunk: int = 2048,
 ) -> dict[str, Any]:
     """Grid search of the PID's gains on generated routes ``seeds``.
 
     Every candidate drives every route (one batch of candidates x routes robots), as does the
-    5-manoeuvre mode. Per candidate and route: the ratios of lateral RMSE and RMS wheel-speed
-    difference to the 5-mode's. Feasible: every route completed and the mean comfort ratio at
-    most ``comfort_limit``. Chosen: the feasible candidate of the least mean lateral ratio.
-    Returns the gains, the objective and the record of the search (seeds, grid, counts).
+    5-manoeuvre mode. A candidate is scored over all its tuning driving at once (:func:`score`:
+    every step of every route weighs the same, so the many gentle routes, where the 5-mode
+    hardly steers, do not drown the demanding ones): lateral RMSE, heading mean square and RMS
+    wheel-speed difference, each over the 5-mode's. Feasible: every route completed, comfort
+    ratio at most ``comfort_limit`` and heading ratio at most ``heading_limit``. Chosen: the
+    feasible candidate of the least lateral ratio. Returns the gains, the objective, the
+    record of the search and every candidate's score.
     """
     from .evaluate import HandCodedPolicy, evaluate_batch
 
@@ -250,42 +258,63 @@ def tune_pid(
         gains = [g for g in group for _ in routes]
         rows = evaluate_batch(PIDPolicy(gains, robot), routes * len(group), robot)
         for k, candidate in enumerate(group):
-            mine = rows[k * len(routes) : (k + 1) * len(routes)]
-            scores.append(score(candidate, mine, reference))
-    feasible = [s for s in scores if s["completed"] == len(routes) and s["comfort_ratio_mean"] <= comfort_limit]
+            scores.append(score(candidate, rows[k * len(routes) : (k + 1) * len(routes)], reference))
+    feasible = [s for s in scores if s["completed"] == len(routes) and s["comfort_ratio"] <= comfort_limit
+                and s["heading_ratio"] <= heading_limit]  # fmt: skip
     if not feasible:
         raise RuntimeError(f"no candidate of the grid completes every tuning route within the comfort limit "
-                           f"{comfort_limit}: widen the grid")  # fmt: skip
-    best = min(feasible, key=lambda s: s["lateral_ratio_mean"])
+                           f"{comfort_limit} and the heading limit {heading_limit}: widen the grid")  # fmt: skip
+    best = min(feasible, key=lambda s: s["lateral_ratio"])
+    names = list(grid)
     return {
         "gains": best["gains"],
-        "objective": "least mean lateral RMSE ratio to the 5-manoeuvre mode over the tuning routes, every route "
-                     f"completed, mean RMS wheel-speed difference ratio <= {comfort_limit}, base duty = cruise duty",
+        "objective": "least lateral RMSE ratio to the 5-manoeuvre mode over all the tuning driving, every route "
+                     f"completed, RMS wheel-speed difference ratio <= {comfort_limit}, heading mean square ratio "
+                     f"<= {heading_limit}; base duty = cruise duty (the 5-mode's speed)",
         "tuning": {k: v for k, v in best.items() if k != "gains"},
         "search": {"method": "grid", "grid": {k: list(v) for k, v in grid.items()}, "candidates": len(candidates),
                    "feasible": len(feasible), "seeds": [seeds[0], seeds[-1]], "routes": len(seeds),
                    "generator": "linefollow_env.generator.random_route, default RouteGeneratorConfig",
-                   "comfort_limit": comfort_limit, "cpu_wall_s": round(time.perf_counter() - started, 1)},
+                   "comfort_limit": comfort_limit, "heading_limit": heading_limit,
+                   "wall_s": round(time.perf_counter() - started, 1)},
+        "candidates": {"columns": [*names, "completed", "lateral_ratio", "heading_ratio", "comfort_ratio",
+                                   "speed_ratio"],
+                       "rows": [[s["gains"][k] for k in names] + [s["completed"]]
+                                + [round(s[k], 4) for k in ("lateral_ratio", "heading_ratio", "comfort_ratio",
+                                                            "speed_ratio")] for s in scores]},
     }  # fmt: skip
 
 
+def pooled(rows: Sequence[dict[str, Any]], mean_square_key: str, root: bool = False) -> float:
+    """The mean square (``root``: its root) over all the steps of ``rows``' episodes together."""
+    steps = np.array([r["steps"] for r in rows], dtype=float)
+    values = np.array([r[mean_square_key] for r in rows], dtype=float)
+    values = values**2 if root else values
+    mean = float((values * steps).sum() / steps.sum())
+    return math.sqrt(mean) if root else mean
+
+
 def score(gains: PIDGains, rows: Sequence[dict[str, Any]], reference: Sequence[dict[str, Any]]) -> dict[str, Any]:
-    """One candidate's ratios to the 5-mode over the tuning routes (means; completed count)."""
-    done = [(r, b) for r, b in zip(rows, reference, strict=True) if r["completed"]]
-
-    def mean_ratio(key: str) -> float:
-        return float(np.mean([r[key] / b[key] for r, b in done])) if done else math.inf
-
-    return {"gains": gains.to_dict(), "completed": len(done),
-            "lateral_ratio_mean": mean_ratio("lateral_rmse_m"),
-            "heading_ratio_mean": mean_ratio("heading_mse_rad2"),
-            "comfort_ratio_mean": mean_ratio("rms_wheel_speed_difference_m_s"),
-            "speed_ratio_mean": mean_ratio("mean_speed_m_s")}  # fmt: skip
+    """One candidate over all its tuning driving against the 5-mode's (inf unless every route is completed):
+    lateral RMSE, heading mean square, RMS wheel-speed difference, mean speed (progress / time), as ratios."""
+    completed = sum(bool(r["completed"]) for r in rows)
+    ratios = dict.fromkeys(("lateral_ratio", "heading_ratio", "comfort_ratio", "speed_ratio"), math.inf)
+    if completed == len(rows):
+        ratios = {
+            "lateral_ratio": pooled(rows, "lateral_mse_m2") ** 0.5 / pooled(reference, "lateral_mse_m2") ** 0.5,
+            "heading_ratio": pooled(rows, "heading_mse_rad2") / pooled(reference, "heading_mse_rad2"),
+            "comfort_ratio": pooled(rows, "rms_wheel_speed_difference_m_s", root=True)
+            / pooled(reference, "rms_wheel_speed_difference_m_s", root=True),
+            "speed_ratio": (sum(r["progress_m"] for r in rows) / sum(r["time_s"] for r in rows))
+            / (sum(r["progress_m"] for r in reference) / sum(r["time_s"] for r in reference)),
+        }
+    return {"gains": gains.to_dict(), "completed": completed, **ratios}
 
 
 __all__ = [
     "COMFORT_LIMIT",
     "GRID",
+    "HEADING_LIMIT",
     "PID_FILE",
     "TUNING_SEEDS",
     "BatchPIDController",

@@ -8,8 +8,9 @@ Examples::
 The search (:func:`linefollow_agents.pid.tune_pid`): every combination of
 :data:`~linefollow_agents.pid.GRID` (kp, kd, ki, derivative filter) at the cruise duty, on the
 generated routes of :data:`~linefollow_agents.pid.TUNING_SEEDS` (never a held-out or paper
-route), each beside the 5-manoeuvre mode; the feasible candidate (every route completed, mean
-RMS wheel-speed difference at most the 5-mode's) of the least mean lateral RMSE ratio wins.
+route), each beside the 5-manoeuvre mode; the feasible candidate (every route completed, RMS
+wheel-speed difference and heading mean square over all the tuning driving no worse than the
+5-mode's) of the least lateral RMSE ratio wins.
 The file records the gains, the search and the chosen gains' metrics on the paper's four
 routes and the 100 held-out routes (what ``tests/test_pid.py`` re-evaluates).
 """
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -26,12 +28,18 @@ def build_parser() -> argparse.ArgumentParser:
     from linefollow_agents.pid import PID_FILE
 
     parser = argparse.ArgumentParser(prog="linefollow tune-pid", description="Grid-search the PID line follower's "
-                                     "gains on generated routes (comfort-constrained, at cruise duty) and write "
-                                     "them with their metrics.")  # fmt: skip
+                                     "gains on generated routes (comfort- and heading-constrained, at cruise "
+                                     "duty) and write them with their metrics.")  # fmt: skip
     parser.add_argument("--out", default=str(PID_FILE), help=f"result file (default: the shipped {PID_FILE.name})")
     parser.add_argument("--routes", type=int, help="tune on only the first N tuning routes (default: all 32)")
     parser.add_argument("--force", action="store_true", help="overwrite an existing result file")
     return parser
+
+
+def compact_json(data: object) -> str:
+    """Indented JSON with every innermost list on one line (the candidates' table stays readable)."""
+    text = json.dumps(data, indent=2)
+    return re.sub(r"\[\s+([^\[\]{}]*?)\s+\]", lambda m: "[" + " ".join(m.group(1).split()) + "]", text)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -55,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     result["heldout"] = evaluate_heldout(policy)
     result["command"] = "linefollow tune-pid " + " ".join(argv if argv is not None else sys.argv[1:])
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    out.write_text(compact_json(result) + "\n")
     print(json.dumps({k: result[k] for k in ("gains", "tuning", "search")}, indent=2))
     return 0
 

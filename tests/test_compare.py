@@ -8,6 +8,7 @@ pytest.importorskip("stable_baselines3")
 
 from linefollow_agents.compare import baseline_rows, format_comparison, markdown_comparison
 from linefollow_agents.evaluate import RATIO_KEYS
+from linefollow_env.env import LineFollowEnv
 from linefollow_env.scenario import PAPER_ROUTES, resolve_scenario
 
 
@@ -29,7 +30,8 @@ def test_ratios_are_to_the_5_mode_on_the_same_route_and_speed_is_progress_over_t
             assert row[f"{label}_ratio_to_manoeuvre5"] == row[key] / five[row["route"]][key]
         length = resolve_scenario(row["route"]).route.total_length_m
         assert row["completed"] and row["progress_m"] == pytest.approx(length, abs=1e-6)
-        assert row["mean_speed_m_s"] == pytest.approx(length / row["time_s"], rel=1e-9)
+        start_m = LineFollowEnv(route=row["route"]).reset(seed=0)[1]["progress"]  # the axle starts behind the array
+        assert row["mean_speed_m_s"] == pytest.approx((length - start_m) / row["time_s"], rel=1e-9)
     assert all(five[r][f"{label}_ratio_to_manoeuvre5"] == 1.0 for r in five for label in RATIO_KEYS.values())
 
 

@@ -140,14 +140,15 @@ def test_tuning_picks_the_feasible_candidate_of_least_lateral_ratio():
 
     seeds = [900_000, 900_001]
     grid = {"kp": (0.75, 1.5, 3.0), "kd": (0.05,)}
-    result = tune_pid(seeds, grid, comfort_limit=1.45)
+    result = tune_pid(seeds, grid, comfort_limit=1.45, heading_limit=math.inf)
     routes = [f"random:{s}" for s in seeds]
     reference = evaluate_batch(HandCodedPolicy(5), routes)
     alone = [score(PIDGains(kp=kp, kd=0.05), evaluate_batch(PIDPolicy(PIDGains(kp=kp, kd=0.05)), routes), reference)
              for kp in grid["kp"]]  # fmt: skip
-    feasible = [s for s in alone if s["completed"] == 2 and s["comfort_ratio_mean"] <= 1.45]
+    feasible = [s for s in alone if s["completed"] == 2 and s["comfort_ratio"] <= 1.45]
     assert 1 < len(feasible) < len(alone), alone  # the constraint bites, and there is a choice
-    assert result["gains"] == min(feasible, key=lambda s: s["lateral_ratio_mean"])["gains"]
+    assert result["gains"] == min(feasible, key=lambda s: s["lateral_ratio"])["gains"]
+    assert len(result["candidates"]["rows"]) == 3
     assert result["search"]["candidates"] == 3 and result["search"]["feasible"] == len(feasible)
 
 
@@ -162,5 +163,6 @@ def test_the_shipped_gains_reproduce_their_recorded_metrics():
     for now, recorded in zip(rows, record["paper_routes"], strict=True):
         assert now["completed"] and recorded["completed"]
         for key in ("lateral_rmse_m", "heading_mse_rad2", "rms_wheel_speed_difference_m_s", "mean_speed_m_s",
-                    "steps", "lateral_rmse_ratio_to_manoeuvre5"):  # fmt: skip
+                    "time_s", "lateral_rmse_ratio_to_manoeuvre5"):  # fmt: skip
             assert now[key] == pytest.approx(recorded[key], rel=1e-9), (now["route"], key)
+    assert record["heldout"]["completed"] == record["heldout"]["n"] == 100
