@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from linefollow_env.parameters import RobotParams, default_robot
+from linefollow_env.parameters import TIME_STEP_S, RobotParams, default_robot
 from linefollow_env.sensors import unpack_reading
 
 #: Where the tuned gains ship (with their search record and metrics).
@@ -121,8 +121,6 @@ class BatchPIDController:
         per_robot = [gains] * n if isinstance(gains, PIDGains) else list(gains)
         if len(per_robot) != n:
             raise ValueError(f"got {len(per_robot)} gain sets for {n} robots: expected one for all or one per robot")
-        from linefollow_env.parameters import TIME_STEP_S
-
         self.dt_s = TIME_STEP_S if dt_s is None else float(dt_s)
         sensors = robot.sensors
         edge_m = (sensors.count / 2.0) * sensors.pitch_m  # half a pitch beyond the outermost sensor

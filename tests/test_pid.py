@@ -166,3 +166,14 @@ def test_the_shipped_gains_reproduce_their_recorded_metrics():
                     "time_s", "lateral_rmse_ratio_to_manoeuvre5"):  # fmt: skip
             assert now[key] == pytest.approx(recorded[key], rel=1e-9), (now["route"], key)
     assert record["heldout"]["completed"] == record["heldout"]["n"] == 100
+
+
+def test_evaluate_cli_runs_the_shipped_pid(capsys):
+    pytest.importorskip("stable_baselines3")
+    from linefollow_experiments import evaluate_command
+
+    record = json.loads(PID_FILE.read_text())
+    assert evaluate_command.main(["--policy", "pid", "--route", "route4", "--json"]) == 0
+    row = json.loads(capsys.readouterr().out)
+    recorded = next(r for r in record["paper_routes"] if r["route"] == "route4")
+    assert row["policy"] == "pid" and row["lateral_rmse_m"] == pytest.approx(recorded["lateral_rmse_m"], rel=1e-12)
