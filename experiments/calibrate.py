@@ -1,14 +1,20 @@
-"""Calibrate the robot's free parameters to the paper's Tables I and II (``linefollow calibrate``).
+"""Calibrate the robot's free parameters to the paper's numbers (``linefollow calibrate``).
 
-The paper (Bakirci 2023) gives no robot parameters, only 16 numbers: the heading "MSE (rad)" of
-Table I and the lateral "MSE (m)" of Table II, for routes 1-4 and both manoeuvre modes. This tool
-fits the parameters below so that our metrics match those numbers, and ``--write`` stores them in
-``linefollow_env/data/robot_default.json`` (the shipped defaults).
+The paper (Bakirci 2023) gives no robot parameters, only numbers: the heading "MSE (rad)" of
+Table I and the lateral "MSE (m)" of Table II for routes 1-4 and both manoeuvre modes (16 cells),
+and in its text the 3-mode's maximum lateral deviation (0.37 m), the 5-mode's reduction of it
+(up to 65 %) and the distances after which the robot reaches the line on Route-1 and Route-3
+(text_numbers.py holds our reading of each). This tool fits the parameters below to all of them
+at once, and ``--write`` stores the fit in ``linefollow_env/data/robot_default.json`` (the
+shipped defaults); ``--json FILE`` writes it elsewhere (the joint fit ships as
+``linefollow_env/data/robot_joint_fit.json``: docs/calibration.md says why it is not the default).
 
-Objective
----------
-``sum over the 16 cells of log(ours / paper)^2`` plus hinge penalties (in log units) that make
-the paper's qualitative claims hold:
+Objective (calibration_objective.py)
+------------------------------------
+``tables + text_weight x text + penalty``: ``tables`` is the sum over the 16 cells of
+``log(ours / paper)^2``, ``text`` the same sum over the text's six numbers (``--text-weight``,
+default 1: a text number weighs as much as a cell), and ``penalty`` the hinge penalties (in log
+units) that make the paper's qualitative claims hold:
 
 1. the 5-manoeuvre mode is below the 3-manoeuvre mode on every route, for both errors;
 2. Route-3 is the worst route and Route-2 the best, in both modes, for both errors;
@@ -20,9 +26,13 @@ the paper's qualitative claims hold:
    and the 5-mode has the smaller RMS wheel-speed difference;
 6. all eight runs complete their route (otherwise the candidate is rejected).
 
+Every candidate is also scored on the subsets alone (``tables + penalty``, ``text + penalty``):
+the search refines each of the three variants in turn, and the record keeps the best of each
+(``calibration.subsets``), which shows which numbers pull against which.
+
 Our readings: heading = ``heading_mse_rad2`` (mean of squared heading error). Lateral: either
-``lateral_rmse_m`` (Table II read as an RMS in metres) or ``lateral_mse_m2``; the fit is run under
-both and the better one is shipped (``calibration.lateral_reading``).
+``lateral_rmse_m`` (Table II read as an RMS in metres) or ``lateral_mse_m2``; every candidate is
+scored under both and the better one is shipped (``calibration.lateral_reading``).
 
 Free parameters and their bounds
 --------------------------------
@@ -51,13 +61,15 @@ alternating right/left; the shipped ``routes/route2.xml``, chosen by this fit).
 
 Search
 ------
-Seeded (``numpy.random.default_rng(seed)``): an outer random search over the physical parameters;
+Seeded (``numpy.random.default_rng(seed)``): first the shipped robot and tables around it
+(skipped with ``--from-scratch``), then an outer random search over the physical parameters;
 for each physical candidate, one batched simulation per route evaluates many manoeuvre tables at
 once (robots share the physics, each gets its own duties; every 3-mode table is paired with every
 5-mode table of the same cruise duty; all four reading x Route-2-shape objectives are scored
-from the same simulations). Then, for each lateral reading (65 % of the refinement budget for
-the RMSE reading, 35 % for the MSE one), a (1+lambda) local refinement in the unit cube of
-all parameters with step-size adaptation. The batched evaluation reproduces
+from the same simulations, for each variant). Then, for each variant in turn (``REFINE_WEIGHTS``
+of the refinement budget: joint 65 %, text 25 %, tables 10 %), a (1+lambda) local refinement in
+the unit cube of all parameters with step-size adaptation, around that variant's best under its
+best lateral reading and Route-2 shape. The batched evaluation reproduces
 :class:`~linefollow_env.env.LineFollowEnv` with :class:`~linefollow_agents.manoeuvre.ManoeuvreController`
 exactly; the final fit is re-checked with them.
 
@@ -77,7 +89,6 @@ import math
 import multiprocessing as mp
 import sys
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -90,140 +101,53 @@ from linefollow_env.controller import BatchManoeuvreController, drive, manoeuvre
 from linefollow_env.env import LineFollowEnv
 from linefollow_env.metrics import METRIC_INPUTS, episode_metrics_from_totals, time_limit_steps
 from linefollow_env.parameters import (
+    LINE_WIDTH_M,
     ManoeuvreTable,
-    MotorParams,
     RobotParams,
-    SensorParams,
+    default_robot,
 )
 from linefollow_env.route import Arc, Route, Straight
 from linefollow_env.scenario import Scenario, resolve_scenario
 from linefollow_env.simulator import BatchSimulator
 
 from . import paper as published
+from .calibration_objective import (
+    MARGIN,
+    MODES,
+    PAPER_HEADING,
+    PAPER_LATERAL,
+    VARIANTS,
+    combine,
+    constraint_terms,
+    objective_parts,
+    route_keys,
+    text_of,
+)
+from .calibration_space import (
+    PHYS_DIM,
+    TABLE3_DIM,
+    TABLE5_DIM,
+    Physical,
+    Tables,
+    cruise_from_unit,
+    deltas_from_unit,
+    physical_from_unit,
+    robot_params,
+    unit_of_robot,
+)
+from .text_numbers import reach_distance_m, text_targets
 
 ROUTES = published.ROUTES
-MODES = (3, 5)
-#: Tables I and II (experiments/paper.py), keyed by the number of manoeuvre levels.
-PAPER_HEADING = {levels: published.HEADING_TABLE[f"manoeuvre{levels}"] for levels in MODES}
-PAPER_LATERAL = {levels: published.LATERAL_TABLE[f"manoeuvre{levels}"] for levels in MODES}
 LATERAL_READINGS = ("lateral_rmse_m", "lateral_mse_m2")
-#: Share of the refinement budget per reading (the random phase is shared by both readings).
-REFINE_WEIGHTS = {"lateral_rmse_m": 0.65, "lateral_mse_m2": 0.35}
 ROUTE2_SHAPES = ("gentle", "winding")
-LATERAL_LIMIT = published.LATERAL_LIMIT_M
-HEADING_LIMIT = published.HEADING_LIMIT
-#: The parameters the fit leaves as they are (the wheel radius, the sensors' count, threshold, ...).
-BASE_ROBOT = RobotParams()
-MIN_CRUISE_SPEED_M_S = 0.5
-CRUISE_BOUNDS = (0.3, 0.9)
-MIN_TOP_DELTA = 0.05
-RATIO_BOUNDS = (0.25, 0.95)
-#: Penalty per log unit of a violated ordering (plus a margin of MARGIN log units).
-PENALTY_WEIGHT = 5.0
-MARGIN = 0.01
-INFEASIBLE = 1e3
+#: Share of the refinement budget per variant of the objective (the random phase is shared by all;
+#: each variant refines under the lateral reading and Route-2 shape it scores best with).
+REFINE_WEIGHTS = {"joint": 0.65, "text": 0.25, "tables": 0.1}
 #: During the search a run is abandoned after this many times its cruise time (+10 s).
 SEARCH_PATIENCE = 1.5
 #: Placeholder deltas of the mode a robot does not drive (valid for any cruise duty <= 0.9).
 DUMMY_3 = (0.01, 0.02, 0.03)
 DUMMY_5 = (0.01, 0.02, 0.03, 0.04, 0.05)
-
-#: Physical parameters: name, low, high, log-scaled.
-PHYSICAL_BOUNDS: tuple[tuple[str, float, float, bool], ...] = (
-    ("gain", MIN_CRUISE_SPEED_M_S / (BASE_ROBOT.wheel_radius_m * CRUISE_BOUNDS[1]), 40.0, True),
-    ("tau_m", 0.03, 0.5, True),
-    ("tau_d", 0.01, 0.1, True),
-    ("tau_e", 0.005, 0.05, True),
-    ("track_width", 0.15, 0.8, False),
-    ("pitch", 0.05, 0.15, False),
-    ("offset", 0.1, 0.5, False),
-    ("width_ratio", 1.0, 1.98, False),
-)
-PHYS_DIM = len(PHYSICAL_BOUNDS)
-#: Manoeuvre-table unit vector: cruise, 3-mode (top, 2 ratios), 5-mode (top, 4 ratios).
-TABLE3_DIM = 3
-TABLE5_DIM = 5
-
-# ---------------------------------------------------------------------------- parameters
-@dataclass(frozen=True)
-class Physical:
-    """The physical parameters shared by all robots of one batched simulation."""
-
-    gain: float
-    tau_m: float
-    tau_d: float
-    tau_e: float
-    track_width: float
-    pitch: float
-    offset: float
-    line_width: float
-
-    @property
-    def min_cruise(self) -> float:
-        """Lowest cruise duty allowed by the cruise-speed floor."""
-        return max(CRUISE_BOUNDS[0], MIN_CRUISE_SPEED_M_S / (BASE_ROBOT.wheel_radius_m * self.gain))
-
-
-def physical_from_unit(u: np.ndarray, fixed_width: float | None = None) -> Physical:
-    """Map a point of the unit cube ``[0, 1]^8`` to physical parameters.
-
-    With ``fixed_width`` the line width is that (m), the pitch ranges over
-    ``[max(0.05, w / 1.98), min(0.15, w)]`` and the unit cube's width coordinate is unused.
-    """
-    values = {}
-    for x, (name, lo, hi, log) in zip(np.clip(u, 0.0, 1.0), PHYSICAL_BOUNDS, strict=True):
-        if name == "pitch" and fixed_width is not None:
-            lo, hi = max(lo, fixed_width / PHYSICAL_BOUNDS[-1][2]), min(hi, fixed_width)
-        values[name] = float(math.exp(math.log(lo) + x * (math.log(hi) - math.log(lo))) if log else lo + x * (hi - lo))
-    ratio = values.pop("width_ratio")
-    width = values["pitch"] * ratio if fixed_width is None else float(fixed_width)
-    return Physical(**values, line_width=width)
-
-
-@dataclass(frozen=True)
-class Tables:
-    """Manoeuvre tables of a batch of robots of one mode: cruise duty and deltas per robot."""
-
-    cruise: np.ndarray  # (M,)
-    deltas: np.ndarray  # (M, levels)
-
-
-def cruise_from_unit(u: np.ndarray, phys: Physical) -> np.ndarray:
-    lo = phys.min_cruise
-    return lo + np.clip(u, 0.0, 1.0) * (CRUISE_BOUNDS[1] - lo)
-
-
-def deltas_from_unit(u: np.ndarray, cruise: np.ndarray) -> np.ndarray:
-    """Deltas ``(M, levels)`` from unit rows ``(M, levels)``: [top, ratio_{L-1}, ..., ratio_1]."""
-    u = np.clip(u, 0.0, 1.0)
-    top_hi = np.log(0.999 * (1.0 - cruise))
-    top = np.exp(np.log(MIN_TOP_DELTA) + u[:, 0] * (top_hi - np.log(MIN_TOP_DELTA)))
-    levels = u.shape[1]
-    deltas = np.empty_like(u)
-    deltas[:, levels - 1] = top
-    for k in range(levels - 2, -1, -1):
-        ratio = RATIO_BOUNDS[0] + u[:, levels - 1 - k] * (RATIO_BOUNDS[1] - RATIO_BOUNDS[0])
-        deltas[:, k] = deltas[:, k + 1] * ratio
-    return deltas
-
-
-def robot_params(phys: Physical, cruise: float, deltas_3: Sequence[float], deltas_5: Sequence[float]) -> RobotParams:
-    """The :class:`RobotParams` of a physical candidate and one manoeuvre table."""
-    return dataclasses.replace(
-        BASE_ROBOT,
-        track_width_m=float(phys.track_width),
-        motor=MotorParams(
-            gain_rad_s_per_duty=float(phys.gain),
-            time_constants_s=(float(phys.tau_m), float(phys.tau_d), float(phys.tau_e)),
-        ),
-        sensors=dataclasses.replace(SensorParams(), pitch_m=float(phys.pitch), offset_m=float(phys.offset)),
-        manoeuvres=ManoeuvreTable(
-            cruise_duty=float(cruise),
-            deltas_3=tuple(float(d) for d in deltas_3),
-            deltas_5=tuple(float(d) for d in deltas_5),
-        ),
-    )
-
 
 # ---------------------------------------------------------------------------- routes
 #: The paper's scenarios, read once (before the worker processes fork) so that a run does not
@@ -267,7 +191,9 @@ def scenario(route_key: str, line_width: float) -> Scenario:
 
 # ---------------------------------------------------------------------------- batched evaluation
 METRIC_KEYS = ("heading_mse_rad2", "lateral_mse_m2", "lateral_rmse_m", "completed", "manoeuvre_changes",
-               "rms_wheel_speed_difference_m_s", "steps")
+               "rms_wheel_speed_difference_m_s", "steps", "max_abs_lateral_m", "reach_m")
+#: The routes whose approach distance the text gives (the others' ``reach_m`` is NaN, unused).
+REACH_ROUTES = tuple(sorted({route for route, _ in published.REACH_DISTANCE_M}))
 
 
 #: The simulator's running totals the metrics derive from, kept as each robot's run ended.
@@ -305,84 +231,36 @@ def simulate(job: tuple[str, Physical, Tables, Tables, float | None]) -> dict[in
         for c in cruise
     ])  # fmt: skip
     sim.reset(np.arange(n), sc.start, initial_duty=cruise)
-    run = drive(sim, controller, max_steps=limits, record=METRIC_INPUTS)
+    traces: list[tuple[np.ndarray, np.ndarray]] = [(sim.lateral_error_m.copy(), sim.distance_m.copy())]
+
+    def keep(_: dict[str, np.ndarray]) -> None:
+        traces.append((sim.lateral_error_m.copy(), sim.distance_m.copy()))
+
+    run = drive(sim, controller, max_steps=limits, record=METRIC_INPUTS,
+                on_step=keep if route_key in REACH_ROUTES else None)
     totals = {key: values.astype(float) for key, values in run.recorded.items()}
     derived = episode_metrics_from_totals(totals, sim.dt_s)
-    metrics = {key: derived[key] for key in METRIC_KEYS}
+    metrics = {key: derived[key] for key in METRIC_KEYS if key != "reach_m"}
+    metrics["reach_m"] = np.full(n, np.nan)
+    if route_key in REACH_ROUTES:
+        lateral, distance = (np.stack(arrays) for arrays in zip(*traces, strict=True))
+        # The env's trace ends with the episode: steps after a robot's end do not count.
+        lateral[np.arange(len(lateral))[:, None] > run.steps[None, :]] = np.inf
+        metrics["reach_m"] = reach_distance_m(lateral, distance, phys.line_width / 2.0)
     return {3: {k: v[:m3] for k, v in metrics.items()}, 5: {k: v[m3:] for k, v in metrics.items()}}
-
-
-# ---------------------------------------------------------------------------- objective
-def route_keys(shape: str) -> tuple[str, str, str, str]:
-    return ("route1", f"route2_{shape}", "route3", "route4")
-
-
-def _hinge(smaller: np.ndarray, larger: np.ndarray) -> np.ndarray:
-    """Penalty of 'smaller < larger' in log units (0 when it holds with a margin)."""
-    gap = np.log(np.maximum(smaller, 1e-12)) - np.log(np.maximum(larger, 1e-12)) + MARGIN
-    return np.maximum(gap, 0.0)
-
-
-def constraint_terms(h3: np.ndarray, h5: np.ndarray, l3: np.ndarray, l5: np.ndarray, c3: np.ndarray,
-                     c5: np.ndarray, w3: np.ndarray, w5: np.ndarray) -> list[tuple[str, np.ndarray]]:
-    """Named ordering violations (log units, 0 = holds); arrays ``(..., 4)`` per route, broadcastable."""
-    terms: list[tuple[str, np.ndarray]] = []
-    for r in range(4):
-        name = f"R{r + 1}"
-        terms.append((f"(1) heading 5 < 3 on {name}", _hinge(h5[..., r], h3[..., r])))
-        terms.append((f"(1) lateral 5 < 3 on {name}", _hinge(l5[..., r], l3[..., r])))
-        terms.append((f"(7) changes 3 < 5 on {name}", _hinge(c3[..., r] + 1.0, c5[..., r] + 1.0)))
-        terms.append((f"(7) wheel-speed diff 5 < 3 on {name}", _hinge(w5[..., r], w3[..., r])))
-    for label, arrays in (("heading", (h3, h5)), ("lateral", (l3, l5))):
-        for mode, a in zip(MODES, arrays, strict=True):
-            for r in (0, 1, 3):
-                terms.append((f"(2) {label} {mode}-mode R3 worst vs R{r + 1}", _hinge(a[..., r], a[..., 2])))
-            for r in (0, 2, 3):
-                terms.append((f"(2) {label} {mode}-mode R2 best vs R{r + 1}", _hinge(a[..., 1], a[..., r])))
-    for mode, a in zip(MODES, (l3, l5), strict=True):
-        for r in (0, 1, 3):
-            terms.append((f"(3) lateral {mode}-mode R{r + 1} < 0.2", _hinge(a[..., r], np.asarray(LATERAL_LIMIT))))
-    terms.append(("(3) lateral 3-mode R3 > 0.2", _hinge(np.asarray(LATERAL_LIMIT), l3[..., 2])))
-    terms.append(("(3) lateral 5-mode R3 < 0.2", _hinge(l5[..., 2], np.asarray(LATERAL_LIMIT))))
-    for mode, a in zip(MODES, (h3, h5), strict=True):
-        for r in (0, 1, 3):
-            terms.append((f"(4) heading {mode}-mode R{r + 1} < 0.0262", _hinge(a[..., r], np.asarray(HEADING_LIMIT))))
-        terms.append((f"(4) heading {mode}-mode R3 > 0.0262", _hinge(np.asarray(HEADING_LIMIT), a[..., 2])))
-    return terms
-
-
-def fit_term(h3: np.ndarray, h5: np.ndarray, l3: np.ndarray, l5: np.ndarray) -> np.ndarray:
-    """Sum over the 16 cells of log(ours / paper)^2."""
-    total = np.zeros(np.broadcast_shapes(h3.shape, h5.shape)[:-1])
-    for ours, paper in ((h3, PAPER_HEADING[3]), (h5, PAPER_HEADING[5])):
-        total = total + np.sum(np.log(np.maximum(ours, 1e-12) / np.asarray(paper)) ** 2, axis=-1)
-    for ours, paper in ((l3, PAPER_LATERAL[3]), (l5, PAPER_LATERAL[5])):
-        total = total + np.sum(np.log(np.maximum(ours, 1e-12) / np.asarray(paper)) ** 2, axis=-1)
-    return total
-
-
-def objective(m3: dict[str, np.ndarray], m5: dict[str, np.ndarray], reading: str) -> np.ndarray:
-    """Objective of every pairing: ``m3`` arrays ``(A, 1, 4)``, ``m5`` arrays ``(1, B, 4)`` -> ``(A, B)``."""
-    h3, h5 = m3["heading_mse_rad2"], m5["heading_mse_rad2"]
-    l3, l5 = m3[reading], m5[reading]
-    terms = constraint_terms(h3, h5, l3, l5, m3["manoeuvre_changes"], m5["manoeuvre_changes"],
-                             m3["rms_wheel_speed_difference_m_s"], m5["rms_wheel_speed_difference_m_s"])
-    penalty = sum(t for _, t in terms)
-    completed = np.all(m3["completed"], axis=-1) & np.all(m5["completed"], axis=-1)
-    value = fit_term(h3, h5, l3, l5) + PENALTY_WEIGHT * penalty
-    return np.where(completed, value, INFEASIBLE + value)
 
 
 # ---------------------------------------------------------------------------- search state
 @dataclass
 class Candidate:
-    """A full parameter point in the unit cube and its objective."""
+    """A full parameter point in the unit cube, its objective and the objective's parts."""
 
     value: float
     phys_u: np.ndarray
     cruise_u: float
     t3_u: np.ndarray
     t5_u: np.ndarray
+    parts: dict[str, float] = dataclasses.field(default_factory=dict)
 
 
 @dataclass
@@ -408,23 +286,26 @@ class Design:
 
 
 def best_of_design(design: Design, results: dict[str, dict[int, dict[str, np.ndarray]]],
-                   reading: str, shape: str) -> Candidate:
-    """The best pairing of a design's tables under one lateral reading and Route-2 shape."""
+                   reading: str, shape: str, text_weight: float) -> dict[str, Candidate]:
+    """The best pairing of a design's tables for each variant of the objective (one lateral
+    reading and Route-2 shape)."""
     g, a, _ = design.t3_u.shape
     b = design.t5_u.shape[1]
     keys = route_keys(shape)
-    best: Candidate | None = None
+    best: dict[str, Candidate] = {}
     for gi in range(g):
         m3 = {k: np.stack([results[r][3][k][gi * a:(gi + 1) * a] for r in keys], axis=-1)[:, None, :]
               for k in METRIC_KEYS}
         m5 = {k: np.stack([results[r][5][k][gi * b:(gi + 1) * b] for r in keys], axis=-1)[None, :, :]
               for k in METRIC_KEYS}
-        values = objective(m3, m5, reading)
-        i, j = np.unravel_index(int(np.argmin(values)), values.shape)
-        if best is None or values[i, j] < best.value:
-            best = Candidate(float(values[i, j]), design.phys_u.copy(), float(design.cruise_u[gi]),
-                             design.t3_u[gi, i].copy(), design.t5_u[gi, j].copy())
-    assert best is not None
+        parts = objective_parts(m3, m5, reading)
+        for variant in VARIANTS:
+            values = combine(parts, variant, text_weight)
+            i, j = np.unravel_index(int(np.argmin(values)), values.shape)
+            if variant not in best or values[i, j] < best[variant].value:
+                best[variant] = Candidate(float(values[i, j]), design.phys_u.copy(), float(design.cruise_u[gi]),
+                                          design.t3_u[gi, i].copy(), design.t5_u[gi, j].copy(),
+                                          {k: float(v[i, j]) for k, v in parts.items()})
     return best
 
 
@@ -472,8 +353,25 @@ def env_metrics(robot: RobotParams, line_width: float, shape: str) -> dict[tuple
     for key in route_keys(shape):
         for mode in MODES:
             env = LineFollowEnv(route=scenario(key, line_width), action_mode=f"manoeuvre{mode}", robot=robot)
-            out[(key, mode)] = rollout(env, ManoeuvreController(mode)).metrics
+            trajectory = rollout(env, ManoeuvreController(mode))
+            reach = reach_distance_m(trajectory.trace["lateral_error"], trajectory.trace["distance"],
+                                     line_width / 2.0)[0] if key in REACH_ROUTES else np.nan
+            out[(key, mode)] = {**trajectory.metrics, "reach_m": float(reach)}
     return out
+
+
+def batched_metrics(robot: RobotParams, phys: Physical, shape: str) -> dict[tuple[str, int], dict[str, Any]]:
+    """The eight runs of one robot through the batched evaluation (as the search saw them, without
+    the search's patience limit)."""
+    metrics: dict[tuple[str, int], dict[str, Any]] = {}
+    cruise = np.array([robot.manoeuvres.cruise_duty])
+    tables3 = Tables(cruise, np.array([robot.manoeuvres.deltas_3]))
+    tables5 = Tables(cruise, np.array([robot.manoeuvres.deltas_5]))
+    for key in route_keys(shape):
+        res = simulate((key, phys, tables3, tables5, None))
+        for mode in MODES:
+            metrics[(key, mode)] = {k: v[0] for k, v in res[mode].items()}
+    return metrics
 
 
 def cells_of(metrics: dict[tuple[str, int], dict[str, Any]], reading: str, shape: str) -> list[dict[str, Any]]:
@@ -491,8 +389,17 @@ def metric_arrays(metrics: dict[tuple[str, int], dict[str, Any]], shape: str, mo
     return {k: np.array([float(metrics[(key, mode)][k]) for key in route_keys(shape)]) for k in METRIC_KEYS}
 
 
-def report(metrics: dict[tuple[str, int], dict[str, Any]], reading: str, shape: str) -> tuple[float, list[str]]:
-    """Print the 16 cells and the orderings; the objective and the list of violated orderings."""
+def text_rows(metrics: dict[tuple[str, int], dict[str, Any]], shape: str) -> list[dict[str, Any]]:
+    """The text's numbers (text_numbers.py's readings): the paper's, ours and the ratio."""
+    values = text_of(metric_arrays(metrics, shape, 3), metric_arrays(metrics, shape, 5))
+    return [{"number": key, "paper": target, "ours": float(values[key]), "ratio": float(values[key]) / target}
+            for key, target in text_targets().items()]
+
+
+def report(metrics: dict[tuple[str, int], dict[str, Any]], reading: str,
+           shape: str) -> tuple[dict[str, float], list[str]]:
+    """Print the 16 cells, the text's numbers and the orderings; the objective's parts and the
+    list of violated orderings."""
     cells = cells_of(metrics, reading, shape)
     print(f"\n{'table':5} {'route':5} {'mode':4} {'paper':>10} {'ours':>10} {'ratio':>7}  flag")
     for c in cells:
@@ -518,9 +425,13 @@ def report(metrics: dict[tuple[str, int], dict[str, Any]], reading: str, shape: 
         arr = metric_arrays(metrics, shape, mode)
         print(f"  {mode}-mode manoeuvre changes {arr['manoeuvre_changes'].astype(int).tolist()}, "
               f"rms wheel-speed diff {np.round(arr['rms_wheel_speed_difference_m_s'], 4).tolist()} m/s")
-    value = float(objective({k: v[None, None, :] for k, v in m3.items()},
-                            {k: v[None, None, :] for k, v in m5.items()}, reading)[0, 0])
-    return value, violated
+    print(f"\n{'text number':32} {'paper':>8} {'ours':>8} {'ratio':>7}")
+    for row in text_rows(metrics, shape):
+        flag = "" if max(row["ratio"], 1.0 / row["ratio"]) <= published.TEXT_TOLERANCE else ">tol"
+        print(f"{row['number']:32} {row['paper']:>8.3f} {row['ours']:>8.3f} {row['ratio']:>7.3f}  {flag}")
+    parts = objective_parts({k: v[None, None, :] for k, v in m3.items()},
+                            {k: v[None, None, :] for k, v in m5.items()}, reading)
+    return {k: float(v[0, 0]) for k, v in parts.items()}, violated
 
 
 def fit_text(robot: RobotParams, calibration: dict[str, Any]) -> str:
@@ -542,12 +453,23 @@ def parse_budget(text: str) -> tuple[int | None, float | None]:
 
 
 # ---------------------------------------------------------------------------- main
+def _same(a: Any, b: Any) -> bool:
+    """Bit-for-bit equality of two metric values (NaN equals NaN: a run that never reaches the line)."""
+    a, b = float(a), float(b)
+    return a == b or (math.isnan(a) and math.isnan(b))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="linefollow calibrate", description=__doc__.split("\n\n")[0])
     parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     parser.add_argument("--budget", default="600", help="physical candidates (e.g. 600) or minutes (e.g. 15m)")
     parser.add_argument("--random-share", type=float, default=0.3, help="share of the budget spent on random search")
     parser.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
+    parser.add_argument("--text-weight", type=float, default=1.0,
+                        help="weight of the text's numbers against the table cells in the joint objective "
+                             "(default 1: each of the six text numbers counts as much as a cell)")
+    parser.add_argument("--from-scratch", action="store_true",
+                        help="do not start the search from the shipped robot (linefollow_env/data/robot_default.json)")
     parser.add_argument("--write", action="store_true", help="write the fit into the shipped defaults"
                         " (linefollow_env/data/robot_default.json)")
     parser.add_argument("--json", metavar="FILE", help="also write the fit (robot, the 16 cells, orderings, "
@@ -559,6 +481,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.json is not None and not (folder := Path(args.json).resolve().parent).is_dir():
         parser.error(f"--json {args.json!r} is invalid: its folder {str(folder)!r} does not exist")
+    if not (math.isfinite(args.text_weight) and args.text_weight >= 0.0):
+        parser.error(f"--text-weight {args.text_weight!r} is invalid: expected a finite number >= 0")
     started = time.monotonic()
     rng = np.random.default_rng(args.seed)
     evaluations, minutes = parse_budget(args.budget)
@@ -576,7 +500,7 @@ def main(argv: list[str] | None = None) -> int:
         return spent < max(1, round(share * evaluations))
 
     combos = [(r, s) for r in LATERAL_READINGS for s in ROUTE2_SHAPES]
-    best: dict[tuple[str, str], Candidate] = {}
+    best: dict[tuple[str, str, str], Candidate] = {}
     for name in ROUTES:
         base_scenario(name)
     pool = mp.get_context("fork").Pool(args.workers) if args.workers > 1 else None
@@ -586,19 +510,27 @@ def main(argv: list[str] | None = None) -> int:
         except ImportError:  # pragma: no cover - tqdm is an experiments extra
             tqdm = None
 
-        def consider(designs: list[Design], results: list[dict[str, Any]]) -> list[dict[tuple[str, str], Candidate]]:
-            found = []
+        def consider(designs: list[Design], results: list[dict[str, Any]]) -> None:
             for d, res in zip(designs, results, strict=True):
-                per = {combo: best_of_design(d, res, *combo) for combo in combos}
-                for combo, cand in per.items():
-                    if combo not in best or cand.value < best[combo].value:
-                        best[combo] = cand
-                found.append(per)
-            return found
+                for combo in combos:
+                    for variant, cand in best_of_design(d, res, *combo, args.text_weight).items():
+                        key = (*combo, variant)
+                        if key not in best or cand.value < best[key].value:
+                            best[key] = cand
+
+        def leader(variant: str) -> tuple[str, str]:
+            return min(combos, key=lambda c: best[(*c, variant)].value)
 
         def status() -> str:
-            return " ".join(f"{r.split('_')[1]}/{s}={best[(r, s)].value:.3f}" for r, s in combos if (r, s) in best)
+            return " ".join(f"{v}={best[(*leader(v), v)].value:.3f}" for v in VARIANTS if (*combos[0], v) in best)
 
+        # Phase 0: the shipped robot and tables around it (unless --from-scratch).
+        if not args.from_scratch and not args.quick:
+            width = args.line_width if args.line_width is not None else LINE_WIDTH_M
+            phys_u, cruise_u, t3_u, t5_u = unit_of_robot(default_robot(), width, args.line_width)
+            shipped = Candidate(math.inf, phys_u, cruise_u, t3_u, t5_u)
+            batch = [local_design(rng, shipped, 0.05, g, a, b, False, args.line_width)]
+            consider(batch, run_designs(pool, batch))
         # Phase 1: random physical candidates, batched random tables.
         spent = 0
         t_phase = time.monotonic()
@@ -612,22 +544,21 @@ def main(argv: list[str] | None = None) -> int:
                 bar.set_postfix_str(status())
         if bar is not None:
             bar.close()
-        # Phase 2: local refinement per lateral reading, guided by its better Route-2 shape.
-        for reading in LATERAL_READINGS:
-            share = (1.0 - args.random_share) * REFINE_WEIGHTS[reading]
+        # Phase 2: local refinement of each variant, under its best reading and Route-2 shape.
+        for variant in VARIANTS:
+            share = (1.0 - args.random_share) * REFINE_WEIGHTS[variant]
             sigma = 0.1
             refined = 0
             t_phase = time.monotonic()
-            bar = tqdm(desc=f"refine {reading}", unit="cand") if tqdm else None
+            bar = tqdm(desc=f"refine {variant}", unit="cand") if tqdm else None
             while remaining(refined, share, t_phase) or refined == 0:
-                shape = min(ROUTE2_SHAPES, key=lambda s, r=reading: best[(r, s)].value)
-                centre = best[(reading, shape)]
+                centre = best[(*leader(variant), variant)]
                 before = centre.value
                 batch = [local_design(rng, centre, sigma, g, a, b, True, args.line_width)
                          for _ in range(per_batch)]
                 consider(batch, run_designs(pool, batch))
                 refined += len(batch)
-                improved = min(best[(reading, s)].value for s in ROUTE2_SHAPES) < before - 1e-9
+                improved = best[(*leader(variant), variant)].value < before - 1e-9
                 sigma = min(0.3, sigma * 1.3) if improved else max(0.01, sigma * 0.85)
                 if bar is not None:
                     bar.update(len(batch))
@@ -639,54 +570,59 @@ def main(argv: list[str] | None = None) -> int:
             pool.close()
             pool.join()
 
-    print("\nbest objective (batched evaluation) per lateral reading and Route-2 shape:")
-    for combo in combos:
-        print(f"  {combo[0]:15} {combo[1]:8} {best[combo].value:.4f}")
-    reading = min(LATERAL_READINGS, key=lambda r: min(best[(r, s)].value for s in ROUTE2_SHAPES))
-    shape = min(ROUTE2_SHAPES, key=lambda s: best[(reading, s)].value)
-    chosen = best[(reading, shape)]
+    print("\nbest objective (batched evaluation) per lateral reading, Route-2 shape and variant:")
+    for key in sorted(best):
+        print(f"  {key[0]:15} {key[1]:8} {key[2]:7} {best[key].value:.4f}  "
+              + " ".join(f"{k}={v:.3f}" for k, v in best[key].parts.items()))
+    reading, shape = leader("joint")
+    subsets = {}
+    for variant in VARIANTS:
+        robot, phys = candidate_robot(best[(reading, shape, variant)], args.line_width)
+        metrics = batched_metrics(robot, phys, shape)
+        print(f"\n===== best of variant {variant!r} (reading {reading}, Route-2 {shape})")
+        parts, violated = report(metrics, reading, shape)
+        subsets[variant] = {"robot": robot.to_dict(), "parts": parts, "violated_orderings": violated,
+                            "cells": cells_of(metrics, reading, shape), "text_numbers": text_rows(metrics, shape)}
+    chosen = best[(reading, shape, "joint")]
     robot, phys = candidate_robot(chosen, args.line_width)
-    print(f"\nchosen: lateral reading {reading}, Route-2 shape {shape}, objective {chosen.value:.4f}")
+    print(f"\nchosen: lateral reading {reading}, Route-2 shape {shape}, joint objective {chosen.value:.4f}")
     print(json.dumps({"robot": robot.to_dict(), "line_width_m": phys.line_width}, indent=1))
-
-    metrics: dict[tuple[str, int], dict[str, Any]] = {}
-    for key in route_keys(shape):
-        cruise = np.array([robot.manoeuvres.cruise_duty])
-        tables3 = Tables(cruise, np.array([robot.manoeuvres.deltas_3]))
-        tables5 = Tables(cruise, np.array([robot.manoeuvres.deltas_5]))
-        res = simulate((key, phys, tables3, tables5, None))
-        for mode in MODES:
-            metrics[(key, mode)] = {k: v[0] for k, v in res[mode].items()}
-    value, violated = report(metrics, reading, shape)
+    metrics = batched_metrics(robot, phys, shape)
+    parts, violated = report(metrics, reading, shape)
     exact = None
     if not args.no_check:
         reference = env_metrics(robot, phys.line_width, shape)
-        exact = all(float(reference[k][m]) == float(metrics[k][m]) for k in reference for m in METRIC_KEYS)
-        print(f"\nsingle-env re-check: batched metrics {'identical' if exact else 'DIFFER'} "
-              f"(objective {value:.6f}, search {chosen.value:.6f})")
+        exact = all(_same(reference[k][m], metrics[k][m]) for k in reference for m in METRIC_KEYS)
+        print(f"\nsingle-env re-check: batched metrics {'identical' if exact else 'DIFFER'}")
         if not exact:
             for k in reference:
                 for m in METRIC_KEYS:
-                    if float(reference[k][m]) != float(metrics[k][m]):
+                    if not _same(reference[k][m], metrics[k][m]):
                         print(f"  {k} {m}: env {reference[k][m]} batched {metrics[k][m]}")
     elapsed = time.monotonic() - started
     print(f"\nwall time {elapsed:.0f} s")
-    command = f"linefollow calibrate --seed {args.seed} --budget {args.budget}"
+    command = (f"linefollow calibrate --seed {args.seed} --budget {args.budget} --random-share {args.random_share:g} "
+               f"--text-weight {args.text_weight:g}")
     if args.line_width is not None:
         command += f" --line-width {args.line_width}"
-    command += " --quick" * args.quick + " --write" * args.write
+    command += f" --workers {args.workers}" + " --from-scratch" * args.from_scratch + " --quick" * args.quick
+    command += " --write" * args.write + (f" --json {args.json}" if args.json else "")
     calibration = {
         "seed": args.seed,
-        "objective": value,
+        "objective": float(combine({k: np.asarray(v) for k, v in parts.items()}, "joint", args.text_weight)),
+        "objective_parts": parts,
+        "text_weight": args.text_weight,
         "lateral_reading": reading,
         "route2_shape": shape,
         "line_width_m": phys.line_width,
-        "best_objective_per_reading": {r: min(best[(r, s)].value for s in ROUTE2_SHAPES)
+        "best_objective_per_reading": {r: min(best[(r, s, "joint")].value for s in ROUTE2_SHAPES)
                                        for r in LATERAL_READINGS},
-        "best_objective_per_route2_shape": {s: best[(reading, s)].value for s in ROUTE2_SHAPES},
+        "best_objective_per_route2_shape": {s: best[(reading, s, "joint")].value for s in ROUTE2_SHAPES},
         "violated_orderings": violated,
         "env_check_identical": exact,
         "cells": cells_of(metrics, reading, shape),
+        "text_numbers": text_rows(metrics, shape),
+        "subsets": subsets,
         "command": command,
         "wall_time_s": round(elapsed, 1),
     }  # fmt: skip
@@ -707,4 +643,3 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
-

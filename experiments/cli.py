@@ -8,10 +8,17 @@ from pathlib import Path
 
 
 def _reproduce(args: argparse.Namespace) -> int:
+    from linefollow_env.parameters import SHIPPED_ROBOTS, shipped_robot
+
     from .reproduce import reproduce
 
+    if args.robot not in SHIPPED_ROBOTS:
+        print(f"linefollow reproduce: --robot {args.robot!r} is invalid: expected one of {list(SHIPPED_ROBOTS)}",
+              file=sys.stderr)
+        return 2
     _, rows, _ = reproduce(
-        Path(args.out), figures=not args.no_figures, progress=not args.no_progress, learned=not args.no_learned
+        Path(args.out), robot=shipped_robot(args.robot), figures=not args.no_figures,
+        progress=not args.no_progress, learned=not args.no_learned,
     )
     return 0 if all(row["completed"] for row in rows if row["mode"] == "manoeuvre5") else 1
 
@@ -29,6 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--no-figures", action="store_true", help="skip the figures (no matplotlib needed)")
     rep.add_argument("--no-progress", action="store_true", help="no progress bar")
     rep.add_argument("--no-learned", action="store_true", help="skip the shipped learned policies' table")
+    rep.add_argument("--robot", default="default", help="a shipped robot by name: default (the calibrated "
+                     "robot, tables only) or joint_fit (tables and the text's numbers; docs/calibration.md)")
     rep.set_defaults(func=_reproduce)
     # Listed for --help only: main() hands these to their own modules before parsing.
     sub.add_parser("calibrate", help="fit the robot's free parameters to the paper's tables")

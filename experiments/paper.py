@@ -30,3 +30,12 @@ MAX_LATERAL_REDUCTION = 0.65  # "up to 65 % less lateral deviation" (5-manoeuvre
 #: Distance (m) after which the robot reaches the line, as the paper describes Fig. 8.
 REACH_DISTANCE_M = {("route1", "manoeuvre3"): 4.0, ("route1", "manoeuvre5"): 2.0,
                     ("route3", "manoeuvre3"): 6.0, ("route3", "manoeuvre5"): 3.0}
+
+# Our readings of the text's numbers (docs/calibration.md, "The text's numbers"):
+#: "reaches the line": the axle midpoint over the painted line, |e_y| <= half the line width, and
+#: staying over it for this far travelled (so that crossing the line on an overshoot does not count).
+REACH_HOLD_M = 1.0
+#: Tolerance of every number the text gives (a factor either way), as for the table cells' target.
+TEXT_TOLERANCE = 1.5
+#: Tolerance of a table cell in the checklist (the calibration's target).
+CELL_TOLERANCE = 1.5

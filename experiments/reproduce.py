@@ -27,11 +27,7 @@ from linefollow_env.scenario import Scenario, resolve_scenario
 from linefollow_env.wrappers import TravelLog
 
 from . import paper
-
-#: Our definition of "reaches the line" (Fig. 8's prose): the distance travelled until the axle
-#: midpoint is first within 5 cm of the centreline with a heading error within 5 degrees.
-REACH_LATERAL_M = 0.05
-REACH_HEADING_RAD = math.radians(5.0)
+from .text_numbers import max_deviation, reach_distance_m, text_targets, within
 
 
 @dataclass
@@ -41,6 +37,7 @@ class Run:
     route: str
     mode: str
     trajectory: Trajectory
+    line_width_m: float
 
     @property
     def metrics(self) -> dict[str, Any]:
@@ -48,12 +45,9 @@ class Run:
 
     @property
     def reach_distance_m(self) -> float:
+        """Distance travelled until the axle midpoint stays over the line (text_numbers.py's reading)."""
         trace = self.trajectory.trace
-        near = (np.abs(trace["lateral_error"]) <= REACH_LATERAL_M) & (
-            np.abs(trace["heading_error"]) <= REACH_HEADING_RAD
-        )
-        hits = np.flatnonzero(near)
-        return float(trace["distance"][hits[0]]) if hits.size else float("nan")
+        return float(reach_distance_m(trace["lateral_error"], trace["distance"], self.line_width_m / 2.0)[0])
 
     @property
     def distance_from_start_m(self) -> np.ndarray:
@@ -83,7 +77,8 @@ def run_all(
         controller = ManoeuvreController(env.levels)
         if log_dir is not None:
             env = TravelLog(env, log_dir, prefix=f"{route}_{mode}", file_format="csv")
-        results[route, mode] = Run(route, mode, rollout(env, controller, seed=0))
+        results[route, mode] = Run(route, mode, rollout(env, controller, seed=0),
+                                    scenarios[route].route.line_width_m)
         env.close()
         bar.update(1)
     bar.close()
@@ -214,22 +209,27 @@ def check_claims(results: Results) -> list[Claim]:
         Claim(4, "heading (Table I value) within 0.0262 on all routes but Route-3, which exceeds it", ok4,
               ", ".join(f"{r}/{mo[-1]}: {v:.4f}" for (r, mo), v in heading.items()))
     )
-    max3 = {r: m(r, "manoeuvre3", "max_abs_lateral_m") for r in paper.ROUTES}
-    max5 = {r: m(r, "manoeuvre5", "max_abs_lateral_m") for r in paper.ROUTES}
-    reduction = {r: 1.0 - max5[r] / max3[r] for r in paper.ROUTES}
+    max3 = np.array([m(r, "manoeuvre3", "max_abs_lateral_m") for r in paper.ROUTES])
+    max5 = np.array([m(r, "manoeuvre5", "max_abs_lateral_m") for r in paper.ROUTES])
+    largest, fraction = (float(v) for v in max_deviation(max3, max5))
+    targets, tol = text_targets(), paper.TEXT_TOLERANCE
+    ok5 = within(largest, targets["max_lateral_3mode_m"], tol)
+    ok5 &= within(fraction, targets["max_lateral_fraction_5mode"], tol)
     claims.append(
-        Claim(5, "3-mode max lateral deviation (paper: up to 0.37 m); 5-mode's reduction (paper: up to 65 %)", None,
-              f"3-mode max {max(max3.values()):.3f} m ({max(max3, key=max3.get)}); 5-mode max "
-              f"{max(max5.values()):.3f} m; reduction per route "
-              + ", ".join(f"{r}: {100 * v:.0f} %" for r, v in reduction.items())
-              + f"; up to {100 * max(reduction.values()):.0f} %")
+        Claim(5, f"3-mode max lateral deviation within x{tol:g} of the paper's 0.37 m; the 5-mode's largest "
+              f"reduction of it (paper: 65 %, i.e. 35 % remains) with the remaining fraction within x{tol:g}", ok5,
+              f"3-mode max {largest:.3f} m ({paper.ROUTES[int(np.argmax(max3))]}), 5-mode max {max5.max():.3f} m; "
+              "reduction per route "
+              + ", ".join(f"{r}: {100 * (1 - b / a):.0f} %" for r, a, b in zip(paper.ROUTES, max3, max5, strict=True))
+              + f"; up to {100 * (1 - fraction):.0f} %")
     )
-    reach = ", ".join(
-        f"{r} {paper.MODE_LABELS[mo]}: {results[r, mo].reach_distance_m:.1f} m (paper ~{d:g} m)"
-        for (r, mo), d in paper.REACH_DISTANCE_M.items()
-    )
+    reach = {key: results[key].reach_distance_m for key in paper.REACH_DISTANCE_M}
+    ok6 = all(within(reach[key], d, tol) for key, d in paper.REACH_DISTANCE_M.items())
     claims.append(
-        Claim(6, "distance travelled to reach the line (within 5 cm and 5 deg)", None, reach)
+        Claim(6, f"distance travelled to reach the line (axle midpoint over the line for {paper.REACH_HOLD_M:g} m) "
+              f"within x{tol:g} of the paper's", ok6,
+              ", ".join(f"{r} {paper.MODE_LABELS[mo]}: {reach[r, mo]:.1f} m (paper ~{d:g} m)"
+                        for (r, mo), d in paper.REACH_DISTANCE_M.items()))
     )
     changes_ok = all(m(r, "manoeuvre3", "manoeuvre_changes") < m(r, "manoeuvre5", "manoeuvre_changes")
                      for r in paper.ROUTES)
@@ -246,6 +246,18 @@ def check_claims(results: Results) -> list[Claim]:
               + "; RMS wheel-speed difference 3/5 (m/s): " + ", ".join(
                   f"{r}: {m(r, 'manoeuvre3', 'rms_wheel_speed_difference_m_s'):.3f}/"
                   f"{m(r, 'manoeuvre5', 'rms_wheel_speed_difference_m_s'):.3f}" for r in paper.ROUTES))
+    )
+    cells = [(table, route, mode, ours / ref)
+             for table, values, key in (("I", paper.HEADING_TABLE, h), ("II", paper.LATERAL_TABLE, lat))
+             for mode in paper.MODES for route, ref in zip(paper.ROUTES, values[mode], strict=True)
+             for ours in (m(route, mode, key),)]
+    factor = paper.CELL_TOLERANCE
+    outside = [c for c in cells if not within(c[3], 1.0, factor)]
+    claims.append(
+        Claim(8, f"all 16 cells of Tables I and II within x{factor:g} of the paper's (the calibration's target)",
+              not outside, f"{len(cells) - len(outside)}/16 within; worst ratio "
+              f"{max((c[3] for c in cells), key=lambda q: abs(math.log(q))):.2f}"
+              + ("; outside: " + ", ".join(f"{t} {r}/{mo[-1]} x{q:.2f}" for t, r, mo, q in outside) if outside else ""))
     )
     return claims
 

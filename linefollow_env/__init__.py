@@ -11,7 +11,15 @@ from .env import LineFollowEnv
 from .floor import Floor
 from .generator import RouteGeneratorConfig, random_route
 from .observation_modes import OBSERVATION_MODES
-from .parameters import EpisodeParams, ManoeuvreTable, MotorParams, RobotParams, SensorParams, default_robot
+from .parameters import (
+    EpisodeParams,
+    ManoeuvreTable,
+    MotorParams,
+    RobotParams,
+    SensorParams,
+    default_robot,
+    shipped_robot,
+)
 from .route import Arc, Route, Straight
 from .scenario import PAPER_ROUTES, Scenario, ScenarioError, load_scenario, save_scenario
 from .scene import Scene
@@ -46,6 +54,7 @@ __all__ = [
     "load_scenario",
     "random_route",
     "save_scenario",
+    "shipped_robot",
 ]
 
 #: Registered ids and the arguments each fixes. Every episode also ends by itself after 3x the

@@ -298,8 +298,20 @@ GROUND_BRIGHTNESS = 0.15
 LINE_WIDTH_M = 0.15
 
 
+#: The robot files shipped in ``data/`` (``robot_<name>.json``), selectable by name: ``default`` is
+#: the robot every scenario, policy and table uses; ``joint_fit`` is the fit of the tables and the
+#: text's numbers together (docs/calibration.md says why it does not ship as the default).
+SHIPPED_ROBOTS = ("default", "joint_fit")
+
+
+def shipped_robot(name: str = "default") -> RobotParams:
+    """A shipped robot by name (one of :data:`SHIPPED_ROBOTS`)."""
+    if name not in SHIPPED_ROBOTS:
+        raise ParameterError(f"robot {name!r} is invalid: expected one of {list(SHIPPED_ROBOTS)}")
+    text = resources.files("linefollow_env").joinpath(f"data/robot_{name}.json").read_text()
+    return RobotParams.from_dict(json.loads(text)["robot"])
+
+
 def default_robot() -> RobotParams:
     """The shipped robot: the calibrated parameters in ``data/robot_default.json``."""
-    text = resources.files("linefollow_env").joinpath("data/robot_default.json").read_text()
-    data = json.loads(text)
-    return RobotParams.from_dict(data["robot"])
+    return shipped_robot("default")

@@ -3,13 +3,19 @@
 from __future__ import annotations
 
 import json
+from importlib import resources
 
 import pytest
 
 from linefollow_agents.manoeuvre import ManoeuvreController
 from linefollow_agents.rollout import rollout
-from linefollow_env import LineFollowEnv, RobotParams
+from linefollow_env import LineFollowEnv, RobotParams, default_robot, shipped_robot
+from linefollow_env.parameters import SHIPPED_ROBOTS, ParameterError
+from linefollow_env.scenario import resolve_scenario
 from linefollow_experiments import calibrate, paper
+from linefollow_experiments.cli import main as cli_main
+from linefollow_experiments.reproduce import run_all
+from linefollow_experiments.text_numbers import text_targets
 
 
 def run_quick(tmp_path, seed: int, name: str) -> dict:
@@ -54,3 +60,41 @@ def test_json_into_a_missing_folder_is_refused(tmp_path, capsys):
         calibrate.main(["--quick", "--json", str(tmp_path / "missing" / "fit.json")])
     assert exit_info.value.code == 2
     assert "--json" in capsys.readouterr().err
+
+
+def test_quick_fit_records_the_texts_numbers_and_the_subsets(tmp_path, capsys):
+    record = run_quick(tmp_path, 2, "text")
+    capsys.readouterr()
+    fit = record["calibration"]
+    assert fit["env_check_identical"] is True  # includes the maximum deviations and the approach distances
+    assert [row["number"] for row in fit["text_numbers"]] == list(text_targets())
+    for row in fit["text_numbers"]:
+        assert row["paper"] == text_targets()[row["number"]]
+        assert row["ratio"] == pytest.approx(row["ours"] / row["paper"], rel=1e-12)
+    assert set(fit["subsets"]) == {"joint", "tables", "text"}
+    parts = fit["objective_parts"]
+    assert fit["objective"] == pytest.approx(parts["tables"] + fit["text_weight"] * parts["text"] + parts["penalty"])
+
+
+def test_the_shipped_robot_files_load_by_name_and_hold_their_recorded_numbers():
+    """Each shipped robot's recorded cells and text numbers are what `linefollow reproduce` measures with it."""
+    assert shipped_robot("default") == default_robot()
+    for name in SHIPPED_ROBOTS:
+        robot = shipped_robot(name)
+        record = json.loads(resources.files("linefollow_env").joinpath(f"data/robot_{name}.json").read_text())
+        results = run_all({route: resolve_scenario(route) for route in paper.ROUTES}, robot, progress=False)
+        for cell in record["calibration"]["cells"]:
+            route, mode = f"route{cell['route']}", f"manoeuvre{cell['mode']}"
+            assert float(results[route, mode].metrics[cell["metric"]]) == cell["ours"], (name, cell)
+        for row in record["calibration"].get("text_numbers", []):
+            if row["number"].startswith("reach_"):
+                route, mode = row["number"].split("_")[1:3]
+                assert results[route, mode].reach_distance_m == row["ours"], (name, row)
+
+
+def test_an_unknown_robot_name_is_refused_clearly(capsys):
+    with pytest.raises(ParameterError, match="'nope' is invalid: expected one of"):
+        shipped_robot("nope")
+    assert cli_main(["reproduce", "--robot", "nope", "--no-figures", "--no-learned"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--robot 'nope' is invalid" in err and len(err.splitlines()) == 1

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from linefollow_agents.manoeuvre import ManoeuvreController
@@ -48,8 +49,8 @@ def test_the_job_writes_tables_claims_report_figures_and_logs(job):
     assert len(rows) == 16 and {r["table"] for r in rows} == {"heading", "lateral"}
     stored = json.loads((out / "tables.json").read_text())
     assert len(stored["rows"]) == 16
-    assert [c["number"] for c in json.loads((out / "claims.json").read_text())] == [1, 2, 3, 4, 5, 6, 7]
-    assert [c.number for c in claims] == [1, 2, 3, 4, 5, 6, 7]
+    assert [c["number"] for c in json.loads((out / "claims.json").read_text())] == [1, 2, 3, 4, 5, 6, 7, 8]
+    assert [c.number for c in claims] == [1, 2, 3, 4, 5, 6, 7, 8]
     report = (out / "report.md").read_text()
     assert "Table I" in report and "Table II" in report and "![fig8_heading]" in report
     figures = sorted(p.name for p in (out / "figures").glob("*.png"))
@@ -76,3 +77,37 @@ def test_table_cells_are_the_paper_values_and_our_runs(job):
     cell = next(r for r in rows if r["route"] == "route3" and r["mode"] == "manoeuvre5" and r["table"] == "lateral")
     assert cell["ours"] == metrics["lateral_rmse_m"] and cell["mse"] == metrics["lateral_mse_m2"]
     assert cell["completed"] is True
+
+
+def reach_by_loop(lateral, distance, tolerance, hold):
+    """Distance travelled at the first step from which the robot stays within ``tolerance`` for ``hold``."""
+    for i in range(len(lateral)):
+        j = i
+        while j < len(lateral) and abs(lateral[j]) <= tolerance:
+            if distance[j] - distance[i] >= hold:
+                return distance[i]
+            j += 1
+    return math.nan
+
+
+def test_the_texts_numbers_are_pass_fail_against_the_papers(job):
+    """Claims 5, 6 and 8 are verdicts (not INFO lines), each recomputed here from the runs' traces."""
+    _, results, rows, claims, _ = job
+    by_number = {c.number: c for c in claims}
+    for number in (5, 6, 8):
+        assert isinstance(by_number[number].passed, bool)
+    tol = paper.TEXT_TOLERANCE
+    max3 = [results[r, "manoeuvre3"].trajectory.trace["lateral_error"] for r in paper.ROUTES]
+    max5 = [results[r, "manoeuvre5"].trajectory.trace["lateral_error"] for r in paper.ROUTES]
+    largest = max(float(np.max(np.abs(t))) for t in max3)
+    fraction = min(float(np.max(np.abs(b)) / np.max(np.abs(a))) for a, b in zip(max3, max5, strict=True))
+    expected5 = (0.37 / tol <= largest <= 0.37 * tol) and (0.35 / tol <= fraction <= 0.35 * tol)
+    assert by_number[5].passed == expected5 and f"{largest:.3f} m" in by_number[5].detail
+    expected6 = True
+    for (route, mode), target in paper.REACH_DISTANCE_M.items():
+        trace = results[route, mode].trajectory.trace
+        reach = reach_by_loop(trace["lateral_error"], trace["distance"], 0.15 / 2, paper.REACH_HOLD_M)
+        expected6 &= target / tol <= reach <= target * tol
+        assert f"{route} {paper.MODE_LABELS[mode]}: {reach:.1f} m" in by_number[6].detail
+    assert by_number[6].passed == expected6
+    assert by_number[8].passed == all(1 / 1.5 <= row["ratio"] <= 1.5 for row in rows)
