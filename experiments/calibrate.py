@@ -606,7 +606,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.line_width is not None:
         command += f" --line-width {args.line_width}"
     command += f" --workers {args.workers}" + " --from-scratch" * args.from_scratch + " --quick" * args.quick
-    command += " --write" * args.write + (f" --json {args.json}" if args.json else "")
+    command += " --write" * args.write  # (--json FILE is where the record goes, not part of the fit)
     calibration = {
         "seed": args.seed,
         "objective": float(combine({k: np.asarray(v) for k, v in parts.items()}, "joint", args.text_weight)),

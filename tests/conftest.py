@@ -17,6 +17,19 @@ from linefollow_env.parameters import TIME_STEP_S
 DT = TIME_STEP_S
 
 
+def reach_by_loop(lateral, distance, tolerance, hold):
+    """The approach-distance reading written out step by step (independent of text_numbers.py's
+    batched version): the distance travelled at the first step from which every step stays within
+    ``tolerance`` until the robot has travelled ``hold`` further; NaN if there is none."""
+    for i in range(len(lateral)):
+        j = i
+        while j < len(lateral) and abs(lateral[j]) <= tolerance:
+            if distance[j] - distance[i] >= hold:
+                return distance[i]
+            j += 1
+    return math.nan
+
+
 def analytic_step_response(t: np.ndarray, gain: float, taus: tuple[float, ...]) -> np.ndarray:
     """Unit-step response of ``gain / prod(tau_i s + 1)`` for distinct ``tau_i``.
 

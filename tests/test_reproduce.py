@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import reach_by_loop
 
 from linefollow_agents.manoeuvre import ManoeuvreController
 from linefollow_agents.rollout import rollout
@@ -77,17 +78,6 @@ def test_table_cells_are_the_paper_values_and_our_runs(job):
     cell = next(r for r in rows if r["route"] == "route3" and r["mode"] == "manoeuvre5" and r["table"] == "lateral")
     assert cell["ours"] == metrics["lateral_rmse_m"] and cell["mse"] == metrics["lateral_mse_m2"]
     assert cell["completed"] is True
-
-
-def reach_by_loop(lateral, distance, tolerance, hold):
-    """Distance travelled at the first step from which the robot stays within ``tolerance`` for ``hold``."""
-    for i in range(len(lateral)):
-        j = i
-        while j < len(lateral) and abs(lateral[j]) <= tolerance:
-            if distance[j] - distance[i] >= hold:
-                return distance[i]
-            j += 1
-    return math.nan
 
 
 def test_the_texts_numbers_are_pass_fail_against_the_papers(job):

@@ -6,21 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from conftest import reach_by_loop
 
 from linefollow_experiments import paper
 from linefollow_experiments.text_numbers import max_deviation, reach_distance_m, text_misfit, text_targets, within
-
-
-def reach_by_loop(lateral, distance, tolerance, hold):
-    """The definition, written out step by step: the first step from which every step stays
-    within the tolerance until the robot has travelled ``hold`` further."""
-    for i in range(len(lateral)):
-        j = i
-        while j < len(lateral) and abs(lateral[j]) <= tolerance:
-            if distance[j] - distance[i] >= hold:
-                return distance[i]
-            j += 1
-    return math.nan
 
 
 def test_reach_is_where_the_robot_stays_over_the_line():
