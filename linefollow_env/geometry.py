@@ -10,6 +10,7 @@ overlap tests are in :mod:`linefollow_env.collisions`.)
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -102,49 +103,76 @@ def segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndar
     return np.hypot(*np.moveaxis(closest_p - closest_q, -1, 0))
 
 
-def close_pairs(points: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """Index pairs ``(i, j)``, ``i < j``, of points closer than ``radius`` (grid hashing).
+#: Candidate pairs :func:`close_pair_chunks` materialises at once (bounds its memory to tens of MB).
+PAIR_CHUNK = 1_000_000
+# Half of the 3x3 neighbourhood (and the cell itself) finds every pair once.
+_HALF_NEIGHBOURHOOD = ((0, 0), (0, 1), (1, -1), (1, 0), (1, 1))
+
+
+def close_pair_chunks(
+    points: np.ndarray, radius: float, chunk: int = PAIR_CHUNK
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Index pairs ``(i, j)``, ``i < j``, of points closer than ``radius``, in chunks (grid hashing).
 
     Points are binned into square cells of side ``radius``; only points in the same or
     neighbouring cells are compared, so the cost grows with the number of points, not its square.
+    The candidate pairs are expanded a block of first points at a time, about ``chunk`` pairs a
+    block, so even points piled into one cell (a route passing the same place many times) need
+    bounded memory; a caller that needs only some pairs stops iterating early.
     """
     points = np.asarray(points, dtype=float)
     count = len(points)
     if count < 2:
-        empty = np.zeros(0, dtype=np.int64)
-        return empty, empty
+        return
     cell = np.floor((points - points.min(axis=0)) / radius).astype(np.int64)
     rows = int(cell[:, 1].max()) + 3
     key = cell[:, 0] * rows + cell[:, 1] + 1
     order = np.argsort(key, kind="stable")
     sorted_key = key[order]
-    firsts, seconds = [], []
-    # Half of the 3x3 neighbourhood (and the cell itself) finds every pair once.
-    for dx, dy in ((0, 0), (0, 1), (1, -1), (1, 0), (1, 1)):
+    ranges = []
+    for dx, dy in _HALF_NEIGHBOURHOOD:
         target = key + dx * rows + dy
-        lo = np.searchsorted(sorted_key, target, side="left")
-        hi = np.searchsorted(sorted_key, target, side="right")
-        counts = hi - lo
-        total = int(counts.sum())
-        if total == 0:
+        ranges.append((np.searchsorted(sorted_key, target, side="left"),
+                       np.searchsorted(sorted_key, target, side="right")))  # fmt: skip
+    per_point = np.cumsum(sum(hi - lo for lo, hi in ranges))
+    start = 0
+    while start < count:
+        # The block of first points [start, stop) holds about `chunk` candidate pairs (at least one point).
+        before = per_point[start - 1] if start else 0
+        stop = max(start + 1, int(np.searchsorted(per_point, before + chunk, side="right")))
+        firsts, seconds = [], []
+        for (dx, dy), (lo_all, hi_all) in zip(_HALF_NEIGHBOURHOOD, ranges, strict=True):
+            lo, counts = lo_all[start:stop], hi_all[start:stop] - lo_all[start:stop]
+            total = int(counts.sum())
+            if total == 0:
+                continue
+            first = np.repeat(np.arange(start, stop), counts)
+            offsets = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
+            second = order[np.repeat(lo, counts) + offsets]
+            if dx == 0 and dy == 0:
+                keep = first < second
+                first, second = first[keep], second[keep]
+            firsts.append(first)
+            seconds.append(second)
+        start = stop
+        if not firsts:
             continue
-        first = np.repeat(np.arange(count), counts)
-        offsets = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
-        second = order[np.repeat(lo, counts) + offsets]
-        if dx == 0 and dy == 0:
-            keep = first < second
-            first, second = first[keep], second[keep]
-        firsts.append(first)
-        seconds.append(second)
-    if not firsts:
+        i = np.concatenate(firsts)
+        j = np.concatenate(seconds)
+        near = np.hypot(*(points[i] - points[j]).T) < radius
+        i, j = i[near], j[near]
+        swap = i > j
+        yield np.where(swap, j, i), np.where(swap, i, j)
+
+
+def close_pairs(points: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs ``(i, j)``, ``i < j``, of points closer than ``radius`` (all chunks of
+    :func:`close_pair_chunks` together)."""
+    chunks = list(close_pair_chunks(points, radius))
+    if not chunks:
         empty = np.zeros(0, dtype=np.int64)
         return empty, empty
-    i = np.concatenate(firsts)
-    j = np.concatenate(seconds)
-    near = np.hypot(*(points[i] - points[j]).T) < radius
-    i, j = i[near], j[near]
-    swap = i > j
-    return np.where(swap, j, i), np.where(swap, i, j)
+    return np.concatenate([i for i, _ in chunks]), np.concatenate([j for _, j in chunks])
 
 
 # ---------------------------------------------------------------------- self-contact
@@ -188,19 +216,30 @@ def find_rejoins(route: Route, clearance_m: float, neighbour_m: float) -> list[R
         joints.append((s_start, x, y, heading, [index - 1, index]))
     ex, ey, eh = end_pose(route)
     joints.append((route.total_length_m, ex, ey, eh, [len(bounds) - 1]))
+    # Joints on the same point: hashed into cells of the tolerance (Python ints: no overflow at any
+    # coordinate), so the search is linear in the number of joints.
+    tolerance = REJOIN_POSITION_TOLERANCE_M
+    cells: dict[tuple[int, int], list[int]] = {}
+    for index, (_, x, y, _, _) in enumerate(joints):
+        cells.setdefault((math.floor(x / tolerance), math.floor(y / tolerance)), []).append(index)
+    pairs = set()
+    for (cx, cy), members in cells.items():
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                for a in members:
+                    pairs.update((a, b) for b in cells.get((cx + dx, cy + dy), ()) if b > a)
     rejoins = []
-    for a in range(len(joints)):
-        for b in range(a + 1, len(joints)):
-            sa, xa, ya, ha, pa = joints[a]
-            sb, xb, yb, hb, pb = joints[b]
-            if sb - sa < neighbour_m:
-                continue
-            turn = (hb - ha + math.pi) % (2 * math.pi) - math.pi
-            same_place = math.hypot(xb - xa, yb - ya) <= REJOIN_POSITION_TOLERANCE_M
-            if same_place and abs(turn) <= REJOIN_HEADING_TOLERANCE_RAD:
-                radius = max(_radius_of(route.pieces[p]) for p in pa + pb if 0 <= p < len(route.pieces))
-                zone = max(neighbour_m, 2.0 * math.sqrt(2.0 * radius * clearance_m))
-                rejoins.append(Rejoin(sa, sb, zone))
+    for a, b in sorted(pairs):
+        sa, xa, ya, ha, pa = joints[a]
+        sb, xb, yb, hb, pb = joints[b]
+        if sb - sa < neighbour_m:
+            continue
+        turn = (hb - ha + math.pi) % (2 * math.pi) - math.pi
+        same_place = math.hypot(xb - xa, yb - ya) <= tolerance
+        if same_place and abs(turn) <= REJOIN_HEADING_TOLERANCE_RAD:
+            radius = max(_radius_of(route.pieces[p]) for p in pa + pb if 0 <= p < len(route.pieces))
+            zone = max(neighbour_m, 2.0 * math.sqrt(2.0 * radius * clearance_m))
+            rejoins.append(Rejoin(sa, sb, zone))
     return rejoins
 
 
@@ -210,7 +249,11 @@ def neighbour_length(clearance_m: float) -> float:
 
 
 def route_self_contacts(
-    route: Route, clearance_m: float, spacing_m: float | None = None, allow_rejoins: bool = True
+    route: Route,
+    clearance_m: float,
+    spacing_m: float | None = None,
+    allow_rejoins: bool = True,
+    enough: int | None = None,
 ) -> list[SelfContact]:
     """Places where the route comes closer to itself than ``clearance_m``, worst first.
 
@@ -226,18 +269,45 @@ def route_self_contacts(
     The centreline is sampled every ``spacing_m`` (default 40 % of the clearance, at most
     0.1 m) and neighbouring samples' chords are compared exactly, so the result is exact up to a
     chord's sagitta (``spacing^2 / 8R``, under a millimetre for R >= 1.25 m).
+
+    ``enough``: stop searching once that many contacts are found (the scenario loader needs one:
+    a route folded onto itself many times would otherwise have millions); the list is then worst
+    first among those found. Memory stays bounded either way (:func:`close_pair_chunks`).
     """
     spacing = spacing_m or min(0.1, 0.4 * clearance_m)
     points, s = sample_route(route, spacing)
     neighbour = neighbour_length(clearance_m)
     rejoins = find_rejoins(route, clearance_m, neighbour) if allow_rejoins else []
+    found: list[np.ndarray] = []
+    total = 0
     # Any chord pair closer than the clearance has endpoints closer than clearance + spacing.
-    i, j = close_pairs(points, clearance_m + spacing)
+    for i, j in close_pair_chunks(points, clearance_m + spacing):
+        keys = _contact_chords(i, j, points, s, spacing, clearance_m, neighbour, rejoins)
+        found.append(keys)
+        total += keys.size
+        if enough is not None and total >= enough:
+            break
+    if total == 0:
+        return []
+    key = np.unique(np.concatenate(found))
+    ci, cj = key // len(points), key % len(points)
+    distance = segment_distance(points[ci], points[ci + 1], points[cj], points[cj + 1])
+    order = np.lexsort((s[ci], distance))
+    where = points[ci]
+    return [SelfContact(float(s[ci[k]]), float(s[cj[k]]), float(distance[k]), (float(where[k, 0]), float(where[k, 1])))
+            for k in order]  # fmt: skip
+
+
+def _contact_chords(i: np.ndarray, j: np.ndarray, points: np.ndarray, s: np.ndarray, spacing: float,
+                    clearance_m: float, neighbour: float, rejoins: list[Rejoin]) -> np.ndarray:  # fmt: skip
+    """Chord pairs ``(k, k+1)``, ``(m, m+1)`` around close sample pairs ``(i, j)`` that are closer
+    than the clearance and not allowed, as keys ``k * len(points) + m``."""
+    empty = np.zeros(0, dtype=np.int64)
     # Drop the (many) neighbour pairs before expanding to chords.
     keep = s[j] - s[i] >= neighbour - 2.0 * spacing
     i, j = i[keep], j[keep]
     if i.size == 0:
-        return []
+        return empty
     last = len(points) - 1
     # Chords (k, k+1) around each close point pair.
     ci = np.concatenate([i - 1, i, i - 1, i])
@@ -250,16 +320,13 @@ def route_self_contacts(
     far = s[cj] - s[ci + 1] >= neighbour
     ci, cj = ci[far], cj[far]
     if ci.size == 0:
-        return []
+        return empty
     distance = segment_distance(points[ci], points[ci + 1], points[cj], points[cj + 1])
     close = distance < clearance_m
-    ci, cj, distance = ci[close], cj[close], distance[close]
+    ci, cj = ci[close], cj[close]
     for rejoin in rejoins:
         near_first = (np.abs(s[ci] - rejoin.s1) <= rejoin.zone_m) | (np.abs(s[ci + 1] - rejoin.s1) <= rejoin.zone_m)
         near_second = (np.abs(s[cj] - rejoin.s2) <= rejoin.zone_m) | (np.abs(s[cj + 1] - rejoin.s2) <= rejoin.zone_m)
         allowed = near_first & near_second
-        ci, cj, distance = ci[~allowed], cj[~allowed], distance[~allowed]
-    order = np.lexsort((s[ci], distance))
-    where = points[ci]
-    return [SelfContact(float(s[ci[k]]), float(s[cj[k]]), float(distance[k]), (float(where[k, 0]), float(where[k, 1])))
-            for k in order]  # fmt: skip
+        ci, cj = ci[~allowed], cj[~allowed]
+    return ci * len(points) + cj

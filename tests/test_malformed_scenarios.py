@@ -104,7 +104,7 @@ EDITS = {
                    "<scenario "),
     "duplicate_robot_name": ("  <objects>", '  <robot name="a"><start progress_m="8"/></robot>\n  <objects>', "name",
                              '<robot name="a"><start'),
-    "text_in_element": (STRAIGHT, "<straight length_m=\"10\">long</straight>", "", "long"),
+    "text_in_element": (STRAIGHT, "<straight length_m=\"10\">long</straight>", "text", "long"),
     "polyline_repeated_point": (
         ARC, '<polyline>\n      <point x_m="0" y_m="10"/>\n    </polyline>', "polyline", "<polyline>"),
     "format_2_element_in_version_1": ('format_version="2"', 'format_version="1"', "simulation", "<simulation"),

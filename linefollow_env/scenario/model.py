@@ -170,6 +170,15 @@ class Scenario:
         return hash((self.name, self.route.pieces, self.time_step_s))
 
 
+class PieceSpecError(RouteError):
+    """Piece ``index`` of the written pieces cannot be built (a polyline point repeating its
+    predecessor or turning back): the reader names that piece's element."""
+
+    def __init__(self, index: int, message: str) -> None:
+        super().__init__(message)
+        self.index = index
+
+
 def _signed(angle_deg: float, direction: str) -> float:
     return math.radians(angle_deg) * (1.0 if direction == "left" else -1.0)
 
@@ -185,7 +194,7 @@ def route_from_spec(
     pieces: list[Piece] = []
     x, y = start_xy_m
     heading = math.radians(start_heading_deg)
-    for spec in specs:
+    for index, spec in enumerate(specs):
         if spec.tag == "straight":
             pieces.append(Straight(spec.length_m))
         elif spec.tag == "arc":
@@ -196,12 +205,13 @@ def route_from_spec(
             for px, py in spec.points:
                 length = math.hypot(px - x, py - y)
                 if length < 1e-6:
-                    raise RouteError(f"polyline point ({px}, {py}) repeats the previous point: expected a new point")
+                    raise PieceSpecError(index, f"polyline point ({px}, {py}) repeats the previous point: expected a "
+                                         "new point")
                 direction = math.atan2(py - y, px - x)
                 turn = (direction - heading + math.pi) % (2 * math.pi) - math.pi
                 if abs(turn) > 1e-12:
                     if abs(abs(turn) - math.pi) < 1e-9:
-                        raise RouteError(f"polyline point ({px}, {py}) turns back by 180 deg: expected less")
+                        raise PieceSpecError(index, f"polyline point ({px}, {py}) turns back by 180 deg: expected less")
                     pieces.append(Arc(0.0, turn))
                 pieces.append(Straight(length))
                 x, y, heading = px, py, direction

@@ -1,12 +1,14 @@
 """Reading scenario files, strictly and safely.
 
-Loading is strict: a DTD, entities or external references (defusedxml), a file over
-:data:`MAX_FILE_BYTES`, malformed XML, an unknown element or attribute (``length_cm`` is told
-it is in the wrong unit), a missing or out-of-range value, a non-finite number, a route that
-touches itself (:func:`linefollow_env.geometry.route_self_contacts`), a line narrower than a
-robot's sensor pitch, a robot starting off the route or inside an obstacle: each raises
-:class:`ScenarioError` naming the file, the line, the element and field, and what is valid.
-Nothing is clamped.
+Loading is strict: a DTD, entities or external references (defusedxml), an encoding other than
+UTF-8, ASCII or Latin-1, malformed XML, a size over one of the documented limits
+(:data:`~.schema.LIMITS`: file bytes and nesting depth and element count while parsing, route
+parts, route length, robots, obstacles, patches before anything of that size is built, value
+ranges when read), an unknown element or attribute (``length_cm`` is told it is in the wrong
+unit), a missing or out-of-range value, a non-finite number, a route that touches itself
+(:func:`linefollow_env.geometry.route_self_contacts`), a line narrower than a robot's sensor
+pitch, a robot starting off the route or inside an obstacle: each raises :class:`ScenarioError`
+naming the file, the line, the element and field, and what is valid. Nothing is clamped.
 """
 
 from __future__ import annotations
@@ -43,14 +45,28 @@ from .model import (
     ROBOT_FIELDS,
     AbsolutePose,
     PieceSpec,
+    PieceSpecError,
     Scenario,
     ScenarioRobot,
     robot_with_properties,
     route_from_spec,
 )
-from .schema import READABLE_VERSIONS, SCHEMA, AttributeSpec, ElementSpec
+from .schema import (
+    MAX_ELEMENTS,
+    MAX_FILE_BYTES,
+    MAX_NESTING_DEPTH,
+    MAX_ROUTE_LENGTH_M,
+    MAX_ROUTE_PARTS,
+    READABLE_VERSIONS,
+    SCHEMA,
+    AttributeSpec,
+    ElementSpec,
+)
 
-MAX_FILE_BYTES = 1_000_000
+#: Encodings a file may declare (expat reads these itself; anything else would go through
+#: Python's codec registry, where an unknown or text-transform codec is no XML encoding).
+ENCODINGS = ("utf-8", "utf8", "us-ascii", "ascii", "iso-8859-1", "latin-1", "latin1")
+_DECLARED_ENCODING = re.compile(rb"""^\s*<\?xml[^>]*?\bencoding\s*=\s*["']([^"']*)["']""")
 _DECIMAL = re.compile(r"[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?")
 _INTEGER = re.compile(r"[+-]?\d+")
 #: Extra distance (m), beyond the line width, that non-neighbouring parts of a route keep apart.
@@ -91,13 +107,24 @@ class _LineTreeBuilder:
     expat), so the DTD / entity / external-reference guards stay in force.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, source: str = "<memory>") -> None:
         self.parser: Any = None
+        self.source = source
         self.stack: list[Node] = []
         self.root: Node | None = None
+        self.count = 0
 
     def start(self, tag: str, attrib: dict[str, str]) -> None:
         line = int(self.parser.parser.CurrentLineNumber) if self.parser is not None else 0
+        # Limits checked here, element by element, so a hostile file stops before its tree is built.
+        self.count += 1
+        if len(self.stack) >= MAX_NESTING_DEPTH:
+            raise ScenarioError(f"<{tag}> is nested {len(self.stack) + 1} elements deep: expected at most "
+                                f"{MAX_NESTING_DEPTH} (the nesting depth limit)", self.source, line, tag,
+                                "nesting depth")  # fmt: skip
+        if self.count > MAX_ELEMENTS:
+            raise ScenarioError(f"<{tag}> is element number {self.count}: expected at most {MAX_ELEMENTS} elements "
+                                "in a file (the element limit)", self.source, line, tag, "elements")  # fmt: skip
         node = Node(tag, dict(attrib), line)
         if self.stack:
             node.path = f"{self.stack[-1].path}/{tag}"
@@ -123,13 +150,21 @@ def parse_xml(data: bytes | str, source: str = "<memory>") -> Node:
     if isinstance(data, str):
         data = data.encode("utf-8")
     if len(data) > MAX_FILE_BYTES:
-        raise ScenarioError(f"{len(data)} bytes is larger than the {MAX_FILE_BYTES}-byte limit", source)
-    builder = _LineTreeBuilder()
+        raise ScenarioError(f"{len(data)} bytes is larger than the {MAX_FILE_BYTES}-byte limit", source,
+                            field="file size")  # fmt: skip
+    declared = _DECLARED_ENCODING.match(data[:200])
+    if declared is not None and declared.group(1).decode("ascii", "replace").lower() not in ENCODINGS:
+        shown = declared.group(1).decode("ascii", "replace")
+        raise ScenarioError(f"encoding={shown!r} is not supported: expected UTF-8 (or ASCII, ISO-8859-1)", source, 1,
+                            "xml", "encoding")  # fmt: skip
+    builder = _LineTreeBuilder(source)
     parser = DefusedXMLParser(target=builder, forbid_dtd=True, forbid_entities=True, forbid_external=True)
     builder.parser = parser
     try:
         parser.feed(data)
         root = parser.close()
+    except (LookupError, UnicodeError) as exc:  # a codec expat hands to Python (belt and braces)
+        raise ScenarioError(f"cannot decode the file ({exc}): expected UTF-8", source, 1, "xml", "encoding") from None
     except DefusedXmlException as exc:
         line = getattr(parser.parser, "CurrentLineNumber", None)
         raise ScenarioError(
@@ -160,7 +195,8 @@ class _Reader:
         if spec is None or spec.since > self.version:
             raise self.error(node, "is not a known element here")  # parent reports it better; fallback
         if node.text.strip():
-            raise self.error(node, f"contains text {node.text.strip()[:40]!r}: expected values in attributes only")
+            raise self.error(node, f"contains text {node.text.strip()[:40]!r}: expected values in attributes only "
+                             "and no text", "text")
         known = {a.name: a for a in spec.attributes if a.since <= self.version}
         for name in node.attrib:
             if name not in known:
@@ -185,6 +221,13 @@ class _Reader:
             if n < lo or (hi is not None and n > hi):
                 want = f"exactly {lo}" if lo == hi else (f"at least {lo}" if hi is None else f"at most {hi}")
                 raise self.error(node, f"needs {want} <{tag}>, found {n}", tag)
+        if spec.group_limit is not None:
+            tags, most = spec.group_limit
+            n = sum(counts.get(tag, 0) for tag in tags)
+            if n > most:
+                shown = " and ".join(f"<{tag}>" for tag in tags)
+                raise self.error(node, f"has {n} {shown} elements: expected at most {most} together (a size limit)",
+                                 tags[0])  # fmt: skip
         for child in node.children:
             self.check(child)
 
@@ -261,6 +304,10 @@ def _parse_route(reader: _Reader, node: Node, name: str) -> tuple[Route, tuple[P
     pieces = node.children[1:]
     if not pieces:
         raise reader.error(node, "has no pieces: expected a <straight>, <arc> or <polyline>", "straight")
+    parts = len(pieces) + sum(len(child.children) for child in pieces if child.tag == "polyline")
+    if parts > MAX_ROUTE_PARTS:
+        raise reader.error(node, f"has {parts} pieces and polyline points: expected at most {MAX_ROUTE_PARTS} "
+                           "(the route parts limit)", "route")  # fmt: skip
     specs: list[PieceSpec] = []
     for child in pieces:
         v = reader.value
@@ -279,14 +326,14 @@ def _parse_route(reader: _Reader, node: Node, name: str) -> tuple[Route, tuple[P
     width = reader.value(node, "line_width_m", LINE_WIDTH_M)
     try:
         route = route_from_spec(specs, xy, heading, width, name)
+    except PieceSpecError as exc:
+        culprit = pieces[exc.index]
+        raise reader.error(culprit, f"makes an invalid route: {exc}", culprit.tag) from None
     except RouteError as exc:
-        # Name the piece: find which one by building prefixes (errors are rare; cost is fine).
-        for count in range(1, len(specs) + 1):
-            try:
-                route_from_spec(specs[:count], xy, heading, width, name)
-            except RouteError:
-                raise reader.error(pieces[count - 1], f"makes an invalid route: {exc}", pieces[count - 1].tag) from None
-        raise reader.error(node, f"is invalid: {exc}") from None
+        raise reader.error(node, f"is invalid: {exc}", "route") from None
+    if route.total_length_m > MAX_ROUTE_LENGTH_M:
+        raise reader.error(node, f"is {route.total_length_m!r} m long: expected at most {MAX_ROUTE_LENGTH_M:g} m "
+                           "(the route length limit)", "route")  # fmt: skip
     return route, tuple(specs), pieces
 
 
@@ -324,7 +371,7 @@ def _node_at(ranges: list[tuple[float, float, Node]], s: float) -> Node:
 def _check_route_geometry(reader: _Reader, route: Route, specs: tuple[PieceSpec, ...], nodes: list[Node],
                           route_node: Node) -> None:  # fmt: skip
     clearance = route.line_width_m + CLEARANCE_MARGIN_M
-    contacts = route_self_contacts(route, clearance)
+    contacts = route_self_contacts(route, clearance, enough=1)
     if not contacts:
         return
     contact = contacts[0]
@@ -556,7 +603,8 @@ def _read_bounded(path: Path) -> bytes:
         raise ScenarioError(f"cannot read scenario file ({exc.strerror})", str(path)) from None
     if len(data) > MAX_FILE_BYTES:
         size = path.stat().st_size if path.is_file() else len(data)
-        raise ScenarioError(f"{size} bytes is larger than the {MAX_FILE_BYTES}-byte limit", str(path))
+        raise ScenarioError(f"{size} bytes is larger than the {MAX_FILE_BYTES}-byte limit", str(path),
+                            field="file size")
     return data
 
 

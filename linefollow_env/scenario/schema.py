@@ -15,13 +15,92 @@ from ..parameters import GROUND_BRIGHTNESS, LINE_BRIGHTNESS, LINE_WIDTH_M, TIME_
 FORMAT_VERSION = "2"
 READABLE_VERSIONS = ("1", "2")
 
-
 def number_text(value: float | None) -> str:
     """Shortest text that reads back as the same float (``60`` rather than ``60.0``)."""
     if value is None:
         return ""
     text = repr(float(value))
     return text[:-2] if text.endswith(".0") else text
+
+
+# ---------------------------------------------------------------------- size limits
+# A scenario file is untrusted input: every size that costs memory or time when loaded (or when
+# simulated) has a limit, checked before anything of that size is built. The values admit every
+# shipped scenario and generated route with a wide margin (the paper's routes are 70-110 m; a
+# competition course of 60 m at 8x scale is 480 m) and keep the largest accepted file's load
+# under a second and 200 MB (tests/test_scenario_limits.py).
+MAX_FILE_BYTES = 1_000_000
+#: Element nesting (a valid file needs 4: scenario/route/polyline/point); counted while parsing.
+MAX_NESTING_DEPTH = 8
+#: Elements in a file, counted while parsing (the largest valid file has about 7 600).
+MAX_ELEMENTS = 10_000
+#: Route pieces plus polyline points (each point is a straight, and maybe a corner).
+MAX_ROUTE_PARTS = 5_000
+#: The route's total length (m): it is sampled every few centimetres to check self-contact.
+MAX_ROUTE_LENGTH_M = 2_000.0
+MAX_ROBOTS = 100
+MAX_OBJECTS = 1_000
+MAX_GROUND_PATCHES = 1_000
+#: |x_m|, |y_m| of every point a file gives (starts, polyline points, shapes).
+MAX_COORDINATE_M = 10_000.0
+#: Arc radii (m); an arc's length is also bounded by the route length.
+MAX_RADIUS_M = 1_000.0
+#: Lengths, widths and radii of obstacles, ground patches and footprints (m).
+MAX_SIZE_M = 1_000.0
+MAX_LINE_WIDTH_M = 1.0
+#: Every heading and heading offset, degrees either way (one turn).
+MAX_HEADING_DEG = 360.0
+MIN_TIME_STEP_S = 1e-4
+MAX_TIME_STEP_S = 1.0
+MIN_NOISE_CELL_M = 0.01
+MAX_NOISE_SEED = 2**32 - 1
+
+
+@dataclass(frozen=True)
+class Limit:
+    """One documented limit: its value, what it bounds, and when the loader checks it."""
+
+    name: str
+    value: str
+    bounds: str
+    checked: str
+
+
+def _n(value: float) -> str:
+    """A limit's value for the docs: ``20 000``, ``0.0001``."""
+    if float(value).is_integer():
+        return f"{int(value):,}".replace(",", " ")
+    return number_text(value)
+
+
+#: The limits table of ``docs/scenario_schema.md`` and ``docs/security.md``. Attribute ranges
+#: are also in the element tables below; exceeding any limit is a ScenarioError naming it.
+LIMITS: tuple[Limit, ...] = (
+    Limit("file size", f"{_n(MAX_FILE_BYTES)} bytes", "the whole file", "before parsing (at most this much is read)"),
+    Limit("nesting depth", f"{MAX_NESTING_DEPTH} elements", "elements inside elements (a valid file needs 4)",
+          "while parsing, at the first element too deep"),
+    Limit("elements", _n(MAX_ELEMENTS), "elements in the file", "while parsing, at the first element too many"),
+    Limit("route parts", _n(MAX_ROUTE_PARTS), "route pieces plus polyline points", "before the route is built"),
+    Limit("route length", f"{_n(MAX_ROUTE_LENGTH_M)} m", "the route's total length (also each straight's)",
+          "before the self-contact check samples it"),
+    Limit("robots", _n(MAX_ROBOTS), "`<robot>` elements", "before any robot is built"),
+    Limit("obstacles", _n(MAX_OBJECTS), "`<rectangle>` and `<circle>` in `<objects>`", "before any is built"),
+    Limit("ground patches", _n(MAX_GROUND_PATCHES), "`<rectangle>` and `<circle>` in `<ground>`",
+          "before any is built"),
+    Limit("coordinates", f"±{_n(MAX_COORDINATE_M)} m", "every `x_m`, `y_m`", "when the value is read"),
+    Limit("arc radius", f"{_n(MAX_RADIUS_M)} m", "`<arc radius_m>`", "when the value is read"),
+    Limit("sizes", f"{_n(MAX_SIZE_M)} m", "lengths, widths, radii of obstacles, patches, footprints; noise cells",
+          "when the value is read"),
+    Limit("line width", f"{_n(MAX_LINE_WIDTH_M)} m", "`<route line_width_m>`", "when the value is read"),
+    Limit("headings", f"±{_n(MAX_HEADING_DEG)} deg", "every `heading_deg`, `heading_offset_deg`",
+          "when the value is read"),
+    Limit("time step", f"{_n(MIN_TIME_STEP_S)} .. {_n(MAX_TIME_STEP_S)} s", "`<simulation time_step_s>`",
+          "when the value is read"),
+    Limit("noise", f"cell >= {_n(MIN_NOISE_CELL_M)} m, seed <= {_n(MAX_NOISE_SEED)}", "`<noise cell_m, seed>`",
+          "when the value is read"),
+    Limit("robot properties", "their parameter ranges", "`<robot>`, `<motor>`, `<sensors>`, `<manoeuvres>`",
+          "by RobotParams (linefollow_env.parameters) when the robot is built"),
+)
 
 
 @dataclass(frozen=True)
@@ -80,6 +159,8 @@ class ElementSpec:
     attributes: tuple[AttributeSpec, ...] = ()
     children: tuple[tuple[str, int, int | None], ...] = ()
     since: int = 1
+    #: At most this many children of these tags together (a size limit), or None.
+    group_limit: tuple[tuple[str, ...], int] | None = None
 
     @property
     def tag(self) -> str:
@@ -93,12 +174,18 @@ def _num(name: str, unit: str, doc: str, **kw: Any) -> AttributeSpec:
     return AttributeSpec(name, "number", unit, doc, **kw)
 
 
+_COORDINATE = {"minimum": -MAX_COORDINATE_M, "maximum": MAX_COORDINATE_M}
+_HEADING = {"minimum": -MAX_HEADING_DEG, "maximum": MAX_HEADING_DEG}
+
+
 def _xy(what: str) -> tuple[AttributeSpec, AttributeSpec]:
-    return (_num("x_m", "m", f"x of {what}", required=True), _num("y_m", "m", f"y of {what}", required=True))
+    return (_num("x_m", "m", f"x of {what}", required=True, **_COORDINATE),
+            _num("y_m", "m", f"y of {what}", required=True, **_COORDINATE))  # fmt: skip
 
 
 _BRIGHT = {"minimum": 0.0, "maximum": 1.0}
 _POSITIVE = {"minimum": 0.0, "min_open": True}
+_SIZE = {"minimum": 0.0, "min_open": True, "maximum": MAX_SIZE_M}
 _ROBOT_DOC = "from ``robot_default.json`` (the calibrated robot)"
 
 SCHEMA: dict[str, ElementSpec] = {
@@ -112,13 +199,13 @@ SCHEMA: dict[str, ElementSpec] = {
                               choices=READABLE_VERSIONS),
                 AttributeSpec("name", "text", "-", "the scenario's name", default="the file's stem"),
             ),
-            (("simulation", 0, 1), ("ground", 0, 1), ("route", 1, 1), ("robot", 0, None), ("objects", 0, 1),
+            (("simulation", 0, 1), ("ground", 0, 1), ("route", 1, 1), ("robot", 0, MAX_ROBOTS), ("objects", 0, 1),
              ("collisions", 0, 1)),
         ),
         ElementSpec(
             "scenario/simulation", "How the scene is advanced.",
             (_num("time_step_s", "s", "the simulation step (the paper: 20 ms)", default=number_text(TIME_STEP_S),
-                  minimum=0.0, maximum=1.0, min_open=True),),
+                  minimum=MIN_TIME_STEP_S, maximum=MAX_TIME_STEP_S),),
             since=2,
         ),
         ElementSpec(
@@ -126,6 +213,7 @@ SCHEMA: dict[str, ElementSpec] = {
             (_num("brightness", "brightness", "0 black .. 1 white", default=number_text(GROUND_BRIGHTNESS),
                   **_BRIGHT),),
             (("noise", 0, 1), ("rectangle", 0, None), ("circle", 0, None)),
+            group_limit=(("rectangle", "circle"), MAX_GROUND_PATCHES),
         ),
         ElementSpec(
             "scenario/ground/noise",
@@ -133,30 +221,34 @@ SCHEMA: dict[str, ElementSpec] = {
             (
                 _num("amplitude", "brightness", "largest deviation from the ground brightness", required=True,
                      **_BRIGHT),
-                _num("cell_m", "m", "grid spacing of the noise", default="0.5", **_POSITIVE),
-                AttributeSpec("seed", "integer", "-", "seed of the noise pattern", default="0", minimum=0),
+                _num("cell_m", "m", "grid spacing of the noise", default="0.5", minimum=MIN_NOISE_CELL_M,
+                     maximum=MAX_SIZE_M),
+                AttributeSpec("seed", "integer", "-", "seed of the noise pattern", default="0", minimum=0,
+                              maximum=MAX_NOISE_SEED),
             ),
             since=2,
         ),
         ElementSpec(
             "scenario/ground/rectangle", "A rectangular patch of other brightness (painted over the ground).",
             (*_xy("the centre"),
-             _num("length_m", "m", "extent along the heading", required=True, **_POSITIVE),
-             _num("width_m", "m", "extent across the heading", required=True, **_POSITIVE),
-             _num("heading_deg", "deg", "direction of the length, CCW from +x", default="0"),
+             _num("length_m", "m", "extent along the heading", required=True, **_SIZE),
+             _num("width_m", "m", "extent across the heading", required=True, **_SIZE),
+             _num("heading_deg", "deg", "direction of the length, CCW from +x", default="0", **_HEADING),
              _num("brightness", "brightness", "the patch's brightness", required=True, **_BRIGHT)),
             since=2,
         ),
         ElementSpec(
             "scenario/ground/circle", "A circular patch of other brightness.",
-            (*_xy("the centre"), _num("radius_m", "m", "radius", required=True, **_POSITIVE),
+            (*_xy("the centre"), _num("radius_m", "m", "radius", required=True, **_SIZE),
              _num("brightness", "brightness", "the patch's brightness", required=True, **_BRIGHT)),
             since=2,
         ),
         ElementSpec(
             "scenario/route",
-            "The line: a start pose, then pieces in order (at least one straight, arc or polyline).",
-            (_num("line_width_m", "m", "width of the line", default=number_text(LINE_WIDTH_M), **_POSITIVE),
+            f"The line: a start pose, then pieces in order (at least one straight, arc or polyline; at most "
+            f"{_n(MAX_ROUTE_PARTS)} pieces and polyline points together, at most {_n(MAX_ROUTE_LENGTH_M)} m long).",
+            (_num("line_width_m", "m", "width of the line", default=number_text(LINE_WIDTH_M), minimum=0.0,
+                  min_open=True, maximum=MAX_LINE_WIDTH_M),
              _num("line_brightness", "brightness", "the line's brightness", default=number_text(LINE_BRIGHTNESS),
                   **_BRIGHT)),
             (("start", 1, 1), ("straight", 0, None), ("arc", 0, None), ("corner", 0, None), ("polyline", 0, None)),
@@ -164,15 +256,17 @@ SCHEMA: dict[str, ElementSpec] = {
         ElementSpec(
             "scenario/route/start", "Where the line begins (first child of <route>).",
             (*_xy("the line's first point"),
-             _num("heading_deg", "deg", "direction of the line there, CCW from +x", required=True)),
+             _num("heading_deg", "deg", "direction of the line there, CCW from +x", required=True, **_HEADING)),
         ),
         ElementSpec(
             "scenario/route/straight", "A straight piece along the current heading.",
-            (_num("length_m", "m", "its length", required=True, **_POSITIVE),),
+            (_num("length_m", "m", "its length", required=True, minimum=0.0, min_open=True,
+                  maximum=MAX_ROUTE_LENGTH_M),),
         ),
         ElementSpec(
             "scenario/route/arc", "A circular piece.",
-            (_num("radius_m", "m", "its radius (use <corner> for a sharp turn)", required=True, **_POSITIVE),
+            (_num("radius_m", "m", "its radius (use <corner> for a sharp turn)", required=True, minimum=0.0,
+                  min_open=True, maximum=MAX_RADIUS_M),
              _num("angle_deg", "deg", "how far it turns", required=True, minimum=0.0, maximum=360.0, min_open=True),
              AttributeSpec("direction", "choice", "-", "which way it turns", required=True,
                            choices=("left", "right"))),
@@ -241,39 +335,41 @@ SCHEMA: dict[str, ElementSpec] = {
         ElementSpec(
             "scenario/robot/footprint",
             "The body's rectangle for collisions, in the robot's frame (x forward from the axle midpoint).",
-            (_num("length_m", "m", "extent along the heading", default="offset + 2 wheel radii", **_POSITIVE),
-             _num("width_m", "m", "extent across", default="max(track, array span) + 0.05", **_POSITIVE),
+            (_num("length_m", "m", "extent along the heading", default="offset + 2 wheel radii", **_SIZE),
+             _num("width_m", "m", "extent across", default="max(track, array span) + 0.05", **_SIZE),
              _num("rear_m", "m", "how far the body reaches behind the axle", default="wheel radius",
-                  minimum=0.0)),
+                  minimum=0.0, maximum=MAX_SIZE_M)),
             since=2,
         ),
         ElementSpec(
             "scenario/robot/start",
             "Where the robot starts: on the route (progress/offsets) or at an absolute pose (x_m, y_m, "
             "heading_deg, all three; projected onto the route, pivot 'axle'). Not both.",
-            (_num("progress_m", "m", "arc length along the route", default="0", minimum=0.0),
+            (_num("progress_m", "m", "arc length along the route", default="0", minimum=0.0,
+                  maximum=MAX_ROUTE_LENGTH_M),
              _num("lateral_offset_m", "m", "left of the route (within the off-route bound)", default="0"),
-             _num("heading_offset_deg", "deg", "CCW from the route's tangent", default="0"),
+             _num("heading_offset_deg", "deg", "CCW from the route's tangent", default="0", **_HEADING),
              AttributeSpec("pivot", "choice", "-", "what the heading offset turns about", default="sensors",
                            choices=("axle", "sensors")),
-             _num("x_m", "m", "absolute pose: x of the axle midpoint", since=2),
-             _num("y_m", "m", "absolute pose: y of the axle midpoint", since=2),
-             _num("heading_deg", "deg", "absolute pose: heading, CCW from +x", since=2)),
+             _num("x_m", "m", "absolute pose: x of the axle midpoint", since=2, **_COORDINATE),
+             _num("y_m", "m", "absolute pose: y of the axle midpoint", since=2, **_COORDINATE),
+             _num("heading_deg", "deg", "absolute pose: heading, CCW from +x", since=2, **_HEADING)),
         ),
         ElementSpec("scenario/objects", "Obstacles standing in the scene.",
-                    (), (("rectangle", 0, None), ("circle", 0, None)), since=2),
+                    (), (("rectangle", 0, None), ("circle", 0, None)), since=2,
+                    group_limit=(("rectangle", "circle"), MAX_OBJECTS)),
         ElementSpec(
             "scenario/objects/rectangle", "A rectangular obstacle.",
             (AttributeSpec("name", "text", "-", "its name", default="rectangle<i>"), *_xy("the centre"),
-             _num("length_m", "m", "extent along the heading", required=True, **_POSITIVE),
-             _num("width_m", "m", "extent across the heading", required=True, **_POSITIVE),
-             _num("heading_deg", "deg", "direction of the length, CCW from +x", default="0")),
+             _num("length_m", "m", "extent along the heading", required=True, **_SIZE),
+             _num("width_m", "m", "extent across the heading", required=True, **_SIZE),
+             _num("heading_deg", "deg", "direction of the length, CCW from +x", default="0", **_HEADING)),
             since=2,
         ),
         ElementSpec(
             "scenario/objects/circle", "A circular obstacle (a post, a cone).",
             (AttributeSpec("name", "text", "-", "its name", default="circle<i>"), *_xy("the centre"),
-             _num("radius_m", "m", "radius", required=True, **_POSITIVE)),
+             _num("radius_m", "m", "radius", required=True, **_SIZE)),
             since=2,
         ),
         ElementSpec(
@@ -288,8 +384,9 @@ SCHEMA: dict[str, ElementSpec] = {
 
 
 def schema_markdown() -> str:
-    """The schema as Markdown tables, one per element (``docs/scenario_schema.md`` embeds it)."""
-    lines = []
+    """The limits, then the schema as Markdown tables, one per element (``docs/scenario_schema.md``
+    embeds it)."""
+    lines = ["### Limits\n", limits_markdown()]
     for spec in SCHEMA.values():
         since = f" (format 2)" if spec.since == 2 else ""  # noqa: F541
         lines.append(f"### `<{spec.tag}>` — `{spec.path}`{since}\n")
@@ -298,7 +395,11 @@ def schema_markdown() -> str:
             kids = ", ".join(
                 f"`<{tag}>` {lo}..{'n' if hi is None else hi}" for tag, lo, hi in spec.children
             )
-            lines.append(f"Children: {kids}.\n")
+            group = ""
+            if spec.group_limit is not None:
+                tags, most = spec.group_limit
+                group = f" (at most {_n(most)} of {' and '.join(f'`<{t}>`' for t in tags)} together)"
+            lines.append(f"Children: {kids}{group}.\n")
         if spec.attributes:
             lines.append("| attribute | unit | required / default | valid | meaning |")
             lines.append("|---|---|---|---|---|")
@@ -313,3 +414,10 @@ def schema_markdown() -> str:
     return "\n".join(lines)
 
 
+
+
+def limits_markdown() -> str:
+    """The :data:`LIMITS` table (also in ``docs/security.md``)."""
+    lines = ["| limit | value | bounds | checked |", "|---|---|---|---|"]
+    lines += [f"| {limit.name} | {limit.value} | {limit.bounds} | {limit.checked} |" for limit in LIMITS]
+    return "\n".join(lines) + "\n"
