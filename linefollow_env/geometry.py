@@ -103,8 +103,9 @@ def segment_distance(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndar
     return np.hypot(*np.moveaxis(closest_p - closest_q, -1, 0))
 
 
-#: Candidate pairs :func:`close_pair_chunks` materialises at once (bounds its memory to tens of MB).
-PAIR_CHUNK = 1_000_000
+#: Candidate pairs :func:`close_pair_chunks` materialises at once (bounds the memory of a search
+#: to tens of MB).
+PAIR_CHUNK = 100_000
 # Half of the 3x3 neighbourhood (and the cell itself) finds every pair once.
 _HALF_NEIGHBOURHOOD = ((0, 0), (0, 1), (1, -1), (1, 0), (1, 1))
 
@@ -270,9 +271,9 @@ def route_self_contacts(
     0.1 m) and neighbouring samples' chords are compared exactly, so the result is exact up to a
     chord's sagitta (``spacing^2 / 8R``, under a millimetre for R >= 1.25 m).
 
-    ``enough``: stop searching once that many contacts are found (the scenario loader needs one:
-    a route folded onto itself many times would otherwise have millions); the list is then worst
-    first among those found. Memory stays bounded either way (:func:`close_pair_chunks`).
+    ``enough``: stop searching once that many contacts are found and return that many, worst
+    first among those found (the scenario loader needs one: a route folded onto itself many
+    times has millions). Memory stays bounded either way (:func:`close_pair_chunks`).
     """
     spacing = spacing_m or min(0.1, 0.4 * clearance_m)
     points, s = sample_route(route, spacing)
@@ -292,7 +293,7 @@ def route_self_contacts(
     key = np.unique(np.concatenate(found))
     ci, cj = key // len(points), key % len(points)
     distance = segment_distance(points[ci], points[ci + 1], points[cj], points[cj + 1])
-    order = np.lexsort((s[ci], distance))
+    order = np.lexsort((s[ci], distance))[:enough]
     where = points[ci]
     return [SelfContact(float(s[ci[k]]), float(s[cj[k]]), float(distance[k]), (float(where[k, 0]), float(where[k, 1])))
             for k in order]  # fmt: skip

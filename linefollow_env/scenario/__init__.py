@@ -23,7 +23,9 @@ from it (:func:`schema_markdown`; a test keeps the two equal). Units are in attr
 metres ``_m``, degrees ``_deg``, seconds ``_s``; inside the package angles are radians.
 
 Loading is strict (:mod:`.reader`): any fault raises :class:`ScenarioError` naming the file,
-the line, the element and field, and what is valid; nothing is clamped. :func:`save_scenario`
+the line, the element and field, and what is valid; nothing is clamped. Every size that costs
+memory or time has a documented limit (:data:`LIMITS`, ``docs/security.md``), checked before
+anything of that size is built. :func:`save_scenario`
 (:mod:`.writer`) writes a scenario that loads back equal.
 
 Modules: :mod:`.schema` (the one schema table), :mod:`.model` (:class:`Scenario` and its
@@ -56,12 +58,23 @@ from .reader import (
     parse_xml,
     start_rectangle,
 )
-from .schema import FORMAT_VERSION, READABLE_VERSIONS, SCHEMA, AttributeSpec, ElementSpec, schema_markdown
+from .schema import (
+    FORMAT_VERSION,
+    LIMITS,
+    READABLE_VERSIONS,
+    SCHEMA,
+    AttributeSpec,
+    ElementSpec,
+    Limit,
+    limits_markdown,
+    schema_markdown,
+)
 from .writer import save_scenario, scenario_to_xml
 
 __all__ = [
     "CLEARANCE_MARGIN_M",
     "FORMAT_VERSION",
+    "LIMITS",
     "MAX_FILE_BYTES",
     "PAPER_ROUTES",
     "READABLE_VERSIONS",
@@ -74,6 +87,7 @@ __all__ = [
     "Footprint",
     "Ground",
     "GroundNoise",
+    "Limit",
     "Node",
     "PieceSpec",
     "Scenario",
@@ -82,6 +96,7 @@ __all__ = [
     "Shape",
     "_Reader",
     "example_path",
+    "limits_markdown",
     "load_scenario",
     "obstacle_hits",
     "paper_route_path",
