@@ -12,11 +12,13 @@ Routes (``ROUTE`` of ``linefollow evaluate``): a paper route's name (``route1`` 
 a scenario file, or ``random:SEED`` (the generator's route of that seed; training uses seeds
 below 1_000_000, the held-out set is :data:`~linefollow_agents.train.HELDOUT_SEEDS`).
 
-**Security.** An SB3 model file is a zip whose loading unpickles Python objects: a malicious
-file runs code. Load model files only from sources you trust. :func:`load_policy` checks the
-file's SHA-256 against the metadata JSON beside it when one is there, and with
-``shipped_only=True`` (what :func:`evaluate_shipped_on_paper_routes` and the main job use)
-refuses anything outside this package's ``policies`` folder or without a matching hash.
+**Security** (``docs/security.md``). An SB3 model file is a zip whose ``data`` entry holds
+cloudpickled Python objects (the policy class, spaces, schedules): loading one runs whatever
+code its pickles name. So :func:`load_policy` loads silently only this package's shipped
+policies (inside its ``policies`` folder, SHA-256 equal to the one in the shipped metadata);
+any other model file needs ``trust=True`` (``linefollow evaluate --trust``), and a shipped file
+whose hash differs is refused even then. A recorded hash beside a file of unknown origin proves
+nothing (whoever wrote the file wrote its metadata), so it is never taken as trust.
 """
 
 from __future__ import annotations
@@ -50,7 +52,8 @@ ROW_METRICS = ("lateral_rmse_m", "lateral_mse_m2", "heading_mse_rad2", "heading_
 
 
 class UntrustedModelError(RuntimeError):
-    """A model file failed the trust check (outside the shipped folder, or its SHA-256 differs)."""
+    """A model file failed the trust check (not a shipped policy and not trusted, or its SHA-256
+    differs from the recorded one)."""
 
 
 # ---------------------------------------------------------------------- policies
@@ -198,12 +201,20 @@ def _metadata_of(path: Path) -> dict[str, Any] | None:
     return json.loads(meta.read_text()) if meta.is_file() else None
 
 
-def load_policy(path: str | Path, shipped_only: bool = False) -> LearnedPolicy:
+def is_shipped(path: str | Path) -> bool:
+    """Whether ``path`` lies inside this package's ``policies`` folder (symlinks resolved)."""
+    return POLICIES_DIR.resolve() in Path(path).resolve().parents
+
+
+def load_policy(path: str | Path, shipped_only: bool = False, trust: bool = False) -> LearnedPolicy:
     """Load a model file (``.zip``) and its metadata (``.json`` beside it).
 
-    Loading unpickles: only load files you trust. The file's SHA-256 must match the metadata's
-    ``sha256`` when recorded; ``shipped_only`` also requires the file to be inside this
-    package's ``policies`` folder with a recorded hash (raises :class:`UntrustedModelError`).
+    Loading unpickles (the zip's ``data`` entry holds cloudpickled objects), so the file must be
+    one this package ships (inside its ``policies`` folder, with its SHA-256 recorded in the
+    metadata there and equal) or ``trust`` must say its source is trusted (a file you trained
+    yourself); otherwise :class:`UntrustedModelError` is raised before anything is unpickled.
+    A recorded SHA-256 that differs is refused in every case (a tampered or damaged file);
+    ``shipped_only`` refuses anything not shipped, trusted or not.
     """
     path = Path(path).resolve()
     if path.suffix != ".zip":
@@ -214,13 +225,18 @@ def load_policy(path: str | Path, shipped_only: bool = False) -> LearnedPolicy:
     if metadata is None:
         raise FileNotFoundError(f"{path}: no metadata file {path.with_suffix('.json').name} beside it (what the "
                                 "policy sees and how it acts is recorded there)")  # fmt: skip
-    if shipped_only and POLICIES_DIR.resolve() not in path.parents:
-        raise UntrustedModelError(f"{path} is not a shipped policy (not in {POLICIES_DIR}): refusing to unpickle it")
+    shipped = is_shipped(path)
+    if not shipped and (shipped_only or not trust):
+        why = "only shipped policies are allowed here" if shipped_only else (
+            "pass --trust (trust=True) only if you trust its source")
+        raise UntrustedModelError(f"{path} is not a shipped policy (not in {POLICIES_DIR}): model files are pickles, "
+                                  f"loading one runs code it names; refusing to unpickle it ({why})")  # fmt: skip
     recorded = metadata.get("sha256")
-    if recorded is None and shipped_only:
+    if recorded is None and shipped:
         raise UntrustedModelError(f"{path}: no SHA-256 recorded in its metadata: refusing to unpickle it")
     if recorded is not None and sha256_of(path) != recorded:
-        raise UntrustedModelError(f"{path}: SHA-256 differs from the one recorded in its metadata: refusing to load")
+        raise UntrustedModelError(f"{path}: SHA-256 differs from the one recorded in its metadata (tampered or "
+                                  "damaged): refusing to load it")  # fmt: skip
     from stable_baselines3 import DQN, PPO
 
     algo = {"ppo": PPO, "dqn": DQN}[metadata["algo"]]
@@ -232,9 +248,13 @@ def load_policy(path: str | Path, shipped_only: bool = False) -> LearnedPolicy:
     return LearnedPolicy(model, metadata, path)
 
 
-def resolve_policy(spec: str | Path, shipped_only: bool = False) -> Any:
+def resolve_policy(spec: str | Path, shipped_only: bool = False, trust: bool = False) -> Any:
     """``manoeuvre5`` / ``manoeuvre3``, ``pid`` (the tuned PID, ``policies/pid.json``), a shipped
-    policy's name (``ppo_pwm``) or a model path."""
+    policy's name (``ppo_pwm``) or a model path.
+
+    A bare name (no directory, no ``.zip``) is only ever one of those, never a file in the
+    working directory; a path loads with :func:`load_policy` (``trust``).
+    """
     spec = str(spec)
     if spec in HAND_CODED:
         return HandCodedPolicy(HAND_CODED[spec])
@@ -242,10 +262,14 @@ def resolve_policy(spec: str | Path, shipped_only: bool = False) -> Any:
         from .pid import PIDPolicy, load_pid
 
         return PIDPolicy(load_pid())
-    shipped = POLICIES_DIR / f"{spec}.zip"
-    if "/" not in spec and not spec.endswith(".zip") and shipped.is_file():
-        return load_policy(shipped, shipped_only=True)
-    return load_policy(spec, shipped_only=shipped_only)
+    if Path(spec).name == spec and not spec.endswith(".zip"):
+        shipped = POLICIES_DIR / f"{spec}.zip"
+        if spec.isidentifier() and shipped.is_file():
+            return load_policy(shipped, shipped_only=True)
+        names = [*sorted(HAND_CODED), "pid", *sorted(p.stem for p in POLICIES_DIR.glob("*.zip"))]
+        raise ValueError(f"--policy {spec!r} is not a hand-coded mode or shipped policy: expected one of {names}, "
+                         "or a path to a model .zip (e.g. ./model.zip, with --trust)")  # fmt: skip
+    return load_policy(spec, shipped_only=shipped_only, trust=trust)
 
 
 # ---------------------------------------------------------------------- routes
@@ -386,14 +410,14 @@ def evaluate_shipped_on_paper_routes(names: Sequence[str] = SHIPPED_POLICIES,
     return rows
 
 
-def record_evaluation(model_path: str | Path, shipped_only: bool = False) -> dict[str, Any]:
+def record_evaluation(model_path: str | Path, shipped_only: bool = False, trust: bool = False) -> dict[str, Any]:
     """Evaluate a trained model on the paper routes and the held-out routes and record both in its
     metadata JSON (``paper_routes``, ``heldout``; for a reading-only discrete policy also its
     exported table, ``export``). Re-running it on a shipped file re-evaluates without retraining.
-    Returns the recorded sections."""
+    Returns the recorded sections. ``trust``: as :func:`load_policy` (a model this run trained)."""
     from .train import update_metadata
 
-    policy = load_policy(model_path, shipped_only=shipped_only)
+    policy = load_policy(model_path, shipped_only=shipped_only, trust=trust)
     sections: dict[str, Any] = {"paper_routes": paper_route_rows(policy), "heldout": evaluate_heldout(policy)}
     if policy.config.reading_only and policy.action_mode != "pwm":
         from .export import export_policy
@@ -419,6 +443,7 @@ __all__ = [
     "evaluate_heldout",
     "evaluate_routes",
     "evaluate_shipped_on_paper_routes",
+    "is_shipped",
     "load_policy",
     "paper_route_rows",
     "resolve_policy",

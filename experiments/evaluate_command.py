@@ -4,14 +4,16 @@ Examples::
 
     linefollow evaluate --policy ppo_pwm --route route3 --json
     linefollow evaluate --policy manoeuvre5 --route random:1000000 --json
-    linefollow evaluate --policy runs/dqn_manoeuvre5.zip --route my_route.xml
+    linefollow evaluate --policy runs/dqn_manoeuvre5.zip --trust --route my_route.xml
     linefollow evaluate --policy dqn_manoeuvre5 --heldout 100 --json
 
 ``--policy``: ``manoeuvre5`` / ``manoeuvre3`` (the paper's hand-coded modes), ``pid`` (the tuned
-PID baseline), a shipped policy's name (``ppo_pwm``, ``dqn_manoeuvre5``) or a model file with its
-metadata JSON beside it (a training checkpoint too). A route's metrics do not depend on the
-other routes evaluated with it (the network runs per robot).
-Model files unpickle when loaded: evaluate only files you trust (a recorded SHA-256 is checked).
+PID baseline), a shipped policy's name (``ppo_pwm``, ``dqn_manoeuvre5``) or a path to a model
+file with its metadata JSON beside it (a training checkpoint too). A route's metrics do not
+depend on the other routes evaluated with it (the network runs per robot).
+Model files are pickles (loading one runs code): only the shipped policies load as they are
+(their SHA-256 checked); any other file needs ``--trust`` (docs/security.md). A bare name is
+never a file in the working directory.
 ``--route``: a paper route (``route1`` .. ``route4``), a scenario file, or ``random:SEED``.
 The metrics are those of the hand-coded controllers (lateral and heading MSE/RMSE, max |e_y|,
 completion, time, comfort as RMS wheel-speed difference, manoeuvre changes, ...).
@@ -30,7 +32,10 @@ def build_parser() -> argparse.ArgumentParser:
                                      "line follower deterministically on a route (metrics as the paper's "
                                      "controllers report them).")  # fmt: skip
     parser.add_argument("--policy", required=True, help="manoeuvre5, manoeuvre3, pid, a shipped policy name "
-                        "(ppo_pwm, dqn_manoeuvre5) or a model .zip (trusted files only: loading unpickles)")
+                        "(ppo_pwm, dqn_manoeuvre5) or a path to a model .zip (needs --trust)")
+    parser.add_argument("--trust", action="store_true", help="load a model file that is not a shipped policy: "
+                        "model files are pickles and loading one runs code; only for files from a source you "
+                        "trust (docs/security.md)")  # fmt: skip
     parser.add_argument("--route", action="append", help="route1..route4, a scenario file or random:SEED "
                         "(repeatable; default route1)")  # fmt: skip
     parser.add_argument("--heldout", type=int, metavar="N", help="instead: the first N held-out generated routes "
@@ -50,7 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     from linefollow_agents.train import HELDOUT_SEEDS
 
     try:
-        policy = resolve_policy(args.policy)
+        policy = resolve_policy(args.policy, trust=args.trust)
     except (FileNotFoundError, RuntimeError, ValueError) as exc:
         print(f"linefollow evaluate: {exc}", file=sys.stderr)
         return 2

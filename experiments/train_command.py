@@ -85,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
         shutil.copyfile(config_path(args.config), out / f"{config.name}.toml")
     summary: dict = {"model": str(result.model_path), "training": result.metadata["training"]}
     if not args.no_eval:
-        sections = record_evaluation(result.model_path)
+        sections = record_evaluation(result.model_path, trust=True)  # the model this run just wrote
         rows, heldout = sections["paper_routes"], sections["heldout"]
         summary.update({"paper_routes": [{k: r[k] for k in ("route", "lateral_rmse_m", "lateral_rmse_ratio_to_"
                                                             "manoeuvre5", "completed", "time_s")} for r in rows],

@@ -29,7 +29,7 @@ def reading_only_dqn(tmp_path_factory):
                          algo_kwargs={"learning_starts": 100, "batch_size": 32, "buffer_size": 2000,
                                       "policy_kwargs": {"net_arch": [16]}})  # fmt: skip
     result = train(config, out, progress=False)
-    return load_policy(result.model_path), out
+    return load_policy(result.model_path, trust=True), out
 
 
 def test_table_reproduces_the_policy_for_all_256_readings(reading_only_dqn):

@@ -68,7 +68,7 @@ def test_short_training_run_saves_a_model_that_evaluates(tmp_path, algo, action_
     assert meta["observation"]["size"] == FULL.size(action_mode)
     assert meta["training"]["route_seeds"][1] < HELDOUT_SEED_START
     assert meta["training"]["env_steps"] == meta["training"]["timesteps"] * repeat
-    policy = load_policy(result.model_path)
+    policy = load_policy(result.model_path, trust=True)
     assert policy.action_repeat == repeat
     route = resolve_route("random:1000000")
     metrics = evaluate_routes(policy, [route])[0]
@@ -182,7 +182,11 @@ def test_untrusted_model_files_are_refused(tmp_path):
     result = train(tiny("ppo", "manoeuvre3"), tmp_path, total_timesteps=256, progress=False)
     with pytest.raises(UntrustedModelError, match="not a shipped policy"):
         load_policy(result.model_path, shipped_only=True)
+    with pytest.raises(UntrustedModelError, match="--trust"):
+        load_policy(result.model_path)  # our own fresh file, but nothing says so: not trusted
+    with pytest.raises(UntrustedModelError, match="not a shipped policy"):
+        load_policy(result.model_path, shipped_only=True, trust=True)
     data = result.model_path.read_bytes()
     result.model_path.write_bytes(data + b"\0")
     with pytest.raises(UntrustedModelError, match="SHA-256"):
-        load_policy(result.model_path)
+        load_policy(result.model_path, trust=True)

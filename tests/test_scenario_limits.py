@@ -138,7 +138,7 @@ def test_the_shortest_time_step_steps_finitely(tmp_path):
     env = gym.make("LineFollowPWM-v0", route=str(path))
     env.reset(seed=0)
     for _ in range(50):
-        observation, reward, *_, info = env.step(np.array([0.6, 0.6]))
+        _, reward, *_, info = env.step(np.array([0.6, 0.6]))
         assert math.isfinite(reward) and all(math.isfinite(info[k]) for k in ("x", "y", "progress"))
     assert info["x"] > 0  # it moved, a tenth of a millisecond at a time
     env.close()
@@ -295,9 +295,9 @@ def test_an_env_on_an_at_limit_scenario_steps_finitely(tmp_path, name):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         env = gym.make("LineFollowManoeuvre5-v0", route=str(path))
-    observation, info = env.reset(seed=0)
+    env.reset(seed=0)
     for _ in range(100):
-        observation, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        _, reward, terminated, truncated, info = env.step(env.action_space.sample())
         assert math.isfinite(reward)
         assert all(math.isfinite(v) for v in info.values() if isinstance(v, float))
         if terminated or truncated:
