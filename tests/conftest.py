@@ -7,14 +7,52 @@ closed forms written out from first principles (partial fractions, circle geomet
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, settings
 
 from linefollow_env import BatchSimulator, LineFollowEnv, RobotParams, Route, StartPose, Straight, default_robot
 from linefollow_env.parameters import TIME_STEP_S
 
 DT = TIME_STEP_S
+
+# ---------------------------------------------------------------------------- fuzzing budget
+#: Hypothesis profiles of the property-based suites (tests/test_fuzz_*.py), chosen by the
+#: environment variable LINEFOLLOW_FUZZ: "ci" (default: a bounded, derandomised budget, the same
+#: examples every run) or "long" (25x the examples, fresh random ones each run). Each fuzz test
+#: takes a share of ``max_examples`` with :func:`fuzz_examples`.
+FUZZ_PROFILES = {
+    "ci": settings(max_examples=100, deadline=None, derandomize=True, print_blob=True,
+                   suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large]),
+    "long": settings(max_examples=2500, deadline=None, print_blob=True,
+                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large]),
+}  # fmt: skip
+for _name, _profile in FUZZ_PROFILES.items():
+    settings.register_profile(_name, _profile)
+FUZZ_PROFILE = os.environ.get("LINEFOLLOW_FUZZ", "ci")
+if FUZZ_PROFILE not in FUZZ_PROFILES:
+    raise pytest.UsageError(f"LINEFOLLOW_FUZZ={FUZZ_PROFILE!r} is invalid: expected one of {sorted(FUZZ_PROFILES)}")
+settings.load_profile(FUZZ_PROFILE)
+
+
+def pytest_terminal_summary(terminalreporter) -> None:
+    """Per fuzz test: examples run and their outcomes (accepted / rejected with the documented error)."""
+    import fuzzing
+
+    if not fuzzing.OUTCOMES:
+        return
+    terminalreporter.section(f"fuzz outcomes (LINEFOLLOW_FUZZ={FUZZ_PROFILE})")
+    for test in sorted({test for test, _ in fuzzing.OUTCOMES}):
+        accepted = fuzzing.OUTCOMES[test, "accepted"]
+        rejected = fuzzing.OUTCOMES[test, "rejected with the documented error"]
+        terminalreporter.write_line(f"{test}: {accepted + rejected} examples, {accepted} accepted, {rejected} rejected")
+
+
+def fuzz_examples(share: float) -> int:
+    """Examples for one fuzz test: ``share`` of the loaded profile's budget (at least 10)."""
+    return max(10, round(settings.default.max_examples * share))
 
 
 def reach_by_loop(lateral, distance, tolerance, hold):

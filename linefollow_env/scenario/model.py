@@ -197,10 +197,12 @@ def route_from_spec(
     for index, spec in enumerate(specs):
         if spec.tag == "straight":
             pieces.append(Straight(spec.length_m))
-        elif spec.tag == "arc":
-            pieces.append(Arc(spec.radius_m, _signed(spec.angle_deg, spec.direction)))
-        elif spec.tag == "corner":
-            pieces.append(Arc(0.0, _signed(spec.angle_deg, spec.direction)))
+        elif spec.tag in ("arc", "corner"):
+            angle = _signed(spec.angle_deg, spec.direction)
+            if angle == 0.0:  # e.g. 5e-324 deg: positive in degrees, zero in radians
+                raise PieceSpecError(index, f"angle_deg={spec.angle_deg!r} is no turn at all in radians: expected a "
+                                     "larger angle")  # fmt: skip
+            pieces.append(Arc(spec.radius_m if spec.tag == "arc" else 0.0, angle))
         else:  # polyline
             for px, py in spec.points:
                 length = math.hypot(px - x, py - y)

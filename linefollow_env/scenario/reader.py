@@ -400,10 +400,14 @@ def _parse_robot(reader: _Reader, node: Node, index: int, route: Route, floor: F
     try:
         params = robot_with_properties(base, properties)
     except ParameterError as exc:
-        # Name the element whose attribute the parameter came from.
-        key = next((k for k in properties if ROBOT_FIELDS[k][1].split("[")[0] in str(exc)), None)
+        # Name the element whose attribute the parameter came from; a default made invalid by a
+        # property set beside it (the default deltas around a new cruise duty) names that property.
+        message = str(exc)
+        key = next((k for k in properties if ROBOT_FIELDS[k][1].split("[")[0] in message), None)
+        if key is None:
+            key = next((k for k in properties if message.startswith(f"{ROBOT_FIELDS[k][0]}.")), None)
         culprit = node if key is None else element_of[key]
-        field_name = "" if key is None else key[1]
+        field_name = "robot" if key is None else key[1]
         raise reader.error(culprit, f"{field_name} of robot {name!r} is invalid: {exc}", field_name) from None
     footprint = None
     fp = _child(node, "footprint")
@@ -529,7 +533,12 @@ def parse_scenario(data: bytes | str, source: str = "<memory>", robot: RobotPara
         if names.index(r.name) != i:
             raise reader.error(robot_nodes[i], f"name={r.name!r} is already used by another robot: expected a unique "
                                "name", "name")  # fmt: skip
-    if not robots:  # one default robot at the route's start
+    if not robots:  # one default robot at the route's start: its sensors must see the line too
+        try:
+            check_floor(floor, base.sensors)
+        except ValueError as exc:
+            raise reader.error(route_node, f"line_brightness={floor.line_brightness} cannot be seen by the default "
+                               f"robot: {exc}", "line_brightness") from None  # fmt: skip
         robots = (ScenarioRobot(params=base),)
     for r in robots:
         width = route.line_width_m
