@@ -70,6 +70,8 @@ class Element:
 # ---------------------------------------------------------------------- generation from the schema
 #: Plausible sub-ranges by unit, so that many generated files also pass the cross-element rules.
 PLAUSIBLE = {"m": (-8.0, 8.0), "deg": (-90.0, 90.0), "s": (0.005, 0.05)}
+#: ... and by attribute name where the unit says too little (a bright line on a dark ground).
+PLAUSIBLE_BY_NAME = {"line_brightness": (0.6, 1.0), "brightness": (0.0, 0.4)}
 
 
 def _number(spec: AttributeSpec) -> st.SearchStrategy[float]:
@@ -78,7 +80,7 @@ def _number(spec: AttributeSpec) -> st.SearchStrategy[float]:
     full = st.floats(lo, hi, exclude_min=spec.min_open, exclude_max=spec.max_open, allow_nan=False)
     bounds = ((spec.minimum, spec.min_open), (spec.maximum, spec.max_open))
     ends = [v for v, open_ in bounds if v is not None and not open_]
-    p_lo, p_hi = PLAUSIBLE.get(spec.unit, (lo, hi))
+    p_lo, p_hi = PLAUSIBLE_BY_NAME.get(spec.name, PLAUSIBLE.get(spec.unit, (lo, hi)))
     p_lo, p_hi = max(p_lo, lo), min(p_hi, hi)
     if spec.minimum is not None and spec.minimum >= 0:
         p_lo = max(p_lo, spec.minimum, 0.05 * min(p_hi, 10.0))
