@@ -150,7 +150,7 @@ def parse_xml(data: bytes | str, source: str = "<memory>") -> Node:
     if isinstance(data, str):
         data = data.encode("utf-8")
     if len(data) > MAX_FILE_BYTES:
-        raise ScenarioError(f"{len(data)} bytes is larger than the {MAX_FILE_BYTES}-byte limit", source,
+        raise ScenarioError(f"file size {len(data)} bytes is larger than the {MAX_FILE_BYTES}-byte limit", source,
                             field="file size")  # fmt: skip
     declared = _DECLARED_ENCODING.match(data[:200])
     if declared is not None and declared.group(1).decode("ascii", "replace").lower() not in ENCODINGS:
@@ -193,7 +193,7 @@ class _Reader:
         """Every element and attribute known, counts respected, no stray text (recursively)."""
         spec = SCHEMA.get(node.path)
         if spec is None or spec.since > self.version:
-            raise self.error(node, "is not a known element here")  # parent reports it better; fallback
+            raise self.error(node, "is not a known element here", node.tag)  # parent reports it better; fallback
         if node.text.strip():
             raise self.error(node, f"contains text {node.text.strip()[:40]!r}: expected values in attributes only "
                              "and no text", "text")
@@ -612,7 +612,7 @@ def _read_bounded(path: Path) -> bytes:
         raise ScenarioError(f"cannot read scenario file ({exc.strerror})", str(path)) from None
     if len(data) > MAX_FILE_BYTES:
         size = path.stat().st_size if path.is_file() else len(data)
-        raise ScenarioError(f"{size} bytes is larger than the {MAX_FILE_BYTES}-byte limit", str(path),
+        raise ScenarioError(f"file size {size} bytes is larger than the {MAX_FILE_BYTES}-byte limit", str(path),
                             field="file size")
     return data
 
