@@ -11,7 +11,8 @@ byte-mutated (flipped, cut, inserted).
 
 The invariant: ``parse_scenario`` either raises :class:`ScenarioError` whose message begins with
 the file's name and names its field (``error.field``), or returns a scenario on which an env
-resets and steps with every observation, reward and info value finite. Nothing else may escape
+(in two action modes) and a :class:`~linefollow_env.Scene` of all its robots reset and step
+with every observation, reward, info and result value finite. Nothing else may escape
 (no numpy, overflow, lookup or recursion error), and no load may take unbounded memory (the
 limits, tests/test_scenario_limits.py). The budget is the LINEFOLLOW_FUZZ profile's
 (tests/conftest.py); the outcome counts are printed at the end of the run.
@@ -26,12 +27,13 @@ import warnings
 from dataclasses import dataclass, field
 from xml.sax.saxutils import escape, quoteattr
 
+import numpy as np
 from conftest import fuzz_examples
 from fuzzing import assert_finite, mostly, outcome
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from linefollow_env import LineFollowEnv
+from linefollow_env import LineFollowEnv, Scene
 from linefollow_env.scenario import SCHEMA, AttributeSpec, ScenarioError, example_path, parse_scenario
 from linefollow_env.scenario.schema import number_text
 
@@ -215,6 +217,12 @@ def check(text: str | bytes) -> None:
             if terminated or truncated:
                 break
         env.close()
+    # All robots together, with their collisions (the env drives only the first).
+    scene = Scene(scenario)
+    assert_finite(scene.reset(seed=0), "scene")
+    rng = np.random.default_rng(0)
+    for _ in range(STEPS):
+        assert_finite(scene.step(rng.uniform(-1.0, 1.0, size=(scene.num_robots, 2))), "scene")
 
 
 # ---------------------------------------------------------------------- the suites
