@@ -81,7 +81,7 @@ def cost(load: Callable[[], Any]) -> tuple[Any, float, float]:
     return result, seconds, peak
 
 
-def refused(text: str, name: str = "hostile.xml") -> ScenarioError:
+def refused(text: str | bytes, name: str = "hostile.xml") -> ScenarioError:
     """The ScenarioError ``text`` raises, checked to come cheaply."""
     error, seconds, peak = cost(lambda: parse_scenario(text, name))
     assert isinstance(error, ScenarioError), f"{name} loaded: {error!r}"
@@ -150,6 +150,14 @@ def test_unsupported_encodings_are_refused(encoding):
     text = f'<?xml version="1.0" encoding="{encoding}"?>\n' + one_piece('<straight length_m="1"/>').split("\n", 1)[1]
     error = refused(text)
     assert error.field == "encoding" and encoding in str(error) and "UTF-8" in str(error)
+
+
+def test_an_unknown_encoding_behind_a_byte_order_mark_is_refused():
+    # The declaration check looks at the file's start; behind a BOM expat itself meets the name.
+    body = one_piece('<straight length_m="1"/>').split("\n", 1)[1]
+    text = b"\xef\xbb\xbf" + b'<?xml version="1.0" encoding="utfn8"?>\n' + body.encode()
+    error = refused(text, "bom.xml")
+    assert error.field == "encoding" and "utfn8" in str(error)
 
 
 @pytest.mark.parametrize("encoding", ["UTF-8", "us-ascii", "ISO-8859-1"])
