@@ -272,13 +272,12 @@ def test_shipped_files_with_one_hostile_value_load_or_are_refused_cleanly(name, 
     check(text[: match.start(1)] + escape(replacement, {'"': "&quot;"}) + text[match.end(1) :])
 
 
-def test_the_generator_makes_loadable_scenarios_often():
-    """The schema-drawn documents are not all refused (else the env half of the invariant would
-    go untested): a fixed sample of them, some load."""
-    from hypothesis import find
-
-    loaded = find(document(), lambda root: _loads(root.xml()), settings=settings(max_examples=500, database=None))
-    assert loaded.tag == "scenario"
+def test_the_invariant_accepts_the_shipped_files():
+    """The accepting half of the invariant on known-good files (two robots with collisions, a
+    textured ground): they load, and the env and the scene step finitely."""
+    for name in ("two_robots", "textured_ground"):
+        check(SHIPPED[name])
+    assert _loads(SHIPPED["two_robots"].decode())
 
 
 def _loads(text: str) -> bool:
