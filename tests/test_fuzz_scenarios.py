@@ -190,8 +190,9 @@ def mutated(draw, root: Element) -> Element:
     return root
 
 
-def check(text: str | bytes) -> None:
-    """The invariant: a ScenarioError naming the file and a field, or a scenario an env steps finitely."""
+def check(text: str | bytes, record: bool = True) -> None:
+    """The invariant: a ScenarioError naming the file and a field, or a scenario an env steps
+    finitely; ``record`` counts the outcome (inside a hypothesis test)."""
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -200,9 +201,11 @@ def check(text: str | bytes) -> None:
         message = str(error)
         assert message.startswith(SOURCE), message
         assert error.field, f"no field named: {message}"
-        outcome(False)
+        if record:
+            outcome(False)
         return
-    outcome(True)
+    if record:
+        outcome(True)
     for action_mode in ("manoeuvre5", "pwm"):
         env = LineFollowEnv(route=scenario, action_mode=action_mode)
         env.action_space.seed(0)
@@ -276,8 +279,8 @@ def test_the_invariant_accepts_the_shipped_files():
     """The accepting half of the invariant on known-good files (two robots with collisions, a
     textured ground): they load, and the env and the scene step finitely."""
     for name in ("two_robots", "textured_ground"):
-        check(SHIPPED[name])
-    assert _loads(SHIPPED["two_robots"].decode())
+        assert _loads(SHIPPED[name].decode())
+        check(SHIPPED[name], record=False)
 
 
 def _loads(text: str) -> bool:
