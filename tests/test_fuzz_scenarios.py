@@ -7,7 +7,10 @@ its ends and in a plausible sub-range), then mutated: attribute values swapped f
 strings and numbers (``nan``, ``1e300``, ``1.7976931348623157e308``, ``5e-324``, 400 nines,
 ``0x10``, ``1_0``, full-width digits, empty), elements dropped, duplicated or nested inside
 others, unknown attributes and elements added, text put inside elements; and shipped files are
-byte-mutated (flipped, cut, inserted).
+byte-mutated (flipped, cut, inserted). Robot properties (``<robot track_width_m>``, ``<motor>``,
+``<sensors>``, ``<manoeuvres>``) take plausible values only and are not swapped for hostile ones:
+their ranges are ``RobotParams``' (linefollow_env.parameters), fuzzed by the parameter suites;
+the byte mutations still reach them.
 
 The invariant: ``parse_scenario`` either raises :class:`ScenarioError` whose message begins with
 the file's name and names its field (``error.field``), or returns a scenario on which an env
@@ -33,8 +36,8 @@ from fuzzing import assert_finite, mostly, outcome
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from linefollow_env import LineFollowEnv, Scene
-from linefollow_env.scenario import SCHEMA, AttributeSpec, ScenarioError, example_path, parse_scenario
+from linefollow_env import LineFollowEnv, Scene, default_robot
+from linefollow_env.scenario import ROBOT_FIELDS, SCHEMA, AttributeSpec, ScenarioError, example_path, parse_scenario
 from linefollow_env.scenario.schema import number_text
 
 SOURCE = "fuzz.xml"
@@ -91,6 +94,33 @@ def _number(spec: AttributeSpec) -> st.SearchStrategy[float]:
     return mostly(plausible, st.one_of(full, *(st.just(v) for v in ends)), parts=4)
 
 
+def _robot_default(key: tuple[str, str]) -> object:
+    """The calibrated robot's value of a robot property a file may set (``ROBOT_FIELDS``)."""
+    group, name = ROBOT_FIELDS[key]
+    owner = getattr(default_robot(), group) if group else default_robot()
+    if name.endswith("]"):
+        return getattr(owner, name.split("[")[0])[int(name[-2])]
+    return getattr(owner, name)
+
+
+def robot_property(key: tuple[str, str], spec: AttributeSpec) -> st.SearchStrategy[str]:
+    """A plausible value of a robot property: the calibrated one scaled by 0.7-1.4 (ranges of robot
+    properties are RobotParams', fuzzed with hostile values by reliab-env's parameter suites)."""
+    default = _robot_default(key)
+    if spec.kind in ("choice", "integer") or default is None:
+        return attribute_value(spec)
+    scale = st.floats(0.7, 1.4)
+    if isinstance(default, tuple):
+        return scale.map(lambda k: " ".join(number_text(round(v * k, 6)) for v in default))
+    if default == 0.0:
+        return st.floats(0.0, 0.05).map(number_text)
+    return scale.map(lambda k: number_text(round(default * k, 6)))
+
+
+#: (element tag, attribute) of every robot property: drawn by robot_property, never mutated.
+ROBOT_PROPERTIES = set(ROBOT_FIELDS)
+
+
 def attribute_value(spec: AttributeSpec) -> st.SearchStrategy[str]:
     """A valid text for the attribute, drawn from its schema entry."""
     if spec.kind == "choice":
@@ -122,7 +152,9 @@ def element(draw, path: str, depth: int = 0) -> Element:
     node = Element(spec.tag)
     for attribute in spec.attributes:
         if attribute.required or draw(st.integers(0, 3)) == 0:
-            node.attrib[attribute.name] = draw(attribute_value(attribute))
+            key = (spec.tag, attribute.name)
+            value = robot_property(key, attribute) if key in ROBOT_PROPERTIES else attribute_value(attribute)
+            node.attrib[attribute.name] = draw(value)
     for tag, lo, hi in spec.children:
         most = min(hi if hi is not None else 3, lo + 3)
         for _ in range(draw(st.integers(lo, most))):
@@ -169,8 +201,9 @@ def mutated(draw, root: Element) -> Element:
         nodes = root.walk()
         parent, node = nodes[_pick(draw, nodes)]
         kind = draw(st.sampled_from(["value", "value", "drop", "duplicate", "nest", "unknown", "text"]))
-        if kind == "value" and node.attrib:
-            name = draw(st.sampled_from(sorted(node.attrib)))
+        names = sorted(name for name in node.attrib if (node.tag, name) not in ROBOT_PROPERTIES)
+        if kind == "value" and names:
+            name = draw(st.sampled_from(names))
             node.attrib[name] = draw(st.one_of(HOSTILE, st.text(max_size=6)))
         elif kind == "drop" and parent is not None:
             parent.children.remove(node)
@@ -269,10 +302,11 @@ def test_byte_mutated_shipped_files_load_or_are_refused_cleanly(name, edits):
 def test_shipped_files_with_one_hostile_value_load_or_are_refused_cleanly(name, data):
     """Every attribute value of a shipped file is a candidate for one hostile replacement."""
     text = SHIPPED[name].decode()
-    values = list(re.finditer(r'="([^"]*)"', text))
+    robot_attributes = {attribute for _, attribute in ROBOT_PROPERTIES if attribute != "name"}
+    values = [m for m in re.finditer(r'(\w+)="([^"]*)"', text) if m.group(1) not in robot_attributes]
     match = data.draw(st.sampled_from(values))
     replacement = data.draw(mostly(HOSTILE, st.text(alphabet="0123456789.-e+ ", max_size=8), parts=2))
-    check(text[: match.start(1)] + escape(replacement, {'"': "&quot;"}) + text[match.end(1) :])
+    check(text[: match.start(2)] + escape(replacement, {'"': "&quot;"}) + text[match.end(2) :])
 
 
 def test_the_invariant_accepts_the_shipped_files():

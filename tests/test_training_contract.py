@@ -96,7 +96,10 @@ def test_checkpoints_carry_metadata_and_evaluate(tmp_path, capsys):
         assert meta["sha256"] == sha256_of(path) and meta["checkpoint_of"] == "tiny_ppo"
         assert meta["training"]["timesteps"] == int(path.stem.split("_")[-2])
     assert result.metadata["training"]["timesteps"] == 768
-    code = evaluate_cli.main(["--policy", str(checkpoints[0]), "--route", "random:1000000", "--json"])
+    # Our own checkpoint, but a model file outside the shipped folder: it needs --trust.
+    assert evaluate_cli.main(["--policy", str(checkpoints[0]), "--route", "random:1000000", "--json"]) == 2
+    assert "--trust" in capsys.readouterr().err
+    code = evaluate_cli.main(["--policy", str(checkpoints[0]), "--trust", "--route", "random:1000000", "--json"])
     row = json.loads(capsys.readouterr().out)
     assert code == (0 if row["completed"] else 1)
     assert row["policy"] == "tiny_ppo_256_steps" and row["route"] == "random:1000000" and row["steps"] > 0
@@ -133,6 +136,6 @@ def test_ship_refuses_to_overwrite_a_shipped_policy_without_force(tmp_path, monk
     assert train_cli.main([str(recipe), "--ship", "--no-progress", "--no-eval"]) == 2
     assert (folder / "tiny.zip").read_bytes() == b"an older model"
     assert train_cli.main([str(recipe), "--ship", "--force", "--no-progress", "--no-eval"]) == 0
-    assert load_policy(folder / "tiny.zip").metadata["training"]["timesteps"] == 256
+    assert load_policy(folder / "tiny.zip", trust=True).metadata["training"]["timesteps"] == 256
     assert (folder / "tiny.toml").read_text() == TINY_TOML
     assert sha256_of(shipped) == before
