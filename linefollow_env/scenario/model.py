@@ -179,6 +179,15 @@ class PieceSpecError(RouteError):
         self.index = index
 
 
+class RouteTooLongError(RouteError):
+    """The written pieces add up to more than the length asked for (checked before the route,
+    which samples itself, is built)."""
+
+    def __init__(self, length_m: float, maximum_m: float) -> None:
+        super().__init__(f"the pieces add up to {length_m!r} m: expected at most {maximum_m:g} m")
+        self.length_m = length_m
+
+
 def _signed(angle_deg: float, direction: str) -> float:
     return math.radians(angle_deg) * (1.0 if direction == "left" else -1.0)
 
@@ -189,8 +198,12 @@ def route_from_spec(
     start_heading_deg: float,
     line_width_m: float,
     name: str,
+    max_length_m: float | None = None,
 ) -> Route:
-    """The :class:`Route` of pieces as written in a file (polylines become corners + straights)."""
+    """The :class:`Route` of pieces as written in a file (polylines become corners + straights).
+
+    ``max_length_m``: raise :class:`RouteTooLongError` before building a longer route.
+    """
     pieces: list[Piece] = []
     x, y = start_xy_m
     heading = math.radians(start_heading_deg)
@@ -231,5 +244,9 @@ def route_from_spec(
             phi = math.atan2(y - cy, x - cx) + piece.angle_rad
             x, y = cx + piece.radius_m * math.cos(phi), cy + piece.radius_m * math.sin(phi)
             heading += piece.angle_rad
+    if max_length_m is not None:
+        length = sum(p.length_m if isinstance(p, Straight) else p.radius_m * abs(p.angle_rad) for p in pieces)
+        if length > max_length_m:
+            raise RouteTooLongError(length, max_length_m)
     return Route(pieces, start_xy_m, math.radians(start_heading_deg), line_width_m=line_width_m, name=name,
                  window_m=ROUTE_WINDOW_M)  # fmt: skip

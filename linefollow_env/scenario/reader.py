@@ -46,6 +46,7 @@ from .model import (
     AbsolutePose,
     PieceSpec,
     PieceSpecError,
+    RouteTooLongError,
     Scenario,
     ScenarioRobot,
     robot_with_properties,
@@ -325,15 +326,15 @@ def _parse_route(reader: _Reader, node: Node, name: str) -> tuple[Route, tuple[P
     heading = reader.value(start, "heading_deg")
     width = reader.value(node, "line_width_m", LINE_WIDTH_M)
     try:
-        route = route_from_spec(specs, xy, heading, width, name)
+        route = route_from_spec(specs, xy, heading, width, name, max_length_m=MAX_ROUTE_LENGTH_M)
     except PieceSpecError as exc:
         culprit = pieces[exc.index]
         raise reader.error(culprit, f"makes an invalid route: {exc}", culprit.tag) from None
+    except RouteTooLongError as exc:
+        raise reader.error(node, f"is {exc.length_m!r} m long: expected at most {MAX_ROUTE_LENGTH_M:g} m "
+                           "(the route length limit)", "route") from None  # fmt: skip
     except RouteError as exc:
         raise reader.error(node, f"is invalid: {exc}", "route") from None
-    if route.total_length_m > MAX_ROUTE_LENGTH_M:
-        raise reader.error(node, f"is {route.total_length_m!r} m long: expected at most {MAX_ROUTE_LENGTH_M:g} m "
-                           "(the route length limit)", "route")  # fmt: skip
     return route, tuple(specs), pieces
 
 
