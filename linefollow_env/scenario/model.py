@@ -170,6 +170,24 @@ class Scenario:
         return hash((self.name, self.route.pieces, self.time_step_s))
 
 
+class PieceSpecError(RouteError):
+    """Piece ``index`` of the written pieces cannot be built (a polyline point repeating its
+    predecessor or turning back): the reader names that piece's element."""
+
+    def __init__(self, index: int, message: str) -> None:
+        super().__init__(message)
+        self.index = index
+
+
+class RouteTooLongError(RouteError):
+    """The written pieces add up to more than the length asked for (checked before the route,
+    which samples itself, is built)."""
+
+    def __init__(self, length_m: float, maximum_m: float) -> None:
+        super().__init__(f"the pieces add up to {length_m!r} m: expected at most {maximum_m:g} m")
+        self.length_m = length_m
+
+
 def _signed(angle_deg: float, direction: str) -> float:
     return math.radians(angle_deg) * (1.0 if direction == "left" else -1.0)
 
@@ -180,28 +198,35 @@ def route_from_spec(
     start_heading_deg: float,
     line_width_m: float,
     name: str,
+    max_length_m: float | None = None,
 ) -> Route:
-    """The :class:`Route` of pieces as written in a file (polylines become corners + straights)."""
+    """The :class:`Route` of pieces as written in a file (polylines become corners + straights).
+
+    ``max_length_m``: raise :class:`RouteTooLongError` before building a longer route.
+    """
     pieces: list[Piece] = []
     x, y = start_xy_m
     heading = math.radians(start_heading_deg)
-    for spec in specs:
+    for index, spec in enumerate(specs):
         if spec.tag == "straight":
             pieces.append(Straight(spec.length_m))
-        elif spec.tag == "arc":
-            pieces.append(Arc(spec.radius_m, _signed(spec.angle_deg, spec.direction)))
-        elif spec.tag == "corner":
-            pieces.append(Arc(0.0, _signed(spec.angle_deg, spec.direction)))
+        elif spec.tag in ("arc", "corner"):
+            angle = _signed(spec.angle_deg, spec.direction)
+            if angle == 0.0:  # e.g. 5e-324 deg: positive in degrees, zero in radians
+                raise PieceSpecError(index, f"angle_deg={spec.angle_deg!r} is no turn at all in radians: expected a "
+                                     "larger angle")  # fmt: skip
+            pieces.append(Arc(spec.radius_m if spec.tag == "arc" else 0.0, angle))
         else:  # polyline
             for px, py in spec.points:
                 length = math.hypot(px - x, py - y)
                 if length < 1e-6:
-                    raise RouteError(f"polyline point ({px}, {py}) repeats the previous point: expected a new point")
+                    raise PieceSpecError(index, f"polyline point ({px}, {py}) repeats the previous point: expected a "
+                                         "new point")
                 direction = math.atan2(py - y, px - x)
                 turn = (direction - heading + math.pi) % (2 * math.pi) - math.pi
                 if abs(turn) > 1e-12:
                     if abs(abs(turn) - math.pi) < 1e-9:
-                        raise RouteError(f"polyline point ({px}, {py}) turns back by 180 deg: expected less")
+                        raise PieceSpecError(index, f"polyline point ({px}, {py}) turns back by 180 deg: expected less")
                     pieces.append(Arc(0.0, turn))
                 pieces.append(Straight(length))
                 x, y, heading = px, py, direction
@@ -219,5 +244,9 @@ def route_from_spec(
             phi = math.atan2(y - cy, x - cx) + piece.angle_rad
             x, y = cx + piece.radius_m * math.cos(phi), cy + piece.radius_m * math.sin(phi)
             heading += piece.angle_rad
+    if max_length_m is not None:
+        length = sum(p.length_m if isinstance(p, Straight) else p.radius_m * abs(p.angle_rad) for p in pieces)
+        if length > max_length_m:
+            raise RouteTooLongError(length, max_length_m)
     return Route(pieces, start_xy_m, math.radians(start_heading_deg), line_width_m=line_width_m, name=name,
                  window_m=ROUTE_WINDOW_M)  # fmt: skip
