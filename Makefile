@@ -16,7 +16,7 @@ reproduce: $(BIN)/python
 	$(BIN)/linefollow reproduce --out results
 
 test: $(BIN)/python
-	$(PIP) -e ".[dev,train]"
+	$(PIP) -e ".[dev,train,sweep]"
 	$(BIN)/ruff check .
 	SDL_VIDEODRIVER=dummy MPLBACKEND=Agg $(BIN)/python -m pytest -q
 

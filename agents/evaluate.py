@@ -317,11 +317,16 @@ def evaluate_heldout(policy: HandCodedPolicy | LearnedPolicy, seeds: Sequence[in
                      robot: RobotParams | None = None) -> dict[str, Any]:  # fmt: skip
     """Generalisation: completion and errors on generated routes never used in training."""
     seeds = list(seeds)
-    rows = evaluate_batch(policy, [f"random:{s}" for s in seeds], robot)
+    return heldout_summary(policy.name, seeds, evaluate_batch(policy, [f"random:{s}" for s in seeds], robot))
+
+
+def heldout_summary(policy_name: str, seeds: Sequence[int], rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The summary of :func:`evaluate_heldout` from the per-route metrics ``rows`` of ``seeds`` (in order)."""
+    seeds = list(seeds)
     done = [r for r in rows if r["completed"]]
     lateral = np.array([r["lateral_rmse_m"] for r in done]) if done else np.zeros(0)
     return {
-        "policy": policy.name,
+        "policy": policy_name,
         "seeds": [seeds[0], seeds[-1]] if seeds else [],
         "n": len(rows),
         "completed": len(done),
@@ -419,6 +424,7 @@ __all__ = [
     "evaluate_heldout",
     "evaluate_routes",
     "evaluate_shipped_on_paper_routes",
+    "heldout_summary",
     "load_policy",
     "paper_route_rows",
     "resolve_policy",

@@ -47,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("train", help="train PPO or DQN on generated routes (needs the [train] extra)")
     sub.add_parser("evaluate", help="evaluate a policy (learned or hand-coded) on a route; --json prints metrics")
     sub.add_parser("tune-pid", help="grid-search the PID baseline's gains on generated routes")
+    sub.add_parser("sweep", help="seed studies and sweeps of training runs on Ray Tune (needs the [sweep] extra)")
     return parser
 
 
@@ -59,6 +60,7 @@ FORWARDED = {
     "train": "train_command",
     "evaluate": "evaluate_command",
     "tune-pid": "tune_pid_command",
+    "sweep": "sweep_command",
 }
 
 

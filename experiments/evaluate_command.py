@@ -35,6 +35,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "(repeatable; default route1)")  # fmt: skip
     parser.add_argument("--heldout", type=int, metavar="N", help="instead: the first N held-out generated routes "
                         "(seeds 1_000_000..), summarised")  # fmt: skip
+    parser.add_argument("--address", help="with --heldout: evaluate on Ray (auto, ray://HOST:PORT; the [sweep] "
+                        "extra); without it Ray is used, locally, from 2000 routes on")  # fmt: skip
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     return parser
 
@@ -46,7 +48,7 @@ def _fmt(value: Any) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Print the metrics; returns 0 when every route was completed, 1 otherwise, 2 on bad input."""
     args = build_parser().parse_args(argv)
-    from linefollow_agents.evaluate import evaluate_heldout, evaluate_routes, resolve_policy
+    from linefollow_agents.evaluate import evaluate_routes, resolve_policy
     from linefollow_agents.train import HELDOUT_SEEDS
 
     try:
@@ -54,8 +56,17 @@ def main(argv: list[str] | None = None) -> int:
     except (FileNotFoundError, RuntimeError, ValueError) as exc:
         print(f"linefollow evaluate: {exc}", file=sys.stderr)
         return 2
+    if args.address and not args.heldout:
+        print("linefollow evaluate: --address needs --heldout N (mass evaluation)", file=sys.stderr)
+        return 2
     if args.heldout:
-        summary = evaluate_heldout(policy, HELDOUT_SEEDS[: args.heldout])
+        try:  # the distribution lives in linefollow_agents.distributed: same numbers, spread over Ray
+            from linefollow_agents.distributed import evaluate_heldout_auto
+
+            summary = evaluate_heldout_auto(args.policy, HELDOUT_SEEDS[: args.heldout], args.address, policy)
+        except (ImportError, ValueError) as exc:
+            print(f"linefollow evaluate: {exc}", file=sys.stderr)
+            return 2
         print(json.dumps(summary) if args.json else "\n".join(f"{k}: {_fmt(v)}" for k, v in summary.items()))
         return 0 if summary["completed"] == summary["n"] else 1
     routes = args.route or ["route1"]

@@ -1,0 +1,295 @@
+"""Sweep files: which recipe, what to vary, how many CPUs a trial takes, what to report.
+
+A sweep file is TOML, like the hyper-parameter files (``agents/sweeps/*.toml``)::
+
+    name = "ppo_pwm_seeds"          # results/sweeps/<name>/ (default: the file's stem)
+    recipe = "ppo_pwm"              # one of agents/hyperparams/*.toml (a name or a path)
+    search = "grid"                 # "grid": every combination; "random": `samples` draws
+    # samples = 8                   # random search: number of trials
+    # seed = 0                      # random search: the draws' seed (same seed, same trials)
+    # timesteps = 200_000           # override the recipe's total_timesteps (also --timesteps)
+    heldout = 100                   # held-out generated routes each trial is evaluated on
+
+    [vary]                          # parameter path = values
+    seed = [0, 1, 2, 3, 4]
+    # "episode.lateral_weight" = [50.0, 200.0]              grid: a list
+    # "algo_kwargs.learning_rate" = { loguniform = [1e-4, 1e-3] }   random: a distribution or a list
+
+    [resources]
+    cpus = 1                        # per trial (default 1: one core each)
+
+    [report]
+    metrics = ["lateral_rmse_ratio_mean", "heldout_completion"]   # table columns (default: all)
+    best = "lateral_rmse_ratio_mean"                             # which trial's model is kept
+    mode = "min"
+    figure = "seeds"                # "seeds" (per-trial bars), "pareto" (precision vs comfort) or "none"
+
+A parameter path is a field of the recipe (``seed``, ``total_timesteps``, ``n_envs``,
+``action_repeat``, ``route_seed_start``, ``policy``) or ``<section>.<key>`` with the section one
+of ``episode`` (:class:`~linefollow_env.parameters.EpisodeParams`: reward weights), ``shaping``,
+``randomize``, ``routes``, ``observation`` or ``algo_kwargs`` (the SB3 algorithm's arguments).
+Every value is checked against the recipe before anything starts: a fault raises
+:class:`SweepError` naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import inspect
+import itertools
+import math
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from linefollow_env.generator import RouteGeneratorConfig
+from linefollow_env.parameters import EpisodeParams
+from linefollow_env.randomization import DomainRandomization
+
+from .observations import ObservationConfig
+from .train import SHAPING_TERMS, TrainConfig, config_path, load_config
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+SWEEPS_DIR = PACKAGE_DIR / "sweeps"
+SEARCHES = ("grid", "random")
+#: Random-search distributions: name -> number of arguments ([low, high] or the list of choices).
+DISTRIBUTIONS = ("uniform", "loguniform", "randint", "choice")
+FIGURES = ("seeds", "pareto", "none")
+#: What a trial reports (the issue's metrics); ``lateral_rmse_ratio_<route>`` per paper route too.
+METRICS = {
+    "lateral_rmse_ratio_mean": "lateral RMSE / the 5-manoeuvre mode's, mean over Route-1..4",
+    "lateral_rmse_ratio_max": "the same ratio, worst paper route",
+    "paper_completed": "paper routes completed (of 4)",
+    "heldout_completion": "share of the held-out generated routes completed",
+    "heldout_lateral_rmse_m": "lateral RMSE (m) on the completed held-out routes, mean",
+    "rms_wheel_speed_difference_m_s": "comfort: RMS wheel-speed difference (m/s), mean over Route-1..4",
+    "mean_speed_m_s": "progress / time (m/s), mean over Route-1..4",
+}
+PAPER_ROUTE_METRICS = tuple(f"lateral_rmse_ratio_route{i}" for i in range(1, 5))
+ALL_METRICS = (*METRICS, *PAPER_ROUTE_METRICS)
+TOP_LEVEL = ("seed", "total_timesteps", "n_envs", "action_repeat", "route_seed_start", "policy")
+FILE_KEYS = ("name", "recipe", "search", "samples", "seed", "timesteps", "heldout", "vary", "resources", "report")
+REPORT_KEYS = ("metrics", "best", "mode", "figure")
+RESOURCE_KEYS = ("cpus",)
+
+
+class SweepError(ValueError):
+    """A sweep file that cannot run: the message names the file and the field."""
+
+
+def _section_names(section: str, algo: str) -> list[str]:
+    if section == "episode":
+        return [f.name for f in fields(EpisodeParams)]
+    if section == "routes":
+        return [f.name for f in fields(RouteGeneratorConfig)]
+    if section == "randomize":
+        return [f.name for f in fields(DomainRandomization)]
+    if section == "observation":
+        return [f.name for f in fields(ObservationConfig)]
+    if section == "shaping":
+        return list(SHAPING_TERMS)
+    from stable_baselines3 import DQN, PPO  # algo_kwargs: the algorithm's own keyword arguments
+
+    params = inspect.signature({"ppo": PPO, "dqn": DQN}[algo].__init__).parameters
+    return sorted(set(params) - {"self", "policy", "env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model"})
+
+
+SECTIONS = ("episode", "shaping", "randomize", "routes", "observation", "algo_kwargs")
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A parsed, checked sweep file (see the module docstring)."""
+
+    name: str
+    recipe: str
+    search: str
+    vary: dict[str, Any]
+    samples: int = 1
+    seed: int = 0
+    timesteps: int | None = None
+    heldout: int = 100
+    cpus: float = 1.0
+    metrics: tuple[str, ...] = ALL_METRICS
+    best: str = "lateral_rmse_ratio_mean"
+    mode: str = "min"
+    figure: str = "seeds"
+    source: str = "<memory>"
+
+    @property
+    def recipe_config(self) -> TrainConfig:
+        return load_config(self.recipe)
+
+    def grid(self) -> list[dict[str, Any]]:
+        """Grid search: every combination, the first parameter varying slowest (file order)."""
+        keys = list(self.vary)
+        return [dict(zip(keys, values, strict=True)) for values in itertools.product(*self.vary.values())]
+
+    @property
+    def n_trials(self) -> int:
+        return len(self.grid()) if self.search == "grid" else self.samples
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "recipe": self.recipe, "search": self.search, "vary": self.vary,
+                "samples": self.samples, "seed": self.seed, "timesteps": self.timesteps, "heldout": self.heldout,
+                "cpus": self.cpus, "metrics": list(self.metrics), "best": self.best, "mode": self.mode,
+                "figure": self.figure, "source": self.source}  # fmt: skip
+
+
+def trial_config(recipe: TrainConfig, params: dict[str, Any], timesteps: int | None = None,
+                 source: str = "<sweep>") -> TrainConfig:  # fmt: skip
+    """The recipe with ``params`` (parameter path -> value) applied, as a checked :class:`TrainConfig`."""
+    data = recipe.to_dict()
+    data["observation"] = dict(data["observation"])
+    for key in SECTIONS:
+        data[key] = dict(data.get(key) or {})
+    if timesteps is not None:
+        data["total_timesteps"] = int(timesteps)
+    for path, value in params.items():
+        if "." in path:
+            section, key = path.split(".", 1)
+            data[section][key] = value
+        else:
+            data[path] = value
+    config = TrainConfig.from_dict(data, source=source)
+    # What training builds from the sections, built now so a bad value fails before Ray starts.
+    _ = config.episode_params, config.generator_config, DomainRandomization.coerce(config.randomize or None)
+    return config
+
+
+def _fail(source: str, field: str, message: str) -> SweepError:
+    return SweepError(f"{source}: {field}: {message}")
+
+
+def _check_path(source: str, path: str, algo: str) -> None:
+    if "." not in path:
+        if path not in TOP_LEVEL:
+            raise _fail(source, f"vary.{path}", f"unknown parameter: expected one of {list(TOP_LEVEL)} or "
+                        f"<section>.<key> with a section in {list(SECTIONS)}")  # fmt: skip
+        return
+    section, key = path.split(".", 1)
+    if section not in SECTIONS:
+        raise _fail(source, f"vary.{path}", f"unknown section {section!r}: expected one of {list(SECTIONS)}")
+    names = _section_names(section, algo)
+    if key not in names:
+        raise _fail(source, f"vary.{path}", f"unknown parameter {key!r} of {section}: expected one of {names}")
+
+
+def _values_to_check(source: str, field: str, spec: Any, search: str) -> list[Any]:
+    """The values of one parameter's spec that must each make a valid trial (a distribution: its bounds)."""
+    if isinstance(spec, list):
+        if not spec:
+            raise _fail(source, field, "empty list of values: give at least one")
+        return spec
+    if search == "grid":
+        raise _fail(source, field, f"grid search takes a list of values, got {spec!r}")
+    if not (isinstance(spec, dict) and len(spec) == 1 and next(iter(spec)) in DISTRIBUTIONS):
+        raise _fail(source, field, f"expected a list or one of {{{' | '.join(DISTRIBUTIONS)} = [...]}}, got {spec!r}")
+    kind, args = next(iter(spec.items()))
+    if kind == "choice":
+        if not isinstance(args, list) or not args:
+            raise _fail(source, field, "choice takes a non-empty list of values")
+        return args
+    if not (isinstance(args, list) and len(args) == 2 and all(isinstance(a, (int, float)) for a in args)
+            and all(math.isfinite(a) for a in args) and args[0] < args[1]):  # fmt: skip
+        raise _fail(source, field, f"{kind} takes [low, high] with low < high, got {args!r}")
+    if kind == "loguniform" and args[0] <= 0:
+        raise _fail(source, field, f"loguniform needs low > 0, got {args!r}")
+    if kind == "randint" and not all(isinstance(a, int) for a in args):
+        raise _fail(source, field, f"randint takes integer bounds, got {args!r}")
+    return list(args)
+
+
+def _positive_int(source: str, field: str, value: Any, minimum: int = 1) -> int:
+    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
+        raise _fail(source, field, f"{value!r} is invalid: expected an integer >= {minimum}")
+    return value
+
+
+def parse_sweep(data: dict[str, Any], source: str = "<memory>", default_name: str = "sweep") -> Sweep:
+    """Check a sweep file's content (see the module docstring); raises :class:`SweepError`."""
+    unknown = sorted(set(data) - set(FILE_KEYS))
+    if unknown:
+        raise _fail(source, ", ".join(unknown), f"unknown key(s): expected any of {list(FILE_KEYS)}")
+    if "recipe" not in data:
+        raise _fail(source, "recipe", "missing: name a hyper-parameter file (agents/hyperparams/*.toml)")
+    recipe = data["recipe"]
+    try:
+        recipe_config = load_config(str(recipe))
+        recipe_name = str(config_path(str(recipe)))
+    except (FileNotFoundError, ValueError) as exc:
+        raise _fail(source, "recipe", str(exc)) from None
+    search = data.get("search", "grid")
+    if search not in SEARCHES:
+        raise _fail(source, "search", f"{search!r} is invalid: expected one of {list(SEARCHES)}")
+    vary = data.get("vary")
+    if not isinstance(vary, dict) or not vary:
+        raise _fail(source, "vary", "empty search space: give at least one parameter with its values")
+    for path, spec in vary.items():
+        _check_path(source, path, recipe_config.algo)
+        for value in _values_to_check(source, f"vary.{path}", spec, search):
+            try:
+                trial_config(recipe_config, {path: value}, source=source)
+            except (TypeError, ValueError) as exc:
+                raise _fail(source, f"vary.{path}", f"value {value!r} is invalid: {exc}") from None
+    samples = _positive_int(source, "samples", data.get("samples", 1))
+    if search == "grid" and "samples" in data:
+        raise _fail(source, "samples", "only for search = 'random' (a grid runs every combination once)")
+    timesteps = data.get("timesteps")
+    if timesteps is not None:
+        _positive_int(source, "timesteps", timesteps)
+        if "total_timesteps" in vary:
+            raise _fail(source, "timesteps", "vary.total_timesteps is given too: use one of them")
+    heldout = _positive_int(source, "heldout", data.get("heldout", 100), minimum=0)
+    resources = data.get("resources", {})
+    if not isinstance(resources, dict) or set(resources) - set(RESOURCE_KEYS):
+        raise _fail(source, "resources", f"expected a table with the key(s) {list(RESOURCE_KEYS)}")
+    cpus = resources.get("cpus", 1)
+    if not isinstance(cpus, (int, float)) or isinstance(cpus, bool) or not math.isfinite(cpus) or cpus <= 0:
+        raise _fail(source, "resources.cpus", f"{cpus!r} is invalid: expected a number > 0 (CPUs per trial)")
+    report = data.get("report", {})
+    if not isinstance(report, dict) or set(report) - set(REPORT_KEYS):
+        raise _fail(source, "report", f"expected a table with any of the keys {list(REPORT_KEYS)}")
+    metrics = tuple(report.get("metrics", ALL_METRICS))
+    bad = [m for m in (*metrics, report.get("best", "lateral_rmse_ratio_mean")) if m not in ALL_METRICS]
+    if bad or not metrics:
+        raise _fail(source, "report.metrics" if not bad or bad[0] in metrics else "report.best",
+                    f"unknown or no metric {bad}: expected any of {list(ALL_METRICS)}")  # fmt: skip
+    mode = report.get("mode", "min")
+    if mode not in ("min", "max"):
+        raise _fail(source, "report.mode", f"{mode!r} is invalid: expected 'min' or 'max'")
+    figure = report.get("figure", "seeds")
+    if figure not in FIGURES:
+        raise _fail(source, "report.figure", f"{figure!r} is invalid: expected one of {list(FIGURES)}")
+    seed = _positive_int(source, "seed", data.get("seed", 0), minimum=0)
+    return Sweep(name=str(data.get("name", default_name)), recipe=recipe_name, search=search, vary=dict(vary),
+                 samples=samples, seed=seed, timesteps=timesteps, heldout=heldout, cpus=float(cpus), metrics=metrics,
+                 best=report.get("best", "lateral_rmse_ratio_mean"), mode=mode, figure=figure,
+                 source=source)  # fmt: skip
+
+
+def sweep_path(name_or_path: str | Path) -> Path:
+    """A sweep file: a path, or a name in ``agents/sweeps`` (``ppo_pwm_seeds``)."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    candidate = SWEEPS_DIR / f"{name_or_path}.toml"
+    if candidate.is_file():
+        return candidate
+    known = sorted(p.stem for p in SWEEPS_DIR.glob("*.toml"))
+    raise SweepError(f"{name_or_path}: no such sweep file: expected a .toml path or one of {known}")
+
+
+def load_sweep(name_or_path: str | Path, **overrides: Any) -> Sweep:
+    """Read and check a sweep file; ``overrides`` (``timesteps``, ``heldout``) replace its keys."""
+    path = sweep_path(name_or_path)
+    try:
+        with path.open("rb") as handle:
+            data = tomllib.load(handle)
+    except tomllib.TOMLDecodeError as exc:
+        raise SweepError(f"{path}: not valid TOML: {exc}") from None
+    data.update({k: v for k, v in overrides.items() if v is not None})
+    return parse_sweep(data, source=str(path), default_name=path.stem)
+
+
+__all__ = ["ALL_METRICS", "METRICS", "SWEEPS_DIR", "Sweep", "SweepError", "load_sweep", "parse_sweep", "trial_config"]

@@ -1,0 +1,149 @@
+"""``linefollow sweep CONFIG``: seed studies and hyper-parameter sweeps on Ray Tune (the ``[sweep]`` extra).
+
+Examples::
+
+    linefollow sweep agents/sweeps/ppo_pwm_seeds.toml              # local Ray, the machine's cores
+    linefollow sweep ppo_pwm_seeds --timesteps 200000 --out /tmp/s   # shortened, elsewhere
+    linefollow sweep ppo_pwm_seeds --address auto                  # the cluster of `ray start --head`
+    linefollow sweep ppo_pwm_seeds --address ray://HOST:10001      # a remote Ray head (Ray client)
+    linefollow sweep ppo_pwm_seeds --resume                        # continue an interrupted sweep
+
+The sweep file (:mod:`linefollow_agents.sweep_config`) names a recipe of ``agents/hyperparams``,
+the values to vary, the CPUs per trial and what to report. Each trial trains and evaluates
+(:mod:`linefollow_agents.sweep`); the command prints a line per trial event and a final table,
+and writes ``<out>/<name>/``: ``trials.csv`` / ``trials.json`` (one row per trial), ``best/``
+(the best trial's model + metadata), ``timing.json`` and a figure (``seeds.png``: per-trial
+bars of the lateral RMSE ratio on each paper route; ``pareto.png``: lateral RMSE ratio vs
+comfort with the Pareto front). Exit code 0 when every trial finished, 1 when one failed or the
+sweep was interrupted (Ctrl-C: Tune saves its state; ``--resume`` continues), 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="linefollow sweep", description="Run a sweep file (recipe, values to vary, "
+                                     "CPUs per trial, what to report) on Ray Tune: train and evaluate every trial, "
+                                     "print a table, write results/sweeps/<name>/.")  # fmt: skip
+    parser.add_argument("config", help="sweep file: a .toml path or a name in agents/sweeps (ppo_pwm_seeds, ...)")
+    parser.add_argument("--address", help="an existing Ray cluster: auto (this machine's `ray start --head`), "
+                        "ray://HOST:PORT or HOST:PORT; default: a local Ray with this machine's cores")  # fmt: skip
+    parser.add_argument("--num-cpus", type=int, help="local Ray only: CPUs to use (default: all)")
+    parser.add_argument("--out", default="results/sweeps", help="results folder (default: results/sweeps)")
+    parser.add_argument("--timesteps", type=int, help="override the training steps of every trial (a shortened run)")
+    parser.add_argument("--heldout", type=int, help="override the number of held-out routes each trial is "
+                        "evaluated on")  # fmt: skip
+    parser.add_argument("--resume", action="store_true", help="continue the interrupted sweep in <out>/<name> "
+                        "(finished trials are kept, not rerun)")  # fmt: skip
+    parser.add_argument("--no-figure", action="store_true", help="skip the figure (no matplotlib needed)")
+    return parser
+
+
+def _fail(message: str) -> int:
+    print(f"linefollow sweep: {message}", file=sys.stderr)
+    return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the sweep; returns 0 (all trials finished), 1 (a trial failed or interrupted), 2 (bad input)."""
+    args = build_parser().parse_args(argv)
+    from linefollow_agents.ray_session import RayAddressError, RayMissingError, check_address, require_ray
+    from linefollow_agents.sweep_config import SweepError, load_sweep
+
+    for flag, value in (("--timesteps", args.timesteps), ("--heldout", args.heldout), ("--num-cpus", args.num_cpus)):
+        if value is not None and value < (0 if flag == "--heldout" else 1):
+            return _fail(f"{flag} {value} is invalid: expected an integer >= {0 if flag == '--heldout' else 1}")
+    if args.num_cpus is not None and args.address is not None:
+        return _fail("--num-cpus is for a local Ray only: a cluster at --address has its own CPUs")
+    try:
+        require_ray()
+        sweep = load_sweep(args.config, timesteps=args.timesteps, heldout=args.heldout)
+        check_address(args.address)
+    except (RayMissingError, SweepError, RayAddressError) as exc:
+        return _fail(str(exc))
+    from linefollow_agents.ray_session import ray_session
+    from linefollow_agents.sweep import format_table, run_sweep
+
+    where = f"the Ray cluster at {args.address}" if args.address else "a local Ray"
+    print(f"sweep {sweep.name}: {sweep.n_trials} trial(s) of {Path(sweep.recipe).stem} ({sweep.search} over "
+          f"{', '.join(sweep.vary)}), {sweep.cpus:g} CPU(s) each, on {where}", flush=True)  # fmt: skip
+    try:
+        with ray_session(args.address, args.num_cpus):
+            outcome = run_sweep(sweep, args.out, resume=args.resume)
+    except (SweepError, RayAddressError) as exc:
+        return _fail(str(exc))
+    print(format_table(outcome))
+    if not args.no_figure and sweep.figure != "none" and any(r["status"] == "ok" for r in outcome.rows):
+        path = draw_figure(outcome.rows, sweep, outcome.out_dir)
+        print(f"figure: {path}")
+    print(f"rows: {outcome.out_dir / 'trials.csv'}, {outcome.out_dir / 'trials.json'} ({outcome.wall_s:.0f} s)")
+    if outcome.failed:
+        print(f"{len(outcome.failed)} trial(s) failed: see the table", file=sys.stderr)
+    if outcome.interrupted:
+        print(f"interrupted: resume with linefollow sweep {args.config} --resume"
+              + (f" --out {args.out}" if args.out != "results/sweeps" else ""), file=sys.stderr)  # fmt: skip
+    return 1 if outcome.failed or outcome.interrupted else 0
+
+
+# ---------------------------------------------------------------------- figures
+def pareto_front(points: list[tuple[float, float]]) -> list[int]:
+    """Indices of the points no other point beats on both coordinates (lower is better), by x."""
+    front = [i for i, (x, y) in enumerate(points)
+             if not any((x2 <= x and y2 <= y) and (x2 < x or y2 < y) for x2, y2 in points)]  # fmt: skip
+    return sorted(front, key=lambda i: points[i])
+
+
+def draw_figure(rows: list[dict[str, Any]], sweep: Any, out_dir: Path) -> Path:
+    """``seeds.png`` (per-trial bars on each paper route) or ``pareto.png`` (precision vs comfort)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from linefollow_agents.sweep_config import PAPER_ROUTE_METRICS
+
+    ok = [r for r in rows if r["status"] == "ok"]
+    keys = list(sweep.vary)
+    labels = [" ".join(f"{k.split('.')[-1]}={r[k]:.3g}" if isinstance(r[k], float) else f"{k.split('.')[-1]}={r[k]}"
+                       for k in keys) for r in ok]  # fmt: skip
+    if sweep.figure == "pareto":
+        x = [r["lateral_rmse_ratio_mean"] for r in ok]
+        y = [r["rms_wheel_speed_difference_m_s"] for r in ok]
+        front = pareto_front(list(zip(x, y, strict=True)))
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        ax.scatter(x, y, color="tab:blue", zorder=3)
+        ax.plot([x[i] for i in front], [y[i] for i in front], "-o", color="tab:red", label="Pareto front", zorder=2)
+        for xi, yi, label in zip(x, y, labels, strict=True):
+            ax.annotate(label, (xi, yi), fontsize=7, xytext=(4, 4), textcoords="offset points")
+        ax.axvline(1.0, color="grey", lw=0.8, ls="--", label="5-manoeuvre mode's lateral RMSE")
+        ax.set(xlabel="lateral RMSE / 5-manoeuvre mode's (mean over Route-1..4; lower: more precise)",
+               ylabel="RMS wheel-speed difference (m/s; lower: more comfortable)",
+               title=f"{sweep.name}: precision vs comfort")  # fmt: skip
+        ax.legend(fontsize=8)
+        path = out_dir / "pareto.png"
+    else:
+        import numpy as np
+
+        fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(ok) + 2), 4.5))
+        width = 0.8 / len(PAPER_ROUTE_METRICS)
+        for j, metric in enumerate(PAPER_ROUTE_METRICS):
+            ax.bar(np.arange(len(ok)) + (j - 1.5) * width, [r[metric] for r in ok], width,
+                   label=metric.removeprefix("lateral_rmse_ratio_").replace("route", "Route-"))  # fmt: skip
+        ax.axhline(1.0, color="grey", lw=0.8, ls="--", label="5-manoeuvre mode")
+        ax.set_xticks(np.arange(len(ok)), labels, fontsize=8)
+        ax.set(ylabel="lateral RMSE / 5-manoeuvre mode's", title=f"{sweep.name}: per trial, per paper route")
+        ax.legend(fontsize=8, ncol=5)
+        path = out_dir / "seeds.png"
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+if __name__ == "__main__":
+    sys.exit(main())
