@@ -71,5 +71,11 @@ def evaluate_heldout_auto(policy_spec: str, seeds: Sequence[int], address: str |
     return evaluate_heldout(policy or resolve_policy(policy_spec), seeds)
 
 
-__all__ = ["MAX_ROUTES_PER_TASK", "RAY_MIN_ROUTES", "evaluate_heldout_auto", "evaluate_heldout_ray",
-           "evaluate_routes_ray", "split"]
+__all__ = [
+    "MAX_ROUTES_PER_TASK",
+    "RAY_MIN_ROUTES",
+    "evaluate_heldout_auto",
+    "evaluate_heldout_ray",
+    "evaluate_routes_ray",
+    "split",
+]

@@ -109,12 +109,15 @@ class Progress(tune.Callback):
     """One line per trial event on ``stream``: started, done (with its headline metrics), failed (why)."""
 
     def __init__(self, sweep: Sweep, stream: TextIO | None = None) -> None:
-        self.sweep, self.stream = sweep, stream or sys.stdout
+        self.sweep, self.stream = sweep, stream
         self.keys = list(sweep.vary)
         self.done = self.failed = 0
 
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "stream": None}  # Tune saves its callbacks with the experiment: not a file
+
     def _print(self, text: str) -> None:
-        print(text, file=self.stream, flush=True)
+        print(text, file=self.stream or sys.stdout, flush=True)
 
     def on_trial_start(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
         self._print(f"  started   {_label(trial.config, self.keys)}")
@@ -204,8 +207,9 @@ def _rows(sweep: Sweep, results: Any) -> tuple[list[dict[str, Any]], list[dict[s
         row.update({m: (metrics.get(m) if status == "ok" else None) for m in ALL_METRICS})
         rows.append(_jsonable(row))
         if status == "ok":
-            timing.append({"trial": index, **params, **{k: metrics.get(k) for k in ("wall_s", "train_wall_s",
-                                                                                     "started_unix")}})
+            timing.append(
+                {"trial": index, **params, **{k: metrics.get(k) for k in ("wall_s", "train_wall_s", "started_unix")}}
+            )
             checkpoints[index] = checkpoint
     return rows, timing, checkpoints
 
@@ -277,8 +281,11 @@ def run_sweep(sweep: Sweep, out: str | Path = "results/sweeps", *, resume: bool 
         out_dir.mkdir(parents=True)
         (out_dir / "sweep.json").write_text(json.dumps(_jsonable(sweep.to_dict()), indent=2) + "\n")
         search = BasicVariantGenerator(random_state=sweep.seed) if sweep.search == "random" else None
-        tune_config = tune.TuneConfig(num_samples=sweep.samples if sweep.search == "random" else 1,
-                                      search_alg=search, trial_dirname_creator=lambda t: f"trial_{t.trial_id}")
+        tune_config = tune.TuneConfig(
+            num_samples=sweep.samples if sweep.search == "random" else 1,
+            search_alg=search,
+            trial_dirname_creator=lambda t: f"trial_{t.trial_id}",
+        )
         tuner = tune.Tuner(_trainable(sweep), param_space=param_space(sweep), tune_config=tune_config,
                            run_config=run_config)  # fmt: skip
     with _quiet_tune():
@@ -299,8 +306,9 @@ def write_outputs(outcome: SweepOutcome, checkpoints: dict[int, Any]) -> None:
         writer.writerows(outcome.rows)
     (out_dir / "trials.json").write_text(json.dumps({"sweep": _jsonable(sweep.to_dict()), "rows": outcome.rows,
                                                      "best": outcome.best}, indent=2) + "\n")  # fmt: skip
-    (out_dir / "timing.json").write_text(json.dumps(_jsonable({"trials": outcome.timing,
-                                                               "sweep_wall_s": outcome.wall_s}), indent=2) + "\n")
+    (out_dir / "timing.json").write_text(
+        json.dumps(_jsonable({"trials": outcome.timing, "sweep_wall_s": outcome.wall_s}), indent=2) + "\n"
+    )
     best_dir = out_dir / "best"
     if best_dir.exists():
         shutil.rmtree(best_dir)
@@ -334,5 +342,13 @@ def format_table(outcome: SweepOutcome) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["Progress", "SweepOutcome", "best_row", "format_table", "param_space", "run_sweep", "run_trial",
-           "trial_metrics"]
+__all__ = [
+    "Progress",
+    "SweepOutcome",
+    "best_row",
+    "format_table",
+    "param_space",
+    "run_sweep",
+    "run_trial",
+    "trial_metrics",
+]

@@ -91,7 +91,8 @@ def _section_names(section: str, algo: str) -> list[str]:
     from stable_baselines3 import DQN, PPO  # algo_kwargs: the algorithm's own keyword arguments
 
     params = inspect.signature({"ppo": PPO, "dqn": DQN}[algo].__init__).parameters
-    return sorted(set(params) - {"self", "policy", "env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model"})
+    fixed = {"self", "policy", "env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model"}
+    return sorted(set(params) - fixed)
 
 
 SECTIONS = ("episode", "shaping", "randomize", "routes", "observation", "algo_kwargs")

@@ -70,10 +70,10 @@ def main(argv: list[str] | None = None) -> int:
     from linefollow_agents.sweep import format_table, run_sweep
 
     where = f"the Ray cluster at {args.address}" if args.address else "a local Ray"
-    print(f"sweep {sweep.name}: {sweep.n_trials} trial(s) of {Path(sweep.recipe).stem} ({sweep.search} over "
-          f"{', '.join(sweep.vary)}), {sweep.cpus:g} CPU(s) each, on {where}", flush=True)  # fmt: skip
     try:
         with ray_session(args.address, args.num_cpus):
+            print(f"sweep {sweep.name}: {sweep.n_trials} trial(s) of {Path(sweep.recipe).stem} ({sweep.search} over "
+                  f"{', '.join(sweep.vary)}), {sweep.cpus:g} CPU(s) each, on {where}", flush=True)  # fmt: skip
             outcome = run_sweep(sweep, args.out, resume=args.resume)
     except (SweepError, RayAddressError) as exc:
         return _fail(str(exc))
