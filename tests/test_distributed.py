@@ -9,7 +9,6 @@ pytest.importorskip("stable_baselines3", reason="needs the [train] extra")
 
 from linefollow_agents.distributed import split
 from linefollow_agents.evaluate import evaluate_batch, resolve_policy
-from linefollow_agents.train import HELDOUT_SEEDS
 
 
 def test_split_keeps_order_and_covers_every_seed_once():
@@ -24,7 +23,7 @@ def test_split_keeps_order_and_covers_every_seed_once():
 def test_learned_policy_metrics_do_not_depend_on_the_batch():
     """Together, one at a time, or in another order: the same numbers, bit for bit (the PWM
     policy's continuous actions would show a last-bit difference of the network's sums)."""
-    routes = [f"random:{s}" for s in HELDOUT_SEEDS[:2]]
+    routes = ["route1", "route2"]  # the shortest routes: a PWM policy acts at every step, so this is a long test
     policy = resolve_policy("ppo_pwm")
     together = evaluate_batch(policy, routes)
     alone = [evaluate_batch(policy, [route])[0] for route in routes]

@@ -90,7 +90,7 @@ def test_a_failing_trial_is_reported_and_the_sweep_goes_on(sweep_with_a_failure)
 def test_figures_of_a_sweep(sweep_with_a_failure):
     from dataclasses import replace
 
-    from linefollow_experiments.sweep import draw_figure, pareto_front
+    from linefollow_experiments.sweep_command import draw_figure, pareto_front
 
     outcome, _ = sweep_with_a_failure
     for figure in ("seeds", "pareto"):

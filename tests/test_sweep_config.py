@@ -170,3 +170,13 @@ def test_bad_command_line_values_exit_2(tmp_path, capsys):
     assert main(["evaluate", "--policy", "manoeuvre5", "--address", "auto"]) == 2  # --address needs --heldout
     assert "--heldout" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_the_main_job_and_the_core_never_import_ray():
+    import subprocess
+    import sys
+
+    code = ("import sys, linefollow_env, linefollow_experiments.reproduce, linefollow_agents.evaluate, "
+            "linefollow_agents.train; print(sorted(m for m in sys.modules if m.split('.')[0] == 'ray'))")  # fmt: skip
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == "[]", result.stdout
