@@ -47,7 +47,7 @@ from linefollow_env.parameters import EpisodeParams
 from linefollow_env.randomization import DomainRandomization
 
 from .observations import ObservationConfig
-from .train import SHAPING_TERMS, TrainConfig, config_path, load_config
+from .train import SHAPING_TERMS, TrainConfig, config_path, load_config, named_toml
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 SWEEPS_DIR = PACKAGE_DIR / "sweeps"
@@ -271,14 +271,10 @@ def parse_sweep(data: dict[str, Any], source: str = "<memory>", default_name: st
 
 def sweep_path(name_or_path: str | Path) -> Path:
     """A sweep file: a path, or a name in ``agents/sweeps`` (``ppo_pwm_seeds``)."""
-    path = Path(name_or_path)
-    if path.is_file():
-        return path
-    candidate = SWEEPS_DIR / f"{name_or_path}.toml"
-    if candidate.is_file():
-        return candidate
-    known = sorted(p.stem for p in SWEEPS_DIR.glob("*.toml"))
-    raise SweepError(f"{name_or_path}: no such sweep file: expected a .toml path or one of {known}")
+    try:
+        return named_toml(name_or_path, SWEEPS_DIR, "sweep file")
+    except FileNotFoundError as exc:
+        raise SweepError(str(exc)) from None
 
 
 def load_sweep(name_or_path: str | Path, **overrides: Any) -> Sweep:

@@ -130,16 +130,21 @@ class TrainConfig:
         return cls(**data)
 
 
-def config_path(name_or_path: str | Path) -> Path:
-    """A hyper-parameter file: a path, or a name in ``agents/hyperparams`` (``ppo_pwm``)."""
+def named_toml(name_or_path: str | Path, folder: Path, kind: str = "hyper-parameter file") -> Path:
+    """A ``.toml`` path, or the name of one in ``folder``; raises FileNotFoundError listing the names."""
     path = Path(name_or_path)
     if path.suffix == ".toml" and path.is_file():
         return path
-    candidate = HYPERPARAMS_DIR / f"{name_or_path}.toml"
+    candidate = folder / f"{name_or_path}.toml"
     if candidate.is_file():
         return candidate
-    known = sorted(p.stem for p in HYPERPARAMS_DIR.glob("*.toml"))
-    raise FileNotFoundError(f"no hyper-parameter file {name_or_path!r}: expected a .toml path or one of {known}")
+    known = sorted(p.stem for p in folder.glob("*.toml"))
+    raise FileNotFoundError(f"no {kind} {str(name_or_path)!r}: expected a .toml path or one of {known}")
+
+
+def config_path(name_or_path: str | Path) -> Path:
+    """A hyper-parameter file: a path, or a name in ``agents/hyperparams`` (``ppo_pwm``)."""
+    return named_toml(name_or_path, HYPERPARAMS_DIR)
 
 
 def load_config(name_or_path: str | Path) -> TrainConfig:
