@@ -180,3 +180,30 @@ def test_the_main_job_and_the_core_never_import_ray():
             "linefollow_agents.train; print(sorted(m for m in sys.modules if m.split('.')[0] == 'ray'))")  # fmt: skip
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert result.stdout.strip() == "[]", result.stdout
+
+
+def test_random_search_space_is_seeded_and_within_bounds():
+    """The distributions Tune draws from (what BasicVariantGenerator(random_state=seed) resolves)."""
+    pytest.importorskip("ray", reason="Ray is not installed (the [sweep] extra)")
+    from ray.tune.search.sample import _BackwardsCompatibleNumpyRng
+    from ray.tune.search.variant_generator import generate_variants
+
+    from linefollow_agents.sweep import param_space
+
+    data = {"recipe": "ppo_pwm", "search": "random", "samples": 4, "seed": 3,
+            "vary": {"algo_kwargs.learning_rate": {"loguniform": [1e-4, 1e-3]}, "seed": {"randint": [0, 100]},
+                     "episode.lateral_weight": [50.0, 200.0]}}  # fmt: skip
+    sweep = parse_sweep(data)
+    assert sweep.n_trials == 4
+
+    def draws(seed):
+        rng = _BackwardsCompatibleNumpyRng(seed)
+        return [
+            next(generate_variants({"config": param_space(sweep)}, random_state=rng))[1]["config"] for _ in range(4)
+        ]
+
+    first = draws(3)
+    assert first == draws(3) and first != draws(4)
+    for config in first:
+        assert 1e-4 <= config["algo_kwargs.learning_rate"] <= 1e-3 and 0 <= config["seed"] < 100
+        assert config["episode.lateral_weight"] in (50.0, 200.0)
