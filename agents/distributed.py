@@ -18,12 +18,21 @@ from typing import Any
 
 from .evaluate import HandCodedPolicy, LearnedPolicy, evaluate_batch, evaluate_heldout, heldout_summary, resolve_policy
 from .ray_session import cluster_cpus, ray_session
+from .train import HELDOUT_SEED_START
 
 #: From this many held-out routes on, ``linefollow evaluate --heldout N`` spreads them over Ray
 #: (below it one batched process takes seconds and Ray's start-up would dominate).
 RAY_MIN_ROUTES = 2000
 #: Routes per task at most: a task's batch stays small enough to leave every worker busy.
 MAX_ROUTES_PER_TASK = 500
+
+
+def heldout_seeds(n: int) -> range:
+    """The first ``n`` held-out route seeds: :data:`~linefollow_agents.train.HELDOUT_SEEDS` and, past its
+    100, the seeds after it (all at or above ``HELDOUT_SEED_START``, so never a training route)."""
+    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+        raise ValueError(f"--heldout {n!r} is invalid: expected a number of routes >= 1")
+    return range(HELDOUT_SEED_START, HELDOUT_SEED_START + n)
 
 
 def _evaluate_chunk(policy_spec: str, seeds: list[int]) -> list[dict[str, Any]]:

@@ -49,21 +49,20 @@ def main(argv: list[str] | None = None) -> int:
     """Print the metrics; returns 0 when every route was completed, 1 otherwise, 2 on bad input."""
     args = build_parser().parse_args(argv)
     from linefollow_agents.evaluate import evaluate_routes, resolve_policy
-    from linefollow_agents.train import HELDOUT_SEEDS
 
     try:
         policy = resolve_policy(args.policy)
     except (FileNotFoundError, RuntimeError, ValueError) as exc:
         print(f"linefollow evaluate: {exc}", file=sys.stderr)
         return 2
-    if args.address and not args.heldout:
+    if args.address and args.heldout is None:
         print("linefollow evaluate: --address needs --heldout N (mass evaluation)", file=sys.stderr)
         return 2
-    if args.heldout:
+    if args.heldout is not None:
         try:  # the distribution lives in linefollow_agents.distributed: same numbers, spread over Ray
-            from linefollow_agents.distributed import evaluate_heldout_auto
+            from linefollow_agents.distributed import evaluate_heldout_auto, heldout_seeds
 
-            summary = evaluate_heldout_auto(args.policy, HELDOUT_SEEDS[: args.heldout], args.address, policy)
+            summary = evaluate_heldout_auto(args.policy, heldout_seeds(args.heldout), args.address, policy)
         except (ImportError, ValueError) as exc:
             print(f"linefollow evaluate: {exc}", file=sys.stderr)
             return 2

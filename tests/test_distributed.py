@@ -7,8 +7,9 @@ import pytest
 
 pytest.importorskip("stable_baselines3", reason="needs the [train] extra")
 
-from linefollow_agents.distributed import split
+from linefollow_agents.distributed import heldout_seeds, split
 from linefollow_agents.evaluate import evaluate_batch, resolve_policy
+from linefollow_agents.train import HELDOUT_SEEDS
 
 
 def test_split_keeps_order_and_covers_every_seed_once():
@@ -28,3 +29,12 @@ def test_learned_policy_metrics_do_not_depend_on_the_batch():
     together = evaluate_batch(policy, routes)
     alone = [evaluate_batch(policy, [route])[0] for route in routes]
     assert together == alone == evaluate_batch(policy, routes[::-1])[::-1]
+
+
+def test_heldout_seeds_extend_the_100_past_every_training_seed():
+    assert list(heldout_seeds(100)) == list(HELDOUT_SEEDS) and list(heldout_seeds(3)) == list(HELDOUT_SEEDS[:3])
+    many = heldout_seeds(5000)
+    assert len(many) == 5000 and many[100] == HELDOUT_SEEDS[-1] + 1 and min(many) == HELDOUT_SEEDS.start
+    for bad in (0, -1, True):
+        with pytest.raises(ValueError, match="--heldout"):
+            heldout_seeds(bad)
