@@ -276,7 +276,9 @@ def run_sweep(sweep: Sweep, out: str | Path = "results/sweeps", *, resume: bool 
         tuner = tune.Tuner.restore(str(out_dir / TUNE_DIR), _trainable(sweep), resume_unfinished=True,
                                    resume_errored=False, restart_errored=False)  # fmt: skip
     else:
-        if out_dir.exists():
+        if out_dir.exists():  # a rerun replaces its own earlier results, never a folder that is not a sweep's
+            if not (out_dir / "sweep.json").is_file():
+                raise SweepError(f"{out_dir} exists and holds no sweep.json: not replacing it (choose another --out)")
             shutil.rmtree(out_dir)
         out_dir.mkdir(parents=True)
         (out_dir / "sweep.json").write_text(json.dumps(_jsonable(sweep.to_dict()), indent=2) + "\n")
