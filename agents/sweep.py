@@ -58,7 +58,7 @@ def trial_metrics(policy: Any, heldout: int) -> tuple[dict[str, Any], dict[str, 
         "lateral_rmse_ratio_max": float(max(ratios)),
         "paper_completed": int(sum(bool(r["completed"]) for r in rows)),
         "rms_wheel_speed_difference_m_s": float(sum(r["rms_wheel_speed_difference_m_s"] for r in rows) / len(rows)),
-        "mean_speed_m_s": float(sum(r["progress_m"] / r["time_s"] for r in rows) / len(rows)),
+        "mean_speed_m_s": float(sum(r["mean_speed_m_s"] for r in rows) / len(rows)),
     }
     metrics.update({key: float(r["lateral_rmse_ratio_to_manoeuvre5"])
                     for key, r in zip(PAPER_ROUTE_METRICS, rows, strict=True)})  # fmt: skip

@@ -63,7 +63,7 @@ METRICS = {
     "heldout_completion": "share of the held-out generated routes completed",
     "heldout_lateral_rmse_m": "lateral RMSE (m) on the completed held-out routes, mean",
     "rms_wheel_speed_difference_m_s": "comfort: RMS wheel-speed difference (m/s), mean over Route-1..4",
-    "mean_speed_m_s": "progress / time (m/s), mean over Route-1..4",
+    "mean_speed_m_s": "route progress per second (m/s), mean over Route-1..4",
 }
 PAPER_ROUTE_METRICS = tuple(f"lateral_rmse_ratio_route{i}" for i in range(1, 5))
 ALL_METRICS = (*METRICS, *PAPER_ROUTE_METRICS)

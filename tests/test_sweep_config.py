@@ -37,7 +37,8 @@ def test_shipped_sweep_files_parse_and_name_their_studies():
         assert sweep.vary == {"seed": [0, 1, 2, 3, 4]} and sweep.n_trials == 5 and sweep.cpus == 1.0
         assert sweep.figure == "seeds" and sweep.heldout == 100 and sweep.timesteps is None
     comfort = load_sweep("ppo_pwm_comfort")
-    assert list(comfort.vary) == ["episode.lateral_weight"] and comfort.figure == "pareto"
+    assert list(comfort.vary) == ["episode.comfort_weight"] and comfort.figure == "pareto"
+    assert trial_config(comfort.recipe_config, comfort.grid()[-1]).episode_params.comfort_weight == 16.0
 
 
 def test_grid_is_every_combination_in_file_order_and_trial_configs_apply_every_section():
