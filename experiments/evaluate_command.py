@@ -40,6 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "(repeatable; default route1)")  # fmt: skip
     parser.add_argument("--heldout", type=int, metavar="N", help="instead: the first N held-out generated routes "
                         "(seeds 1_000_000..), summarised")  # fmt: skip
+    parser.add_argument("--address", help="with --heldout: evaluate on Ray (auto, ray://HOST:PORT; the [sweep] "
+                        "extra); without it Ray is used, locally, from 2000 routes on")  # fmt: skip
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     return parser
 
@@ -51,16 +53,24 @@ def _fmt(value: Any) -> str:
 def main(argv: list[str] | None = None) -> int:
     """Print the metrics; returns 0 when every route was completed, 1 otherwise, 2 on bad input."""
     args = build_parser().parse_args(argv)
-    from linefollow_agents.evaluate import evaluate_heldout, evaluate_routes, resolve_policy
-    from linefollow_agents.train import HELDOUT_SEEDS
+    from linefollow_agents.evaluate import evaluate_routes, resolve_policy
 
     try:
         policy = resolve_policy(args.policy, trust=args.trust)
     except (FileNotFoundError, RuntimeError, ValueError) as exc:
         print(f"linefollow evaluate: {exc}", file=sys.stderr)
         return 2
-    if args.heldout:
-        summary = evaluate_heldout(policy, HELDOUT_SEEDS[: args.heldout])
+    if args.address and args.heldout is None:
+        print("linefollow evaluate: --address needs --heldout N (mass evaluation)", file=sys.stderr)
+        return 2
+    if args.heldout is not None:
+        try:  # the distribution lives in linefollow_agents.distributed: same numbers, spread over Ray
+            from linefollow_agents.distributed import evaluate_heldout_auto, heldout_seeds
+
+            summary = evaluate_heldout_auto(args.policy, heldout_seeds(args.heldout), args.address, policy)
+        except (ImportError, ValueError) as exc:
+            print(f"linefollow evaluate: {exc}", file=sys.stderr)
+            return 2
         print(json.dumps(summary) if args.json else "\n".join(f"{k}: {_fmt(v)}" for k, v in summary.items()))
         return 0 if summary["completed"] == summary["n"] else 1
     routes = args.route or ["route1"]
