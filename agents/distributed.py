@@ -35,8 +35,8 @@ def heldout_seeds(n: int) -> range:
     return range(HELDOUT_SEED_START, HELDOUT_SEED_START + n)
 
 
-def _evaluate_chunk(policy_spec: str, seeds: list[int]) -> list[dict[str, Any]]:
-    return evaluate_batch(resolve_policy(policy_spec), [f"random:{s}" for s in seeds])
+def _evaluate_chunk(policy_spec: str, seeds: list[int], trust: bool = False) -> list[dict[str, Any]]:
+    return evaluate_batch(resolve_policy(policy_spec, trust=trust), [f"random:{s}" for s in seeds])
 
 
 def split(seeds: Sequence[int], parts: int) -> list[list[int]]:
@@ -48,9 +48,10 @@ def split(seeds: Sequence[int], parts: int) -> list[list[int]]:
 
 
 def evaluate_routes_ray(policy_spec: str, seeds: Sequence[int], address: str | None = None,
-                        tasks: int | None = None) -> list[dict[str, Any]]:  # fmt: skip
+                        tasks: int | None = None, trust: bool = False) -> list[dict[str, Any]]:  # fmt: skip
     """Per-route metrics of ``policy_spec`` on the generated routes of ``seeds``, as Ray tasks (seed order).
 
+    ``trust``: as :func:`~linefollow_agents.evaluate.load_policy`, for every worker that loads the model.
     ``tasks`` defaults to two per cluster CPU, more if a task would exceed :data:`MAX_ROUTES_PER_TASK` routes.
     """
     with ray_session(address):
@@ -59,25 +60,26 @@ def evaluate_routes_ray(policy_spec: str, seeds: Sequence[int], address: str | N
         if tasks is None:
             tasks = max(2 * int(cluster_cpus()), math.ceil(len(seeds) / MAX_ROUTES_PER_TASK))
         remote = ray.remote(num_cpus=1)(_evaluate_chunk)
-        futures = [remote.remote(str(policy_spec), chunk) for chunk in split(seeds, tasks)]
+        futures = [remote.remote(str(policy_spec), chunk, trust) for chunk in split(seeds, tasks)]
         return [row for rows in ray.get(futures) for row in rows]
 
 
 def evaluate_heldout_ray(policy_spec: str, seeds: Sequence[int], address: str | None = None,
-                         tasks: int | None = None) -> dict[str, Any]:  # fmt: skip
+                         tasks: int | None = None, trust: bool = False) -> dict[str, Any]:  # fmt: skip
     """:func:`~linefollow_agents.evaluate.evaluate_heldout` of ``policy_spec`` over Ray: the same summary."""
-    name = resolve_policy(policy_spec).name  # fails here, before Ray starts, on a bad spec
+    name = resolve_policy(policy_spec, trust=trust).name  # fails here, before Ray starts, on a bad spec
     seeds = list(seeds)
-    return heldout_summary(name, seeds, evaluate_routes_ray(policy_spec, seeds, address, tasks))
+    return heldout_summary(name, seeds, evaluate_routes_ray(policy_spec, seeds, address, tasks, trust))
 
 
 def evaluate_heldout_auto(policy_spec: str, seeds: Sequence[int], address: str | None = None,
-                          policy: HandCodedPolicy | LearnedPolicy | None = None) -> dict[str, Any]:  # fmt: skip
+                          policy: HandCodedPolicy | LearnedPolicy | None = None,
+                          trust: bool = False) -> dict[str, Any]:  # fmt: skip
     """Over Ray when ``address`` is given or there are :data:`RAY_MIN_ROUTES` routes or more and Ray is
     installed; else in this process (with ``policy``, already loaded, when given)."""
     if address is not None or (len(seeds) >= RAY_MIN_ROUTES and find_spec("ray") is not None):
-        return evaluate_heldout_ray(policy_spec, seeds, address)
-    return evaluate_heldout(policy or resolve_policy(policy_spec), seeds)
+        return evaluate_heldout_ray(policy_spec, seeds, address, trust=trust)
+    return evaluate_heldout(policy or resolve_policy(policy_spec, trust=trust), seeds)
 
 
 __all__ = [

@@ -80,7 +80,7 @@ def run_trial(params: dict[str, Any], recipe: dict[str, Any], timesteps: int | N
     config = trial_config(TrainConfig.from_dict(recipe), params, timesteps, source=f"sweep {sweep_name}")
     with tempfile.TemporaryDirectory(prefix="linefollow-trial-") as tmp:
         result = train(config, tmp, progress=False, threads=1)
-        policy = load_policy(result.model_path)
+        policy = load_policy(result.model_path, trust=True)  # the model this trial has just trained
         metrics, sections = trial_metrics(policy, heldout)
         update_metadata(result.metadata_path, sweep={"name": sweep_name, "params": params}, **sections)
         timing = {"started_unix": started, "wall_s": time.time() - started,

@@ -67,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
         try:  # the distribution lives in linefollow_agents.distributed: same numbers, spread over Ray
             from linefollow_agents.distributed import evaluate_heldout_auto, heldout_seeds
 
-            summary = evaluate_heldout_auto(args.policy, heldout_seeds(args.heldout), args.address, policy)
+            summary = evaluate_heldout_auto(args.policy, heldout_seeds(args.heldout), args.address, policy, args.trust)
         except (ImportError, ValueError) as exc:
             print(f"linefollow evaluate: {exc}", file=sys.stderr)
             return 2

@@ -58,7 +58,7 @@ def test_sweep_runs_every_trial_and_reports_the_projects_evaluation(sweep_with_a
     config = trial_config(_sweep(GOOD_RATES, "x").recipe_config, {"algo_kwargs.learning_rate": GOOD_RATES[0],
                           "algo_kwargs.learning_starts": 1000}, TIMESTEPS)  # fmt: skip
     result = train(config, tmp_path, progress=False, threads=1)
-    metrics, _ = trial_metrics(load_policy(result.model_path), 2)
+    metrics, _ = trial_metrics(load_policy(result.model_path, trust=True), 2)
     for key, value in metrics.items():
         assert ok[0][key] == value, key
     assert ok[0]["lateral_rmse_ratio_mean"] == pytest.approx(
