@@ -1,4 +1,4 @@
-"""The ``linefollow`` command: reproduce, calibrate, benchmark, play, view, train, evaluate (each with ``--help``)."""
+"""The ``linefollow`` command: reproduce, calibrate, benchmark, play, view, train, evaluate, identify (``--help``)."""
 
 from __future__ import annotations
 
@@ -48,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("evaluate", help="evaluate a policy (learned or hand-coded) on a route; --json prints metrics")
     sub.add_parser("tune-pid", help="grid-search the PID baseline's gains on generated routes")
     sub.add_parser("sweep", help="seed studies and sweeps of training runs on Ray Tune (needs the [sweep] extra)")
+    sub.add_parser("identify", help="identify the wheel motors from a log of duty and speed; writes a robot file")
     return parser
 
 
@@ -61,6 +62,7 @@ FORWARDED = {
     "evaluate": "evaluate_command",
     "tune-pid": "tune_pid_command",
     "sweep": "sweep_command",
+    "identify": "identify",
 }
 
 

@@ -1,0 +1,197 @@
+"""``linefollow identify``: the motor model comes back from the simulator's own logs.
+
+The logs are written by :class:`~linefollow_env.wrappers.TravelLog` around the env driven in
+PWM mode by a PRBS-like duty on each wheel (the episode's end conditions widened so the robot
+may wander off the line); measurement noise is added to the logged speeds here. The truth is
+the robot the env ran, so nothing here uses the identification's own model to make numbers.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import linefollow_env  # noqa: F401  (registers the ids)
+from linefollow_env import EpisodeParams, MotorParams, RobotParams, load_scenario
+from linefollow_env.scenario import paper_route_path
+from linefollow_env.wrappers import TravelLog
+from linefollow_experiments.identify import main, read_log, read_robot_file
+from linefollow_experiments.sysid import IdentificationError, WheelLog, identify_motor, prbs_duty
+
+STEPS = 3000
+#: Speed noise (rad/s): 0.2 % of full speed, about an encoder's resolution at 20 ms.
+NOISE_RAD_S = 0.04
+TOLERANCE = 0.02
+WANDER = EpisodeParams(off_route_lateral_m=1e6, line_lost_timeout_s=1e6)
+
+
+def simulator_log(directory: Path, robot: RobotParams, seed: int, levels: float | None = None) -> Path:
+    """A travel log of ``robot`` under independent PRBS duties on both wheels (levels rounded to ``levels``)."""
+    env = TravelLog(
+        gym.make("LineFollow-v0", route="route1", action_mode="pwm", robot=robot, episode=WANDER),
+        directory,
+        file_format="csv",
+    )
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    duty = np.stack([prbs_duty(rng, STEPS, -1.0, 1.0, 5) for _ in range(2)], axis=1)
+    if levels:
+        duty = np.round(duty / levels) * levels
+    for k in range(STEPS):
+        _, _, terminated, truncated, _ = env.step(duty[k].astype(np.float32))
+        assert not (terminated or truncated)
+    env.close()
+    return env.paths[0]
+
+
+def noisy(logs: list[WheelLog], seed: int) -> list[WheelLog]:
+    rng = np.random.default_rng(seed)
+    return [
+        WheelLog(w.name, w.duty, w.speed_rad_s + rng.normal(0.0, NOISE_RAD_S, w.speed_rad_s.shape), w.dt_s)
+        for w in logs
+    ]
+
+
+def relative_errors(motor: MotorParams, truth: MotorParams) -> list[float]:
+    pairs = [
+        (motor.gain_rad_s_per_duty * motor.gain_left_scale, truth.gain_rad_s_per_duty * truth.gain_left_scale),
+        (motor.gain_rad_s_per_duty * motor.gain_right_scale, truth.gain_rad_s_per_duty * truth.gain_right_scale),
+        *zip(motor.time_constants_s, truth.time_constants_s, strict=True),
+    ]
+    return [abs(a / b - 1.0) for a, b in pairs]
+
+
+#: Mismatched wheels, so the joint fit's two gains are tested apart.
+TRUTH = RobotParams(
+    motor=MotorParams(
+        gain_rad_s_per_duty=20.0, time_constants_s=(0.10, 0.03, 0.01), gain_left_scale=1.04, gain_right_scale=0.97
+    )
+)
+
+
+@pytest.fixture(scope="module")
+def travel_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return simulator_log(tmp_path_factory.mktemp("logs"), TRUTH, seed=3)
+
+
+def test_noise_free_travel_log_gives_the_simulated_motor_exactly(travel_log: Path) -> None:
+    logs, meta = read_log(travel_log)
+    assert [w.name for w in logs] == ["left", "right"] and meta["robot"]["wheel_radius_m"] == TRUTH.wheel_radius_m
+    fit = identify_motor(logs)
+    assert max(relative_errors(fit.motor_params(), TRUTH.motor)) < 1e-8
+    assert fit.residual_rms_rad_s < 1e-9
+
+
+def test_noisy_log_gives_each_parameter_within_2_percent(travel_log: Path) -> None:
+    logs = noisy(read_log(travel_log)[0], seed=5)
+    joint = identify_motor(logs)
+    assert max(relative_errors(joint.motor_params(), TRUTH.motor)) < TOLERANCE
+    # The residual is the noise (the model is exact), and the intervals say the fit is that precise.
+    assert joint.residual_rms_rad_s == pytest.approx(NOISE_RAD_S, rel=0.05)
+    for estimate in (*joint.gains_rad_s_per_duty, *joint.time_constants_s):
+        assert estimate.relative_half_width < TOLERANCE
+    for wheel, scale in ((logs[0], TRUTH.motor.gain_left_scale), (logs[1], TRUTH.motor.gain_right_scale)):
+        alone = identify_motor([wheel])
+        assert alone.gains_rad_s_per_duty[0].value == pytest.approx(20.0 * scale, rel=TOLERANCE)
+        for tau, true_tau in zip(alone.time_constants_s, TRUTH.motor.time_constants_s, strict=True):
+            assert tau.value == pytest.approx(true_tau, rel=TOLERANCE)
+
+
+def test_dead_band_and_saturation_are_identified(tmp_path: Path) -> None:
+    truth = RobotParams(
+        motor=MotorParams(gain_rad_s_per_duty=20.0, time_constants_s=(0.10, 0.03, 0.01), dead_band=0.1, saturation=0.8)
+    )
+    # Duties on a 0.02 grid, as a PWM register's are: the dead band is then located between two levels
+    # (the actions are float32, hence the 1e-6 below).
+    logs = noisy(read_log(simulator_log(tmp_path, truth, seed=4, levels=0.02))[0], seed=6)
+    fit = identify_motor(logs, fit_dead_band=True, fit_saturation=True)
+    assert fit.dead_band is not None and fit.saturation is not None
+    assert fit.dead_band.low <= 0.1 <= fit.dead_band.high and fit.dead_band.high - fit.dead_band.low <= 0.02 + 1e-6
+    assert fit.saturation.value == pytest.approx(0.8, rel=TOLERANCE)
+    assert max(relative_errors(fit.motor_params(), truth.motor)) < TOLERANCE
+    # Without them the model is wrong, and the residual shows it.
+    assert identify_motor(logs).residual_rms_rad_s > 5 * fit.residual_rms_rad_s
+
+
+def test_constant_duty_and_short_logs_are_refused_by_name() -> None:
+    speed = np.zeros(500)
+    with pytest.raises(IdentificationError, match=r"duty is constant \(0.5 throughout\): no excitation"):
+        identify_motor([WheelLog("left", np.full(500, 0.5), speed, 0.02)])
+    with pytest.raises(IdentificationError, match="too short: 40 samples"):
+        identify_motor([WheelLog("left", prbs_duty(np.random.default_rng(0), 40, -1, 1, 3), speed[:40], 0.02)])
+    steps = np.where(np.arange(500) < 250, 0.2, 0.7)  # one step: some excitation, too little
+    with pytest.raises(IdentificationError, match="changes only 1 times"):
+        identify_motor([WheelLog("left", steps, speed, 0.02)])
+
+
+def write_plain(path: Path, t: np.ndarray, duty: np.ndarray, speed: np.ndarray) -> Path:
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["t", "duty", "speed"])
+        writer.writerows(zip(t.tolist(), duty.tolist(), speed.tolist(), strict=True))
+    return path
+
+
+def test_plain_csv_through_the_command_writes_a_robot_file_that_round_trips(
+    travel_log: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    left = noisy(read_log(travel_log)[0], seed=7)[0]
+    # A real robot's convention: speed in m/s measured at t, duty set at t.
+    radius = 0.033
+    plain = write_plain(tmp_path / "robot.csv", np.arange(len(left.duty)) * 0.02, left.duty, left.speed_rad_s * radius)
+    robot_path = tmp_path / "robot.json"
+    code = main(
+        [
+            str(plain),
+            "--out",
+            str(tmp_path / "out"),
+            "--robot-out",
+            str(robot_path),
+            "--wheel-radius-m",
+            str(radius),
+            "--json",
+        ]
+    )
+    assert code == 0
+    report = json.loads(capsys.readouterr().out)
+    assert Path(report["figure"]).is_file() and Path(report["figure"]).stat().st_size > 0
+    robot = read_robot_file(robot_path)
+    data = json.loads(robot_path.read_text())
+    assert RobotParams.from_dict(data["robot"]) == robot
+    assert robot.motor.gain_rad_s_per_duty == pytest.approx(20.0 * TRUTH.motor.gain_left_scale, rel=TOLERANCE)
+    for tau, true_tau in zip(robot.motor.time_constants_s, TRUTH.motor.time_constants_s, strict=True):
+        assert tau == pytest.approx(true_tau, rel=TOLERANCE)
+    # The env and a scenario file take it: the scenario's robot starts from it.
+    env = gym.make("LineFollow-v0", route="route1", robot=robot)
+    assert env.unwrapped.robot == robot
+    env.close()
+    scenario = load_scenario(paper_route_path("route1"), robot=robot)
+    assert scenario.robots[0].params.motor == robot.motor
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (None, "no such log file"),
+        ("time,pwm,rpm\n0,0.1,3\n", "are neither a plain log ['t', 'duty', 'speed']"),
+        ("t,duty,speed\n0,0.1,3\n0.02,fast,3\n", "column 'duty', data row 2: 'fast' is not a number"),
+        ("t,duty,speed\n0,0.1,3\n0.02,0.2\n", "data row 2 has 2 fields"),
+        ("t,duty,speed\n0,0.5,3\n0.02,1.5,3\n", "duty of sample 1 is 1.5: expected a PWM duty in [-1, 1]"),
+        ("t,duty,speed\n0,0.1,3\n0.02,0.2,3\n0.05,0.2,3\n", "column 't' is not a constant step"),
+        ("t,duty,speed\n" + "".join(f"{0.02 * k},0.5,{k}\n" for k in range(300)), "duty is constant"),
+    ],
+)
+def test_command_bad_input_is_one_line_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], content: str | None, message: str
+) -> None:
+    path = tmp_path / "log.csv"
+    if content is not None:
+        path.write_text(content)
+    assert main([str(path), "--out", str(tmp_path / "out"), "--no-figure"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("linefollow identify: ") and message in err
