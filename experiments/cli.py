@@ -1,4 +1,4 @@
-"""The ``linefollow`` command: reproduce, calibrate, benchmark, play, view, train, evaluate, identify (``--help``)."""
+"""The ``linefollow`` command: reproduce, calibrate, benchmark, play, view, train, evaluate, identify, sil."""
 
 from __future__ import annotations
 
@@ -49,6 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("tune-pid", help="grid-search the PID baseline's gains on generated routes")
     sub.add_parser("sweep", help="seed studies and sweeps of training runs on Ray Tune (needs the [sweep] extra)")
     sub.add_parser("identify", help="identify the wheel motors from a log of duty and speed; writes a robot file")
+    sub.add_parser("sil", help="run a C controller in the simulator (firmware in the loop); evaluate's metrics")
     return parser
 
 
@@ -63,6 +64,7 @@ FORWARDED = {
     "tune-pid": "tune_pid_command",
     "sweep": "sweep_command",
     "identify": "identify",
+    "sil": "sil",
 }
 
 

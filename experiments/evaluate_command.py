@@ -79,15 +79,20 @@ def main(argv: list[str] | None = None) -> int:
     except (FileNotFoundError, ValueError) as exc:
         print(f"linefollow evaluate: {exc}", file=sys.stderr)
         return 2
-    if args.json:
-        print(json.dumps(rows[0] if len(rows) == 1 else {"policy": policy.name, "runs": rows}))
-    else:
-        for row in rows:
-            print(f"{row['policy']} on {row['route']}:")
-            for key, value in row.items():
-                if key not in ("policy", "route"):
-                    print(f"  {key}: {_fmt(value)}")
+    print_rows(rows, policy.name, args.json)
     return 0 if all(row["completed"] for row in rows) else 1
+
+
+def print_rows(rows: list[dict[str, Any]], policy_name: str, as_json: bool) -> None:
+    """Metrics rows as text, or as one JSON object (a row, or ``{policy, runs}`` for several)."""
+    if as_json:
+        print(json.dumps(rows[0] if len(rows) == 1 else {"policy": policy_name, "runs": rows}))
+        return
+    for row in rows:
+        print(f"{row['policy']} on {row['route']}:")
+        for key, value in row.items():
+            if key not in ("policy", "route"):
+                print(f"  {key}: {_fmt(value)}")
 
 
 if __name__ == "__main__":
