@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from linefollow_agents.firmware import ControllerError, FirmwareError, run_firmware
 
-    from .evaluate import print_rows
+    from .evaluate_command import print_rows
     from .identify import LogError, read_robot_file
 
     try:

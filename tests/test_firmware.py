@@ -24,8 +24,8 @@ from linefollow_agents.firmware import (
     compile_controller,
     run_firmware,
 )
-from linefollow_agents.manoeuvre import level_table
 from linefollow_env import default_robot
+from linefollow_env.controller import level_table
 from linefollow_env.scenario import PAPER_ROUTES
 from linefollow_experiments.sil import main as sil_main
 
@@ -193,7 +193,7 @@ def test_bad_controllers_are_refused_before_running(tmp_path: Path) -> None:
 def test_command_prints_evaluates_json_and_reports_faults_in_one_line(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from linefollow_experiments.evaluate import main as evaluate_main
+    from linefollow_experiments.evaluate_command import main as evaluate_main
 
     assert sil_main([str(EXAMPLE_CONTROLLER), "--route", "route4", "--json"]) == 0
     ours = json.loads(capsys.readouterr().out)
