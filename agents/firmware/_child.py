@@ -1,7 +1,7 @@
 """The child process of firmware in the loop: loads the controller's shared library and steps it.
 
 Run by :class:`linefollow_agents.firmware.host.FirmwareProcess` as
-``python -m linefollow_agents.firmware._child LIBRARY FD_IN FD_OUT``. It imports only the
+``python .../_child.py LIBRARY FD_IN FD_OUT`` (as a script, so it imports nothing of the package). It imports only the
 standard library (a quick start) and speaks fixed-size little-endian records over two pipes:
 
 * request ``INIT`` = the :c:type:`lf_config` fields, reply ``(status, output_kind, 0, 0, 0)``;

@@ -3,7 +3,7 @@
 The controller implements ``linefollow_controller.h`` (shipped beside this module; the interface
 is documented there and in ``docs/firmware.md``). :func:`compile_controller` builds it into a
 shared library; :class:`FirmwareProcess` loads that library in a child process
-(``python -m linefollow_agents.firmware._child``) and exchanges one fixed-size record per
+(``python .../linefollow_agents/firmware/_child.py``) and exchanges one fixed-size record per
 control step with it over two pipes, so a controller that crashes kills only the child: the
 host reports the step and the signal and goes on. :class:`FirmwarePolicy` is the controller as
 a policy of :func:`linefollow_agents.evaluate.evaluate_batch`, so its metrics are computed
@@ -112,15 +112,10 @@ class FirmwareProcess:
         self._log = tempfile.TemporaryFile()  # noqa: SIM115 (lives as long as the child; closed by close())
         to_child_r, self._to_child = os.pipe()
         self._from_child, from_child_w = os.pipe()
+        # The child runs as a plain script (not ``-m``): it imports only the standard library, not
+        # this package and numpy, so it starts in a few tens of milliseconds.
         self._process = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "linefollow_agents.firmware._child",
-                str(library),
-                str(to_child_r),
-                str(from_child_w),
-            ],
+            [sys.executable, _child.__file__, str(library), str(to_child_r), str(from_child_w)],
             pass_fds=(to_child_r, from_child_w),
             stdin=subprocess.DEVNULL,
             stdout=self._log,
