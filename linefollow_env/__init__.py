@@ -17,6 +17,7 @@ from .parameters import (
     MotorParams,
     RobotParams,
     SensorParams,
+    TimingParams,
     default_robot,
     shipped_robot,
 )
@@ -50,6 +51,7 @@ __all__ = [
     "SensorParams",
     "StartPose",
     "Straight",
+    "TimingParams",
     "default_robot",
     "load_scenario",
     "random_route",

@@ -188,14 +188,53 @@ class ManoeuvreTable:
 
 
 @dataclass(frozen=True)
+class TimingParams:
+    """When the robot senses and acts, relative to the control step (all off by default).
+
+    ``sensor_latency_steps``: the reading a controller gets at step t was sampled at step
+    t - k (a filter, a bus, a slow ADC). ``actuator_latency_steps``: a command given at step t
+    reaches the motors at step t + k (until then the previous ones act; at the start, the start
+    duty). ``sensor_period_s``: the array is sampled every ``sensor_period_s`` (at least one
+    control step; ``None``: every step), at the first control step at or after each sampling
+    instant, and the reading is held in between. Defaults give the paper's robot, bit for bit.
+    """
+
+    sensor_latency_steps: int = 0
+    actuator_latency_steps: int = 0
+    sensor_period_s: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("sensor_latency_steps", "actuator_latency_steps"):
+            value = getattr(self, name)
+            _require(
+                isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= MAX_LATENCY_STEPS,
+                f"timing.{name}",
+                value,
+                f"an integer number of control steps in [0, {MAX_LATENCY_STEPS}]",
+            )
+        if self.sensor_period_s is not None:
+            _finite_positive("timing.sensor_period_s", self.sensor_period_s)
+
+    @property
+    def active(self) -> bool:
+        """Whether any of them differs from the paper's robot (sense and act at every step, no delay)."""
+        return self != TimingParams()
+
+
+#: Longest latency a robot may have (control steps): 10 s at 20 ms, far beyond any real robot's.
+MAX_LATENCY_STEPS = 500
+
+
+@dataclass(frozen=True)
 class RobotParams:
-    """Geometry, motors, sensors and steering table of one robot."""
+    """Geometry, motors, sensors, steering table and sense/act timing of one robot."""
 
     track_width_m: float = 0.40
     wheel_radius_m: float = 0.05
     motor: MotorParams = field(default_factory=MotorParams)
     sensors: SensorParams = field(default_factory=SensorParams)
     manoeuvres: ManoeuvreTable = field(default_factory=ManoeuvreTable)
+    timing: TimingParams = field(default_factory=TimingParams)
 
     def __post_init__(self) -> None:
         _finite_positive("robot.track_width_m", self.track_width_m)
@@ -221,6 +260,7 @@ class RobotParams:
                 motor=MotorParams(**motor),
                 sensors=SensorParams(**data.pop("sensors", {})),
                 manoeuvres=ManoeuvreTable(**manoeuvres),
+                timing=TimingParams(**data.pop("timing", {})),
                 **data,
             )
         except TypeError as exc:  # an unknown key: name it rather than show a constructor error

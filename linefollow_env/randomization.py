@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from .floor import Floor
-from .parameters import ParameterError, RobotParams
+from .parameters import MAX_LATENCY_STEPS, TIME_STEP_S, ParameterError, RobotParams, TimingParams
 from .start import StartPose
 
 
@@ -26,7 +26,11 @@ class DomainRandomization:
     the episode ~ U(0, max). ``threshold_drift``: threshold + U(-d, d). ``ambient_light``: added
     to both the line's and the ground's brightness, U(-a, a). ``line_brightness_spread``: line
     brightness + U(-b, b). ``start_lateral_m`` (m) / ``start_heading_rad`` (rad): added to the
-    start's lateral and heading offsets.
+    start's lateral and heading offsets. ``sensor_latency_steps_max`` / ``actuator_latency_steps_max``:
+    the robot's latency + an integer drawn uniformly from 0..max (control steps).
+    ``sensor_period_spread_s``: the sensor's sampling period (the control step if unset) + U(0, s).
+    The timing draws come after the others, and only when asked for, so turning them on leaves
+    the other draws of a seed as they were.
     """
 
     motor_gain_spread: float = 0.0
@@ -36,12 +40,20 @@ class DomainRandomization:
     line_brightness_spread: float = 0.0
     start_lateral_m: float = 0.0
     start_heading_rad: float = 0.0
+    sensor_latency_steps_max: int = 0
+    actuator_latency_steps_max: int = 0
+    sensor_period_spread_s: float = 0.0
 
     def __post_init__(self) -> None:
         for item in fields(self):
             value = getattr(self, item.name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ParameterError(f"randomize.{item.name}={value!r} is invalid: expected a finite number >= 0")
+        for name in ("sensor_latency_steps_max", "actuator_latency_steps_max"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value > MAX_LATENCY_STEPS:
+                raise ParameterError(f"randomize.{name}={value!r} is invalid: expected an integer number of control "
+                                     f"steps in [0, {MAX_LATENCY_STEPS}]")  # fmt: skip
         if self.motor_gain_spread >= 1:
             raise ParameterError(f"randomize.motor_gain_spread={self.motor_gain_spread} must be < 1 (gains stay > 0)")
 
@@ -82,6 +94,20 @@ class DomainRandomization:
                 f"the line (brightness {line_lo:.2f}..{line_hi:.2f}) from the ground ({ground_lo:.2f}..{ground_hi:.2f})"
             )
 
+    def _sample_timing(self, rng: np.random.Generator, timing: TimingParams) -> dict[str, TimingParams]:
+        """The timing variation, drawn only when asked for (so other seeds' draws are unchanged)."""
+        if not (self.sensor_latency_steps_max or self.actuator_latency_steps_max or self.sensor_period_spread_s):
+            return {}
+        sensor, actuator, period = timing.sensor_latency_steps, timing.actuator_latency_steps, timing.sensor_period_s
+        if self.sensor_latency_steps_max:
+            sensor += int(rng.integers(0, self.sensor_latency_steps_max + 1))
+        if self.actuator_latency_steps_max:
+            actuator += int(rng.integers(0, self.actuator_latency_steps_max + 1))
+        if self.sensor_period_spread_s:
+            period = (period or TIME_STEP_S) + float(rng.uniform(0.0, self.sensor_period_spread_s))
+        sensor, actuator = min(sensor, MAX_LATENCY_STEPS), min(actuator, MAX_LATENCY_STEPS)
+        return {"timing": TimingParams(sensor, actuator, period)}
+
     def sample(self, rng: np.random.Generator, robot: RobotParams, floor: Floor, start: StartPose) -> dict[str, Any]:
         """One variation: keyword arguments of ``BatchSimulator.set_variation`` plus ``start``."""
         gains = 1.0 + rng.uniform(-1.0, 1.0, size=2) * self.motor_gain_spread
@@ -92,6 +118,7 @@ class DomainRandomization:
         lateral = start.lateral_offset_m + rng.uniform(-1.0, 1.0) * self.start_lateral_m
         heading = start.heading_offset_rad + rng.uniform(-1.0, 1.0) * self.start_heading_rad
         return {
+            **self._sample_timing(rng, robot.timing),
             "gain_scale": (float(gains[0]), float(gains[1])),
             "threshold": float(threshold),
             "noise_std": float(noise),

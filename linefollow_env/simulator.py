@@ -30,10 +30,12 @@ from .parameters import (
     TIME_STEP_S,
     EpisodeParams,
     RobotParams,
+    TimingParams,
 )
 from .route import Route, RouteBank
 from .sensors import detect_line, pack_reading, sensor_positions
 from .start import StartPose, start_pose_on_route
+from .timing import DelayLine
 
 BACKENDS = ("auto", "numpy", "numba")
 
@@ -111,6 +113,9 @@ class BatchSimulator:
         #: Whether any robot drives on textured ground (which only the numpy path reads).
         self.textured = self._textured_robots > 0
         self._kernel_buffers: tuple[np.ndarray, ...] | None = None
+        #: Sensor/actuator latency and sampling (timing.py); None for the paper's timing, which
+        #: then costs nothing and steps exactly as it always has.
+        self.delays = DelayLine(n, robot.sensors.count, self.dt_s, robot.timing) if robot.timing.active else None
 
     #: Attributes that are views of ``float_state``/``int_state`` (rebuilt on unpickling).
     _VIEW_ATTRIBUTES = (
@@ -198,9 +203,10 @@ class BatchSimulator:
         threshold: float | None = None,
         noise_std: float | None = None,
         floor: Floor | None = None,
+        timing: TimingParams | None = None,
     ) -> None:
         """Vary robot ``index`` from the nominal robot (until changed again): per-wheel motor gain
-        factors, sensor threshold and brightness noise, and the floor it sees."""
+        factors, sensor threshold and brightness noise, the floor it sees, and its sense/act timing."""
         sensors = self.robot.sensors
         threshold = sensors.threshold if threshold is None else float(threshold)
         floor = floor or self.floors[index]
@@ -210,6 +216,10 @@ class BatchSimulator:
         noise = sensors.noise_std if noise_std is None else float(noise_std)
         if not (math.isfinite(noise) and noise >= 0):
             raise ValueError(f"noise_std={noise_std!r} is invalid: expected a finite brightness deviation >= 0")
+        if timing is not None and (timing.active or self.delays is not None):
+            if self.delays is None:
+                self.delays = DelayLine(self.num_robots, self.robot.sensors.count, self.dt_s, self.robot.timing)
+            self.delays.set_robot(index, timing)
         self.wheel_gain_scale[index] = gain_scale
         self.threshold[index] = threshold
         self.noise_std[index] = noise
@@ -281,6 +291,8 @@ class BatchSimulator:
         for total in self.totals.values():
             total[indices] = 0
         self._observe(indices)
+        if self.delays is not None:
+            self.delays.reset(indices, self.reading[indices], self.bits[indices], duty)
 
     # ------------------------------------------------------------------ step
     def _observe(self, indices: np.ndarray | slice) -> None:
@@ -316,8 +328,17 @@ class BatchSimulator:
     def step(self, duty: np.ndarray) -> dict[str, np.ndarray]:
         """Advance every robot by one step under wheel duties ``(N, 2)`` (validated by the caller).
 
-        Returns the step's per-robot reward and episode-end flags.
+        Returns the step's per-robot reward and episode-end flags. With latency or a sensor
+        period (:class:`~linefollow_env.timing.DelayLine`) the duties reach the motors late and
+        ``reading``/``bits`` are what the robot reads, not what its sensors see now.
         """
+        if self.delays is None:
+            return self._step(duty)
+        result = self._step(self.delays.actuate(np.asarray(duty, dtype=np.float64)))
+        self.reading[:], self.bits[:] = self.delays.sense(self.reading, self.bits)
+        return result
+
+    def _step(self, duty: np.ndarray) -> dict[str, np.ndarray]:
         if self.backend == "numba" and not self.textured:  # the kernel knows plain ground only
             return self._step_numba(np.ascontiguousarray(duty, dtype=np.float64))
         previous_progress = self.progress_m.copy()

@@ -49,6 +49,9 @@ ROBOT_FIELDS: dict[tuple[str, str], tuple[str, str]] = {
     ("manoeuvres", "cruise_duty"): ("manoeuvres", "cruise_duty"),
     ("manoeuvres", "deltas_3_duty"): ("manoeuvres", "deltas_3"),
     ("manoeuvres", "deltas_5_duty"): ("manoeuvres", "deltas_5"),
+    ("timing", "sensor_latency_steps"): ("timing", "sensor_latency_steps"),
+    ("timing", "actuator_latency_steps"): ("timing", "actuator_latency_steps"),
+    ("timing", "sensor_period_s"): ("timing", "sensor_period_s"),
 }
 
 
@@ -56,7 +59,7 @@ def robot_with_properties(base: RobotParams, properties: Mapping[tuple[str, str]
     """``base`` with file properties ``{(element, attribute): value}`` applied (may raise
     :class:`~linefollow_env.parameters.ParameterError`)."""
     top: dict[str, Any] = {}
-    parts: dict[str, dict[str, Any]] = {"motor": {}, "sensors": {}, "manoeuvres": {}}
+    parts: dict[str, dict[str, Any]] = {"motor": {}, "sensors": {}, "manoeuvres": {}, "timing": {}}
     taus = list(base.motor.time_constants_s)
     for key, value in properties.items():
         group, name = ROBOT_FIELDS[key]
@@ -72,6 +75,7 @@ def robot_with_properties(base: RobotParams, properties: Mapping[tuple[str, str]
         motor=replace(base.motor, **parts["motor"]),
         sensors=replace(base.sensors, **parts["sensors"]),
         manoeuvres=replace(base.manoeuvres, **parts["manoeuvres"]),
+        timing=replace(base.timing, **parts["timing"]),
         **top,
     )
 

@@ -566,6 +566,12 @@ def parse_scenario(data: bytes | str, source: str = "<memory>", robot: RobotPara
     )
     simulation = _child(root, "simulation")
     time_step = TIME_STEP_S if simulation is None else reader.value(simulation, "time_step_s", TIME_STEP_S)
+    for r, robot_node in zip(robots, robot_nodes, strict=False):  # the array is read once per step at most
+        period = r.params.timing.sensor_period_s
+        if period is not None and period < time_step:
+            raise reader.error(_child(robot_node, "timing") or robot_node, f"sensor_period_s={period:g} of robot "
+                               f"{r.name!r} is invalid: expected at least the time step {time_step:g} s",
+                               "sensor_period_s")  # fmt: skip
     scenario = Scenario(
         name, route, robots[0].start, floor, source, robots,
         Ground(ground_brightness, noise, tuple(patches)), objects, collisions, time_step, specs,

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from ..parameters import GROUND_BRIGHTNESS, LINE_BRIGHTNESS, LINE_WIDTH_M, TIME_STEP_S
+from ..parameters import GROUND_BRIGHTNESS, LINE_BRIGHTNESS, LINE_WIDTH_M, MAX_LATENCY_STEPS, TIME_STEP_S
 
 FORMAT_VERSION = "2"
 READABLE_VERSIONS = ("1", "2")
@@ -292,7 +292,8 @@ SCHEMA: dict[str, ElementSpec] = {
             (AttributeSpec("name", "text", "-", "the robot's name", default="robot<i> (i from 0)", since=2),
              _num("track_width_m", "m", "distance between the wheels", default=_ROBOT_DOC, since=2, **_POSITIVE),
              _num("wheel_radius_m", "m", "wheel radius", default=_ROBOT_DOC, since=2, **_POSITIVE)),
-            (("motor", 0, 1), ("sensors", 0, 1), ("manoeuvres", 0, 1), ("footprint", 0, 1), ("start", 0, 1)),
+            (("motor", 0, 1), ("sensors", 0, 1), ("manoeuvres", 0, 1), ("timing", 0, 1), ("footprint", 0, 1),
+             ("start", 0, 1)),
         ),
         ElementSpec(
             "scenario/robot/motor",
@@ -330,6 +331,17 @@ SCHEMA: dict[str, ElementSpec] = {
                            default=_ROBOT_DOC, minimum=0.0, maximum=1.0, min_open=True, size=3),
              AttributeSpec("deltas_5_duty", "numbers", "duty", "5-manoeuvre mode's differences, growing",
                            default=_ROBOT_DOC, minimum=0.0, maximum=1.0, min_open=True, size=5)),
+            since=2,
+        ),
+        ElementSpec(
+            "scenario/robot/timing",
+            "When the robot senses and acts (the defaults: the paper's robot, every step, no delay).",
+            (AttributeSpec("sensor_latency_steps", "integer", "steps", "the reading reaches the controller k control "
+                           "steps after it was sampled", default="0", minimum=0, maximum=MAX_LATENCY_STEPS),
+             AttributeSpec("actuator_latency_steps", "integer", "steps", "a command reaches the motors k control "
+                           "steps after it was given", default="0", minimum=0, maximum=MAX_LATENCY_STEPS),
+             _num("sensor_period_s", "s", "the array's sampling period (at least the time step; the reading is "
+                  "held in between)", default="the time step", **_POSITIVE)),
             since=2,
         ),
         ElementSpec(

@@ -94,7 +94,7 @@ def scenario_to_xml(scenario: Scenario) -> str:
         props = dict(robot.properties)
         top = [("name", robot.name)] + [(k[1], v) for k, v in props.items() if k[0] == "robot"]
         lines.append(f"    <robot{_attrs(top)}>".replace("    <robot", "  <robot"))
-        for element in ("motor", "sensors", "manoeuvres"):
+        for element in ("motor", "sensors", "manoeuvres", "timing"):
             pairs = [(k[1], v) for k, v in props.items() if k[0] == element]
             if pairs:
                 lines.append(f"    <{element}{_attrs(pairs)}/>")
