@@ -57,7 +57,7 @@ class DelayLine:
         self.sample_bits = np.zeros((n, self.count), dtype=bool)
 
     def set_robot(self, index: int, timing: TimingParams) -> None:
-        """Robot ``index``'s timing (domain randomisation); takes effect at its next :meth:`reset`."""
+        """Robot ``index``'s timing (domain randomisation): set it just before that robot's :meth:`reset`."""
         self.sensor_period_s[index] = self._period(timing.sensor_period_s)
         self.sensor_latency[index] = timing.sensor_latency_steps
         self.actuator_latency[index] = timing.actuator_latency_steps
