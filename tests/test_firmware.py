@@ -214,3 +214,17 @@ def test_command_prints_evaluates_json_and_reports_faults_in_one_line(
         assert sil_main(argv) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and err.startswith("linefollow sil: ") and message in err
+
+
+def test_command_runs_a_robot_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """--robot takes a robot file (the format linefollow identify writes): the run is that robot's."""
+    import dataclasses
+
+    robot = dataclasses.replace(ROBOT, track_width_m=0.5)
+    path = tmp_path / "robot.json"
+    path.write_text(json.dumps({"robot": robot.to_dict()}))
+    assert sil_main([str(EXAMPLE_CONTROLLER), "--route", "route2", "--robot", str(path), "--json"]) == 0
+    ours = json.loads(capsys.readouterr().out)
+    (expected,) = evaluate_routes(HandCodedPolicy(5), ["route2"], robot)
+    assert without_host_keys(ours) == without_host_keys(expected)
+    assert ours["lateral_rmse_m"] != evaluate_routes(HandCodedPolicy(5), ["route2"])[0]["lateral_rmse_m"]

@@ -195,3 +195,26 @@ def test_command_bad_input_is_one_line_exit_2(
     assert main([str(path), "--out", str(tmp_path / "out"), "--no-figure"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("linefollow identify: ") and message in err
+
+
+def test_parquet_travel_log_reads_as_its_csv(tmp_path: Path) -> None:
+    pytest.importorskip("pyarrow")
+    paths = {}
+    for file_format in ("csv", "parquet"):
+        env = TravelLog(
+            gym.make("LineFollow-v0", route="route1", action_mode="pwm", robot=TRUTH, episode=WANDER),
+            tmp_path / file_format,
+            file_format=file_format,
+        )
+        env.reset(seed=0)
+        duty = prbs_duty(np.random.default_rng(0), 200, -1.0, 1.0, 5)
+        for u in duty:
+            env.step(np.array([u, -u], dtype=np.float32))
+        env.close()
+        paths[file_format] = env.paths[0]
+    (csv_logs, csv_meta), (pq_logs, pq_meta) = read_log(paths["csv"]), read_log(paths["parquet"])
+    assert csv_meta["robot"] == pq_meta["robot"]
+    for a, b in zip(csv_logs, pq_logs, strict=True):
+        assert a.name == b.name and a.dt_s == b.dt_s
+        np.testing.assert_allclose(a.duty, b.duty, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(a.speed_rad_s, b.speed_rad_s, rtol=1e-15)
