@@ -18,6 +18,7 @@ import pytest
 
 import linefollow_env  # noqa: F401  (registers the ids)
 from linefollow_env import EpisodeParams, MotorParams, RobotParams, load_scenario
+from linefollow_env.motor import DiscreteMotor
 from linefollow_env.scenario import paper_route_path
 from linefollow_env.wrappers import TravelLog
 from linefollow_experiments.identify import main, read_log, read_robot_file
@@ -47,6 +48,16 @@ def simulator_log(directory: Path, robot: RobotParams, seed: int, levels: float 
         assert not (terminated or truncated)
     env.close()
     return env.paths[0]
+
+
+def motor_speeds(motor: MotorParams, duty: np.ndarray) -> np.ndarray:
+    """The simulator's motor (left wheel) from rest under ``duty``: speed (rad/s) at each step's start."""
+    discrete = DiscreteMotor.from_params(motor, 0.02)
+    state, speeds = np.zeros((1, 2, 3)), []
+    for u in duty:
+        speeds.append(state[0, 0, 2])
+        discrete.step(state, np.array([[u, u]]), out=state)
+    return np.array(speeds)
 
 
 def noisy(logs: list[WheelLog], seed: int) -> list[WheelLog]:
@@ -127,6 +138,12 @@ def test_constant_duty_and_short_logs_are_refused_by_name() -> None:
     steps = np.where(np.arange(500) < 250, 0.2, 0.7)  # one step: some excitation, too little
     with pytest.raises(IdentificationError, match="changes only 1 times"):
         identify_motor([WheelLog("left", steps, speed, 0.02)])
+    # Slow steps under heavy noise: the fast time constants are lost in it, and the fit says so.
+    rng = np.random.default_rng(0)
+    slow = np.repeat(rng.uniform(-1.0, 1.0, 14), 30)[:400]
+    speed = motor_speeds(TRUTH.motor, slow) + rng.normal(0.0, 1.0, 400)
+    with pytest.raises(IdentificationError, match=r"the log does not identify tau_\d: .* expected more varied"):
+        identify_motor([WheelLog("left", slow, speed, 0.02)])
 
 
 def write_plain(path: Path, t: np.ndarray, duty: np.ndarray, speed: np.ndarray) -> Path:
