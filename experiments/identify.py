@@ -211,6 +211,21 @@ def robot_file(robot: RobotParams, fits: dict[str, MotorFit], source: str, comma
     }
 
 
+def motor_element(robot: RobotParams) -> str:
+    """The robot's motor as a scenario file's ``<motor>`` element (to paste into a ``<robot>``)."""
+    m = robot.motor
+    pairs = [
+        ("gain_rad_s_per_duty", m.gain_rad_s_per_duty),
+        *zip(("tau_m_s", "tau_d_s", "tau_e_s"), m.time_constants_s, strict=True),
+        ("gain_left_scale", m.gain_left_scale),
+        ("gain_right_scale", m.gain_right_scale),
+        ("dead_band_duty", m.dead_band),
+    ]
+    if m.saturation is not None:
+        pairs.append(("saturation_duty", m.saturation))
+    return "<motor " + " ".join(f'{k}="{float(v)!r}"' for k, v in pairs) + "/>"
+
+
 def format_fit(name: str, fit: MotorFit) -> str:
     def est(e: Any, scale: float = 1.0, unit: str = "") -> str:
         return f"{e.value * scale:.5g} [{e.low * scale:.5g}, {e.high * scale:.5g}]{unit}"
@@ -332,15 +347,13 @@ def main(argv: list[str] | None = None) -> int:
     robot_path.write_text(json.dumps(data, indent=2) + "\n")
     figure = None if args.no_figure else plot_fit(logs, fits, out / f"{Path(args.log).stem}_fit.png")
     if args.json:
-        print(
-            json.dumps(
-                {**data["identification"], "robot_file": str(robot_path), "figure": str(figure) if figure else None}
-            )
-        )
+        extra = {"robot_file": str(robot_path), "motor_element": motor_element(robot)}
+        print(json.dumps({**data["identification"], **extra, "figure": str(figure) if figure else None}))
     else:
         for name, fit in fits.items():
             if name != "joint" or len(logs) > 1:
                 print(format_fit("both wheels, shared time constants" if name == "joint" else name, fit))
+        print(f"scenario element: {motor_element(robot)}")
         print(f"robot file: {robot_path}")
         if figure:
             print(f"figure: {figure}")

@@ -19,7 +19,7 @@ import pytest
 import linefollow_env  # noqa: F401  (registers the ids)
 from linefollow_env import EpisodeParams, MotorParams, RobotParams, load_scenario
 from linefollow_env.motor import DiscreteMotor
-from linefollow_env.scenario import paper_route_path
+from linefollow_env.scenario import paper_route_path, parse_scenario
 from linefollow_env.wrappers import TravelLog
 from linefollow_experiments.identify import main, read_log, read_robot_file
 from linefollow_experiments.sysid import IdentificationError, WheelLog, identify_motor, prbs_duty
@@ -189,6 +189,12 @@ def test_plain_csv_through_the_command_writes_a_robot_file_that_round_trips(
     env.close()
     scenario = load_scenario(paper_route_path("route1"), robot=robot)
     assert scenario.robots[0].params.motor == robot.motor
+    # Or inline: the printed <motor> element in a scenario file's <robot> gives the same motor.
+    text = (
+        '<scenario format_version="2"><route><start x_m="0" y_m="0" heading_deg="90"/><straight length_m="10"/>'
+        f"</route><robot>{report['motor_element']}</robot></scenario>"
+    )
+    assert parse_scenario(text).robots[0].params.motor == robot.motor
 
 
 @pytest.mark.parametrize(
