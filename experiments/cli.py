@@ -1,4 +1,4 @@
-"""The ``linefollow`` command: reproduce, calibrate, benchmark, play, view, train, evaluate, identify, sil."""
+"""The ``linefollow`` command: reproduce, calibrate, benchmark, play, view, train, evaluate, tune-pid, identify, sil."""
 
 from __future__ import annotations
 
