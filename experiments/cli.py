@@ -1,4 +1,4 @@
-"""The ``linefollow`` command: reproduce, calibrate, benchmark, play, view, train, evaluate, tune-pid, identify, sil."""
+"""The ``linefollow`` command: one subcommand per job (listed by ``linefollow --help``; each takes ``--help``)."""
 
 from __future__ import annotations
 
