@@ -13,10 +13,12 @@ import numpy as np
 from gymnasium import spaces
 
 from .controller import manoeuvre_duties
-from .parameters import RobotParams
+from .parameters import RobotParams, is_real, shown
 
 #: Action mode -> number of manoeuvre levels per side (0: continuous PWM duties).
 ACTION_MODES = {"manoeuvre3": 3, "manoeuvre5": 5, "pwm": 0}
+#: numpy dtype kinds of real numbers (signed, unsigned integers and floats): PWM duties' dtypes.
+REAL_KINDS = "iuf"
 
 
 class ActionDecoder:
@@ -36,41 +38,71 @@ class ActionDecoder:
             self.space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
     def decode_one(self, action: Any) -> np.ndarray:
-        """Duties ``(1, 2)`` of a single env's action."""
+        """Duties ``(1, 2)`` of a single env's action.
+
+        Discrete modes take a Python or numpy integer, or a 0-d integer array (as Gymnasium's
+        ``Discrete.contains``), never a bool or a float (not even 5.0). PWM takes a list or tuple
+        of two real numbers or a ``(2,)`` array of real dtype (integer or float: never bool,
+        complex, strings or objects, nor a masked array). Anything else raises ``ValueError``
+        naming the value.
+        """
         if self.levels:
-            if isinstance(action, np.ndarray) and action.shape == ():
+            if type(action) is np.ndarray and action.shape == () and action.dtype.kind in "iu":
                 action = action.item()
-            if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
+            if not isinstance(action, (int, np.integer)) or isinstance(action, bool):
                 raise ValueError(
-                    f"action {action!r} is invalid for action_mode={self.action_mode!r}: expected an integer in "
-                    f"[0, {self.space.n - 1}]"
+                    f"action {shown(action)} is invalid for action_mode={self.action_mode!r}: expected an integer "
+                    f"in [0, {self.space.n - 1}] (a Python or numpy integer, not a bool or a float)"
                 )
             if not 0 <= action < self.space.n:
                 raise ValueError(
-                    f"action {action} is outside Discrete({self.space.n}) of action_mode={self.action_mode!r}"
+                    f"action {shown(action)} is outside Discrete({self.space.n}) of action_mode={self.action_mode!r}"
                 )
             return self._rows[action]
-        duty = np.asarray(action, dtype=np.float64)
-        if duty.shape != (2,):
-            raise ValueError(
-                f"action {action!r} is invalid: expected (left, right) duties of shape (2,), got shape {duty.shape}"
-            )
-        left, right = duty.tolist()
-        # Plain-float checks: a single env's step is too short for array-wide ones.
-        if not (math.isfinite(left) and math.isfinite(right)):
-            raise ValueError(f"action {duty!r} (env 0) is invalid: duties must be finite (got NaN or inf)")
-        if abs(left) > 1.0 or abs(right) > 1.0:
-            raise ValueError(f"action {duty!r} (env 0) is outside the duty range [-1, 1] of action_mode='pwm'")
-        return duty.reshape(1, 2)
-
-    def decode_batch(self, actions: Any) -> np.ndarray:
-        """Duties ``(N, 2)`` of a batch of N actions (N indices, or N x 2 duties)."""
-        actions = np.asarray(actions)
-        if self.levels:
-            if actions.ndim != 1 or not np.issubdtype(actions.dtype, np.integer):
+        if type(action) is np.ndarray:  # exactly an ndarray: a masked array's hidden values are not actions
+            if action.shape != (2,) or action.dtype.kind not in REAL_KINDS:
                 raise ValueError(
-                    f"actions {actions!r} are invalid for action_mode={self.action_mode!r}: expected a 1-D array of "
-                    f"integers in [0, {self.space.n - 1}]"
+                    f"action {shown(action)} is invalid: expected (left, right) duties, a (2,) array of real numbers; "
+                    f"got shape {action.shape}, dtype {action.dtype}"
+                )
+            left, right = action.tolist()
+        elif isinstance(action, (list, tuple)) and len(action) == 2 and is_real(action[0]) and is_real(action[1]):
+            left, right = action
+        else:
+            got = f"a {type(action).__name__}"
+            if isinstance(action, (list, tuple)):
+                got += f" of shape ({len(action)},)" if len(action) != 2 else " holding something else"
+            raise ValueError(
+                f"action {shown(action)} is invalid: expected (left, right) duties, a list, tuple or (2,) array of "
+                f"two real numbers in [-1, 1]; got {got}"
+            )
+        # Plain-float checks: a single env's step is too short for array-wide ones. Compared before
+        # any float conversion, so a huge integer is out of range rather than an OverflowError.
+        if not (-1.0 <= left <= 1.0 and -1.0 <= right <= 1.0):
+            if not all(math.isfinite(float(v)) for v in (left, right) if isinstance(v, (float, np.floating))):
+                raise ValueError(f"action {shown(action)} (env 0) is invalid: duties must be finite (got NaN or inf)")
+            raise ValueError(f"action {shown(action)} (env 0) is outside the duty range [-1, 1] of action_mode='pwm'")
+        return np.array([[left, right]], dtype=np.float64)
+
+    def decode_batch(self, actions: Any, num_envs: int) -> np.ndarray:
+        """Duties ``(num_envs, 2)`` of a batch: ``num_envs`` indices, or ``(num_envs, 2)`` duties.
+
+        The shape and dtype are checked before anything reads the batch (the compiled kernel reads
+        one row per robot): a shorter or longer batch, bools, complex numbers, strings, objects or
+        a masked array raise ``ValueError`` naming the batch; nothing is truncated or converted.
+        """
+        if isinstance(actions, np.ma.MaskedArray):
+            raise ValueError(f"actions {shown(actions)} are invalid: a masked array (expected a plain array)")
+        try:
+            actions = np.asarray(actions)
+        except (ValueError, TypeError) as exc:  # ragged nested lists, objects numpy cannot read
+            raise ValueError(f"actions {shown(actions)} are invalid: not an array of numbers ({exc})") from None
+        if self.levels:
+            if actions.shape != (num_envs,) or actions.dtype.kind not in "iu":
+                raise ValueError(
+                    f"actions {shown(actions)} are invalid for action_mode={self.action_mode!r}: expected an array of "
+                    f"integers of shape ({num_envs},) with values in [0, {self.space.n - 1}]; got shape {actions.shape}, "
+                    f"dtype {actions.dtype}"
                 )
             bad = (actions < 0) | (actions >= self.space.n)
             if bad.any():
@@ -79,9 +111,12 @@ class ActionDecoder:
                     f"Discrete({self.space.n}) of action_mode={self.action_mode!r}"
                 )
             return self.duties[actions]
+        if actions.shape != (num_envs, 2) or actions.dtype.kind not in REAL_KINDS:
+            raise ValueError(
+                f"actions {shown(actions)} are invalid: expected (left, right) duties of shape ({num_envs}, 2) and a "
+                f"real dtype (integer or float); got shape {actions.shape}, dtype {actions.dtype}"
+            )
         duty = actions.astype(np.float64, copy=False)
-        if duty.ndim != 2 or duty.shape[1] != 2:
-            raise ValueError(f"actions of shape {duty.shape} are invalid: expected (num_envs, 2) duties")
         finite = np.isfinite(duty)
         if not finite.all():
             env = int(np.flatnonzero(~finite.all(axis=1))[0])

@@ -198,7 +198,7 @@ class LineFollowEnv(gym.Env):
             self.scenario = random_route(self.np_random, self.route_config, self.robot)
             self.sim.set_route(0, self.scenario.route, self.scenario.floor, self.scenario.ground)
             self.close()  # a renderer draws one route: the next render() builds one for the new route
-        start = start_from_options(self.scenario.start, options, self.sim.route)
+        start = start_from_options(self.scenario.start, options, self.sim.route, self.sim.episode.off_route_lateral_m)
         self.sim.rng = self.np_random
         start = apply_randomization(self.sim, 0, self.randomize, self.np_random, self.scenario.floor, start)
         self.sim.reset(np.array([0]), start)

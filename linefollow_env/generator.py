@@ -36,12 +36,21 @@ import numpy as np
 from .controller import BatchManoeuvreController, drive, manoeuvre_duties
 from .floor import Floor
 from .geometry import neighbour_length, route_self_contacts
-from .parameters import GROUND_BRIGHTNESS, LINE_BRIGHTNESS, RobotParams, default_robot
+from .parameters import GROUND_BRIGHTNESS, LINE_BRIGHTNESS, ParameterError, Range, RobotParams, default_robot, shown
 from .scenario import CLEARANCE_MARGIN_M, PieceSpec, Scenario, ScenarioRobot, route_from_spec
 from .simulator import BatchSimulator
 from .start import StartPose
 
-Range = tuple[float, float]
+Bounds = tuple[float, float]
+#: Limits of a generator configuration (see :meth:`RouteGeneratorConfig.check`). The samples bound
+#: caps the generator's work and memory: its clearance check compares every new sample with the
+#: samples behind it (the shipped robot's routes need ~350; 4000 is a ~1.6 km route at its spacing).
+GENERATOR_MAX_SAMPLES = 4000
+GENERATOR_MAX_LENGTH_M = 1e5
+GENERATOR_MAX_ATTEMPTS = 100_000
+GENERATOR_START_XY = Range(-1e6, 1e6, "m")
+#: New samples compared at once in the clearance check.
+FITS_BLOCK = 256
 
 
 class GenerationError(RuntimeError):
@@ -64,13 +73,13 @@ class RouteGeneratorConfig:
     draws it uniformly. ``max_attempts``: piece draws before giving up.
     """
 
-    total_length_m: Range | None = None
-    straight_length_m: Range | None = None
-    arc_radius_m: Range | None = None
-    arc_angle_deg: Range = (20.0, 180.0)
+    total_length_m: Bounds | None = None
+    straight_length_m: Bounds | None = None
+    arc_radius_m: Bounds | None = None
+    arc_angle_deg: Bounds = (20.0, 180.0)
     arc_probability: float = 0.35
     corner_probability: float = 0.15
-    corner_angle_deg: Range = (30.0, 90.0)
+    corner_angle_deg: Bounds = (30.0, 90.0)
     corner_straight_m: float | None = None
     lead_in_m: float | None = None
     line_width_m: float | None = None
@@ -85,6 +94,7 @@ class RouteGeneratorConfig:
         """This configuration with every ``None`` derived from ``robot`` (default: the shipped one),
         checked for consistency."""
         robot = robot or default_robot()
+        self.check(derived=False)  # the given fields, before any arithmetic on them
         v = robot.cruise_speed_m_s
         sensors = robot.sensors
         reach = max(sensors.offset_m, 0.0) + (sensors.count - 1) / 2.0 * sensors.pitch_m
@@ -94,7 +104,7 @@ class RouteGeneratorConfig:
         settle = max(5.0 * reach, 5.0 * v)
         mm = 6  # derived numbers to the micrometre: readable, and the same on every platform
 
-        def pair(lo: float, hi: float) -> Range:
+        def pair(lo: float, hi: float) -> Bounds:
             return (round(lo, mm), round(hi, mm))
 
         width = round(width, mm)
@@ -111,31 +121,57 @@ class RouteGeneratorConfig:
         c.check()
         return c
 
-    def check(self) -> None:
-        """Raise ``ValueError`` naming the first inconsistent field."""
-
-        def bounds(name: str, lo_min: float = 0.0) -> None:
+    def check(self, derived: bool = True) -> None:
+        """Raise :class:`~linefollow_env.parameters.ParameterError` naming the first invalid or
+        inconsistent field (with its value and the accepted range). ``derived=False``: check only
+        the fields given (``None`` ones are derived later), not their consistency."""
+        length = Range(0.0, GENERATOR_MAX_LENGTH_M, "m", low_open=True)
+        for name, bound in (("total_length_m", length), ("straight_length_m", length), ("arc_radius_m", length),
+                            ("arc_angle_deg", Range(0.0, 360.0, "deg", low_open=True)),
+                            ("corner_angle_deg", Range(0.0, 90.0, "deg", low_open=True))):  # fmt: skip
             value = getattr(self, name)
-            if value is None or len(value) != 2 or not (lo_min < value[0] <= value[1] and math.isfinite(value[1])):
-                raise ValueError(f"{name}={value!r} is invalid: expected (low, high) with {lo_min} < low <= high")
-
-        for name in ("total_length_m", "straight_length_m", "arc_radius_m", "arc_angle_deg"):
-            bounds(name)
-        if not 0 < self.corner_angle_deg[0] <= self.corner_angle_deg[1] <= 90:
-            raise ValueError(f"corner_angle_deg={self.corner_angle_deg!r} is invalid: expected 0 < low <= high <= 90")
-        if self.arc_angle_deg[1] > 360:
-            raise ValueError(f"arc_angle_deg={self.arc_angle_deg!r} is invalid: expected at most 360")
+            if value is None and not derived:
+                continue
+            if not (isinstance(value, tuple) and len(value) == 2 and all(bound.contains(v) for v in value)
+                    and value[0] <= value[1]):  # fmt: skip
+                raise ParameterError(f"route_config.{name}={shown(value)} is invalid: expected (low, high) with "
+                                     f"low <= high, each {bound}")  # fmt: skip
+        for name in ("corner_straight_m", "lead_in_m", "clearance_m", "line_width_m"):
+            bound = Range(0.0, 10.0, "m", low_open=True) if name == "line_width_m" else length
+            if getattr(self, name) is not None or derived:
+                bound.check(f"route_config.{name}", getattr(self, name))
         for name in ("corner_probability", "arc_probability"):
-            if not 0 <= getattr(self, name) <= 1:
-                raise ValueError(f"{name}={getattr(self, name)!r} is invalid: expected a probability in [0, 1]")
-        assert self.lead_in_m is not None and self.corner_straight_m is not None
-        assert self.total_length_m is not None and self.straight_length_m is not None
+            Range(0.0, 1.0, "(a probability)").check(f"route_config.{name}", getattr(self, name))
+        for name in ("line_brightness", "ground_brightness"):
+            Range(0.0, 1.0, "(brightness)").check(f"route_config.{name}", getattr(self, name))
+        xy = self.start_xy_m
+        if not (isinstance(xy, tuple) and len(xy) == 2 and all(GENERATOR_START_XY.contains(v) for v in xy)):
+            raise ParameterError(f"route_config.start_xy_m={shown(xy)} is invalid: expected (x, y), each "
+                                 f"{GENERATOR_START_XY}")  # fmt: skip
+        if self.start_heading_deg is not None:
+            Range(-360.0, 360.0, "deg (or None: drawn)").check("route_config.start_heading_deg", self.start_heading_deg)
+        Range(1, GENERATOR_MAX_ATTEMPTS, integer=True).check("route_config.max_attempts", self.max_attempts)
+        if not derived:
+            return
+        assert self.lead_in_m is not None and self.corner_straight_m is not None and self.clearance_m is not None
+        assert self.total_length_m is not None and self.straight_length_m is not None and self.arc_radius_m is not None
         if self.lead_in_m + self.straight_length_m[0] > self.total_length_m[0]:
-            raise ValueError(f"total_length_m={self.total_length_m!r} is too short for lead_in_m={self.lead_in_m}")
+            raise ParameterError(f"route_config.total_length_m={self.total_length_m!r} is too short for "
+                                 f"lead_in_m={self.lead_in_m}: expected a low >= lead-in + shortest straight")
         if self.corner_straight_m > self.straight_length_m[1]:
-            raise ValueError(
-                f"corner_straight_m={self.corner_straight_m} is invalid: expected <= the longest straight "
-                f"{self.straight_length_m[1]}"
+            raise ParameterError(
+                f"route_config.corner_straight_m={self.corner_straight_m} is invalid: expected <= the longest "
+                f"straight {self.straight_length_m[1]}"
+            )
+        # The generator's work grows with the samples of the route (clearance check): bound them.
+        spacing = self.clearance_m / 3.0
+        longest_arc = self.arc_radius_m[1] * math.radians(self.arc_angle_deg[0])
+        longest = max(self.total_length_m[1] + self.straight_length_m[0], self.straight_length_m[1], longest_arc)
+        if longest / spacing > GENERATOR_MAX_SAMPLES:
+            raise ParameterError(
+                f"route_config: a route of up to {longest:g} m sampled every {spacing:g} m (clearance_m / 3) needs "
+                f"{longest / spacing:.0f} samples: expected at most {GENERATOR_MAX_SAMPLES} (shorten total_length_m, "
+                f"straight_length_m or arc_radius_m, or widen clearance_m)"
             )
 
 
@@ -186,11 +222,16 @@ class _Builder:
         old = np.concatenate(self.points)
         s_old = np.concatenate(self.s_points)
         neighbour = neighbour_length(clearance)
-        far = s_old[None, :] <= s_new[:, None] - neighbour
-        if not far.any():
-            return True
-        d2 = (pts[:, None, 0] - old[None, :, 0]) ** 2 + (pts[:, None, 1] - old[None, :, 1]) ** 2
-        return bool(np.all(d2[far] >= clearance**2))
+        # In blocks of new samples: memory stays ~FITS_BLOCK x (samples so far), whatever the piece.
+        for first in range(0, len(pts), FITS_BLOCK):
+            block, s_block = pts[first : first + FITS_BLOCK], s_new[first : first + FITS_BLOCK]
+            far = s_old[None, :] <= s_block[:, None] - neighbour
+            if not far.any():
+                continue
+            d2 = (block[:, None, 0] - old[None, :, 0]) ** 2 + (block[:, None, 1] - old[None, :, 1]) ** 2
+            if not np.all(d2[far] >= clearance**2):
+                return False
+        return True
 
     def push(self, piece: PieceSpec) -> None:
         pts, s_new, (x, y, h), length = self.trace(piece)
@@ -209,7 +250,7 @@ class _Builder:
         return piece
 
 
-def _uniform(rng: np.random.Generator, bounds: Range, digits: int) -> float:
+def _uniform(rng: np.random.Generator, bounds: Bounds, digits: int) -> float:
     return round(float(rng.uniform(bounds[0], bounds[1])), digits)
 
 

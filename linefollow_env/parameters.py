@@ -11,30 +11,111 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from importlib import resources
 from typing import Any
 
+import numpy as np
+
 #: The paper's simulation step: "advances all definitions ... typically set at 20 ms".
 TIME_STEP_S = 0.02
+#: The largest reward weight, bonus or penalty (EpisodeParams): any larger is a unit mistake.
+MAX_WEIGHT = 1e6
 
 
 class ParameterError(ValueError):
     """A parameter value is invalid; the message names the field and what would be valid."""
 
 
+def shown(value: Any, limit: int = 80) -> str:
+    """``repr(value)`` cut to ``limit`` characters (a 10**400 or a huge list stays readable)."""
+    try:
+        text = repr(value)
+    except ValueError:  # an int beyond Python's printable digits
+        return f"<an integer of {value.bit_length()} bits>"
+    return text if len(text) <= limit else f"{text[: limit - 5]}...{text[-2:]}"
+
+
 def _require(condition: bool, field_name: str, value: Any, valid: str) -> None:
     if not condition:
-        raise ParameterError(f"{field_name}={value!r} is invalid: expected {valid}")
+        raise ParameterError(f"{field_name}={shown(value)} is invalid: expected {valid}")
 
 
-def _finite_positive(field_name: str, value: float) -> None:
-    _require(
-        isinstance(value, (int, float)) and math.isfinite(value) and value > 0,
-        field_name,
-        value,
-        "a finite number > 0",
-    )
+REAL_TYPES = (int, float, np.integer, np.floating)
+
+
+def is_real(value: Any) -> bool:
+    """A real number: a Python or numpy integer or float, never a bool (nor a string, a complex
+    number, an array or an object that merely converts to float)."""
+    return isinstance(value, REAL_TYPES) and not isinstance(value, bool)
+
+
+@dataclass(frozen=True)
+class Range:
+    """The accepted values of one numeric parameter: ``low``..``high`` (each end open or closed).
+
+    Bounds are compared with the value itself, never after a float conversion, so ``10**400`` is
+    simply out of range. ``integer``: only integers are accepted (never 8.0 for a count)."""
+
+    low: float
+    high: float
+    unit: str = ""
+    low_open: bool = False
+    high_open: bool = False
+    integer: bool = False
+
+    def contains(self, value: Any) -> bool:
+        if not is_real(value) or (self.integer and not isinstance(value, (int, np.integer))):
+            return False
+        above = value > self.low if self.low_open else value >= self.low
+        below = value < self.high if self.high_open else value <= self.high
+        return bool(above and below)  # NaN compares False both ways
+
+    def __str__(self) -> str:
+        kind = "an integer" if self.integer else "a real number"
+        ends = f"{'(' if self.low_open else '['}{self.low:g}, {self.high:g}{')' if self.high_open else ']'}"
+        return f"{kind} in {ends}{' ' + self.unit if self.unit else ''}"
+
+    def check(self, field_name: str, value: Any) -> None:
+        """Raise :class:`ParameterError` naming the field, the value and this range."""
+        if not self.contains(value):
+            raise ParameterError(f"{field_name}={shown(value)} is invalid: expected {self}")
+
+
+def bounded(default: float, low: float, high: float, unit: str = "", **kinds: bool) -> Any:
+    """A dataclass field whose value must lie in ``Range(low, high, unit, **kinds)`` (see :func:`check_ranges`)."""
+    return field(default=default, metadata={"range": Range(low, high, unit, **kinds)})
+
+
+def bounded_items(default: tuple[float, ...], low: float, high: float, unit: str = "", **kinds: bool) -> Any:
+    """A tuple field of ``len(default)`` values, each in ``Range(low, high, unit, **kinds)``."""
+    return field(default=default, metadata={"range": Range(low, high, unit, **kinds), "length": len(default)})
+
+
+def check_ranges(params: Any, prefix: str) -> None:
+    """Check every field of a parameter dataclass declared with :func:`bounded` or :func:`bounded_items`."""
+    for item in fields(params):
+        bound = item.metadata.get("range")
+        if bound is None:
+            continue
+        value = getattr(params, item.name)
+        name = f"{prefix}.{item.name}"
+        if "length" in item.metadata:
+            length = item.metadata["length"]
+            _require(isinstance(value, tuple) and len(value) == length, name, value,
+                     f"a tuple of {length} values, each {bound}")  # fmt: skip
+            for i, entry in enumerate(value):
+                bound.check(f"{name}[{i}]", entry)
+        else:
+            bound.check(name, value)
+
+
+#: The fastest wheel rim speed (m/s) a robot may reach at full duty: ``wheel_radius_m x
+#: gain_rad_s_per_duty x`` the larger wheel gain factor. 10 m/s (36 km/h) is far beyond any line
+#: follower (the shipped robot: 1.7 m/s) and keeps every state, route and time limit finite and small.
+MAX_WHEEL_SPEED_M_S = 10.0
+#: The slowest cruise speed (m/s): the progress reward and the time limit divide by it.
+MIN_CRUISE_SPEED_M_S = 0.01
 
 
 @dataclass(frozen=True)
@@ -45,40 +126,25 @@ class MotorParams:
     ``gain_left_scale``/``gain_right_scale`` model mismatched wheels (K_left = K * scale).
     ``dead_band``: |u| below it gives no torque (static friction). ``saturation``: the drive's
     largest effective |duty| (``None``: no saturation beyond the valid range [-1, 1]).
+
+    Ranges (checked at construction, :class:`ParameterError` otherwise): K in [0.1, 1000] rad/s
+    per duty (a geared hobby motor to a direct-drive one at 9500 rpm); each time constant in
+    [1e-4, 10] s (electrical lag to a heavy flywheel; the exact discretisation holds for any
+    ratio to the step); each gain factor in [0.1, 10]; dead band in [0, 1); saturation ``None``
+    or in (0, 1].
     """
 
-    gain_rad_s_per_duty: float = 20.0
-    time_constants_s: tuple[float, float, float] = (0.10, 0.03, 0.01)
-    gain_left_scale: float = 1.0
-    gain_right_scale: float = 1.0
-    dead_band: float = 0.0
+    gain_rad_s_per_duty: float = bounded(20.0, 0.1, 1000.0, "rad/s per duty")
+    time_constants_s: tuple[float, float, float] = bounded_items((0.10, 0.03, 0.01), 1e-4, 10.0, "s")
+    gain_left_scale: float = bounded(1.0, 0.1, 10.0)
+    gain_right_scale: float = bounded(1.0, 0.1, 10.0)
+    dead_band: float = bounded(0.0, 0.0, 1.0, "duty", high_open=True)
     saturation: float | None = None
 
     def __post_init__(self) -> None:
-        _finite_positive("motor.gain_rad_s_per_duty", self.gain_rad_s_per_duty)
-        _require(
-            len(self.time_constants_s) == 3,
-            "motor.time_constants_s",
-            self.time_constants_s,
-            "three time constants (tau_m, tau_d, tau_e) in seconds",
-        )
-        for i, tau in enumerate(self.time_constants_s):
-            _finite_positive(f"motor.time_constants_s[{i}]", tau)
-        _finite_positive("motor.gain_left_scale", self.gain_left_scale)
-        _finite_positive("motor.gain_right_scale", self.gain_right_scale)
-        _require(
-            isinstance(self.dead_band, (int, float)) and 0.0 <= self.dead_band < 1.0,
-            "motor.dead_band",
-            self.dead_band,
-            "a duty in [0, 1)",
-        )
+        check_ranges(self, "motor")
         if self.saturation is not None:
-            _require(
-                isinstance(self.saturation, (int, float)) and 0.0 < self.saturation <= 1.0,
-                "motor.saturation",
-                self.saturation,
-                "None or a duty in (0, 1]",
-            )
+            Range(0.0, 1.0, "duty (or None)", low_open=True).check("motor.saturation", self.saturation)
 
 
 @dataclass(frozen=True)
@@ -90,42 +156,22 @@ class SensorParams:
     (0 = black, 1 = white) that separates line from ground; ``polarity`` says which side of it
     the line is on ("bright": a light line on dark ground, "dark": a dark line on light ground).
     ``noise_std`` is Gaussian brightness noise per sample (0: the paper's noise-free sensors).
+
+    Ranges: ``count`` the integer 8 (the observation is the paper's 8-bit reading); pitch in
+    [2 mm, 0.5 m]; offset in [-1, 2] m (behind or ahead of the axle); threshold in (0, 1);
+    noise std in [0, 1] (brightness units: beyond 1 the reading is noise).
     """
 
-    count: int = 8
-    pitch_m: float = 0.10
-    offset_m: float = 0.25
-    threshold: float = 0.5
+    count: int = bounded(8, 8, 8, "(the observation is the paper's 8-bit reading)", integer=True)
+    pitch_m: float = bounded(0.10, 0.002, 0.5, "m")
+    offset_m: float = bounded(0.25, -1.0, 2.0, "m")
+    threshold: float = bounded(0.5, 0.0, 1.0, "(brightness)", low_open=True, high_open=True)
     polarity: str = "bright"
-    noise_std: float = 0.0
+    noise_std: float = bounded(0.0, 0.0, 1.0, "(brightness)")
 
     def __post_init__(self) -> None:
-        _require(
-            self.count == 8,
-            "sensors.count",
-            self.count,
-            "8 (the observation is the paper's 8-bit reading)",
-        )
-        _finite_positive("sensors.pitch_m", self.pitch_m)
-        _require(
-            isinstance(self.offset_m, (int, float)) and math.isfinite(self.offset_m),
-            "sensors.offset_m",
-            self.offset_m,
-            "a finite distance in metres",
-        )
-        _require(
-            isinstance(self.threshold, (int, float)) and 0.0 < self.threshold < 1.0,
-            "sensors.threshold",
-            self.threshold,
-            "a brightness in (0, 1)",
-        )
+        check_ranges(self, "sensors")
         _require(self.polarity in ("bright", "dark"), "sensors.polarity", self.polarity, "'bright' or 'dark'")
-        _require(
-            isinstance(self.noise_std, (int, float)) and math.isfinite(self.noise_std) and self.noise_std >= 0,
-            "sensors.noise_std",
-            self.noise_std,
-            "a finite brightness standard deviation >= 0",
-        )
 
     @property
     def lateral_positions_m(self) -> tuple[float, ...]:
@@ -140,33 +186,27 @@ class ManoeuvreTable:
 
     Level k (1..N) of a mode applies ``cruise_duty -/+ deltas[k-1]``: the wheel on the side of
     the turn slows by delta, the other speeds up by delta. Level 0 drives straight at cruise.
+
+    Ranges: cruise duty in (0, 1); each delta in (0, 2], strictly growing, keeping both duties
+    in [-1, 1] around cruise.
     """
 
-    cruise_duty: float = 0.6
-    deltas_3: tuple[float, float, float] = (0.08, 0.18, 0.32)
-    deltas_5: tuple[float, float, float, float, float] = (0.04, 0.10, 0.18, 0.28, 0.40)
+    cruise_duty: float = bounded(0.6, 0.0, 1.0, "duty", low_open=True, high_open=True)
+    deltas_3: tuple[float, float, float] = bounded_items((0.08, 0.18, 0.32), 0.0, 2.0, "duty", low_open=True)
+    deltas_5: tuple[float, float, float, float, float] = bounded_items((0.04, 0.10, 0.18, 0.28, 0.40), 0.0, 2.0, "duty",
+                                                                low_open=True)  # fmt: skip
 
     #: The paper's names of the levels, mildest first.
     NAMES_3 = ("mid-slow", "mid-fast", "fast-sharp")
     NAMES_5 = ("slow", "mid", "mid-fast", "fast", "sharp")
 
     def __post_init__(self) -> None:
-        _require(
-            isinstance(self.cruise_duty, (int, float)) and 0.0 < self.cruise_duty < 1.0,
-            "manoeuvres.cruise_duty",
-            self.cruise_duty,
-            "a duty in (0, 1)",
-        )
-        for name, deltas, size in (("deltas_3", self.deltas_3, 3), ("deltas_5", self.deltas_5, 5)):
-            _require(len(deltas) == size, f"manoeuvres.{name}", deltas, f"{size} duty differences")
+        check_ranges(self, "manoeuvres")
+        for name, deltas in (("deltas_3", self.deltas_3), ("deltas_5", self.deltas_5)):
             previous = 0.0
             for i, delta in enumerate(deltas):
-                _require(
-                    isinstance(delta, (int, float)) and math.isfinite(delta) and delta > previous,
-                    f"manoeuvres.{name}[{i}]",
-                    delta,
-                    f"a duty difference > {previous} (levels grow strictly)",
-                )
+                _require(delta > previous, f"manoeuvres.{name}[{i}]", delta,
+                         f"a duty difference > {previous} (levels grow strictly)")  # fmt: skip
                 _require(
                     self.cruise_duty + delta <= 1.0 and self.cruise_duty - delta >= -1.0,
                     f"manoeuvres.{name}[{i}]",
@@ -189,17 +229,32 @@ class ManoeuvreTable:
 
 @dataclass(frozen=True)
 class RobotParams:
-    """Geometry, motors, sensors and steering table of one robot."""
+    """Geometry, motors, sensors and steering table of one robot.
 
-    track_width_m: float = 0.40
-    wheel_radius_m: float = 0.05
+    Ranges: track width in [2 cm, 5 m], wheel radius in [5 mm, 0.5 m]; together with the motor and
+    the table, the top wheel speed (``wheel_radius_m x K x`` the larger gain factor) at most
+    :data:`MAX_WHEEL_SPEED_M_S` and the cruise speed at least :data:`MIN_CRUISE_SPEED_M_S`.
+    """
+
+    track_width_m: float = bounded(0.40, 0.02, 5.0, "m")
+    wheel_radius_m: float = bounded(0.05, 0.005, 0.5, "m")
     motor: MotorParams = field(default_factory=MotorParams)
     sensors: SensorParams = field(default_factory=SensorParams)
     manoeuvres: ManoeuvreTable = field(default_factory=ManoeuvreTable)
 
     def __post_init__(self) -> None:
-        _finite_positive("robot.track_width_m", self.track_width_m)
-        _finite_positive("robot.wheel_radius_m", self.wheel_radius_m)
+        check_ranges(self, "robot")
+        for name, kind in (("motor", MotorParams), ("sensors", SensorParams), ("manoeuvres", ManoeuvreTable)):
+            _require(isinstance(getattr(self, name), kind), f"robot.{name}", getattr(self, name),
+                     f"a {kind.__name__}")  # fmt: skip
+        motor = self.motor
+        top = self.wheel_radius_m * motor.gain_rad_s_per_duty * max(motor.gain_left_scale, motor.gain_right_scale)
+        _require(top <= MAX_WHEEL_SPEED_M_S, "robot.wheel_radius_m", self.wheel_radius_m,
+                 f"a radius whose top wheel speed (radius x motor gain {motor.gain_rad_s_per_duty:g} x gain factor) "
+                 f"is at most {MAX_WHEEL_SPEED_M_S:g} m/s; it is {top:g} m/s")  # fmt: skip
+        _require(self.cruise_speed_m_s >= MIN_CRUISE_SPEED_M_S, "manoeuvres.cruise_duty", self.manoeuvres.cruise_duty,
+                 f"a cruise duty whose cruise speed (wheel radius x motor gain x duty) is at least "
+                 f"{MIN_CRUISE_SPEED_M_S:g} m/s; it is {self.cruise_speed_m_s:g} m/s")  # fmt: skip
 
     @property
     def cruise_speed_m_s(self) -> float:
@@ -211,15 +266,21 @@ class RobotParams:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> RobotParams:
+        if not isinstance(data, dict):
+            raise ParameterError(f"robot parameters {data!r} are invalid: expected a dict")
         data = dict(data)
-        motor = data.pop("motor", {})
-        if "time_constants_s" in motor:
+        parts = {name: data.pop(name, {}) for name in ("motor", "sensors", "manoeuvres")}
+        for name, part in parts.items():
+            if not isinstance(part, dict):
+                raise ParameterError(f"robot.{name}={part!r} is invalid: expected a dict of its parameters")
+        motor = parts["motor"]
+        if isinstance(motor.get("time_constants_s"), list):
             motor = {**motor, "time_constants_s": tuple(motor["time_constants_s"])}
-        manoeuvres = {k: tuple(v) if isinstance(v, list) else v for k, v in data.pop("manoeuvres", {}).items()}
+        manoeuvres = {k: tuple(v) if isinstance(v, list) else v for k, v in parts["manoeuvres"].items()}
         try:
             return cls(
                 motor=MotorParams(**motor),
-                sensors=SensorParams(**data.pop("sensors", {})),
+                sensors=SensorParams(**parts["sensors"]),
                 manoeuvres=ManoeuvreTable(**manoeuvres),
                 **data,
             )
@@ -251,36 +312,27 @@ class EpisodeParams:
     at cruise), and ``- comfort_weight * ((v_r - v_l) / v_cruise)^2`` charges the squared
     wheel-speed difference, whose root mean square is the comfort metric
     (``rms_wheel_speed_difference_m_s``), so a learning sweep can trade comfort for precision.
+
+    Ranges: off-route bound in (0, 10] m; line-lost timeout in (0, 3600] s; time-limit factor in
+    (0, 100] and margin in [0, 3600] s (so the time limit stays a small integer of steps); every
+    weight, bonus and penalty in [0, 1e6]; progress cap in (0, inf] (``math.inf``: no cap).
     """
 
-    off_route_lateral_m: float = 1.0
-    line_lost_timeout_s: float = 3.0
-    time_limit_factor: float = 3.0
-    time_limit_margin_s: float = 10.0
-    progress_weight: float = 1.0
-    lateral_weight: float = 0.5
-    heading_weight: float = 0.5
-    completion_bonus: float = 10.0
-    off_route_penalty: float = 10.0
-    progress_cap: float = math.inf
-    speed_tracking_weight: float = 0.0
-    comfort_weight: float = 0.0
+    off_route_lateral_m: float = bounded(1.0, 0.0, 10.0, "m", low_open=True)
+    line_lost_timeout_s: float = bounded(3.0, 0.0, 3600.0, "s", low_open=True)
+    time_limit_factor: float = bounded(3.0, 0.0, 100.0, "(x the route's cruise time)", low_open=True)
+    time_limit_margin_s: float = bounded(10.0, 0.0, 3600.0, "s")
+    progress_weight: float = bounded(1.0, 0.0, MAX_WEIGHT)
+    lateral_weight: float = bounded(0.5, 0.0, MAX_WEIGHT)
+    heading_weight: float = bounded(0.5, 0.0, MAX_WEIGHT)
+    completion_bonus: float = bounded(10.0, 0.0, MAX_WEIGHT)
+    off_route_penalty: float = bounded(10.0, 0.0, MAX_WEIGHT)
+    progress_cap: float = bounded(math.inf, 0.0, math.inf, "(x cruise speed; inf: no cap)", low_open=True)
+    speed_tracking_weight: float = bounded(0.0, 0.0, MAX_WEIGHT)
+    comfort_weight: float = bounded(0.0, 0.0, MAX_WEIGHT)
 
     def __post_init__(self) -> None:
-        for name in ("off_route_lateral_m", "line_lost_timeout_s", "time_limit_factor"):
-            _finite_positive(f"episode.{name}", getattr(self, name))
-        for name in ("time_limit_margin_s", "progress_weight", "lateral_weight", "heading_weight",
-                     "completion_bonus", "off_route_penalty", "speed_tracking_weight", "comfort_weight"):  # fmt: skip
-            value = getattr(self, name)
-            _require(
-                isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
-                f"episode.{name}",
-                value,
-                "a finite number >= 0",
-            )
-        cap = self.progress_cap
-        _require(isinstance(cap, (int, float)) and not math.isnan(cap) and cap > 0, "episode.progress_cap", cap,
-                 "a number > 0 (math.inf: no cap)")
+        check_ranges(self, "episode")
 
 
 #: Thresholds of the paper's "autonomous driving standard" [34]: lateral 0.2 m, heading 1.5 deg.

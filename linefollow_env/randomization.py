@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from .floor import Floor
-from .parameters import ParameterError, RobotParams
+from .parameters import ParameterError, RobotParams, bounded, check_ranges, shown
 from .start import StartPose
 
 
@@ -27,23 +27,22 @@ class DomainRandomization:
     to both the line's and the ground's brightness, U(-a, a). ``line_brightness_spread``: line
     brightness + U(-b, b). ``start_lateral_m`` (m) / ``start_heading_rad`` (rad): added to the
     start's lateral and heading offsets.
+
+    Ranges: the gain spread in [0, 1) (gains stay > 0); the brightness spreads in [0, 1] (and
+    :meth:`check` asks that every draw leaves a floor the sensors can read); the start lateral
+    spread in [0, 10] m (the largest off-route bound) and the heading spread in [0, pi] rad.
     """
 
-    motor_gain_spread: float = 0.0
-    sensor_noise_std_max: float = 0.0
-    threshold_drift: float = 0.0
-    ambient_light: float = 0.0
-    line_brightness_spread: float = 0.0
-    start_lateral_m: float = 0.0
-    start_heading_rad: float = 0.0
+    motor_gain_spread: float = bounded(0.0, 0.0, 1.0, low_open=False, high_open=True)
+    sensor_noise_std_max: float = bounded(0.0, 0.0, 1.0, "(brightness)")
+    threshold_drift: float = bounded(0.0, 0.0, 1.0, "(brightness)")
+    ambient_light: float = bounded(0.0, 0.0, 1.0, "(brightness)")
+    line_brightness_spread: float = bounded(0.0, 0.0, 1.0, "(brightness)")
+    start_lateral_m: float = bounded(0.0, 0.0, 10.0, "m")
+    start_heading_rad: float = bounded(0.0, 0.0, math.pi, "rad")
 
     def __post_init__(self) -> None:
-        for item in fields(self):
-            value = getattr(self, item.name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ParameterError(f"randomize.{item.name}={value!r} is invalid: expected a finite number >= 0")
-        if self.motor_gain_spread >= 1:
-            raise ParameterError(f"randomize.motor_gain_spread={self.motor_gain_spread} must be < 1 (gains stay > 0)")
+        check_ranges(self, "randomize")
 
     @classmethod
     def coerce(cls, value: DomainRandomization | dict[str, Any] | None) -> DomainRandomization | None:
@@ -51,11 +50,11 @@ class DomainRandomization:
             return value
         if isinstance(value, dict):
             names = [f.name for f in fields(cls)]
-            unknown = sorted(set(value) - set(names))
+            unknown = sorted(map(repr, set(value) - set(names)))
             if unknown:
-                raise ParameterError(f"unknown randomize key(s) {unknown}: expected any of {names}")
+                raise ParameterError(f"unknown randomize key(s) {', '.join(unknown)}: expected any of {names}")
             return cls(**value)
-        raise ParameterError(f"randomize={value!r} is invalid: expected None, a dict or a DomainRandomization")
+        raise ParameterError(f"randomize={shown(value)} is invalid: expected None, a dict or a DomainRandomization")
 
     @property
     def enabled(self) -> bool:

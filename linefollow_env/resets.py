@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from .parameters import is_real, shown
 from .randomization import DomainRandomization
 from .route import Route
 from .simulator import BatchSimulator, Floor, StartPose
@@ -39,27 +40,52 @@ def apply_randomization(
     return start
 
 
-def start_from_options(start: StartPose, options: dict[str, Any] | None, route: Route) -> StartPose:
-    """The scenario's start with ``reset(options=...)`` overrides, validated."""
+def check_options(options: Any, extra: tuple[str, ...] = ()) -> dict[str, Any]:
+    """``reset(options=...)`` as a dict, its form checked: ``None`` or a dict whose keys are among
+    :data:`RESET_OPTIONS` (and ``extra``, e.g. the vector env's ``reset_mask``)."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise ValueError(
+            f"reset options={shown(options)} are invalid: expected None or a dict with any of {sorted(RESET_OPTIONS)}"
+        )
+    valid = RESET_OPTIONS | set(extra)
+    unknown = [key for key in options if not (isinstance(key, str) and key in valid)]
+    if unknown:
+        names = ", ".join(sorted(shown(key) for key in unknown))
+        raise ValueError(f"unknown reset option(s) {names}: expected any of {sorted(valid)}")
+    return options
+
+
+def _option(key: str, value: Any, low: float, high: float, high_open: bool, unit: str) -> float:
+    """A reset option's value: a real number (not a bool) in range, compared before any conversion."""
+    inside = is_real(value) and low <= value and (value < high if high_open else value <= high)
+    if not inside:
+        finite = is_real(value) and (not isinstance(value, (float, np.floating)) or math.isfinite(value))
+        what = "a real number" if not is_real(value) else ("a finite number" if not finite else "a value")
+        end = ")" if high_open else "]"
+        valid = f"{what} in [{low:g}, {high:g}{end} {unit}"
+        raise ValueError(f"reset option {key}={shown(value)} is invalid: expected {valid}")
+    return float(value)
+
+
+def start_from_options(start: StartPose, options: Any, route: Route, off_route_m: float) -> StartPose:
+    """The scenario's start with ``reset(options=...)`` overrides, validated.
+
+    ``progress`` in [0, route length) m; ``lateral_offset`` within the env's off-route bound
+    ``off_route_m`` (as the scenario loader bounds a file's start: a start beyond it would end the
+    episode at once); ``heading_offset`` in [-pi, pi] rad. Each a real number (Python or numpy,
+    not a bool); anything else raises ``ValueError`` naming the option, its value and the range.
+    """
+    options = check_options(options)
     if not options:
         return start
-    unknown = sorted(set(options) - RESET_OPTIONS)
-    if unknown:
-        raise ValueError(f"unknown reset option(s) {unknown}: expected any of {sorted(RESET_OPTIONS)}")
-    values = {}
-    for key, field_name in (
-        ("progress", "progress_m"),
-        ("lateral_offset", "lateral_offset_m"),
-        ("heading_offset", "heading_offset_rad"),
-    ):
-        value = options.get(key, getattr(start, field_name))
-        if isinstance(value, (bool, np.bool_)) or not (
-            isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value)
-        ):
-            raise ValueError(f"reset option {key}={value!r} is invalid: expected a finite number")
-        values[field_name] = float(value)
-    if not 0.0 <= values["progress_m"] < route.total_length_m:
-        raise ValueError(
-            f"reset option progress={values['progress_m']} is off the route: expected [0, {route.total_length_m:g}) m"
-        )
+    values = {
+        "progress_m": _option("progress", options.get("progress", start.progress_m), 0.0, route.total_length_m,
+                              True, "m (the route's length)"),
+        "lateral_offset_m": _option("lateral_offset", options.get("lateral_offset", start.lateral_offset_m),
+                                    -off_route_m, off_route_m, False, "m (the off-route bound)"),
+        "heading_offset_rad": _option("heading_offset", options.get("heading_offset", start.heading_offset_rad),
+                                      -math.pi, math.pi, False, "rad"),
+    }  # fmt: skip
     return StartPose(pivot=start.pivot, **values)

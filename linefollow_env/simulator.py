@@ -318,6 +318,10 @@ class BatchSimulator:
 
         Returns the step's per-robot reward and episode-end flags.
         """
+        # The one check kept here: the compiled kernel reads one duty row per robot, so a batch of
+        # another shape would be read out of bounds (the envs' action decoders check the rest).
+        if not isinstance(duty, np.ndarray) or duty.shape != (self.num_robots, 2):
+            raise ValueError(f"duty of shape {np.shape(duty)} is invalid: expected ({self.num_robots}, 2) wheel duties")
         if self.backend == "numba" and not self.textured:  # the kernel knows plain ground only
             return self._step_numba(np.ascontiguousarray(duty, dtype=np.float64))
         previous_progress = self.progress_m.copy()

@@ -18,7 +18,7 @@ from .observation_modes import ObservationBuilder
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams
 from .randomization import DomainRandomization
 from .rendering import VIEWS, Renderer
-from .resets import RANDOM_ROUTE, apply_randomization, start_from_options
+from .resets import RANDOM_ROUTE, apply_randomization, check_options, start_from_options
 from .scenario import Scenario, resolve_scenario
 from .simulator import BatchSimulator
 
@@ -138,7 +138,8 @@ class LineFollowVectorEnv(VectorEnv):
                 if self._renderers is not None:
                     self._renderers[i] = None
             scenario = self.scenario_of(i)
-            start = start_from_options(scenario.start, options, self.sim.route_of(i))
+            bound = self.sim.episode.off_route_lateral_m
+            start = start_from_options(scenario.start, options, self.sim.route_of(i), bound)
             if self.randomize is not None and self.randomize.enabled:
                 start = apply_randomization(self.sim, i, self.randomize, self.env_rng(i), scenario.floor, start)
             starts.append(start)
@@ -150,7 +151,7 @@ class LineFollowVectorEnv(VectorEnv):
         self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
         super().reset(seed=seed if isinstance(seed, (int, type(None))) else None)
-        options = dict(options or {})
+        options = dict(check_options(options, extra=("reset_mask",)))
         mask = options.pop("reset_mask", None)
         if mask is None:
             indices = np.arange(self.num_envs)
@@ -180,7 +181,7 @@ class LineFollowVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------ step
     def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        duties = self._actions.decode_batch(actions)
+        duties = self._actions.decode_batch(actions, self.num_envs)
         sim = self.sim
         pending = np.flatnonzero(self._autoreset)  # NEXT_STEP: reset instead of stepping these
         result = sim.step(duties)
