@@ -147,6 +147,7 @@ class LineFollowEnv(gym.Env):
         view: str = "top",
         randomize: DomainRandomization | dict[str, Any] | None = None,
         route_config: RouteGeneratorConfig | None = None,
+        backend: str = "auto",
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -180,6 +181,7 @@ class LineFollowEnv(gym.Env):
             episode,
             scenario.time_step_s,
             ground=scenario.ground,
+            backend=backend,
         )
         self.action_space = self._actions.space
         self.observation_space = self._observations.space

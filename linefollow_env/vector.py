@@ -60,6 +60,7 @@ class LineFollowVectorEnv(VectorEnv):
         max_episode_steps: int | None = None,
         randomize: DomainRandomization | dict[str, Any] | None = None,
         route_config: RouteGeneratorConfig | None = None,
+        backend: str = "auto",
     ) -> None:
         autoreset_mode = AutoresetMode(autoreset_mode)
         if autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
@@ -107,6 +108,7 @@ class LineFollowVectorEnv(VectorEnv):
             episode,
             first.time_step_s,
             ground=[s.ground for s in self.scenarios] if per_env else first.ground,
+            backend=backend,
         )
         self.randomize = DomainRandomization.coerce(randomize)
         if self.randomize is not None:
