@@ -47,18 +47,19 @@ class ActionDecoder:
         naming the value.
         """
         if self.levels:
+            index = action
             if type(action) is np.ndarray and action.shape == () and action.dtype.kind in "iu":
-                action = action.item()
-            if not isinstance(action, (int, np.integer)) or isinstance(action, bool):
+                index = action.item()
+            if not isinstance(index, (int, np.integer)) or isinstance(index, bool):
                 raise ValueError(
                     f"action {shown(action)} is invalid for action_mode={self.action_mode!r}: expected an integer "
                     f"in [0, {self.space.n - 1}] (a Python or numpy integer, not a bool or a float)"
                 )
-            if not 0 <= action < self.space.n:
+            if not 0 <= index < self.space.n:
                 raise ValueError(
                     f"action {shown(action)} is outside Discrete({self.space.n}) of action_mode={self.action_mode!r}"
                 )
-            return self._rows[action]
+            return self._rows[index]
         if type(action) is np.ndarray:  # exactly an ndarray: a masked array's hidden values are not actions
             if action.shape != (2,) or action.dtype.kind not in REAL_KINDS:
                 raise ValueError(
@@ -101,8 +102,8 @@ class ActionDecoder:
             if actions.shape != (num_envs,) or actions.dtype.kind not in "iu":
                 raise ValueError(
                     f"actions {shown(actions)} are invalid for action_mode={self.action_mode!r}: expected an array of "
-                    f"integers of shape ({num_envs},) with values in [0, {self.space.n - 1}]; got shape {actions.shape}, "
-                    f"dtype {actions.dtype}"
+                    f"integers of shape ({num_envs},) with values in [0, {self.space.n - 1}]; got shape "
+                    f"{actions.shape}, dtype {actions.dtype}"
                 )
             bad = (actions < 0) | (actions >= self.space.n)
             if bad.any():

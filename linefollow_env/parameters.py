@@ -30,7 +30,7 @@ class ParameterError(ValueError):
 def shown(value: Any, limit: int = 80) -> str:
     """``repr(value)`` cut to ``limit`` characters (a 10**400 or a huge list stays readable)."""
     try:
-        text = repr(value)
+        text = " ".join(repr(value).split())  # one line: an array's repr spans several
     except ValueError:  # an int beyond Python's printable digits
         return f"<an integer of {value.bit_length()} bits>"
     return text if len(text) <= limit else f"{text[: limit - 5]}...{text[-2:]}"
