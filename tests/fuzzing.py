@@ -74,6 +74,12 @@ dtypes = st.one_of(
 )  # fmt: skip
 
 
+def mostly(plausible: st.SearchStrategy, hostile: st.SearchStrategy, parts: int = 4) -> st.SearchStrategy:
+    """``parts`` draws in ``parts + 1`` from ``plausible``, the others from ``hostile`` (a plain
+    ``one_of`` would flatten the hostile one's many branches and draw mostly from them)."""
+    return st.integers(0, parts).flatmap(lambda k: hostile if k == 0 else plausible)
+
+
 def arrays(shapes: st.SearchStrategy) -> st.SearchStrategy:
     """Arrays of any dtype and the given shapes (object arrays hold small floats)."""
 
@@ -113,6 +119,10 @@ def assert_finite(value: Any, where: str = "") -> None:
     """Every number in an observation, reward or info (nested dicts, arrays) is finite."""
     if isinstance(value, dict):
         for key, item in value.items():
+            if key == "time_to_complete_s" and value.get("completed") is False:
+                # The documented sentinel of an episode that did not complete (metrics module).
+                assert math.isnan(item), f"{where}.{key}: {item!r} for an incomplete episode"
+                continue
             assert_finite(item, f"{where}.{key}")
     elif isinstance(value, np.ndarray):
         if value.dtype.kind in "fc":

@@ -16,6 +16,7 @@ from fuzzing import (
     is_real,
     junk,
     masked,
+    mostly,
     numbers,
     outcome,
 )
@@ -78,8 +79,7 @@ valid_pwm = st.one_of(
     hnp.arrays(np.float32, 2, elements=st.floats(-1.0, 1.0, width=32)),
     hnp.arrays(np.int8, 2, elements=st.integers(-1, 1)),
 )
-# Half the examples valid (hypothesis' one_of draws its branches evenly), half hostile.
-pwm_actions = st.one_of(
+pwm_actions = mostly(
     valid_pwm,
     st.one_of(
         st.lists(anything, min_size=0, max_size=3),
@@ -88,6 +88,7 @@ pwm_actions = st.one_of(
         masked((2,)),
         anything,
     ),
+    parts=2,
 )
 
 
@@ -119,7 +120,7 @@ def discrete_is_valid(action, n: int) -> bool:
     return isinstance(action, (int, np.integer)) and not isinstance(action, bool) and 0 <= action < n
 
 
-discrete_actions = st.one_of(
+discrete_actions = mostly(
     st.one_of(st.integers(-2, 12), st.integers(-2, 12).map(np.int16), st.integers(0, 12).map(np.uint8),
               st.integers(-2, 12).map(np.array)),
     st.one_of(arrays(hnp.array_shapes(min_dims=0, max_dims=1, min_side=0, max_side=2)), masked(()), anything),
@@ -176,7 +177,7 @@ in_range = st.fixed_dictionaries({}, optional={
     "lateral_offset": st.floats(-OFF_ROUTE_M, OFF_ROUTE_M),
     "heading_offset": st.floats(-math.pi, math.pi),
 })  # fmt: skip
-reset_options = st.one_of(
+reset_options = mostly(
     st.one_of(st.none(), in_range),
     st.one_of(
         st.dictionaries(st.sampled_from(sorted(OPTION_RANGES)), option_values, max_size=3),
@@ -185,6 +186,7 @@ reset_options = st.one_of(
         st.sets(st.sampled_from(sorted(OPTION_RANGES)), max_size=2),
         anything,
     ),
+    parts=1,
 )
 
 
@@ -249,7 +251,7 @@ hostile_batches = st.one_of(
 @settings(max_examples=fuzz_examples(3.0))
 @given(mode=st.sampled_from(["manoeuvre5", "pwm"]), data=st.data())
 def test_vector_batches_are_checked_before_the_kernel_and_leave_the_state_alone(mode, data):
-    actions = data.draw(st.one_of(valid_batches[mode], hostile_batches), label="actions")
+    actions = data.draw(mostly(valid_batches[mode], hostile_batches, parts=1), label="actions")
     envs = vector_env(mode)
     envs.reset(seed=0)
     before = snapshot(envs.sim)
