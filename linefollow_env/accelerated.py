@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from . import state as st
+from .angles import atan2_scalar as _atan2
 
 try:
     from numba import njit, prange
@@ -42,7 +43,7 @@ def _nearest(x, y, lo, hi, s_from, s_to, seg_f, seg_i):
         if seg_i[j, st.KIND] == 1:
             r, turn, phi0 = seg_f[j, st.RADIUS], seg_f[j, st.TURN], seg_f[j, st.PHI0]
             rx, ry = x - seg_f[j, st.CX], y - seg_f[j, st.CY]
-            along = ((turn * (math.atan2(ry, rx) - phi0)) % TWO_PI) * r
+            along = ((turn * (_atan2(ry, rx) - phi0)) % TWO_PI) * r
             if tau_lo <= along <= tau_hi:
                 distance = abs(math.hypot(rx, ry) - r)
                 tau = along
@@ -188,6 +189,7 @@ def _step(duty, motor_state, bits, fs, ints, seg_f, seg_i, transition, input_gai
 PARALLEL_MIN_ROBOTS = 1024
 
 if AVAILABLE:
+    _atan2 = njit(cache=True)(_atan2)
     _nearest = njit(cache=True)(_nearest)
     step_kernel = njit(cache=True)(_step)
     step_kernel_parallel = njit(cache=True, parallel=True)(_step)

@@ -20,6 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import angles
 from .state import SEGMENT_FLOATS, SEGMENT_INTS
 
 LINE = 0
@@ -156,7 +157,7 @@ class SegmentTable:
             cx, cy = self.cx[candidates], self.cy[candidates]
             turn, phi0 = self.turn[candidates], self.phi0[candidates]
             rx, ry = px - cx, py - cy
-            along = np.mod(turn * (np.arctan2(ry, rx) - phi0), TWO_PI) * radius
+            along = np.mod(turn * (angles.atan2(ry, rx) - phi0), TWO_PI) * radius
             inside = (along >= tau_lo) & (along <= tau_hi)
             lo_angle = phi0 + turn * tau_lo / radius
             hi_angle = phi0 + turn * tau_hi / radius

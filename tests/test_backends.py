@@ -1,4 +1,8 @@
-"""The optional numba kernel against the numpy reference path: the same trajectories."""
+"""The optional numba kernel against the numpy reference path: the same trajectories, to the bit.
+
+Every comparison is exact (``assert_array_equal`` on the whole packed state: poses, speeds,
+progress, errors, running metrics, counters, rewards and flags): the two paths evaluate the same
+IEEE operations in the same order, arcs' angles included (linefollow_env/angles.py)."""
 
 from __future__ import annotations
 
@@ -36,34 +40,74 @@ def run(backend, route, steps, levels=5, noise=0.0, pwm_seed=None, robot=None, e
     trace = []
 
     def keep(out):
-        trace.append((sim.pose.copy(), sim.reading.copy(), out["reward"], out["terminated"], out["truncated"]))
+        trace.append((sim.float_state.copy(), sim.int_state.copy(), sim.motor_state.copy(), out["reward"],
+                      out["terminated"], out["truncated"]))  # fmt: skip
 
     drive(sim, policy, max_steps=steps, on_step=keep)
     assert len(trace) == steps, "no episode may end early: the traces compare every step"
     return trace, [sim.episode_metrics(i) for i in range(3)]
 
 
+def assert_identical(reference, fast):
+    for step, (a, b) in enumerate(zip(reference, fast, strict=True)):
+        for part_a, part_b in zip(a, b, strict=True):
+            np.testing.assert_array_equal(part_b, part_a, err_msg=f"step {step}")
+
+
+@pytest.mark.parametrize("levels", [3, 5])
 @pytest.mark.parametrize("route", ["route1", "route2", "route3", "route4"])
-def test_numba_kernel_matches_numpy_path(route):
-    reference, reference_metrics = run("numpy", route, 1500)
-    fast, fast_metrics = run("numba", route, 1500)
-    for (pose_a, reading_a, *flags_a), (pose_b, reading_b, *flags_b) in zip(reference, fast, strict=True):
-        np.testing.assert_allclose(pose_b, pose_a, rtol=0, atol=1e-9)
-        np.testing.assert_array_equal(reading_b, reading_a)
-        for a, b in zip(flags_a, flags_b, strict=True):
-            np.testing.assert_allclose(b, a, rtol=1e-9, atol=1e-9)
+def test_numba_kernel_matches_numpy_path_bit_for_bit(route, levels):
+    reference, reference_metrics = run("numpy", route, 1800, levels=levels)
+    fast, fast_metrics = run("numba", route, 1800, levels=levels)
+    assert_identical(reference, fast)
     for a, b in zip(reference_metrics, fast_metrics, strict=True):
         assert a.keys() == b.keys()
         for key in a:
-            np.testing.assert_allclose(b[key], a[key], rtol=1e-9, atol=1e-12, err_msg=key)
+            np.testing.assert_array_equal(b[key], a[key], err_msg=key)
+
+
+def test_numba_kernel_matches_on_generated_routes():
+    # Generated routes are mostly arcs, where the paths once differed by ~1e-14 (np.arctan2's SIMD
+    # rounding against the C library's atan2).
+    from linefollow_env.generator import random_route
+
+    for seed in (0, 1, 2):
+        scenario = random_route(np.random.default_rng(seed))
+        traces = []
+        for backend in ("numpy", "numba"):
+            sim = BatchSimulator(scenario.route, default_robot(), 1, scenario.floor, backend=backend)
+            sim.reset(np.arange(1), scenario.start)
+            trace = []
+
+            def keep(out, sim=sim, trace=trace):
+                trace.append((sim.float_state.copy(), sim.int_state.copy(), out["reward"]))
+
+            policy = BatchManoeuvreController(1, 5, manoeuvre_duties(default_robot().manoeuvres, 5))
+            drive(sim, policy, max_steps=2500, on_step=keep)
+            traces.append(trace)
+        assert len(traces[0]) > 900
+        assert_identical(*traces)
+
+
+def test_portable_atan2_is_the_same_in_both_paths_and_within_two_ulp_of_the_c_library():
+    import math
+
+    from linefollow_env import accelerated, angles
+
+    rng = np.random.default_rng(5)
+    y, x = rng.normal(size=20_000) * 10.0 ** rng.uniform(-3, 3, 20_000), rng.normal(size=20_000)
+    y[:4], x[:4] = (0.0, 1.0, -1.0, 0.0), (-2.0, 0.0, 0.0, 0.0)
+    vectorised = angles.atan2(y, x)
+    scalar = np.array([accelerated._atan2(a, b) for a, b in zip(y, x, strict=True)])
+    np.testing.assert_array_equal(scalar, vectorised)
+    reference = np.array([math.atan2(a, b) for a, b in zip(y, x, strict=True)])
+    assert np.all(np.abs(vectorised - reference) <= 2 * np.spacing(np.abs(reference)) + 1e-300)
 
 
 def test_numba_kernel_matches_with_noise_and_random_pwm():
     reference, _ = run("numpy", "route4", 400, noise=0.3, pwm_seed=3)
     fast, _ = run("numba", "route4", 400, noise=0.3, pwm_seed=3)
-    for (pose_a, reading_a, *_), (pose_b, reading_b, *_) in zip(reference, fast, strict=True):
-        np.testing.assert_allclose(pose_b, pose_a, rtol=0, atol=1e-9)
-        np.testing.assert_array_equal(reading_b, reading_a)
+    assert_identical(reference, fast)
 
 
 def test_numba_kernel_matches_with_speed_tracking_and_comfort_rewards():
@@ -84,8 +128,7 @@ def test_numba_kernel_matches_with_dead_band_and_saturation():
     robot = dataclasses.replace(base, motor=motor)
     reference, _ = run("numpy", "route1", 300, pwm_seed=4, robot=robot)
     fast, _ = run("numba", "route1", 300, pwm_seed=4, robot=robot)
-    for (pose_a, *_), (pose_b, *_) in zip(reference, fast, strict=True):
-        np.testing.assert_allclose(pose_b, pose_a, rtol=0, atol=1e-9)
+    assert_identical(reference, fast)
 
 
 def test_unknown_backend_is_rejected():
@@ -109,6 +152,6 @@ def test_parallel_kernel_matches_numpy_path_for_many_robots():
         sim.reset(np.arange(n), scenario.start)
         drive(sim, BatchManoeuvreController(n, 5, manoeuvre_duties(robot.manoeuvres, 5)), max_steps=200)
         sims[backend] = sim
-    np.testing.assert_allclose(sims["numba"].pose, sims["numpy"].pose, rtol=0, atol=1e-9)
-    np.testing.assert_array_equal(sims["numba"].reading, sims["numpy"].reading)
+    np.testing.assert_array_equal(sims["numba"].float_state, sims["numpy"].float_state)
+    np.testing.assert_array_equal(sims["numba"].int_state, sims["numpy"].int_state)
     assert np.ptp(sims["numpy"].pose[:, 0]) > 0.01, "the robots must differ for the test to mean anything"
