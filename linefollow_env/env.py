@@ -47,7 +47,11 @@ class LineFollowEnv(gym.Env):
     A discrete index k is level ``k - N``: negative levels turn left (counter-clockwise),
     positive right (clockwise), ``N`` drives straight. Level j slows the inner wheel by the
     manoeuvre table's ``deltas[|j|-1]`` below the cruise duty and speeds the outer one up as
-    much. An action outside the space, or a NaN, raises ``ValueError``.
+    much. An action outside the space, or a NaN, raises ``ValueError`` naming it. Only real
+    numbers are actions: Python or numpy integers and floats, never bools, strings, complex
+    numbers, objects that merely convert to float, or masked arrays. PWM: a list, tuple or (2,)
+    array of real dtype; discrete: an integer (Python, numpy, or a 0-d integer array, as
+    Gymnasium's ``Discrete.contains``, which also takes ``True``: this env does not), not a float.
 
     ## Observation Space
 
@@ -78,7 +82,9 @@ class LineFollowEnv(gym.Env):
     The route's start (its scenario file): for the paper's routes the array is centred on the
     line at the start and the robot is turned by the route's heading offset about the array's
     centre, wheels already at cruise speed. ``reset(options=...)`` overrides ``progress`` (m),
-    ``lateral_offset`` (m, left positive) and ``heading_offset`` (rad, CCW positive).
+    ``lateral_offset`` (m, left positive) and ``heading_offset`` (rad, CCW positive): real
+    numbers in [0, route length), within the off-route bound (``EpisodeParams.off_route_lateral_m``)
+    and in [-pi, pi]; anything else (or options that are not a dict) raises ``ValueError``.
     The dynamics are deterministic: the seed matters only with ``randomize`` (domain
     randomisation: wheel gain spread, sensor noise and threshold drift, ambient light, line
     brightness, start offsets, drawn from ``self.np_random`` at each reset).
@@ -94,7 +100,7 @@ class LineFollowEnv(gym.Env):
 
     ``gym.make("linefollow_env:LineFollow-v0", route="route1", action_mode="manoeuvre5",
     observation_mode="reading", robot=None, episode=None, randomize=None, render_mode=None,
-    view="top")``:
+    view="top", backend="auto")``:
 
     * ``route``: ``"route1"`` .. ``"route4"``, a path to a scenario XML file, or a
       :class:`~linefollow_env.scenario.Scenario`.
@@ -102,6 +108,8 @@ class LineFollowEnv(gym.Env):
     * ``robot``: a :class:`~linefollow_env.parameters.RobotParams` (default: the calibrated robot).
     * ``episode``: :class:`~linefollow_env.parameters.EpisodeParams` (reward weights, end rules).
     * ``randomize``: ``None`` or a dict / :class:`~linefollow_env.randomization.DomainRandomization`.
+    * ``backend``: ``"auto"`` (the numba kernel when numba is installed), ``"numpy"`` (the
+      reference path) or ``"numba"``; the two are bit-identical.
     * ``render_mode``: ``"rgb_array"`` (headless frames) or ``"human"`` (a window at 50 fps);
       ``view``: ``"top"`` (the observer's top view) or ``"driver"`` (turns with the robot).
       Both need the ``[render]`` extra (pygame-ce).

@@ -50,6 +50,19 @@ def is_real(value: Any) -> bool:
     return isinstance(value, REAL_TYPES) and not isinstance(value, bool)
 
 
+def is_finite_real(value: Any) -> bool:
+    """A real number (see :func:`is_real`) that is finite as a float (no NaN, inf or 10**400)."""
+    if not is_real(value):
+        return False
+    if isinstance(value, (int, np.integer)):
+        return -MAX_FLOAT <= value <= MAX_FLOAT
+    return math.isfinite(value)
+
+
+#: The largest finite float64.
+MAX_FLOAT = float(np.finfo(np.float64).max)
+
+
 @dataclass(frozen=True)
 class Range:
     """The accepted values of one numeric parameter: ``low``..``high`` (each end open or closed).

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .parameters import RobotParams
+from .parameters import RobotParams, is_finite_real, shown
 from .route import Route
 
 PIVOTS = ("axle", "sensors")
@@ -35,8 +35,8 @@ class StartPose:
     def __post_init__(self) -> None:
         for name in ("progress_m", "lateral_offset_m", "heading_offset_rad"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value)):
-                raise ValueError(f"start {name}={value!r} is invalid: expected a finite number")
+            if not is_finite_real(value):
+                raise ValueError(f"start {name}={shown(value)} is invalid: expected a finite real number")
         if self.pivot not in PIVOTS:
             raise ValueError(f"start pivot={self.pivot!r} is invalid: expected 'axle' or 'sensors'")
 

@@ -71,6 +71,8 @@ class LineFollowVectorEnv(VectorEnv):
             raise ValueError(f"view={view!r} is invalid: expected one of {list(VIEWS)}")
         self.metadata = {**self.metadata, "autoreset_mode": autoreset_mode}
         self.autoreset_mode = autoreset_mode
+        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
+            raise ValueError(f"num_envs={num_envs!r} is invalid: expected an integer >= 1")
         self.num_envs = int(num_envs)
         self.render_mode = render_mode
         self.view = view

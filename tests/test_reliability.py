@@ -328,3 +328,10 @@ def test_backend_is_chosen_on_gym_make_and_make_vec():
     for bad in ("gpu", None, "NUMPY"):
         with pytest.raises(ValueError, match=r"backend=.* is invalid: expected one of \['auto', 'numpy', 'numba'\]"):
             gym.make("LineFollow-v0", backend=bad)
+
+
+def test_vector_env_num_envs_must_be_a_positive_integer():
+    for bad in (0, -1, 2.5, "3", True, None):
+        with pytest.raises(ValueError, match=r"num_envs=.* is invalid: expected an integer >= 1"):
+            LineFollowVectorEnv(bad)
+    assert LineFollowVectorEnv(np.int64(2)).num_envs == 2
