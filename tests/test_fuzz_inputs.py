@@ -62,6 +62,24 @@ def step_finite(env, action, steps: int = STEPS) -> None:
             break
 
 
+def check_step(env, action, valid: bool, check_message) -> None:
+    """The invariant of one step: a valid action steps with finite outputs; any other raises a
+    ``ValueError`` (``check_message`` checks what it says) and leaves the state as it was."""
+    before = snapshot(env.sim)
+    outcome(valid)
+    if valid:
+        step_finite(env, action)
+        return
+    try:
+        env.step(action)
+    except ValueError as error:
+        assert type(error) is ValueError
+        check_message(error)
+    else:
+        raise AssertionError(f"accepted {action!r}")
+    assert_unchanged(before, env.sim)
+
+
 # ---------------------------------------------------------------------------- single env actions
 def pwm_is_valid(action) -> bool:
     """The documented PWM action: two real numbers in [-1, 1] as a list, tuple or (2,) array of real dtype."""
@@ -97,20 +115,7 @@ pwm_actions = mostly(
 def test_pwm_actions_are_two_real_duties_or_a_value_error(action):
     env = single_env("pwm")
     env.reset(seed=0)
-    before = snapshot(env.sim)
-    valid = pwm_is_valid(action)
-    outcome(valid)
-    if valid:
-        step_finite(env, action)
-        return
-    try:
-        env.step(action)
-    except ValueError as error:
-        assert type(error) is ValueError
-        assert_names_value(error, action)
-    else:
-        raise AssertionError(f"accepted {action!r}")
-    assert_unchanged(before, env.sim)
+    check_step(env, action, pwm_is_valid(action), lambda error: assert_names_value(error, action))
 
 
 def discrete_is_valid(action, n: int) -> bool:
@@ -132,20 +137,8 @@ discrete_actions = mostly(
 def test_discrete_actions_are_integers_in_the_space_or_a_value_error(mode, action):
     env = single_env(mode)
     env.reset(seed=0)
-    before = snapshot(env.sim)
     valid = discrete_is_valid(action, env.action_space.n)
-    outcome(valid)
-    if valid:
-        step_finite(env, action)
-        return
-    try:
-        env.step(action)
-    except ValueError as error:
-        assert type(error) is ValueError
-        assert_names_value(error, action, prefix=8)
-    else:
-        raise AssertionError(f"accepted {action!r}")
-    assert_unchanged(before, env.sim)
+    check_step(env, action, valid, lambda error: assert_names_value(error, action, prefix=8))
 
 
 # ---------------------------------------------------------------------------- reset options
@@ -254,17 +247,8 @@ def test_vector_batches_are_checked_before_the_kernel_and_leave_the_state_alone(
     actions = data.draw(mostly(valid_batches[mode], hostile_batches, parts=1), label="actions")
     envs = vector_env(mode)
     envs.reset(seed=0)
-    before = snapshot(envs.sim)
-    valid = batch_is_valid(actions, mode)
-    outcome(valid)
-    if valid:
-        step_finite(envs, actions)
-        return
-    try:
-        envs.step(actions)
-    except ValueError as error:
-        assert type(error) is ValueError
+
+    def says_invalid(error: ValueError) -> None:
         assert "invalid" in str(error) or "outside" in str(error), str(error)
-    else:
-        raise AssertionError(f"accepted {actions!r}")
-    assert_unchanged(before, envs.sim)
+
+    check_step(envs, actions, batch_is_valid(actions, mode), says_invalid)
