@@ -43,9 +43,13 @@ from .start import StartPose
 
 Bounds = tuple[float, float]
 #: Limits of a generator configuration (see :meth:`RouteGeneratorConfig.check`). The samples bound
-#: caps the generator's work and memory: its clearance check compares every new sample with the
-#: samples behind it (the shipped robot's routes need ~350; 4000 is a ~1.6 km route at its spacing).
+#: caps the generator's memory: its clearance check compares every new sample with the samples
+#: behind it (the shipped robot's routes need ~350; 4000 is a ~1.6 km route at its spacing). The
+#: work bound caps attempts x samples, the generator's time: ~8 s at 2e7 (5000 attempts of a
+#: 4000-sample route, all failing, on a 2-core machine); the default configuration of the shipped
+#: robot needs 1.8e6.
 GENERATOR_MAX_SAMPLES = 4000
+GENERATOR_MAX_WORK = 2e7
 GENERATOR_MAX_LENGTH_M = 1e5
 GENERATOR_MAX_ATTEMPTS = 100_000
 GENERATOR_START_XY = Range(-1e6, 1e6, "m")
@@ -167,11 +171,18 @@ class RouteGeneratorConfig:
         spacing = self.clearance_m / 3.0
         longest_arc = self.arc_radius_m[1] * math.radians(self.arc_angle_deg[0])
         longest = max(self.total_length_m[1] + self.straight_length_m[0], self.straight_length_m[1], longest_arc)
-        if longest / spacing > GENERATOR_MAX_SAMPLES:
+        samples = longest / spacing
+        if samples > GENERATOR_MAX_SAMPLES:
             raise ParameterError(
                 f"route_config: a route of up to {longest:g} m sampled every {spacing:g} m (clearance_m / 3) needs "
-                f"{longest / spacing:.0f} samples: expected at most {GENERATOR_MAX_SAMPLES} (shorten total_length_m, "
+                f"{samples:.0f} samples: expected at most {GENERATOR_MAX_SAMPLES} (shorten total_length_m, "
                 f"straight_length_m or arc_radius_m, or widen clearance_m)"
+            )
+        if self.max_attempts * samples > GENERATOR_MAX_WORK:
+            raise ParameterError(
+                f"route_config.max_attempts={self.max_attempts} is invalid: with routes of {samples:.0f} samples, "
+                f"expected at most {GENERATOR_MAX_WORK / samples:.0f} attempts (attempts x samples <= "
+                f"{GENERATOR_MAX_WORK:g}, the generator's work bound)"
             )
 
 

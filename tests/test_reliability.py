@@ -335,3 +335,14 @@ def test_vector_env_num_envs_must_be_a_positive_integer():
         with pytest.raises(ValueError, match=r"num_envs=.* is invalid: expected an integer >= 1"):
             LineFollowVectorEnv(bad)
     assert LineFollowVectorEnv(np.int64(2)).num_envs == 2
+
+
+def test_generator_work_is_bounded_by_attempts_times_samples():
+    # 0.41 m spacing (the shipped robot's clearance / 3): 1640 m is ~3980 samples, the most
+    # accepted; then at most 2e7 / 3980 = 5026 attempts.
+    long_routes = RouteGeneratorConfig(total_length_m=(1500.0, 1640.0))
+    assert long_routes.resolve().max_attempts == 5000
+    with pytest.raises(ParameterError, match=r"route_config.max_attempts=6000 .* at most 50\d\d attempts"):
+        dataclasses.replace(long_routes, max_attempts=6000).resolve()
+    with pytest.raises(ParameterError, match=r"needs 4\d\d\d samples: expected at most 4000"):
+        RouteGeneratorConfig(total_length_m=(1500.0, 1700.0)).resolve()
