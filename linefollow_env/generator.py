@@ -162,6 +162,12 @@ class RouteGeneratorConfig:
         if self.lead_in_m + self.straight_length_m[0] > self.total_length_m[0]:
             raise ParameterError(f"route_config.total_length_m={self.total_length_m!r} is too short for "
                                  f"lead_in_m={self.lead_in_m}: expected a low >= lead-in + shortest straight")
+        if self.total_length_m[1] - self.straight_length_m[0] < self.total_length_m[0]:
+            raise ParameterError(f"route_config.total_length_m={self.total_length_m!r} is too narrow: expected high - "
+                                 f"low >= the shortest straight {self.straight_length_m[0]}")  # fmt: skip
+        if self.lead_in_m > self.straight_length_m[1]:
+            raise ParameterError(f"route_config.lead_in_m={self.lead_in_m} is invalid: expected <= the longest "
+                                 f"straight {self.straight_length_m[1]}")  # fmt: skip
         if self.corner_straight_m > self.straight_length_m[1]:
             raise ParameterError(
                 f"route_config.corner_straight_m={self.corner_straight_m} is invalid: expected <= the longest "

@@ -80,6 +80,8 @@ class Range:
     def contains(self, value: Any) -> bool:
         if not is_real(value) or (self.integer and not isinstance(value, (int, np.integer))):
             return False
+        if isinstance(value, (int, np.integer)) and not -MAX_FLOAT <= value <= MAX_FLOAT:
+            return False  # beyond float range: even an open-ended range takes floats only
         above = value > self.low if self.low_open else value >= self.low
         below = value < self.high if self.high_open else value <= self.high
         return bool(above and below)  # NaN compares False both ways

@@ -346,3 +346,15 @@ def test_generator_work_is_bounded_by_attempts_times_samples():
         dataclasses.replace(long_routes, max_attempts=6000).resolve()
     with pytest.raises(ParameterError, match=r"needs 4\d\d\d samples: expected at most 4000"):
         RouteGeneratorConfig(total_length_m=(1500.0, 1700.0)).resolve()
+
+
+def test_cases_the_long_fuzz_found():
+    # An integer beyond float range in an open-ended range (progress_cap's (0, inf]) overflowed
+    # later; a lead-in longer than the longest straight, or total-length bounds narrower than the
+    # shortest straight, made numpy's uniform draw fail ("high - low < 0").
+    with pytest.raises(ParameterError, match=r"episode.progress_cap=1000.* expected a real number in \(0, inf\]"):
+        EpisodeParams(progress_cap=10**400)
+    with pytest.raises(ParameterError, match=r"route_config.lead_in_m=50.0 is invalid: expected <= the longest"):
+        random_route(np.random.default_rng(0), RouteGeneratorConfig(lead_in_m=50.0))
+    with pytest.raises(ParameterError, match=r"route_config.total_length_m=\(60.0, 61.0\) is too narrow"):
+        random_route(np.random.default_rng(0), RouteGeneratorConfig(total_length_m=(60.0, 61.0)))
