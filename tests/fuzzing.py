@@ -77,7 +77,8 @@ dtypes = st.one_of(
 def mostly(plausible: st.SearchStrategy, hostile: st.SearchStrategy, parts: int = 4) -> st.SearchStrategy:
     """``parts`` draws in ``parts + 1`` from ``plausible``, the others from ``hostile`` (a plain
     ``one_of`` would flatten the hostile one's many branches and draw mostly from them)."""
-    return st.integers(0, parts).flatmap(lambda k: hostile if k == 0 else plausible)
+    # The hostile branch is the last: hypothesis favours small integers (0) in its draws.
+    return st.integers(0, parts).flatmap(lambda k: hostile if k == parts else plausible)
 
 
 def arrays(shapes: st.SearchStrategy) -> st.SearchStrategy:
