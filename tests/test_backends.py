@@ -116,10 +116,11 @@ def test_numba_kernel_matches_with_speed_tracking_and_comfort_rewards():
     reference, _ = run("numpy", "route3", 300, pwm_seed=5, episode=episode)
     fast, _ = run("numba", "route3", 300, pwm_seed=5, episode=episode)
     plain, _ = run("numpy", "route3", 300, pwm_seed=5)
-    for (_, _, reward_a, *_), (_, _, reward_b, *_), (_, _, reward_0, *_) in zip(reference, fast, plain, strict=True):
-        np.testing.assert_allclose(reward_b, reward_a, rtol=1e-12, atol=1e-12)
-        assert np.all(reward_a < reward_0 + 1e-12)  # both terms only ever subtract
-    assert any(np.any(a[2] < p[2] - 0.1) for a, p in zip(reference, plain, strict=True))
+    assert_identical(reference, fast)
+    reward = 3  # the reward's place in a trace entry (see run)
+    for a, p in zip(reference, plain, strict=True):
+        assert np.all(a[reward] < p[reward] + 1e-12)  # both terms only ever subtract
+    assert any(np.any(a[reward] < p[reward] - 0.1) for a, p in zip(reference, plain, strict=True))
 
 
 def test_numba_kernel_matches_with_dead_band_and_saturation():
