@@ -13,7 +13,16 @@ from typing import Any
 import numpy as np
 
 from .floor import Floor
-from .parameters import MAX_LATENCY_STEPS, TIME_STEP_S, ParameterError, RobotParams, TimingParams
+from .parameters import (
+    MAX_LATENCY_STEPS,
+    TIME_STEP_S,
+    ParameterError,
+    RobotParams,
+    TimingParams,
+    bounded,
+    check_ranges,
+    shown,
+)
 from .start import StartPose
 
 
@@ -31,31 +40,31 @@ class DomainRandomization:
     ``sensor_period_spread_s``: the sensor's sampling period (the control step if unset) + U(0, s).
     The timing draws come after the others, and only when asked for, so turning them on leaves
     the other draws of a seed as they were.
+
+    Ranges: the gain spread in [0, 1) (gains stay > 0); the brightness spreads in [0, 1] (and
+    :meth:`check` asks that every draw leaves a floor the sensors can read); the start lateral
+    spread in [0, 10] m (the largest off-route bound) and the heading spread in [0, pi] rad; the
+    latency maxima whole steps in [0, MAX_LATENCY_STEPS]; the sampling-period spread in [0, 1] s.
     """
 
-    motor_gain_spread: float = 0.0
-    sensor_noise_std_max: float = 0.0
-    threshold_drift: float = 0.0
-    ambient_light: float = 0.0
-    line_brightness_spread: float = 0.0
-    start_lateral_m: float = 0.0
-    start_heading_rad: float = 0.0
+    motor_gain_spread: float = bounded(0.0, 0.0, 1.0, low_open=False, high_open=True)
+    sensor_noise_std_max: float = bounded(0.0, 0.0, 1.0, "(brightness)")
+    threshold_drift: float = bounded(0.0, 0.0, 1.0, "(brightness)")
+    ambient_light: float = bounded(0.0, 0.0, 1.0, "(brightness)")
+    line_brightness_spread: float = bounded(0.0, 0.0, 1.0, "(brightness)")
+    start_lateral_m: float = bounded(0.0, 0.0, 10.0, "m")
+    start_heading_rad: float = bounded(0.0, 0.0, math.pi, "rad")
     sensor_latency_steps_max: int = 0
     actuator_latency_steps_max: int = 0
-    sensor_period_spread_s: float = 0.0
+    sensor_period_spread_s: float = bounded(0.0, 0.0, 1.0, "s")
 
     def __post_init__(self) -> None:
-        for item in fields(self):
-            value = getattr(self, item.name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ParameterError(f"randomize.{item.name}={value!r} is invalid: expected a finite number >= 0")
+        check_ranges(self, "randomize")
         for name in ("sensor_latency_steps_max", "actuator_latency_steps_max"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value > MAX_LATENCY_STEPS:
-                raise ParameterError(f"randomize.{name}={value!r} is invalid: expected an integer number of control "
-                                     f"steps in [0, {MAX_LATENCY_STEPS}]")  # fmt: skip
-        if self.motor_gain_spread >= 1:
-            raise ParameterError(f"randomize.motor_gain_spread={self.motor_gain_spread} must be < 1 (gains stay > 0)")
+            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_LATENCY_STEPS:
+                raise ParameterError(f"randomize.{name}={shown(value)} is invalid: expected an integer number of "
+                                     f"control steps in [0, {MAX_LATENCY_STEPS}]")  # fmt: skip
 
     @classmethod
     def coerce(cls, value: DomainRandomization | dict[str, Any] | None) -> DomainRandomization | None:
@@ -63,11 +72,11 @@ class DomainRandomization:
             return value
         if isinstance(value, dict):
             names = [f.name for f in fields(cls)]
-            unknown = sorted(set(value) - set(names))
+            unknown = sorted(map(repr, set(value) - set(names)))
             if unknown:
-                raise ParameterError(f"unknown randomize key(s) {unknown}: expected any of {names}")
+                raise ParameterError(f"unknown randomize key(s) {', '.join(unknown)}: expected any of {names}")
             return cls(**value)
-        raise ParameterError(f"randomize={value!r} is invalid: expected None, a dict or a DomainRandomization")
+        raise ParameterError(f"randomize={shown(value)} is invalid: expected None, a dict or a DomainRandomization")
 
     @property
     def enabled(self) -> bool:

@@ -332,6 +332,10 @@ class BatchSimulator:
         period (:class:`~linefollow_env.timing.DelayLine`) the duties reach the motors late and
         ``reading``/``bits`` are what the robot reads, not what its sensors see now.
         """
+        # The one check kept here: the compiled kernel reads one duty row per robot, so a batch of
+        # another shape would be read out of bounds (the envs' action decoders check the rest).
+        if not isinstance(duty, np.ndarray) or duty.shape != (self.num_robots, 2):
+            raise ValueError(f"duty of shape {np.shape(duty)} is invalid: expected ({self.num_robots}, 2) wheel duties")
         if self.delays is None:
             return self._step(duty)
         result = self._step(self.delays.actuate(np.asarray(duty, dtype=np.float64)))

@@ -18,7 +18,7 @@ from .observation_modes import ObservationBuilder
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams
 from .randomization import DomainRandomization
 from .rendering import VIEWS, Renderer
-from .resets import RANDOM_ROUTE, apply_randomization, start_from_options
+from .resets import RANDOM_ROUTE, apply_randomization, check_options, start_from_options
 from .scenario import Scenario, resolve_scenario
 from .simulator import BatchSimulator
 
@@ -60,6 +60,7 @@ class LineFollowVectorEnv(VectorEnv):
         max_episode_steps: int | None = None,
         randomize: DomainRandomization | dict[str, Any] | None = None,
         route_config: RouteGeneratorConfig | None = None,
+        backend: str = "auto",
     ) -> None:
         autoreset_mode = AutoresetMode(autoreset_mode)
         if autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
@@ -70,6 +71,8 @@ class LineFollowVectorEnv(VectorEnv):
             raise ValueError(f"view={view!r} is invalid: expected one of {list(VIEWS)}")
         self.metadata = {**self.metadata, "autoreset_mode": autoreset_mode}
         self.autoreset_mode = autoreset_mode
+        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
+            raise ValueError(f"num_envs={num_envs!r} is invalid: expected an integer >= 1")
         self.num_envs = int(num_envs)
         self.render_mode = render_mode
         self.view = view
@@ -107,6 +110,7 @@ class LineFollowVectorEnv(VectorEnv):
             episode,
             first.time_step_s,
             ground=[s.ground for s in self.scenarios] if per_env else first.ground,
+            backend=backend,
         )
         self.randomize = DomainRandomization.coerce(randomize)
         if self.randomize is not None:
@@ -138,7 +142,8 @@ class LineFollowVectorEnv(VectorEnv):
                 if self._renderers is not None:
                     self._renderers[i] = None
             scenario = self.scenario_of(i)
-            start = start_from_options(scenario.start, options, self.sim.route_of(i))
+            bound = self.sim.episode.off_route_lateral_m
+            start = start_from_options(scenario.start, options, self.sim.route_of(i), bound)
             if self.randomize is not None and self.randomize.enabled:
                 start = apply_randomization(self.sim, i, self.randomize, self.env_rng(i), scenario.floor, start)
             starts.append(start)
@@ -150,7 +155,7 @@ class LineFollowVectorEnv(VectorEnv):
         self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
         super().reset(seed=seed if isinstance(seed, (int, type(None))) else None)
-        options = dict(options or {})
+        options = dict(check_options(options, extra=("reset_mask",)))
         mask = options.pop("reset_mask", None)
         if mask is None:
             indices = np.arange(self.num_envs)
@@ -180,7 +185,7 @@ class LineFollowVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------ step
     def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        duties = self._actions.decode_batch(actions)
+        duties = self._actions.decode_batch(actions, self.num_envs)
         sim = self.sim
         pending = np.flatnonzero(self._autoreset)  # NEXT_STEP: reset instead of stepping these
         result = sim.step(duties)

@@ -28,7 +28,8 @@ STEPS = 3000
 #: Speed noise (rad/s): 0.2 % of full speed, about an encoder's resolution at 20 ms.
 NOISE_RAD_S = 0.04
 TOLERANCE = 0.02
-WANDER = EpisodeParams(off_route_lateral_m=1e6, line_lost_timeout_s=1e6)
+#: The widest episode bounds the parameter ranges allow, so the excitation runs its full length.
+WANDER = EpisodeParams(off_route_lateral_m=10.0, line_lost_timeout_s=3600.0)
 
 
 def simulator_log(directory: Path, robot: RobotParams, seed: int, levels: float | None = None) -> Path:
