@@ -134,9 +134,9 @@ class Scene:
         """Advance every robot one step under wheel duties ``(k, 2)`` in [-1, 1].
 
         Returns per-robot arrays ``reward``, ``terminated``, ``truncated``, ``collision``,
-        ``completed``, ``off_route``, ``active`` (still running before this step) and ``reading``,
-        ``pose``. Robots whose episode already ended are not moved and report zeros/False, except
-        ``terminated``/``truncated`` which stay as they ended.
+        ``completed``, ``off_route``, ``active`` (still running before this step), ``omega`` (this
+        step's yaw rate, rad/s) and ``reading``, ``pose``. Robots whose episode already ended are
+        not moved and report zeros/False, except ``terminated``/``truncated`` which stay as they ended.
         """
         duties = np.asarray(duties, dtype=float)
         if duties.shape != (self.num_robots, 2) or not np.all(np.isfinite(duties)) or np.any(np.abs(duties) > 1):
@@ -147,9 +147,11 @@ class Scene:
             for key in ("terminated", "truncated", "collision", "completed", "off_route")
         }
         reward = np.zeros(self.num_robots)
+        omega = np.zeros(self.num_robots)
         for sim, members in self.groups:
             result = sim.step(duties[members])
             reward[members] = result["reward"]
+            omega[members] = result["omega"]
             for key in ("terminated", "truncated", "completed", "off_route"):
                 out[key][members] = result[key]
         hit = self._collisions(active)
@@ -173,6 +175,7 @@ class Scene:
         self.completed |= out["completed"]
         self.done |= ended
         out_all: dict[str, np.ndarray] = {"reward": reward, **out, "active": active}
+        out_all["omega"] = np.where(active, omega, 0.0)
         out_all["reading"] = self.readings
         out_all["pose"] = self.poses
         return out_all
