@@ -3,15 +3,24 @@
 SB3 expects auto-reset in the same step with the final observation in
 ``infos[i]["terminal_observation"]`` and ``infos[i]["TimeLimit.truncated"]`` on time-outs, which is
 Gymnasium's ``AutoresetMode.SAME_STEP``; the adapter builds its vector env in that mode.
+
+Episode statistics: by default the adapter reports each finished episode as SB3's ``VecMonitor``
+does (``infos[i]["episode"] = {"r": return, "l": length, "t": seconds since the adapter was
+built}``, the return summed in float32 as ``VecMonitor`` sums it), so ``PPO(..., verbose=1)`` logs
+``ep_rew_mean`` / ``ep_len_mean`` and ``evaluate_policy`` reads the true episode returns without
+a warning. ``monitor=False`` turns this off (to wrap the adapter in a ``VecMonitor`` of your own,
+e.g. one writing a CSV, or after reward shaping as training does).
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from linefollow_env.infos import INFO_KEYS
@@ -24,18 +33,25 @@ class LineFollowSB3VecEnv(VecEnv):
     ``full_info=False`` (the default, fast) gives each env's info only what SB3 reads at an
     episode's end (``terminal_observation``, ``TimeLimit.truncated``, ``is_success``,
     ``episode_metrics``); ``full_info=True`` gives every step's full info, exactly as a
-    ``DummyVecEnv`` of single envs would (the tests hold it so).
+    ``DummyVecEnv`` of single envs would (the tests hold it so). ``monitor=True`` (the default)
+    adds ``VecMonitor``'s ``episode`` statistics at each episode's end (see the module docstring).
     """
 
-    def __init__(self, num_envs: int = 1, full_info: bool = False, **env_kwargs: Any) -> None:
+    def __init__(self, num_envs: int = 1, full_info: bool = False, monitor: bool = True, **env_kwargs: Any) -> None:
         env_kwargs = {**env_kwargs, "autoreset_mode": AutoresetMode.SAME_STEP}
         self.venv = LineFollowVectorEnv(num_envs=num_envs, **env_kwargs)
         self.full_info = full_info
+        self.monitor = monitor
         self.render_mode = self.venv.render_mode
         super().__init__(num_envs, self.venv.single_observation_space, self.venv.single_action_space)
         self._actions: np.ndarray | None = None
+        self.t_start = time.time()
+        self.episode_returns = np.zeros(num_envs, dtype=np.float32)
+        self.episode_lengths = np.zeros(num_envs, dtype=np.int32)
 
     def reset(self) -> Any:
+        self.episode_returns[:] = 0
+        self.episode_lengths[:] = 0
         observations, infos = self.venv.reset(seed=list(self._seeds), options=self._options[0] or None)
         self.reset_infos = [self._env_info(infos, i) if self.full_info else {} for i in range(self.num_envs)]
         self._reset_seeds()
@@ -49,7 +65,11 @@ class LineFollowSB3VecEnv(VecEnv):
         if self._actions is None:
             raise RuntimeError("step_wait() called before step_async()")
         observations, rewards, terminated, truncated, infos = self.venv.step(self._actions)
+        rewards = rewards.astype(np.float32)
         dones = terminated | truncated
+        if self.monitor:
+            self.episode_returns += rewards
+            self.episode_lengths += 1
         env_infos: list[dict[str, Any]] = []
         final = infos.get("final_info", {})
         for i in range(self.num_envs):
@@ -59,13 +79,18 @@ class LineFollowSB3VecEnv(VecEnv):
                 info["terminal_observation"] = infos["final_obs"][i]
                 if self.full_info:
                     self.reset_infos[i] = self._env_info(infos, i)
+                if self.monitor:
+                    info["episode"] = {"r": self.episode_returns[i], "l": self.episode_lengths[i],
+                                       "t": round(time.time() - self.t_start, 6)}  # fmt: skip
+                    self.episode_returns[i] = 0
+                    self.episode_lengths[i] = 0
             elif self.full_info:
                 info = self._env_info(infos, i)
                 info["TimeLimit.truncated"] = False
             else:
                 info = {}
             env_infos.append(info)
-        return observations, rewards.astype(np.float32), dones, env_infos
+        return observations, rewards, dones, env_infos
 
     @staticmethod
     def _env_info(infos: dict[str, Any], index: int) -> dict[str, Any]:
@@ -102,4 +127,7 @@ class LineFollowSB3VecEnv(VecEnv):
         return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
 
     def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
-        return [False for _ in self._get_indices(indices)]
+        # With ``monitor`` each env reports its episodes as a Monitor-wrapped env would
+        # (``evaluate_policy`` then reads ``info["episode"]``).
+        wrapped = self.monitor and issubclass(wrapper_class, Monitor)
+        return [wrapped for _ in self._get_indices(indices)]

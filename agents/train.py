@@ -177,7 +177,8 @@ class RandomRouteVecEnv(LineFollowSB3VecEnv):
         self.route_robot = robot or default_robot()
         self.next_route_seed = int(route_seed_start)
         first = [self._new_route() for _ in range(num_envs)]
-        super().__init__(num_envs, route=first, robot=robot, **env_kwargs)
+        # Episode statistics come from the VecMonitor outside (after shaping and action repeat).
+        super().__init__(num_envs, route=first, robot=robot, monitor=False, **env_kwargs)
         self.routes_used = num_envs
 
     def _new_route(self) -> Scenario:

@@ -11,7 +11,8 @@ import pytest
 pytest.importorskip("stable_baselines3")
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_checker import check_env
-from stable_baselines3.common.vec_env import DummyVecEnv
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
 import linefollow_env
 from linefollow_agents.sb3 import LineFollowSB3VecEnv
@@ -29,15 +30,20 @@ def test_sb3_check_env_passes_without_warnings(env_id, observation_mode):
         check_env(gym.make(env_id, observation_mode=observation_mode), warn=True)
 
 
-@pytest.mark.parametrize("action_mode", ["pwm", "manoeuvre3"])
-def test_adapter_equals_dummy_vec_env(action_mode):
+@pytest.mark.parametrize(("action_mode", "monitor"), [("pwm", False), ("manoeuvre3", False), ("pwm", True)])
+def test_adapter_equals_dummy_vec_env(action_mode, monitor):
+    """Step for step a DummyVecEnv of single envs; with ``monitor`` (the default) also its VecMonitor's
+    episode statistics (all but the wall-clock ``t``)."""
     routes = ["route1", "route3", "route4"]
-    ours = LineFollowSB3VecEnv(3, full_info=True, route=routes, action_mode=action_mode, episode=SHORT)
+    ours = LineFollowSB3VecEnv(3, full_info=True, monitor=monitor, route=routes, action_mode=action_mode,
+                               episode=SHORT)  # fmt: skip
     ref = DummyVecEnv([lambda r=r: LineFollowEnv(route=r, action_mode=action_mode, episode=SHORT) for r in routes])
+    if monitor:
+        ref = VecMonitor(ref)
     ours.seed(5)
     ref.seed(5)
     np.testing.assert_equal(ours.reset(), ref.reset())
-    assert ours.reset_infos == ref.reset_infos
+    assert ours.reset_infos == (ref.venv if monitor else ref).reset_infos  # VecMonitor does not pass them on
     rng = np.random.default_rng(1)
     dones = 0
     for _ in range(300):
@@ -52,6 +58,9 @@ def test_adapter_equals_dummy_vec_env(action_mode):
         for mine, theirs in zip(ours_step[3], ref_step[3], strict=True):
             assert set(mine) == set(theirs)
             for key in mine:
+                if key == "episode":
+                    assert mine[key].pop("t") >= 0 and theirs[key].pop("t") >= 0
+                    assert type(mine[key]["r"]) is type(theirs[key]["r"])
                 np.testing.assert_equal(mine[key], theirs[key], err_msg=key)
         dones += int(ours_step[2].sum())
     assert dones >= 3
@@ -77,3 +86,48 @@ def test_ppo_trains_through_the_adapter():
     assert model.num_timesteps >= 2048
     action, _ = model.predict(np.zeros((4, 8), dtype=np.int8), deterministic=True)
     assert action.shape == (4, 2)
+
+
+def test_ppo_verbose_logs_episode_statistics(capsys):
+    """With the default ``monitor=True`` SB3's log shows ep_rew_mean / ep_len_mean, from episodes
+    whose returns and lengths are the env's own."""
+    env = LineFollowSB3VecEnv(4, route="route1", action_mode="pwm", episode=SHORT)
+    model = PPO("MlpPolicy", env, n_steps=128, batch_size=128, n_epochs=1, seed=0, device="cpu", verbose=1)
+    model.learn(total_timesteps=1024)
+    out = capsys.readouterr().out
+    assert "ep_rew_mean" in out and "ep_len_mean" in out
+    episodes = list(model.ep_info_buffer)
+    assert episodes
+    # SHORT ends Route-1's episodes after 0.02 x its cruise time + 0.5 s at most: a bound on "l".
+    limit = LineFollowEnv(route="route1", episode=SHORT).sim.max_steps
+    assert all(1 <= e["l"] <= limit for e in episodes)
+
+
+def test_evaluate_policy_reads_true_returns_without_a_warning():
+    env = LineFollowSB3VecEnv(2, route=["route1", "route3"], action_mode="manoeuvre5", episode=SHORT)
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rewards, lengths = evaluate_policy(model, env, n_eval_episodes=2, deterministic=True,
+                                           return_episode_rewards=True)  # fmt: skip
+    # The same deterministic policy, one single env per route, returns summed by hand.
+    expected = []
+    for route in ("route1", "route3"):
+        single = LineFollowEnv(route=route, action_mode="manoeuvre5", episode=SHORT)
+        obs, _ = single.reset()
+        total, steps, done = 0.0, 0, False
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, reward, terminated, truncated, _ = single.step(int(action))
+            total, steps, done = total + reward, steps + 1, terminated or truncated
+        expected.append((total, steps))
+    assert sorted(lengths) == sorted(n for _, n in expected)
+    assert sorted(rewards) == pytest.approx(sorted(r for r, _ in expected), rel=1e-5)
+
+
+def test_monitor_off_for_a_vec_monitor_of_ones_own():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        VecMonitor(LineFollowSB3VecEnv(2, monitor=False))
+    with pytest.warns(UserWarning, match="already wrapped with a `Monitor`"):
+        VecMonitor(LineFollowSB3VecEnv(2))
