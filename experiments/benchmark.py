@@ -8,7 +8,11 @@ Prints a table of medians (with the spread over repetitions) and ratios, and wri
 * per-step cost on a ~10 km route vs a 50 m route (N = 1024);
 * SB3 PPO training throughput (fps) through our adapter vs ``DummyVecEnv`` of single envs
   (skipped without the ``[train]`` extra);
-* memory per robot of the vector env at N = 16384 (tracemalloc: every array the env holds).
+* memory per robot of the vector env at N = 16384 (tracemalloc: every array the env holds);
+* Gymnasium's own ``gymnasium.utils.performance`` figures beside ours: ``benchmark_step`` (steps/s
+  through ``gym.make`` with random actions sampled each step, resets on episode ends counted in
+  the time) and ``benchmark_init`` (``gym.make`` + first reset per second), for each id and
+  ``CartPole-v1``; one run of ``--gym-seconds`` each.
 
 Each figure: a warm-up, then ``--repeats`` timed repetitions; the median and the min..max spread.
 It is a benchmark, not a test: nothing here asserts a speed.
@@ -29,6 +33,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
+from gymnasium.utils.performance import benchmark_init, benchmark_step
 
 import linefollow_env  # noqa: F401  (registers the ids)
 from linefollow_env import LineFollowVectorEnv
@@ -36,6 +41,10 @@ from linefollow_env.route import Arc, Route, Straight
 from linefollow_env.scenario import Scenario
 
 VECTOR_SIZES = (1, 64, 1024, 4096, 16384)
+SINGLE_IDS = ("LineFollowManoeuvre3-v0", "LineFollowManoeuvre5-v0", "LineFollowPWM-v0")
+#: Seconds per gymnasium.utils.performance figure (its own default is 5).
+GYM_SECONDS = 2.0
+GYM_SECONDS_QUICK = 0.5
 ROBOT_STEPS_PER_REPEAT = 200_000
 TARGETS = {
     "single_step_ratio": 0.5,
@@ -142,13 +151,32 @@ def sb3_fps(repeats: int) -> dict[str, Any] | None:
     return {"num_envs": n, "ours_fps": ours, "dummy_fps": dummy, "ratio": ours["median"] / dummy["median"]}
 
 
-def run_benchmark(repeats: int = 5, quick: bool = False) -> dict[str, Any]:
+def gymnasium_figures(seconds: float) -> dict[str, dict[str, float]]:
+    """``benchmark_step`` (steps/s) and ``benchmark_init`` (inits/s) of gymnasium.utils.performance,
+    with their ratios to ``CartPole-v1``'s."""
+    out: dict[str, dict[str, float]] = {}
+    for env_id in ("CartPole-v1", *SINGLE_IDS):
+        kwargs = {} if env_id == "CartPole-v1" else {"route": "route1"}
+        env = gym.make(env_id, **kwargs)
+        env.action_space.seed(0)
+        out[env_id] = {
+            "benchmark_step_per_s": benchmark_step(env, target_duration=seconds, seed=0),
+            "benchmark_init_per_s": benchmark_init(lambda e=env_id, k=kwargs: gym.make(e, **k), seconds, seed=0),
+        }
+    cartpole = out["CartPole-v1"]
+    for env_id in SINGLE_IDS:
+        for key in ("benchmark_step_per_s", "benchmark_init_per_s"):
+            out[env_id][key.replace("_per_s", "_ratio")] = out[env_id][key] / cartpole[key]
+    return out
+
+
+def run_benchmark(repeats: int = 5, quick: bool = False, gym_seconds: float | None = None) -> dict[str, Any]:
     steps = 2_000 if quick else 20_000
     sizes = VECTOR_SIZES[:3] if quick else VECTOR_SIZES
     results: dict[str, Any] = {"repeats": repeats}
     cartpole = measure(single_step_rate(lambda: gym.make("CartPole-v1"), steps), repeats)
     results["single"] = {"CartPole-v1": cartpole}
-    for env_id in ("LineFollowManoeuvre3-v0", "LineFollowManoeuvre5-v0", "LineFollowPWM-v0"):
+    for env_id in SINGLE_IDS:
         rate = measure(single_step_rate(lambda env_id=env_id: gym.make(env_id, route="route1"), steps), repeats)
         results["single"][env_id] = {**rate, "ratio": rate["median"] / cartpole["median"]}
 
@@ -179,6 +207,8 @@ def run_benchmark(repeats: int = 5, quick: bool = False) -> dict[str, Any]:
     results["route_length"] = cost
     results["bytes_per_robot_16384"] = memory_per_robot(1024 if quick else 16384)
     results["sb3"] = None if quick else sb3_fps(max(1, repeats // 2))
+    seconds = gym_seconds if gym_seconds is not None else (GYM_SECONDS_QUICK if quick else GYM_SECONDS)
+    results["gymnasium_performance"] = {"seconds": seconds, **gymnasium_figures(seconds)}
     return results
 
 
@@ -209,6 +239,17 @@ def format_results(results: dict[str, Any]) -> str:
         sb3 = results["sb3"]
         lines.append(f"SB3 PPO fps, {sb3['num_envs']} envs: adapter {spread(sb3['ours_fps'])} vs DummyVecEnv "
                      f"{spread(sb3['dummy_fps'])}: ratio {sb3['ratio']:.2f}")
+    gym_figures = results.get("gymnasium_performance")
+    if gym_figures:
+        lines.append(f"gymnasium.utils.performance ({gym_figures['seconds']:g} s each; random actions sampled per "
+                     "step, resets counted):")
+        for name, value in gym_figures.items():
+            if name == "seconds":
+                continue
+            ratios = (f"   ratios {value['benchmark_step_ratio']:.2f} / {value['benchmark_init_ratio']:.2f}"
+                      if "benchmark_step_ratio" in value else "")  # fmt: skip
+            lines.append(f"  {name:<26}benchmark_step {value['benchmark_step_per_s']:>10,.0f} steps/s   "
+                         f"benchmark_init {value['benchmark_init_per_s']:>8,.0f} /s{ratios}")
     return "\n".join(lines)
 
 
@@ -217,9 +258,12 @@ def main(argv: list[str] | None = None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=5, help="timed repetitions per figure (default 5)")
     parser.add_argument("--quick", action="store_true", help="fewer steps and sizes (a smoke run)")
+    parser.add_argument("--gym-seconds", type=float, default=None,
+                        help=f"seconds per gymnasium.utils.performance figure (default {GYM_SECONDS:g}, "
+                        f"{GYM_SECONDS_QUICK:g} with --quick)")
     parser.add_argument("--out", default="results/benchmark.json", help="JSON output (default results/benchmark.json)")
     args = parser.parse_args(argv)
-    results = run_benchmark(args.repeats, args.quick)
+    results = run_benchmark(args.repeats, args.quick, args.gym_seconds)
     text = format_results(results)
     print(text)
     out = Path(args.out)

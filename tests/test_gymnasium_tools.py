@@ -108,3 +108,21 @@ def test_the_sub_env_adapter_is_not_trivially_equal():
     sub = NanAsNone(SubEnv("LineFollowPWM-v0", 0))
     with pytest.raises(AssertionError):
         check_environments_match(single, sub, num_steps=50, seed=7)
+
+
+def test_benchmark_reports_gymnasium_performance_figures():
+    """The benchmark's gymnasium.utils.performance figures (a smoke run: no speed is asserted)."""
+    from linefollow_experiments.benchmark import SINGLE_IDS, format_results, gymnasium_figures
+
+    figures = gymnasium_figures(0.05)
+    assert set(figures) == {"CartPole-v1", *SINGLE_IDS}
+    for env_id in SINGLE_IDS:
+        value = figures[env_id]
+        assert value["benchmark_step_per_s"] > 0 and value["benchmark_init_per_s"] > 0
+        ratio = value["benchmark_step_per_s"] / figures["CartPole-v1"]["benchmark_step_per_s"]
+        assert value["benchmark_step_ratio"] == pytest.approx(ratio)
+    text = format_results({"single": {}, "reset_ms": {}, "vector": {}, "bytes_per_robot_16384": 1.0,
+                           "route_length": {"50m": {"robot_steps_per_s": {"median": 1.0}}, "cost_ratio": 1.0,
+                                            "10km": {"route_length_m": 1e4, "robot_steps_per_s": {"median": 1.0}}},
+                           "gymnasium_performance": {"seconds": 0.05, **figures}})  # fmt: skip
+    assert "benchmark_step" in text and "benchmark_init" in text and "LineFollowPWM-v0" in text
