@@ -13,7 +13,7 @@ from .collisions import Footprint, obstacle_hits
 from .generator import RouteGeneratorConfig, random_route
 from .infos import single_info
 from .observation_modes import ObservationBuilder
-from .parameters import TIME_STEP_S, EpisodeParams, RobotParams
+from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, coerce_params
 from .randomization import DomainRandomization
 from .rendering import VIEWS, Renderer
 from .resets import RANDOM_ROUTE, apply_randomization, start_from_options
@@ -100,7 +100,8 @@ class LineFollowEnv(gym.Env):
       :class:`~linefollow_env.scenario.Scenario`.
     * ``action_mode``, ``observation_mode``: see above.
     * ``robot``: a :class:`~linefollow_env.parameters.RobotParams` (default: the calibrated robot).
-    * ``episode``: :class:`~linefollow_env.parameters.EpisodeParams` (reward weights, end rules).
+    * ``episode``: :class:`~linefollow_env.parameters.EpisodeParams` (reward weights, end rules),
+      or a dict of its fields (as config files and rl-zoo3's ``env_kwargs`` give it).
     * ``randomize``: ``None`` or a dict / :class:`~linefollow_env.randomization.DomainRandomization`.
     * ``render_mode``: ``"rgb_array"`` (headless frames) or ``"human"`` (a window at 50 fps);
       ``view``: ``"top"`` (the observer's top view) or ``"driver"`` (turns with the robot).
@@ -141,13 +142,16 @@ class LineFollowEnv(gym.Env):
         route: str | Path | Scenario = "route1",
         action_mode: str = "manoeuvre5",
         robot: RobotParams | None = None,
-        episode: EpisodeParams | None = None,
+        episode: EpisodeParams | dict[str, Any] | None = None,
         render_mode: str | None = None,
         observation_mode: str = "reading",
         view: str = "top",
         randomize: DomainRandomization | dict[str, Any] | None = None,
-        route_config: RouteGeneratorConfig | None = None,
+        route_config: RouteGeneratorConfig | dict[str, Any] | None = None,
     ) -> None:
+        # Dicts too (YAML, JSON, rl-zoo3's env_kwargs): EpisodeParams / RouteGeneratorConfig fields.
+        episode = coerce_params(EpisodeParams, episode, "episode")
+        route_config = coerce_params(RouteGeneratorConfig, route_config, "route_config")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode={render_mode!r} is invalid: expected None or one of {self.metadata['render_modes']}"

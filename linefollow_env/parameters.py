@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from importlib import resources
 from typing import Any
 
@@ -26,6 +26,20 @@ class ParameterError(ValueError):
 def _require(condition: bool, field_name: str, value: Any, valid: str) -> None:
     if not condition:
         raise ParameterError(f"{field_name}={value!r} is invalid: expected {valid}")
+
+
+def coerce_params(cls: type, value: Any, name: str) -> Any:
+    """``value`` as a ``cls`` dataclass: None and instances pass through; a dict (from YAML, JSON or
+    a command line: lists become tuples) builds one, its unknown keys named in the error."""
+    if value is None or isinstance(value, cls):
+        return value
+    if isinstance(value, dict):
+        known = [f.name for f in fields(cls)]
+        unknown = sorted(set(value) - set(known))
+        if unknown:
+            raise ParameterError(f"unknown {name} key(s) {unknown}: expected any of {known}")
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in value.items()})
+    raise ParameterError(f"{name}={value!r} is invalid: expected None, a dict or a {cls.__name__}")
 
 
 def _finite_positive(field_name: str, value: float) -> None:

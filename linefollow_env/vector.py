@@ -15,7 +15,7 @@ from .action_modes import ActionDecoder
 from .generator import RouteGeneratorConfig, random_route
 from .infos import info_arrays
 from .observation_modes import ObservationBuilder
-from .parameters import TIME_STEP_S, EpisodeParams, RobotParams
+from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, coerce_params
 from .randomization import DomainRandomization
 from .rendering import VIEWS, Renderer
 from .resets import RANDOM_ROUTE, apply_randomization, start_from_options
@@ -52,15 +52,18 @@ class LineFollowVectorEnv(VectorEnv):
         route: RouteSpec | Sequence[RouteSpec] = "route1",
         action_mode: str = "manoeuvre5",
         robot: RobotParams | None = None,
-        episode: EpisodeParams | None = None,
+        episode: EpisodeParams | dict[str, Any] | None = None,
         render_mode: str | None = None,
         observation_mode: str = "reading",
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         view: str = "top",
         max_episode_steps: int | None = None,
         randomize: DomainRandomization | dict[str, Any] | None = None,
-        route_config: RouteGeneratorConfig | None = None,
+        route_config: RouteGeneratorConfig | dict[str, Any] | None = None,
     ) -> None:
+        # Dicts too (YAML, JSON, rl-zoo3's env_kwargs): EpisodeParams / RouteGeneratorConfig fields.
+        episode = coerce_params(EpisodeParams, episode, "episode")
+        route_config = coerce_params(RouteGeneratorConfig, route_config, "route_config")
         autoreset_mode = AutoresetMode(autoreset_mode)
         if autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
             raise ValueError(f"autoreset_mode={autoreset_mode!r} is invalid: expected NEXT_STEP or SAME_STEP")

@@ -12,7 +12,7 @@ import pytest
 from gymnasium.utils.env_match import check_environments_match
 from gymnasium.vector import AutoresetMode
 
-import linefollow_env  # noqa: F401  (registers the ids)
+import linefollow_env
 
 ROUTES = ["route1", "route3", "route4"]
 RANDOMIZE = {"start_heading_rad": 0.5, "start_lateral_m": 0.05, "motor_gain_spread": 0.05}
@@ -126,3 +126,20 @@ def test_benchmark_reports_gymnasium_performance_figures():
                                             "10km": {"route_length_m": 1e4, "robot_steps_per_s": {"median": 1.0}}},
                            "gymnasium_performance": {"seconds": 0.05, **figures}})  # fmt: skip
     assert "benchmark_step" in text and "benchmark_init" in text and "LineFollowPWM-v0" in text
+
+
+def test_episode_and_route_config_take_dicts_from_config_files():
+    """YAML/JSON/rl-zoo3 env_kwargs: plain dicts of EpisodeParams / RouteGeneratorConfig fields."""
+    from linefollow_env import EpisodeParams, RouteGeneratorConfig
+    from linefollow_env.parameters import ParameterError
+
+    env = gym.make("LineFollow-v0", route="random", episode={"lateral_weight": 200.0, "progress_cap": 1.0},
+                   route_config={"corner_probability": 0.4, "corner_angle_deg": [45.0, 90.0]})  # fmt: skip
+    assert env.unwrapped.sim.episode == EpisodeParams(lateral_weight=200.0, progress_cap=1.0)
+    assert env.unwrapped.route_config == RouteGeneratorConfig(corner_probability=0.4, corner_angle_deg=(45.0, 90.0))
+    with pytest.raises(ParameterError, match=r"unknown episode key\(s\) \['lateral_weigth'\]"):
+        gym.make("LineFollow-v0", episode={"lateral_weigth": 1.0})
+    with pytest.raises(ParameterError, match="route_config=3 is invalid"):
+        gym.make("LineFollow-v0", route="random", route_config=3)
+    with pytest.raises(ParameterError, match=r"episode\.lateral_weight"):
+        linefollow_env.LineFollowVectorEnv(2, episode={"lateral_weight": -1.0})
