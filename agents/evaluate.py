@@ -294,30 +294,39 @@ def evaluate_batch(
     routes: Sequence[str | Path | Scenario],
     robot: RobotParams | None = None,
     episode: EpisodeParams | None = None,
+    randomize: dict[str, Any] | None = None,
+    seeds: Sequence[int] | None = None,
 ) -> list[dict[str, Any]]:
-    """One deterministic episode of ``policy`` on each route (all at once): its ``episode_metrics``.
+    """One deterministic episode of ``policy`` on each route (all at once): its ``episode_metrics``
+    and ``episode_return`` (the sum of the env's rewards).
 
     ``episode`` defaults to the env's (the paper's) end conditions, so the metrics compare with
-    the hand-coded controllers' whatever reward a policy was trained with.
+    the hand-coded controllers' whatever reward a policy was trained with. ``randomize`` (the
+    env's domain randomisation, off by default) with one seed per route (``seeds``, default 0
+    for all) varies the episodes, e.g. their starts.
     """
     robot = robot or default_robot()
     scenarios = [resolve_route(r, robot) for r in routes]
     n = len(scenarios)
     env = LineFollowVectorEnv(n, route=scenarios if n > 1 else scenarios[0], action_mode=policy.action_mode,
-                              robot=robot, episode=episode, observation_mode=policy.observation_mode)  # fmt: skip
-    observation, _ = env.reset(seed=0)
+                              robot=robot, episode=episode, observation_mode=policy.observation_mode,
+                              randomize=randomize)  # fmt: skip
+    observation, _ = env.reset(seed=0 if seeds is None else [int(s) for s in seeds])
     start_progress_m = env.sim.progress_m.copy()
     policy.begin(observation)
     results: list[dict[str, Any] | None] = [None] * n
+    returns = np.zeros(n)
     while any(r is None for r in results):
         actions = policy.act()
-        observation, _, terminated, truncated, infos = env.step(actions)
+        observation, rewards, terminated, truncated, infos = env.step(actions)
+        returns += np.where([r is None for r in results], rewards, 0.0)
         ended = np.flatnonzero((terminated | truncated) & infos.get("_episode_metrics", np.zeros(n, bool)))
         for i in ended:
             if results[i] is None:
                 metrics = infos["episode_metrics"]
                 results[i] = {k: v[i].item() for k, v in metrics.items() if not k.startswith("_")}
                 results[i]["mean_speed_m_s"] = mean_speed(results[i], float(start_progress_m[i]))
+                results[i]["episode_return"] = float(returns[i])
         # A time-out by the registry's limit would not report metrics; the env's own limit always does.
         policy.observe(actions, observation)
     env.close()
