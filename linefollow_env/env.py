@@ -47,7 +47,9 @@ class LineFollowEnv(gym.Env):
     A discrete index k is level ``k - N``: negative levels turn left (counter-clockwise),
     positive right (clockwise), ``N`` drives straight. Level j slows the inner wheel by the
     manoeuvre table's ``deltas[|j|-1]`` below the cruise duty and speeds the outer one up as
-    much. An action outside the space, or a NaN, raises ``ValueError``.
+    much. An action outside the space, or a NaN, raises ``ValueError``; for a PWM policy whose
+    outputs are unbounded (a Gaussian), wrap the env in ``gymnasium.wrappers.ClipAction`` to clip
+    them into [-1, 1] instead (a NaN still raises). SB3 clips by itself before ``step``.
 
     ## Observation Space
 
@@ -59,6 +61,7 @@ class LineFollowEnv(gym.Env):
     | "reading"        | ``MultiBinary(8)`` (int8)               | IR bits, sensor 0 (left) = MSB   |
     | "index"          | ``Discrete(256)``                       | the reading as one integer       |
     | "reading+speeds" | ``Dict(reading, wheel_speeds=Box(2,))`` | plus wheel speeds (m/s): encoders |
+    | "reading_float"  | ``Box(0, 1, (8,), float32)``            | the IR bits as 0.0 / 1.0 floats  |
 
     ``[0,0,0,1,1,0,0,0]`` is centred; ``[0,...,0,1]`` means the line is under the rightmost
     sensor (the robot is far left of it). Any of the 256 patterns can occur (large heading

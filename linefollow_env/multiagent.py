@@ -37,7 +37,9 @@ except ModuleNotFoundError as error:  # pragma: no cover - exercised without the
         name="pettingzoo",
     ) from error
 
-from .interface import ActionDecoder, ObservationBuilder, info_arrays
+from .action_modes import ActionDecoder
+from .infos import info_arrays
+from .observation_modes import ObservationBuilder
 from .parameters import EpisodeParams
 from .scenario import Scenario, example_path, resolve_scenario
 from .scene import Scene

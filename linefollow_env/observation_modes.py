@@ -16,8 +16,10 @@ from .simulator import BatchSimulator
 
 #: "reading": the paper's 8 bits (MultiBinary(8)); "index": the reading as one integer
 #: (Discrete(256)); "reading+speeds": a Dict of the bits and the two wheel speeds (m/s), what a
-#: robot with wheel encoders knows.
-OBSERVATION_MODES = ("reading", "index", "reading+speeds")
+#: robot with wheel encoders knows; "reading_float": the same 8 bits as float32 0.0/1.0
+#: (Box(0, 1, (8,))), for tools that take float Boxes only (SB3's VecNormalize, observation
+#: normalisers, most continuous-control code).
+OBSERVATION_MODES = ("reading", "index", "reading+speeds", "reading_float")
 #: Headroom on the wheel-speed bound for float32 rounding.
 SPEED_BOUND_MARGIN = 1.01
 
@@ -34,6 +36,8 @@ class ObservationBuilder:
         count = robot.sensors.count
         if observation_mode == "reading":
             self.space: spaces.Space = spaces.MultiBinary(count)
+        elif observation_mode == "reading_float":
+            self.space = spaces.Box(0.0, 1.0, shape=(count,), dtype=np.float32)
         elif observation_mode == "index":
             self.space = spaces.Discrete(2**count)
         else:
@@ -55,6 +59,8 @@ class ObservationBuilder:
         """Observations of all robots (new arrays, never views of the simulator's state)."""
         if self.mode == "reading":
             return sim.bits.astype(np.int8)
+        if self.mode == "reading_float":
+            return sim.bits.astype(np.float32)
         if self.mode == "index":
             return sim.reading.copy()
         return {"reading": sim.bits.astype(np.int8), "wheel_speeds": sim.wheel_speed_m_s.astype(np.float32)}
@@ -63,6 +69,8 @@ class ObservationBuilder:
         """The observation of robot 0 of a one-robot simulator."""
         if self.mode == "reading":
             return sim.bits[0].astype(np.int8)
+        if self.mode == "reading_float":
+            return sim.bits[0].astype(np.float32)
         if self.mode == "index":
             return int(sim.reading[0])
         return {"reading": sim.bits[0].astype(np.int8), "wheel_speeds": sim.wheel_speed_m_s[0].astype(np.float32)}

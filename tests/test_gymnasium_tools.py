@@ -93,6 +93,7 @@ class SubEnv(gym.Env):
     ("LineFollowPWM-v0", "reading"),
     ("LineFollowManoeuvre5-v0", "reading+speeds"),
     ("LineFollowManoeuvre3-v0", "index"),
+    ("LineFollowPWM-v0", "reading_float"),
 ])  # fmt: skip
 def test_check_environments_match_single_env_and_vector_sub_env(env_id, observation_mode):
     kwargs = {"observation_mode": observation_mode, "randomize": RANDOMIZE}
