@@ -48,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("evaluate", help="evaluate a policy (learned or hand-coded) on a route; --json prints metrics")
     sub.add_parser("tune-pid", help="grid-search the PID baseline's gains on generated routes")
     sub.add_parser("sweep", help="seed studies and sweeps of training runs on Ray Tune (needs the [sweep] extra)")
+    sub.add_parser("model-cards", help="write a Hugging Face / SB3-style model card per shipped policy")
     return parser
 
 
@@ -61,6 +62,7 @@ FORWARDED = {
     "evaluate": "evaluate_command",
     "tune-pid": "tune_pid_command",
     "sweep": "sweep_command",
+    "model-cards": "model_cards",
 }
 
 
