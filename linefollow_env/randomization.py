@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from .floor import Floor
-from .parameters import ParameterError, RobotParams
+from .parameters import ParameterError, RobotParams, coerce_params
 from .start import StartPose
 
 
@@ -47,15 +47,7 @@ class DomainRandomization:
 
     @classmethod
     def coerce(cls, value: DomainRandomization | dict[str, Any] | None) -> DomainRandomization | None:
-        if value is None or isinstance(value, DomainRandomization):
-            return value
-        if isinstance(value, dict):
-            names = [f.name for f in fields(cls)]
-            unknown = sorted(set(value) - set(names))
-            if unknown:
-                raise ParameterError(f"unknown randomize key(s) {unknown}: expected any of {names}")
-            return cls(**value)
-        raise ParameterError(f"randomize={value!r} is invalid: expected None, a dict or a DomainRandomization")
+        return coerce_params(cls, value, "randomize")
 
     @property
     def enabled(self) -> bool:

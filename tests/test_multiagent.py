@@ -4,13 +4,17 @@ equivalence with the single env, collisions in infos."""
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import numpy as np
 import pytest
 
 pytest.importorskip("pettingzoo")
 
-from pettingzoo.test import parallel_api_test, parallel_seed_test
+with warnings.catch_warnings():  # pettingzoo.test imports its example envs through a deprecated path
+    warnings.simplefilter("ignore", DeprecationWarning)
+    from pettingzoo.test import parallel_api_test, parallel_seed_test
+from test_scene import scene_text  # a 30 m straight with robots and objects, collisions on
 
 from linefollow_agents.manoeuvre import ManoeuvreController
 from linefollow_env import LineFollowEnv
@@ -107,22 +111,9 @@ def test_each_agent_is_the_single_env_step_for_step(action_mode):
         assert all(single.sim.episode_metrics(0)["completed"] for single in singles.values())
 
 
-SCENE = """<?xml version="1.0"?>
-<scenario name="scene" format_version="2">
-  <route line_width_m="0.15">
-    <start x_m="0" y_m="0" heading_deg="0"/>
-    <straight length_m="30"/>
-  </route>
-  {robots}
-  <objects>{objects}</objects>
-  <collisions robots="true" objects="true"/>
-</scenario>
-"""
-
-
 def test_a_collision_between_robots_is_reported_in_both_infos():
     robots = '<robot name="ahead"><start progress_m="5"/></robot><robot name="behind"><start progress_m="0"/></robot>'
-    env = LineFollowParallelEnv(parse_scenario(SCENE.format(robots=robots, objects="")), action_mode="pwm")
+    env = LineFollowParallelEnv(parse_scenario(scene_text(robots)), action_mode="pwm")
     env.reset(seed=0)
     stop, drive = np.zeros(2, np.float32), np.full(2, 0.6, np.float32)
     for step in range(1000):  # noqa: B007 - the step count is checked below
@@ -149,7 +140,7 @@ def test_a_collision_between_robots_is_reported_in_both_infos():
 def test_a_collision_with_an_obstacle_names_it():
     cone = '<circle name="cone" x_m="4" y_m="0" radius_m="0.3"/>'
     robots = '<robot name="a"><start progress_m="0"/></robot><robot name="b"><start progress_m="10"/></robot>'
-    env = LineFollowParallelEnv(parse_scenario(SCENE.format(robots=robots, objects=cone)))
+    env = LineFollowParallelEnv(parse_scenario(scene_text(robots, cone)))
     obs, infos = env.reset(seed=0)
     controllers = {a: ManoeuvreController(5) for a in env.agents}
     while "robot_0" in env.agents:
