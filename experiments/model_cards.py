@@ -32,9 +32,11 @@ agents/policies/cards --no-model``.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import shutil
 import statistics
+import sys
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
@@ -250,8 +252,13 @@ def write_card(name: str, out_dir: Path, with_model: bool = True, video: bool = 
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="linefollow model-cards", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    parser = argparse.ArgumentParser(
+        prog="linefollow model-cards",
+        description="Write a Hugging Face / SB3-style model card for each shipped policy, offline: one folder "
+        "per policy with README.md (env id, algorithm, mean +/- std return and lateral RMSE over 10 "
+        "deterministic episodes per paper route, the starts varied by seed), results.json, env_kwargs.yml, "
+        "hyperparams.toml, the model and a RecordVideo replay (replay.mp4).",
+    )
     parser.add_argument("--out", default="model_cards", help="folder for the cards, one sub-folder per policy "
                         "(default: model_cards)")  # fmt: skip
     parser.add_argument("--policy", action="append", choices=CARD_POLICIES,
@@ -259,6 +266,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-model", action="store_true", help="do not copy the model files into the cards")
     parser.add_argument("--no-video", action="store_true", help="skip the replay video (no [render] extra needed)")
     args = parser.parse_args(argv)
+    missing = [m for m in ("pygame", "moviepy") if importlib.util.find_spec(m) is None]
+    if not args.no_video and missing:
+        print(f"linefollow model-cards: the replay video needs {' and '.join(missing)} (the [render] extra): "
+              "pip install 'linefollow-env[render]', or pass --no-video", file=sys.stderr)  # fmt: skip
+        return 2
     out = Path(args.out)
     for name in args.policy or CARD_POLICIES:
         folder = write_card(name, out, with_model=not args.no_model, video=not args.no_video)

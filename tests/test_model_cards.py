@@ -89,3 +89,14 @@ def test_card_episodes_are_single_env_episodes(name, route, seed):
     assert total == pytest.approx(expected["return"], rel=tolerance)
     assert info["episode_metrics"]["lateral_rmse_m"] == pytest.approx(expected["lateral_rmse_m"], rel=tolerance)
     assert info["is_success"] == expected["completed"]
+
+
+def test_without_the_render_extra_the_command_says_so(monkeypatch, capsys):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "moviepy" else real(name, *a))
+    assert main(["--out", "unused", "--policy", "ppo_pwm"]) == 2
+    err = capsys.readouterr().err
+    assert "moviepy" in err and "pip install 'linefollow-env[render]'" in err and "--no-video" in err
+    assert len(err.strip().splitlines()) == 1
