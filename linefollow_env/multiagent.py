@@ -22,7 +22,6 @@ This module is not imported by ``linefollow_env/__init__``: PettingZoo is an opt
 
 from __future__ import annotations
 
-import functools
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -99,12 +98,10 @@ class LineFollowParallelEnv(ParallelEnv):
         self._np_random = np.random.default_rng()
         self._omega = np.zeros(len(robots))
 
-    # PettingZoo requires the very same space object on every call.
-    @functools.cache  # noqa: B019 - one env, a handful of agents
+    # PettingZoo requires the very same space object on every call: the dicts hold one per agent.
     def observation_space(self, agent: str) -> spaces.Space:
         return self.observation_spaces[self._check_agent(agent)]
 
-    @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Space:
         return self.action_spaces[self._check_agent(agent)]
 
