@@ -21,9 +21,8 @@ policy acts greedily. The reward is the registered env's default (``EpisodeParam
 paper's env), not the policy's training reward, so the returns of all policies compare.
 
 The command writes the same bytes for the same policies (no dates), except the video encoder's.
-The 40 episodes of a policy run as one batch: a PWM policy's torch forward pass rounds a batch
-of 40 differently from a batch of one, so a single-env replay of an episode agrees with its
-card to about 1e-5 relative (exactly for the discrete policies).
+The 40 episodes of a policy run as one batch of the vector env, the network row by row
+(``linefollow_agents.evaluate.greedy_rows``), so each episode is exactly what a single env gives.
 The cards of the shipped policies are committed under ``agents/policies/cards/`` (without the
 model files, which sit beside them in ``agents/policies/``): ``linefollow model-cards --out
 agents/policies/cards --no-model``.

@@ -82,10 +82,8 @@ def test_card_episodes_are_single_env_episodes(name, route, seed):
         features, reward, terminated, truncated, info = env.step(policy.predict_features(features[None])[0])
         total += reward
         done = terminated or truncated
-    # The card's episodes ran as one batch of 40: torch's matrix products round differently for another
-    # batch size and PWM actions are continuous, so over thousands of steps the results drift apart by
-    # ~1e-5 relative (a batch of one gives the single env's numbers exactly; a discrete argmax does not drift).
-    tolerance = 1e-4 if policy.action_mode == "pwm" else 1e-12
+    # The card ran its 40 episodes as one batch, the network row by row: the single env's numbers exactly.
+    tolerance = 1e-12
     assert total == pytest.approx(expected["return"], rel=tolerance)
     assert info["episode_metrics"]["lateral_rmse_m"] == pytest.approx(expected["lateral_rmse_m"], rel=tolerance)
     assert info["is_success"] == expected["completed"]
