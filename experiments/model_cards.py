@@ -167,7 +167,8 @@ def card_text(policy: LearnedPolicy, results: dict[str, Any], with_model: bool) 
             f"{r['lateral_rmse_m_std']:.4f} | {r['completed']}/{len(r['episodes'])} |"
             for route, r in results["per_route"].items()]  # fmt: skip
     # In a card folder with the model: its files; else the shipped copy, by name (hash-checked both ways).
-    loader = f'load_policy("{name}.zip")' if with_model else f'resolve_policy("{name}")'
+    # A copy outside the package is refused unless trusted: it unpickles (see docs/security.md).
+    loader = f'load_policy("{name}.zip", trust=True)' if with_model else f'resolve_policy("{name}")'
     decision = f"every {policy.action_repeat * 20} ms" if policy.action_repeat > 1 else "every 20 ms"
     wrap = f"ActionRepeat(env, {policy.action_repeat})" if policy.action_repeat > 1 else "env"
     return "\n".join([

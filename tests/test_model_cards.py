@@ -56,7 +56,7 @@ def test_the_command_writes_the_committed_card(tmp_path):
     folder = tmp_path / "ppo_pwm"
     assert (folder / "results.json").read_text() == (CARDS / "ppo_pwm" / "results.json").read_text()
     assert (folder / "ppo_pwm.zip").read_bytes() == (POLICIES_DIR / "ppo_pwm.zip").read_bytes()
-    assert load_policy(folder / "ppo_pwm.zip").name == "ppo_pwm"  # the copied metadata's hash matches
+    assert load_policy(folder / "ppo_pwm.zip", trust=True).name == "ppo_pwm"  # the copied metadata's hash matches
     assert (folder / "replay.mp4").stat().st_size < MAX_VIDEO_BYTES
     # Committed with --no-model: the same card but for how it loads the model.
     policy = load_policy(POLICIES_DIR / "ppo_pwm.zip", shipped_only=True)
