@@ -50,6 +50,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("sweep", help="seed studies and sweeps of training runs on Ray Tune (needs the [sweep] extra)")
     sub.add_parser("identify", help="identify the wheel motors from a log of duty and speed; writes a robot file")
     sub.add_parser("sil", help="run a C controller in the simulator (firmware in the loop); evaluate's metrics")
+    sub.add_parser("model-cards", help="write a Hugging Face / SB3-style model card per shipped policy")
     return parser
 
 
@@ -65,6 +66,7 @@ FORWARDED = {
     "sweep": "sweep_command",
     "identify": "identify",
     "sil": "sil",
+    "model-cards": "model_cards",
 }
 
 

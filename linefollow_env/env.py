@@ -13,7 +13,7 @@ from .collisions import Footprint, obstacle_hits
 from .generator import RouteGeneratorConfig, random_route
 from .infos import single_info
 from .observation_modes import ObservationBuilder
-from .parameters import TIME_STEP_S, EpisodeParams, RobotParams
+from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, coerce_params
 from .randomization import DomainRandomization
 from .rendering import VIEWS, Renderer
 from .resets import RANDOM_ROUTE, apply_randomization, start_from_options
@@ -52,6 +52,9 @@ class LineFollowEnv(gym.Env):
     numbers, objects that merely convert to float, or masked arrays. PWM: a list, tuple or (2,)
     array of real dtype; discrete: an integer (Python, numpy, or a 0-d integer array, as
     Gymnasium's ``Discrete.contains``, which also takes ``True``: this env does not), not a float.
+    For a PWM policy whose outputs are unbounded (a Gaussian), wrap the env in
+    ``gymnasium.wrappers.ClipAction`` to clip them into [-1, 1] instead (a NaN still raises);
+    SB3 clips by itself before ``step``.
 
     ## Observation Space
 
@@ -63,6 +66,7 @@ class LineFollowEnv(gym.Env):
     | "reading"        | ``MultiBinary(8)`` (int8)               | IR bits, sensor 0 (left) = MSB   |
     | "index"          | ``Discrete(256)``                       | the reading as one integer       |
     | "reading+speeds" | ``Dict(reading, wheel_speeds=Box(2,))`` | plus wheel speeds (m/s): encoders |
+    | "reading_float"  | ``Box(0, 1, (8,), float32)``            | the IR bits as 0.0 / 1.0 floats  |
 
     ``[0,0,0,1,1,0,0,0]`` is centred; ``[0,...,0,1]`` means the line is under the rightmost
     sensor (the robot is far left of it). Any of the 256 patterns can occur (large heading
@@ -106,7 +110,8 @@ class LineFollowEnv(gym.Env):
       :class:`~linefollow_env.scenario.Scenario`.
     * ``action_mode``, ``observation_mode``: see above.
     * ``robot``: a :class:`~linefollow_env.parameters.RobotParams` (default: the calibrated robot).
-    * ``episode``: :class:`~linefollow_env.parameters.EpisodeParams` (reward weights, end rules).
+    * ``episode``: :class:`~linefollow_env.parameters.EpisodeParams` (reward weights, end rules),
+      or a dict of its fields (as config files and rl-zoo3's ``env_kwargs`` give it).
     * ``randomize``: ``None`` or a dict / :class:`~linefollow_env.randomization.DomainRandomization`.
     * ``backend``: ``"auto"`` (the numba kernel when numba is installed), ``"numpy"`` (the
       reference path) or ``"numba"``; the two are bit-identical.
@@ -149,14 +154,17 @@ class LineFollowEnv(gym.Env):
         route: str | Path | Scenario = "route1",
         action_mode: str = "manoeuvre5",
         robot: RobotParams | None = None,
-        episode: EpisodeParams | None = None,
+        episode: EpisodeParams | dict[str, Any] | None = None,
         render_mode: str | None = None,
         observation_mode: str = "reading",
         view: str = "top",
         randomize: DomainRandomization | dict[str, Any] | None = None,
-        route_config: RouteGeneratorConfig | None = None,
+        route_config: RouteGeneratorConfig | dict[str, Any] | None = None,
         backend: str = "auto",
     ) -> None:
+        # Dicts too (YAML, JSON, rl-zoo3's env_kwargs): EpisodeParams / RouteGeneratorConfig fields.
+        episode = coerce_params(EpisodeParams, episode, "episode")
+        route_config = coerce_params(RouteGeneratorConfig, route_config, "route_config")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode={render_mode!r} is invalid: expected None or one of {self.metadata['render_modes']}"

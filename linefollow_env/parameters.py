@@ -133,6 +133,20 @@ MAX_WHEEL_SPEED_M_S = 10.0
 MIN_CRUISE_SPEED_M_S = 0.01
 
 
+def coerce_params(cls: type, value: Any, name: str) -> Any:
+    """``value`` as a ``cls`` dataclass: None and instances pass through; a dict (from YAML, JSON or
+    a command line: lists become tuples) builds one, its unknown keys named in the error."""
+    if value is None or isinstance(value, cls):
+        return value
+    if isinstance(value, dict):
+        known = [f.name for f in fields(cls)]
+        unknown = sorted(map(repr, set(value) - set(known)))
+        if unknown:
+            raise ParameterError(f"unknown {name} key(s) {', '.join(unknown)}: expected any of {known}")
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in value.items()})
+    raise ParameterError(f"{name}={shown(value)} is invalid: expected None, a dict or a {cls.__name__}")
+
+
 @dataclass(frozen=True)
 class MotorParams:
     """Third-order DC motor + drive-train model of one wheel, PWM duty -> wheel speed.

@@ -21,6 +21,7 @@ from .parameters import (
     TimingParams,
     bounded,
     check_ranges,
+    coerce_params,
     shown,
 )
 from .start import StartPose
@@ -68,15 +69,7 @@ class DomainRandomization:
 
     @classmethod
     def coerce(cls, value: DomainRandomization | dict[str, Any] | None) -> DomainRandomization | None:
-        if value is None or isinstance(value, DomainRandomization):
-            return value
-        if isinstance(value, dict):
-            names = [f.name for f in fields(cls)]
-            unknown = sorted(map(repr, set(value) - set(names)))
-            if unknown:
-                raise ParameterError(f"unknown randomize key(s) {', '.join(unknown)}: expected any of {names}")
-            return cls(**value)
-        raise ParameterError(f"randomize={shown(value)} is invalid: expected None, a dict or a DomainRandomization")
+        return coerce_params(cls, value, "randomize")
 
     @property
     def enabled(self) -> bool:
