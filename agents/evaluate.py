@@ -280,6 +280,8 @@ def resolve_route(spec: str | Path | Scenario, robot: RobotParams | None = None)
             seed = int(spec.split(":", 1)[1])
         except ValueError:
             raise ValueError(f"route {spec!r} is invalid: expected random:SEED with an integer SEED") from None
+        if seed < 0:
+            raise ValueError(f"route {spec!r} is invalid: SEED={seed} must be a non-negative integer")
         return generated_route(seed, robot=robot)
     return resolve_scenario(spec)
 

@@ -19,7 +19,6 @@ tabulated as 256 duty pairs, but none is shipped). Note the table has no memory:
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +26,7 @@ import numpy as np
 
 from linefollow_env.action_modes import ACTION_MODES
 from linefollow_env.controller import manoeuvre_duties
+from linefollow_env.jsonio import write_json
 from linefollow_env.parameters import TIME_STEP_S, RobotParams, default_robot
 from linefollow_env.sensors import unpack_reading
 
@@ -128,7 +128,7 @@ def export_policy(policy: LearnedPolicy, out_dir: str | Path, robot: RobotParams
     header = out / f"{policy.name}.h"
     header.write_text(c_header(policy, table, robot))
     record = out / f"{policy.name}.table.json"
-    record.write_text(json.dumps(table_json(policy, table, robot), indent=1) + "\n")
+    write_json(record, table_json(policy, table, robot), indent=1)
     return header, record
 
 

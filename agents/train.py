@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import shlex
 import time
 import tomllib
@@ -39,6 +38,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from linefollow_env.generator import RouteGeneratorConfig, random_route
+from linefollow_env.jsonio import write_json
 from linefollow_env.parameters import EpisodeParams, RobotParams, default_robot
 from linefollow_env.scenario import Scenario
 
@@ -88,8 +88,10 @@ class TrainConfig:
         if self.action_mode not in ALGO_ACTION_MODES[self.algo]:
             raise ValueError(f"{self.algo} cannot drive action_mode={self.action_mode!r}: expected one of "
                              f"{list(ALGO_ACTION_MODES[self.algo])}")
-        if not isinstance(self.action_repeat, int) or self.action_repeat < 1:
-            raise ValueError(f"action_repeat={self.action_repeat!r} is invalid: expected an integer >= 1")
+        for name, low in (("total_timesteps", 1), ("seed", 0), ("n_envs", 1), ("action_repeat", 1)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise ValueError(f"{self.source}: {name}={value!r} is invalid: expected an integer >= {low}")
         unknown = sorted(set(self.shaping) - set(SHAPING_TERMS))
         if unknown:
             raise ValueError(f"unknown shaping term(s) {unknown}: expected any of {list(SHAPING_TERMS)}")
@@ -127,6 +129,9 @@ class TrainConfig:
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f"{source}: unknown key(s) {unknown}: expected any of {sorted(known)}")
+        missing = sorted(k for k in ("name", "algo", "action_mode", "total_timesteps") if k not in data)
+        if missing:
+            raise ValueError(f"{source}: missing key(s) {missing}")
         return cls(**data)
 
 
@@ -150,8 +155,11 @@ def config_path(name_or_path: str | Path) -> Path:
 def load_config(name_or_path: str | Path) -> TrainConfig:
     """Read a hyper-parameter file (see :func:`config_path`)."""
     path = config_path(name_or_path)
-    with path.open("rb") as handle:
-        data = tomllib.load(handle)
+    try:
+        with path.open("rb") as handle:
+            data = tomllib.load(handle)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not a valid TOML file ({exc})") from None
     data.setdefault("name", path.stem)
     return TrainConfig.from_dict(data, source=path.name)
 
@@ -425,7 +433,7 @@ def save_with_metadata(model: Any, model_path: Path, config: TrainConfig, *, req
         "sha256": sha256_of(model_path),
         "warning": "SB3 model files unpickle when loaded: load only files from a source you trust.",
     }
-    model_path.with_suffix(".json").write_text(json.dumps(metadata, indent=2) + "\n")
+    write_json(model_path.with_suffix(".json"), metadata)
     return metadata
 
 
@@ -489,22 +497,8 @@ def update_metadata(metadata_path: str | Path, **sections: Any) -> dict[str, Any
     path = Path(metadata_path)
     data = json.loads(path.read_text())
     data.update(sections)
-    path.write_text(json.dumps(_jsonable(data), indent=2) + "\n")
+    write_json(path, data)
     return data
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, (np.floating, float)):
-        return None if not math.isfinite(float(value)) else float(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
 
 
 __all__ = [

@@ -16,8 +16,6 @@ It is a benchmark, not a test: nothing here asserts a speed.
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
 import statistics
 import time
@@ -32,6 +30,7 @@ from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 
 import linefollow_env  # noqa: F401  (registers the ids)
 from linefollow_env import LineFollowVectorEnv
+from linefollow_env.jsonio import write_json
 from linefollow_env.route import Arc, Route, Straight
 from linefollow_env.scenario import Scenario
 
@@ -182,48 +181,83 @@ def run_benchmark(repeats: int = 5, quick: bool = False) -> dict[str, Any]:
     return results
 
 
+def target_checks(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """Each target of :data:`TARGETS` that this run measured: the measured median, the bound, met or not."""
+    checks: dict[str, dict[str, Any]] = {}
+
+    def check(key: str, name: str, value: float, at_least: bool) -> None:
+        bound = TARGETS[key]
+        checks[name] = {"value": value, "target": (">= " if at_least else "<= ") + f"{bound:g}",
+                        "met": bool(value >= bound if at_least else value <= bound)}  # fmt: skip
+
+    for env_id, value in results["single"].items():
+        if "ratio" in value:
+            check("single_step_ratio", f"single {env_id} ratio", value["ratio"], True)
+    for route, value in results["reset_ms"].items():
+        check("reset_ms", f"reset {route} ms", value["median"], False)
+    if 4096 in results["vector"]:
+        check("vector_4096_ratio", "vector N=4096 ratio", results["vector"][4096]["ratio"], True)
+    check("long_route_cost_ratio", "route length cost ratio", results["route_length"]["cost_ratio"], False)
+    check("bytes_per_robot", "memory bytes per robot", results["bytes_per_robot_16384"], False)
+    return checks
+
+
+def _verdict(check: dict[str, Any]) -> str:
+    return f"(target {check['target']}: {'met' if check['met'] else 'NOT met'})"
+
+
 def format_results(results: dict[str, Any]) -> str:
     def spread(m: dict[str, float], fmt: str = "{:,.0f}") -> str:
         return f"{fmt.format(m['median'])} ({fmt.format(m['min'])}..{fmt.format(m['max'])})"
 
+    checks = target_checks(results)
     lines = ["single env, steps/s through gym.make (median (min..max)):"]
     for name, value in results["single"].items():
-        ratio = f"   ratio {value['ratio']:.2f} (target >= {TARGETS['single_step_ratio']})" if "ratio" in value else ""
+        ratio = f"   ratio {value['ratio']:.2f} {_verdict(checks[f'single {name} ratio'])}" if "ratio" in value else ""
         lines.append(f"  {name:<26}{spread(value):>34}{ratio}")
     lines.append("reset, ms per call:")
     for route, value in results["reset_ms"].items():
-        lines.append(f"  {route:<26}{spread(value, '{:.3f}'):>34}   (target <= {TARGETS['reset_ms']} ms)")
+        lines.append(f"  {route:<26}{spread(value, '{:.3f}'):>34}   {_verdict(checks[f'reset {route} ms'])}")
     lines.append("vector env, robot-steps/s, ours vs CartPoleVectorEnv:")
     for n, value in results["vector"].items():
+        verdict = f"   {_verdict(checks['vector N=4096 ratio'])}" if n == 4096 else ""
         lines.append(f"  N={n:<6} ours {spread(value['ours']):>32}   CartPole {spread(value['CartPoleVectorEnv']):>34}"
-                     f"   ratio {value['ratio']:.3f}")
+                     f"   ratio {value['ratio']:.3f}{verdict}")
     cost = results["route_length"]
     lines.append(
         f"route length: 50 m {cost['50m']['robot_steps_per_s']['median']:,.0f} vs "
         f"{cost['10km']['route_length_m'] / 1000:.1f} km {cost['10km']['robot_steps_per_s']['median']:,.0f} "
-        f"robot-steps/s: cost ratio {cost['cost_ratio']:.3f} (target <= {TARGETS['long_route_cost_ratio']})"
+        f"robot-steps/s: cost ratio {cost['cost_ratio']:.3f} {_verdict(checks['route length cost ratio'])}"
     )
-    lines.append(f"memory per robot: {results['bytes_per_robot_16384']:.0f} bytes (target <= "
-                 f"{TARGETS['bytes_per_robot']})")
+    lines.append(f"memory per robot: {results['bytes_per_robot_16384']:.0f} bytes "
+                 f"{_verdict(checks['memory bytes per robot'])}")  # fmt: skip
     if results.get("sb3"):
         sb3 = results["sb3"]
         lines.append(f"SB3 PPO fps, {sb3['num_envs']} envs: adapter {spread(sb3['ours_fps'])} vs DummyVecEnv "
                      f"{spread(sb3['dummy_fps'])}: ratio {sb3['ratio']:.2f}")
+    lines.append(f"targets met: {sum(c['met'] for c in checks.values())} of {len(checks)}")
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="linefollow benchmark", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--repeats", type=int, default=5, help="timed repetitions per figure (default 5)")
+    from .cli import Parser, int_in, writable_dir, writable_file
+
+    parser = Parser(prog="linefollow benchmark", description=__doc__)
+    parser.add_argument("--repeats", type=int_in(1), default=5, help="timed repetitions per figure")
     parser.add_argument("--quick", action="store_true", help="fewer steps and sizes (a smoke run)")
-    parser.add_argument("--out", default="results/benchmark.json", help="JSON output (default results/benchmark.json)")
+    parser.add_argument("--out", default="results/benchmark.json", help="JSON output")
     args = parser.parse_args(argv)
+    writable_dir(Path(args.out).parent or ".")
+    out = writable_file(args.out, suffix=".json")
     results = run_benchmark(args.repeats, args.quick)
     text = format_results(results)
     print(text)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=2, default=str))
+    write_json(out, {**results, "targets": target_checks(results)}, default=str)
     print(f"wrote {out}")
     return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    from .cli import module_main
+
+    raise SystemExit(module_main("benchmark"))

@@ -82,12 +82,9 @@ other than 0.15 m is recorded as ``calibration.line_width_m`` and needs the rout
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import json
 import math
 import multiprocessing as mp
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -99,6 +96,7 @@ from linefollow_agents.manoeuvre import ManoeuvreController
 from linefollow_agents.rollout import rollout
 from linefollow_env.controller import BatchManoeuvreController, drive, manoeuvre_duties
 from linefollow_env.env import LineFollowEnv
+from linefollow_env.jsonio import dumps
 from linefollow_env.metrics import METRIC_INPUTS, episode_metrics_from_totals, time_limit_steps
 from linefollow_env.parameters import (
     LINE_WIDTH_M,
@@ -436,7 +434,7 @@ def report(metrics: dict[tuple[str, int], dict[str, Any]], reading: str,
 
 def fit_text(robot: RobotParams, calibration: dict[str, Any]) -> str:
     """The fit as JSON text: ``{"robot": ..., "calibration": ...}`` (the shipped defaults' layout)."""
-    return json.dumps({"robot": robot.to_dict(), "calibration": calibration}, indent=2) + "\n"
+    return dumps({"robot": robot.to_dict(), "calibration": calibration}, indent=2) + "\n"
 
 
 def write_defaults(robot: RobotParams, calibration: dict[str, Any]) -> Path:
@@ -447,9 +445,30 @@ def write_defaults(robot: RobotParams, calibration: dict[str, Any]) -> Path:
 
 def parse_budget(text: str) -> tuple[int | None, float | None]:
     """``'120'`` -> 120 physical candidates; ``'15m'`` -> 15 minutes."""
-    if text.endswith("m"):
-        return None, float(text[:-1])
-    return int(text), None
+    try:
+        evaluations, minutes = (None, float(text[:-1])) if text.endswith("m") else (int(text), None)
+    except ValueError:
+        evaluations = minutes = None
+    if not ((evaluations is not None and evaluations >= 1) or (minutes is not None and 0 < minutes < math.inf)):
+        raise ValueError(f"--budget {text!r} is invalid: expected a number of candidates >= 1 (600) "
+                         "or positive minutes (15m)")
+    return evaluations, minutes
+
+
+def _fraction(text: str) -> float:
+    """An argparse ``type``: a number in [0, 1]."""
+    value = float(text)
+    if not 0.0 <= value <= 1.0:
+        raise ValueError(f"{text} is not in [0, 1]")
+    return value
+
+
+def _positive_m(text: str) -> float:
+    """An argparse ``type``: a positive finite length."""
+    value = float(text)
+    if not 0.0 < value < math.inf:
+        raise ValueError(f"{text} is not a positive length")
+    return value
 
 
 # ---------------------------------------------------------------------------- main
@@ -460,32 +479,35 @@ def _same(a: Any, b: Any) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="linefollow calibrate", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    from .cli import Parser, int_in, writable_file
+
+    parser = Parser(prog="linefollow calibrate", description=__doc__.split("\n\n")[0].replace("``", ""))
+    parser.add_argument("--seed", type=int_in(0), default=0, help="random seed")
     parser.add_argument("--budget", default="600", help="physical candidates (e.g. 600) or minutes (e.g. 15m)")
-    parser.add_argument("--random-share", type=float, default=0.3, help="share of the budget spent on random search")
-    parser.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
+    parser.add_argument("--random-share", type=_fraction, default=0.3,
+                        help="share of the budget spent on random search, 0..1")
+    parser.add_argument("--workers", type=int_in(1), default=2, help="parallel processes")
     parser.add_argument("--text-weight", type=float, default=1.0,
                         help="weight of the text's numbers against the table cells in the joint objective "
-                             "(default 1: each of the six text numbers counts as much as a cell)")
+                             "(1: each of the six text numbers counts as much as a cell)")
     parser.add_argument("--from-scratch", action="store_true",
                         help="do not start the search from the shipped robot (linefollow_env/data/robot_default.json)")
     parser.add_argument("--write", action="store_true", help="write the fit into the shipped defaults"
                         " (linefollow_env/data/robot_default.json)")
     parser.add_argument("--json", metavar="FILE", help="also write the fit (robot, the 16 cells, orderings, "
                         "re-check) to FILE as JSON, as --write would (also with --quick)")
-    parser.add_argument("--line-width", type=float, default=None,
+    parser.add_argument("--line-width", type=_positive_m, default=None,
                         help="fix the line width (m, e.g. 0.15 of the shipped route files) instead of fitting it")
     parser.add_argument("--quick", action="store_true", help="a tiny smoke run (well under a minute)")
     parser.add_argument("--no-check", action="store_true", help="skip the single-env re-check of the fit")
     args = parser.parse_args(argv)
-    if args.json is not None and not (folder := Path(args.json).resolve().parent).is_dir():
-        parser.error(f"--json {args.json!r} is invalid: its folder {str(folder)!r} does not exist")
+    if args.json is not None:
+        writable_file(args.json, "--json", suffix=".json")
     if not (math.isfinite(args.text_weight) and args.text_weight >= 0.0):
         parser.error(f"--text-weight {args.text_weight!r} is invalid: expected a finite number >= 0")
+    evaluations, minutes = parse_budget(args.budget)
     started = time.monotonic()
     rng = np.random.default_rng(args.seed)
-    evaluations, minutes = parse_budget(args.budget)
     if args.quick:
         minutes = None
     g, a, b = (1, 3, 3) if args.quick else (4, 16, 16)
@@ -586,7 +608,7 @@ def main(argv: list[str] | None = None) -> int:
     chosen = best[(reading, shape, "joint")]
     robot, phys = candidate_robot(chosen, args.line_width)
     print(f"\nchosen: lateral reading {reading}, Route-2 shape {shape}, joint objective {chosen.value:.4f}")
-    print(json.dumps({"robot": robot.to_dict(), "line_width_m": phys.line_width}, indent=1))
+    print(dumps({"robot": robot.to_dict(), "line_width_m": phys.line_width}, indent=1))
     metrics = batched_metrics(robot, phys, shape)
     parts, violated = report(metrics, reading, shape)
     exact = None
@@ -642,4 +664,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from .cli import module_main
+
+    raise SystemExit(module_main("calibrate"))

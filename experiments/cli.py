@@ -1,10 +1,167 @@
-"""The ``linefollow`` command: reproduce, calibrate, benchmark, play, view, train, evaluate (each with ``--help``)."""
+"""The ``linefollow`` command: reproduce, calibrate, benchmark, play, view, train, evaluate (each with ``--help``).
+
+Errors at the command line have one mechanism: a subcommand raises :class:`CliError` (or its
+parser rejects an argument, or the core raises its documented ``ValueError`` / ``ScenarioError``,
+or an optional extra is missing), and :func:`main` prints one line ``linefollow <command>: <what>``
+on stderr and returns 2. ``--debug`` anywhere on the line shows the traceback instead.
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
+import re
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
+
+#: Exit code of every bad-input error (argparse's own).
+USAGE_EXIT = 2
+
+#: Optional dependency -> the extra that brings it (for "what to do" in a missing-module error).
+EXTRA_OF_MODULE = {
+    "pygame": "render",
+    "moviepy": "render",
+    "matplotlib": "experiments",
+    "tqdm": "experiments",
+    "numba": "fast",
+    "torch": "train",
+    "stable_baselines3": "train",
+    "pyarrow": "logs",
+    "tensorboard": "tensorboard",
+}
+
+
+class CliError(Exception):
+    """A bad input at the command line; the message says what, where and what to do."""
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Descriptions as written (their examples keep their lines); every option's default shown."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        shown = action.default not in (None, False, argparse.SUPPRESS) and "%(default)" not in text
+        if shown and (action.option_strings or action.nargs in ("?", "*")):
+            text += " (default: %(default)s)"
+        return text
+
+
+def plain(text: str | None) -> str | None:
+    """Docstring text as plain text for ``--help``: reST roles and literals (``:class:`~a.B```, double
+    backquotes) become their bare names."""
+    if text is None:
+        return None
+    text = re.sub(r":[a-z]+:`~?([^`<]*?)(?:\s*<[^>]*>)?`", lambda m: m.group(1).split(".")[-1]
+                  if m.group(0).split("`")[1].startswith("~") else m.group(1), text)  # fmt: skip
+    return text.replace("``", "").replace("::\n", ":\n")
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with :class:`HelpFormatter`, plain-text help, and errors as :class:`CliError` (one line, exit 2)."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        if "description" in kwargs:
+            kwargs["description"] = plain(kwargs["description"])  # type: ignore[arg-type]
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+
+    def add_argument(self, *args: object, **kwargs: object) -> argparse.Action:  # type: ignore[override]
+        if isinstance(kwargs.get("help"), str):
+            kwargs["help"] = plain(kwargs["help"])  # type: ignore[arg-type]
+        return super().add_argument(*args, **kwargs)  # type: ignore[arg-type]
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise CliError(f"{message} (see {self.prog} --help)")
+
+
+def int_in(low: int, high: int | None = None) -> Callable[[str], int]:
+    """An argparse ``type``: an integer in ``[low, high]`` (no upper bound when ``high`` is None)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < low or (high is not None and value > high):
+            valid = f"{low}..{high}" if high is not None else f">= {low}"
+            raise argparse.ArgumentTypeError(f"{value} is out of range: expected an integer {valid}")
+        return value
+
+    parse.__name__ = "integer"
+    return parse
+
+
+def writable_dir(path: str | Path, option: str = "--out") -> Path:
+    """``path`` as a folder we can write into (created if missing), else :class:`CliError`."""
+    folder = Path(path)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"{option} {str(path)!r}: cannot create the folder ({exc.strerror}); "
+                       "give a folder you can write to") from None  # fmt: skip
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise CliError(f"{option} {str(path)!r}: the folder is not writable; give a folder you can write to")
+    return folder
+
+
+def writable_file(path: str | Path, option: str = "--out", suffix: str | None = None) -> Path:
+    """``path`` as a file we may create or replace (its folder must exist), else :class:`CliError`."""
+    out = Path(path)
+    if suffix is not None and out.suffix.lower() != suffix:
+        raise CliError(f"{option} {str(path)!r}: expected a {suffix} file name")
+    if out.is_dir():
+        raise CliError(f"{option} {str(path)!r} is a folder: give a file name")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise CliError(f"{option} {str(path)!r}: the folder {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK) or (out.exists() and not os.access(out, os.W_OK)):
+        raise CliError(f"{option} {str(path)!r}: not writable; give a path you can write to")
+    return out
+
+
+def describe_error(exc: BaseException) -> str | None:
+    """The one line for an expected error (bad input, missing extra, file system), None for a bug."""
+    from gymnasium.error import DependencyNotInstalled
+
+    from linefollow_env.scenario import ScenarioError
+
+    if isinstance(exc, (CliError, ScenarioError, DependencyNotInstalled, ValueError)):
+        return str(exc)
+    if isinstance(exc, ModuleNotFoundError) and exc.name:
+        top = exc.name.split(".")[0]
+        if top in EXTRA_OF_MODULE:
+            extra = EXTRA_OF_MODULE[top]
+            return f"this needs {top}, which is not installed: pip install 'linefollow-env[{extra}]'"
+        return None
+    if isinstance(exc, OSError) and exc.strerror:
+        where = f": {exc.filename}" if exc.filename else ""
+        return f"{exc.strerror}{where}"
+    return None
+
+
+def _silence_stdout() -> None:
+    """After a closed pipe (``... --json | head``): point stdout at devnull so the exit flush stays quiet."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+
+
+def run(prog: str, func: Callable[[list[str]], int], argv: Sequence[str], debug: bool = False) -> int:
+    """``func(argv)`` with the command line's error handling: one line on stderr and exit 2 for bad input."""
+    try:
+        code = int(func(list(argv)))
+        sys.stdout.flush()
+        return code
+    except BrokenPipeError:
+        # The reader went away (e.g. head): nothing more to say; the Python docs' recipe (signal module notes).
+        _silence_stdout()
+        return 1
+    except Exception as exc:
+        message = describe_error(exc)
+        if message is None or debug:
+            raise
+        print(f"{prog}: {message}", file=sys.stderr)
+        return USAGE_EXIT
 
 
 def _reproduce(args: argparse.Namespace) -> int:
@@ -17,7 +174,7 @@ def _reproduce(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 2
     _, rows, _ = reproduce(
-        Path(args.out), robot=shipped_robot(args.robot), figures=not args.no_figures,
+        writable_dir(args.out), robot=shipped_robot(args.robot), figures=not args.no_figures,
         progress=not args.no_progress, learned=not args.no_learned,
     )
     return 0 if all(row["completed"] for row in rows if row["mode"] == "manoeuvre5") else 1
@@ -26,13 +183,14 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="linefollow", description="linefollow-env: the line-following robot of "
-                                     "Bakirci (2023) as a Gymnasium environment.")
+    parser = Parser(prog="linefollow", description="linefollow-env: the line-following robot of "
+                    "Bakirci (2023) as a Gymnasium environment.")
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an error (anywhere on the line)")
     sub = parser.add_subparsers(dest="command", required=True)
     rep = sub.add_parser("reproduce", help="run both hand-coded modes on the paper's four routes and compare "
                          "with Tables I and II", description="Reproduce the paper's Tables I and II, check its "
                          "claims, draw Figures 7-10 and write a report under the results folder.")
-    rep.add_argument("--out", default="results", help="results folder (default: results)")
+    rep.add_argument("--out", default="results", help="results folder")
     rep.add_argument("--no-figures", action="store_true", help="skip the figures (no matplotlib needed)")
     rep.add_argument("--no-progress", action="store_true", help="no progress bar")
     rep.add_argument("--no-learned", action="store_true", help="skip the shipped learned policies' table")
@@ -66,12 +224,27 @@ FORWARDED = {
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    debug = "--debug" in argv
+    argv = [arg for arg in argv if arg != "--debug"]
     if argv and argv[0] in FORWARDED:
         from importlib import import_module
 
-        return int(import_module(f"linefollow_experiments.{FORWARDED[argv[0]]}").main(argv[1:]))
-    args = build_parser().parse_args(argv)
-    return int(args.func(args))
+        def forwarded(rest: list[str]) -> int:
+            return int(import_module(f"linefollow_experiments.{FORWARDED[argv[0]]}").main(rest))
+
+        return run(f"linefollow {argv[0]}", forwarded, argv[1:], debug)
+
+    def top(rest: list[str]) -> int:
+        args = build_parser().parse_args(rest)
+        return int(args.func(args))
+
+    prog = f"linefollow {argv[0]}" if argv and not argv[0].startswith("-") else "linefollow"
+    return run(prog, top, argv, debug)
+
+
+def module_main(command: str) -> int:
+    """``python -m linefollow_experiments.<module> ...``: the same as ``linefollow <command> ...``."""
+    return main([command, *sys.argv[1:]])
 
 
 if __name__ == "__main__":

@@ -21,14 +21,15 @@ completion, time, comfort as RMS wheel-speed difference, manoeuvre changes, ...)
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
 from typing import Any
 
+from linefollow_env.jsonio import dumps
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="linefollow evaluate", description="Evaluate a learned or hand-coded "
+from .cli import CliError, Parser, int_in
+
+
+def build_parser() -> Parser:
+    parser = Parser(prog="linefollow evaluate", description="Evaluate a learned or hand-coded "
                                      "line follower deterministically on a route (metrics as the paper's "
                                      "controllers report them).")  # fmt: skip
     parser.add_argument("--policy", required=True, help="manoeuvre5, manoeuvre3, pid, a shipped policy name "
@@ -38,8 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "trust (docs/security.md)")  # fmt: skip
     parser.add_argument("--route", action="append", help="route1..route4, a scenario file or random:SEED "
                         "(repeatable; default route1)")  # fmt: skip
-    parser.add_argument("--heldout", type=int, metavar="N", help="instead: the first N held-out generated routes "
-                        "(seeds 1_000_000..), summarised")  # fmt: skip
+    parser.add_argument("--heldout", type=int_in(1), metavar="N", help="instead: the first N (>= 1) held-out "
+                        "generated routes (seeds 1_000_000..), summarised")  # fmt: skip
     parser.add_argument("--address", help="with --heldout: evaluate on Ray (auto, ray://HOST:PORT; the [sweep] "
                         "extra); without it Ray is used, locally, from 2000 routes on")  # fmt: skip
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -51,36 +52,29 @@ def _fmt(value: Any) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Print the metrics; returns 0 when every route was completed, 1 otherwise, 2 on bad input."""
+    """Print the metrics; returns 0 when every route was completed, 1 otherwise (bad input: CliError)."""
     args = build_parser().parse_args(argv)
     from linefollow_agents.evaluate import evaluate_routes, resolve_policy
 
+    if args.heldout is not None and args.route:
+        raise CliError("give either --route or --heldout, not both")
     try:
         policy = resolve_policy(args.policy, trust=args.trust)
-    except (FileNotFoundError, RuntimeError, ValueError) as exc:
-        print(f"linefollow evaluate: {exc}", file=sys.stderr)
-        return 2
+    except (FileNotFoundError, RuntimeError) as exc:
+        raise CliError(f"--policy {args.policy!r}: {exc}") from None
     if args.address and args.heldout is None:
-        print("linefollow evaluate: --address needs --heldout N (mass evaluation)", file=sys.stderr)
-        return 2
+        raise CliError("--address needs --heldout N (mass evaluation)")
     if args.heldout is not None:
-        try:  # the distribution lives in linefollow_agents.distributed: same numbers, spread over Ray
-            from linefollow_agents.distributed import evaluate_heldout_auto, heldout_seeds
+        # The distribution lives in linefollow_agents.distributed: same numbers, spread over Ray.
+        from linefollow_agents.distributed import evaluate_heldout_auto, heldout_seeds
 
-            summary = evaluate_heldout_auto(args.policy, heldout_seeds(args.heldout), args.address, policy)
-        except (ImportError, ValueError) as exc:
-            print(f"linefollow evaluate: {exc}", file=sys.stderr)
-            return 2
-        print(json.dumps(summary) if args.json else "\n".join(f"{k}: {_fmt(v)}" for k, v in summary.items()))
+        summary = evaluate_heldout_auto(args.policy, heldout_seeds(args.heldout), args.address, policy)
+        print(dumps(summary) if args.json else "\n".join(f"{k}: {_fmt(v)}" for k, v in summary.items()))
         return 0 if summary["completed"] == summary["n"] else 1
     routes = args.route or ["route1"]
-    try:
-        rows = evaluate_routes(policy, routes)
-    except (FileNotFoundError, ValueError) as exc:
-        print(f"linefollow evaluate: {exc}", file=sys.stderr)
-        return 2
+    rows = evaluate_routes(policy, routes)
     if args.json:
-        print(json.dumps(rows[0] if len(rows) == 1 else {"policy": policy.name, "runs": rows}))
+        print(dumps(rows[0] if len(rows) == 1 else {"policy": policy.name, "runs": rows}))
     else:
         for row in rows:
             print(f"{row['policy']} on {row['route']}:")
@@ -91,4 +85,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from .cli import module_main
+
+    raise SystemExit(module_main("evaluate"))

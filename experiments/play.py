@@ -1,14 +1,14 @@
-"""``linefollow play``: drive the robot by keyboard, for teaching and for debugging routes.
+"""linefollow play: drive the robot by keyboard, for teaching and for debugging routes.
 
 Manoeuvre modes: the left/right arrows step the manoeuvre level one level left/right (hold to
-keep turning harder), down returns to straight. PWM mode: up/down raise/lower both duties by
-:data:`DUTY_STEP`, left/right shift duty from one wheel to the other. ``r`` restarts, ``v``
-toggles the top/driver view, ``Esc`` or closing the window quits. Needs the ``[render]`` extra.
+keep turning harder), down returns to straight. PWM mode: up/down raise/lower both duties by a
+small step (DUTY_STEP), left/right shift duty from one wheel to the other. r restarts, v toggles the
+top/driver view, Esc or closing the window quits. Needs the [render] extra (pygame-ce).
 """
 
 from __future__ import annotations
 
-import argparse
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -44,16 +44,24 @@ def initial_action(action_mode: str, levels: int, cruise_duty: float) -> Any:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="linefollow play", description=__doc__)
+    from .cli import CliError, Parser
+
+    parser = Parser(prog="linefollow play", description=__doc__)
     parser.add_argument("--route", default="route1", help="route1..route4 or a scenario file")
-    parser.add_argument("--mode", default="manoeuvre5", choices=["manoeuvre3", "manoeuvre5", "pwm"])
-    parser.add_argument("--view", default="top", choices=["top", "driver"])
+    parser.add_argument("--mode", default="manoeuvre5", choices=["manoeuvre3", "manoeuvre5", "pwm"],
+                        help="action mode: the paper's 3- or 5-manoeuvre commands, or the two duties")
+    parser.add_argument("--view", default="top", choices=["top", "driver"], help="the observer's or the driver's view")
     args = parser.parse_args(argv)
 
     import gymnasium as gym
     import pygame
 
     import linefollow_env  # noqa: F401  (registers the ids)
+    from linefollow_env.scenario import PAPER_ROUTES, resolve_scenario
+
+    if args.route not in PAPER_ROUTES and not Path(args.route).exists():
+        raise CliError(f"--route {args.route!r}: no such file; give {', '.join(PAPER_ROUTES)} or a scenario XML path")
+    resolve_scenario(args.route)  # a bad file is reported before a window opens
 
     env = gym.make("linefollow_env:LineFollow-v0", route=args.route, action_mode=args.mode,
                    render_mode="human", view=args.view)
@@ -82,3 +90,9 @@ def main(argv: list[str] | None = None) -> int:
             action = initial_action(args.mode, base.levels, cruise)
     env.close()
     return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    from .cli import module_main
+
+    raise SystemExit(module_main("play"))

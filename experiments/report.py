@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
+from linefollow_env.jsonio import dumps
 from linefollow_env.parameters import RobotParams
 
 from . import paper
@@ -84,7 +84,7 @@ def write_report(
         lines += ["## Figures", ""]
         lines += [f"![{p.stem}](figures/{p.name})" for p in figures]
         lines.append("")
-    lines += ["## Robot parameters", "", "```json", json.dumps(robot.to_dict(), indent=2), "```", "",
+    lines += ["## Robot parameters", "", "```json", dumps(robot.to_dict(), indent=2), "```", "",
               f"Generated in {elapsed_s:.1f} s by `linefollow reproduce`.", ""]
     path = out_dir / "report.md"
     path.write_text("\n".join(lines))

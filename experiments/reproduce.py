@@ -10,7 +10,6 @@ paper's claims, and writes under the results folder: ``tables.json``, ``tables.c
 from __future__ import annotations
 
 import csv
-import json
 import math
 import time
 from dataclasses import dataclass
@@ -22,6 +21,7 @@ import numpy as np
 from linefollow_agents.manoeuvre import ManoeuvreController
 from linefollow_agents.rollout import Trajectory, rollout
 from linefollow_env.env import LineFollowEnv
+from linefollow_env.jsonio import write_json
 from linefollow_env.parameters import RobotParams, default_robot
 from linefollow_env.scenario import Scenario, resolve_scenario
 from linefollow_env.wrappers import TravelLog
@@ -272,24 +272,15 @@ def write_results(
     results: Results, rows: list[dict[str, Any]], claims: list[Claim], out_dir: Path, meta: dict[str, Any]
 ) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "tables.json").write_text(
-        json.dumps(
-            {
-                "meta": meta,
-                "rows": rows,
-                "metrics": {f"{r}/{mo}": run.metrics for (r, mo), run in results.items()},
-            },
-            indent=2,
-            default=float,
-        )
+    write_json(
+        out_dir / "tables.json",
+        {"meta": meta, "rows": rows, "metrics": {f"{r}/{mo}": run.metrics for (r, mo), run in results.items()}},
     )
     with (out_dir / "tables.csv").open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    (out_dir / "claims.json").write_text(
-        json.dumps([c.__dict__ for c in claims], indent=2)
-    )
+    write_json(out_dir / "claims.json", [c.__dict__ for c in claims])
 
 
 def learned_policy_rows(robot: RobotParams, enabled: bool = True) -> tuple[list[dict[str, Any]], str]:
@@ -334,7 +325,7 @@ def reproduce(
         figure_paths = make_figures(results, scenarios, robot, out_dir / "figures")
     learned, learned_text = learned_policy_rows(robot, learned)
     if learned:
-        (out_dir / "learned_policies.json").write_text(json.dumps(learned, indent=2, default=float))
+        write_json(out_dir / "learned_policies.json", learned)
     from .report import write_report
 
     elapsed = time.perf_counter() - started

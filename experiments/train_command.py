@@ -21,34 +21,39 @@ The metadata records the full command line (``training.command``).
 
 from __future__ import annotations
 
-import argparse
-import json
 import shlex
 import shutil
 import sys
-from pathlib import Path
+
+from linefollow_env.jsonio import dumps
+
+from .cli import CliError, Parser, int_in, writable_dir
+
+#: Seeds SB3 and numpy take (a 32-bit unsigned integer).
+SEED_RANGE = (0, 2**32 - 1)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="linefollow train", description="Train a PPO or DQN line follower on "
+def build_parser() -> Parser:
+    parser = Parser(prog="linefollow train", description="Train a PPO or DQN line follower on "
                                      "procedurally generated routes (never the paper's four) from a hyper-parameter "
                                      "file, then evaluate it on the paper routes and 100 held-out ones.")  # fmt: skip
     parser.add_argument("config", nargs="?", help="hyper-parameter file: a name in agents/hyperparams (ppo_pwm, "
                         "dqn_manoeuvre5, ...) or a .toml path; or give --algo and --action-mode")  # fmt: skip
     parser.add_argument("--algo", choices=("ppo", "dqn"), help="with --action-mode: use <algo>_<action_mode>.toml")
     parser.add_argument("--action-mode", choices=("pwm", "manoeuvre5", "manoeuvre3"))
-    parser.add_argument("--out", default="runs", help="output folder (default: runs; --ship: the policies folder)")
+    parser.add_argument("--out", default="runs", help="output folder (--ship: the policies folder instead)")
     parser.add_argument("--ship", action="store_true", help="write the model into agents/policies and record its "
                         "evaluation in the metadata (a shipped policy)")  # fmt: skip
     parser.add_argument("--force", action="store_true", help="with --ship: overwrite a shipped policy of that name")
-    parser.add_argument("--timesteps", type=int, help="override total_timesteps of the file (rounded up to whole "
+    parser.add_argument("--timesteps", type=int_in(1), help="override total_timesteps of the file (rounded up to whole "
                         "rollouts: PPO n_steps x n_envs, DQN train_freq x n_envs)")  # fmt: skip
-    parser.add_argument("--seed", type=int, help="override the file's seed (same seed: same model on CPU)")
+    parser.add_argument("--seed", type=int_in(*SEED_RANGE), help="override the file's seed, 0..2**32-1 "
+                        "(same seed: same model on CPU)")  # fmt: skip
     parser.add_argument("--tensorboard", metavar="DIR", help="write TensorBoard logs to DIR (needs tensorboard)")
-    parser.add_argument("--checkpoint-every", type=int, metavar="STEPS", help="save a checkpoint (model and "
+    parser.add_argument("--checkpoint-every", type=int_in(1), metavar="STEPS", help="save a checkpoint (model and "
                         "metadata: evaluable) every STEPS steps under OUT/checkpoints")  # fmt: skip
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1: fastest for small MLPs "
-                        "and needed for bit-repeatable runs)")  # fmt: skip
+    parser.add_argument("--threads", type=int_in(1), default=1, help="torch threads, >= 1 (1: fastest for small "
+                        "MLPs and needed for bit-repeatable runs)")  # fmt: skip
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--no-eval", action="store_true", help="skip the evaluation after training")
     return parser
@@ -56,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Train, save ``<out>/<name>.zip`` + ``<name>.json`` (+ evaluation); print a summary.
-    Returns 0, or 2 (one line on stderr) when ``--ship`` would overwrite a shipped policy without ``--force``."""
+    Returns 0; bad input (also ``--ship`` over a shipped policy without ``--force``) raises CliError."""
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
     from linefollow_agents.evaluate import record_evaluation
@@ -64,20 +69,20 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.config is None:
         if not (args.algo and args.action_mode):
-            build_parser().error("give a hyper-parameter file, or both --algo and --action-mode")
+            raise CliError("give a hyper-parameter file, or both --algo and --action-mode")
         args.config = f"{args.algo}_{args.action_mode}"
-    config = load_config(args.config)
-    out = POLICIES_DIR if args.ship else Path(args.out)
+    try:
+        config = load_config(args.config)
+    except FileNotFoundError as exc:
+        raise CliError(str(exc)) from None
+    out = POLICIES_DIR if args.ship else writable_dir(args.out)
     if args.ship and (out / f"{config.name}.zip").exists() and not args.force:
-        print(f"linefollow train: {out / (config.name + '.zip')} is a shipped policy: give --force to overwrite it "
-              "(or --out DIR to train beside it)", file=sys.stderr)  # fmt: skip
-        return 2
+        raise CliError(f"{out / (config.name + '.zip')} is a shipped policy: give --force to overwrite it "
+                       "(or --out DIR to train beside it)")  # fmt: skip
     if args.tensorboard:
-        try:
-            import tensorboard  # noqa: F401
-        except ImportError:
-            print("--tensorboard needs the tensorboard package: pip install tensorboard", file=sys.stderr)
-            return 2
+        import tensorboard  # noqa: F401  (a missing [tensorboard] extra is reported by the CLI)
+
+        writable_dir(args.tensorboard, "--tensorboard")
     result = train(config, out, total_timesteps=args.timesteps, seed=args.seed, progress=not args.no_progress,
                    tensorboard=args.tensorboard, checkpoint_every=args.checkpoint_every,
                    threads=args.threads, command=shlex.join(["linefollow", "train", *argv]))  # fmt: skip
@@ -91,9 +96,11 @@ def main(argv: list[str] | None = None) -> int:
                                                             "manoeuvre5", "completed", "time_s")} for r in rows],
                         "heldout": {k: heldout[k] for k in ("n", "completed", "completion_rate",
                                                             "lateral_rmse_m_mean")}})  # fmt: skip
-    print(json.dumps(summary, indent=2))
+    print(dumps(summary, indent=2))
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from .cli import module_main
+
+    raise SystemExit(module_main("train"))

@@ -8,7 +8,6 @@ and sensor array, obstacles hatched in red.
 
 from __future__ import annotations
 
-import argparse
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -16,22 +15,28 @@ from pathlib import Path
 import numpy as np
 
 from linefollow_env.collisions import rectangle_corners
-from linefollow_env.scenario import Scenario, example_path, resolve_scenario
+from linefollow_env.scenario import PAPER_ROUTES, Scenario, ScenarioError, example_path, resolve_scenario
 from linefollow_env.sensors import sensor_positions
 from linefollow_env.start import start_pose_on_route
 
+#: The drawing's size, and the resolutions accepted (600 dpi: a 4800-pixel square, ~90 MB while drawing).
+FIGURE_SIZE_IN = 8.0
+DPI_RANGE = (10, 600)
 ROBOT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
 
 
 def _resolve(spec: str) -> Scenario:
     """A path, a paper route's name, or any shipped example's stem (``two_robots``)."""
     path = Path(spec)
-    if path.suffix == ".xml" or path.exists():
-        return resolve_scenario(path)
+    if path.suffix == ".xml" or path.exists() or spec in PAPER_ROUTES:
+        return resolve_scenario(path if spec not in PAPER_ROUTES else spec)
+    from .cli import CliError
+
     try:
-        return resolve_scenario(spec)
-    except Exception:
         return resolve_scenario(example_path(spec))
+    except ScenarioError:
+        raise CliError(f"{spec!r} is neither a file nor a shipped scenario: give a scenario XML path, "
+                            f"a paper route ({', '.join(PAPER_ROUTES)}) or a shipped example's name") from None
 
 
 def _line_polygon(scenario: Scenario, spacing_m: float = 0.05) -> np.ndarray:
@@ -47,7 +52,9 @@ def _line_polygon(scenario: Scenario, spacing_m: float = 0.05) -> np.ndarray:
 
 
 def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
-    """Draw ``scenario`` to the PNG ``out`` and return its path."""
+    """Draw ``scenario`` to the PNG ``out`` and return its path (``dpi`` within :data:`DPI_RANGE`)."""
+    if not DPI_RANGE[0] <= dpi <= DPI_RANGE[1]:
+        raise ValueError(f"dpi={dpi!r} is invalid: expected {DPI_RANGE[0]}..{DPI_RANGE[1]}")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -57,7 +64,7 @@ def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
 
     ground = scenario.ground
     assert ground is not None
-    fig, ax = plt.subplots(figsize=(8, 8))
+    fig, ax = plt.subplots(figsize=(FIGURE_SIZE_IN, FIGURE_SIZE_IN))
     grey = str(ground.brightness)
     ax.set_facecolor(grey)
     # The line at its width, and its centreline.
@@ -136,16 +143,22 @@ def _corners(rect: Sequence[float]) -> np.ndarray:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``view_scenario SCENARIO [--out PNG]``: draw a scenario file or shipped route to a PNG."""
-    parser = argparse.ArgumentParser(prog="linefollow view", description=__doc__.splitlines()[0])
+    from .cli import Parser, int_in, writable_file
+
+    parser = Parser(prog="linefollow view", description=__doc__.splitlines()[0])
     parser.add_argument("scenario", help="a scenario XML path, a paper route (route1..route4) or a shipped example")
     parser.add_argument("--out", default=None, help="PNG to write (default: <scenario name>.png)")
-    parser.add_argument("--dpi", type=int, default=150)
+    parser.add_argument("--dpi", type=int_in(*DPI_RANGE), default=150,
+                        help=f"resolution, {DPI_RANGE[0]}..{DPI_RANGE[1]} (the figure is {FIGURE_SIZE_IN:g} in wide)")
     args = parser.parse_args(argv)
+    out = writable_file(args.out, suffix=".png") if args.out else None  # checked before the work
     scenario = _resolve(args.scenario)
-    out = draw_scenario(scenario, args.out or f"{scenario.name}.png", args.dpi)
-    print(out)
+    out = out or writable_file(f"{scenario.name}.png", suffix=".png")
+    print(draw_scenario(scenario, out, args.dpi))
     return 0
 
 
 if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
+    from .cli import module_main
+
+    raise SystemExit(module_main("view"))

@@ -30,9 +30,12 @@ from linefollow_agents.train import (
     train,
 )
 from linefollow_env.env import LineFollowEnv
+from linefollow_env.jsonio import loads_strict
 from linefollow_env.parameters import default_robot
 from linefollow_experiments import evaluate_command as evaluate_cli
 from linefollow_experiments import train_command as train_cli
+from linefollow_experiments.cli import CliError
+from linefollow_experiments.cli import main as cli_main
 
 FULL = ObservationConfig(stack=3, previous=True, age=True, last_action=True, wheel_speeds=True)
 
@@ -165,9 +168,11 @@ def test_hand_coded_evaluation_equals_rollout():
 
 def test_evaluate_cli_prints_one_json_object(capsys):
     assert evaluate_cli.main(["--policy", "manoeuvre3", "--route", "random:1000001", "--json"]) == 0
-    row = json.loads(capsys.readouterr().out)
+    row = loads_strict(capsys.readouterr().out)
     assert row["policy"] == "manoeuvre3" and row["route"] == "random:1000001" and row["completed"]
-    assert evaluate_cli.main(["--policy", "no_such_policy.zip", "--json"]) == 2
+    with pytest.raises(CliError, match="no_such_policy"):
+        evaluate_cli.main(["--policy", "no_such_policy.zip", "--json"])
+    assert cli_main(["evaluate", "--policy", "no_such_policy.zip", "--json"]) == 2
 
 
 def test_cli_help(capsys):

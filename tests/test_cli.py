@@ -1,0 +1,169 @@
+"""The ``linefollow`` command line: bad input gives one line on stderr and exit code 2, never a traceback.
+
+Every subcommand is run in-process through :func:`linefollow_experiments.cli.main` (what the
+console script calls) with bad arguments; the closed-pipe case runs the real console script.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from linefollow_experiments import cli
+from linefollow_experiments.cli import CliError, main
+
+SPHINX_MARKUP = re.compile(r":[a-z]+:`|``")
+
+
+def _bad_cases(tmp: Path) -> list[tuple[list[str], str]]:
+    """(argv, a phrase the one line must contain: the value or what is wrong)."""
+    malformed = tmp / "malformed.xml"
+    malformed.write_text("<scenario><route")
+    dtd = tmp / "dtd.xml"
+    dtd.write_text('<?xml version="1.0"?>\n<!DOCTYPE s [<!ENTITY a "b">]>\n<scenario>&a;</scenario>\n')
+    bad_toml = tmp / "bad.toml"
+    bad_toml.write_text('algo = "ppo"\nx = [\n')
+    missing_key = tmp / "missing.toml"
+    missing_key.write_text('algo = "ppo"\naction_mode = "pwm"\n')
+    a_file = tmp / "a_file"
+    a_file.write_text("")
+    unwritable = str(a_file / "sub")  # a folder below a file: no one can create it, not even root
+    return [
+        ([], "required"),
+        (["nosuchcommand"], "nosuchcommand"),
+        (["view", "nonexist.xml"], "nonexist.xml"),
+        (["view", str(malformed)], "not well-formed"),
+        (["view", str(tmp)], "directory"),
+        (["view", "/etc/passwd"], "/etc/passwd"),
+        (["view", str(dtd)], "DTD"),
+        (["view", "no_such_example"], "no_such_example"),
+        (["view", "route1", "--out", unwritable + "/x.png"], "does not exist"),
+        (["view", "route1", "--out", str(tmp)], str(tmp)),
+        (["view", "route1", "--dpi", "0"], "0 is out of range"),
+        (["view", "route1", "--dpi", "100000"], "100000 is out of range"),
+        (["view", "route1", "--dpi", "x"], "'x'"),
+        (["play", "--route", "nope"], "'nope'"),
+        (["play", "--mode", "fast"], "'fast'"),
+        (["train", "nonexist"], "'nonexist'"),
+        (["train"], "--algo"),
+        (["train", str(bad_toml)], "not a valid TOML"),
+        (["train", str(missing_key)], "total_timesteps"),
+        (["train", "ppo_pwm", "--seed", "-1"], "-1 is out of range"),
+        (["train", "ppo_pwm", "--threads", "0"], "0 is out of range"),
+        (["train", "ppo_pwm", "--out", unwritable], "cannot create"),
+        (["train", "ppo_pwm", "--timesteps", "0"], "0 is out of range"),
+        (["train", "ppo_pwm", "--timesteps", "-5"], "-5 is out of range"),
+        (["evaluate"], "--policy"),
+        (["evaluate", "--policy", "nonexist.zip"], "nonexist"),
+        (["evaluate", "--policy", "manoeuvre5", "--heldout", "-100"], "-100 is out of range: expected an integer >= 1"),
+        (["evaluate", "--policy", "manoeuvre5", "--heldout", "-99"], "-99 is out of range"),
+        (["evaluate", "--policy", "manoeuvre5", "--heldout", "0"], "0 is out of range"),
+        (["evaluate", "--policy", "manoeuvre5", "--route", "random:-1"], "SEED=-1"),
+        (["evaluate", "--policy", "manoeuvre5", "--route", "random:x"], "random:x"),
+        (["evaluate", "--policy", "manoeuvre5", "--route", "nope.xml"], "nope.xml"),
+        (["reproduce", "--out", unwritable], "cannot create"),
+        (["reproduce", "--bogus"], "--bogus"),
+        (["calibrate", "--seed", "-1"], "-1 is out of range"),
+        (["calibrate", "--budget", "lots"], "'lots'"),
+        (["calibrate", "--random-share", "2"], "'2'"),
+        (["calibrate", "--workers", "0"], "0 is out of range"),
+        (["benchmark", "--repeats", "0"], "0 is out of range"),
+        (["benchmark", "--out", str(tmp)], "expected a .json"),
+        (["benchmark", "--out", unwritable + "/b.json"], "cannot create"),
+    ]
+
+
+def test_every_subcommand_answers_bad_arguments_with_one_line_and_exit_2(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    cases = _bad_cases(tmp_path)
+    assert {argv[0] for argv, _ in cases if argv} >= {*cli.FORWARDED, "reproduce"}
+    for argv, phrase in cases:
+        code = main(argv)
+        captured = capsys.readouterr()
+        lines = [line for line in captured.err.splitlines() if line.strip()]
+        assert code == cli.USAGE_EXIT, (argv, code, captured.err)
+        assert "Traceback" not in captured.err + captured.out, argv
+        assert len(lines) == 1, (argv, captured.err)
+        assert lines[0].startswith("linefollow"), (argv, lines)
+        assert phrase in lines[0], (argv, phrase, lines[0])
+    assert not list(tmp_path.glob("*.png")), "a refused view wrote a file"
+
+
+def test_missing_extra_names_the_pip_install(monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "pygame", None)  # as if the [render] extra were not installed
+    assert main(["play"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "linefollow play: this needs pygame, which is not installed: pip install 'linefollow-env[render]'"
+
+
+def test_debug_shows_the_exception_instead(tmp_path):
+    with pytest.raises(CliError, match="out of range"):
+        main(["view", "route1", "--dpi", "0", "--debug"])
+    from linefollow_env.scenario import ScenarioError
+
+    with pytest.raises(ScenarioError, match="Is a directory"):
+        main(["--debug", "view", str(tmp_path)])
+
+
+def test_a_bug_is_not_hidden(monkeypatch):
+    def broken(argv):
+        raise KeyError("internal")
+
+    monkeypatch.setattr("linefollow_experiments.view_scenario.main", broken)
+    with pytest.raises(KeyError):
+        main(["view", "route1"])
+
+
+def test_closed_pipe_is_quiet(tmp_path):
+    """``linefollow evaluate --json | head -c0``: the reader is gone before the JSON is written."""
+    script = Path(sys.executable).parent / "linefollow"
+    command = [str(script)] if script.exists() else [sys.executable, "-m", "linefollow_experiments.cli"]
+    process = subprocess.Popen([*command, "evaluate", "--policy", "manoeuvre5", "--route", "route1", "--json"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)  # fmt: skip
+    process.stdout.close()
+    err = process.stderr.read().decode()
+    process.wait(timeout=120)
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
+    assert err == ""
+    assert process.returncode == 1  # the Python docs' recipe: stdout to devnull, exit status 1
+
+
+def _help_of(argv: list[str], capsys, monkeypatch) -> tuple[str, list]:
+    seen: list = []
+    original = cli.Parser.print_help
+
+    def record(self, file=None):
+        seen.append(self)
+        original(self, file)
+
+    monkeypatch.setattr(cli.Parser, "print_help", record)
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 0
+    return capsys.readouterr().out, seen
+
+
+@pytest.mark.parametrize("command", [None, "reproduce", *cli.FORWARDED])
+def test_help_is_plain_text_with_defaults(command, capsys, monkeypatch):
+    text, parsers = _help_of([command, "--help"] if command else ["--help"], capsys, monkeypatch)
+    assert not SPHINX_MARKUP.search(text), SPHINX_MARKUP.search(text)
+    assert len(parsers) == 1
+    flat = " ".join(text.split())
+    shown = 0
+    for action in parsers[0]._actions:
+        if action.default not in (None, False) and action.option_strings and action.help != "==SUPPRESS==":
+            if action.default == "==SUPPRESS==":
+                continue
+            assert f"(default: {action.default})" in flat, (command, action.dest)
+            shown += 1
+    assert shown or command in (None, "evaluate"), f"{command}: no option with a default shown"
+
+
+def test_plain_strips_rest_markup():
+    assert cli.plain("see :class:`~a.b.LineFollowEnv`, :data:`DUTY_STEP` and ``x``") == (
+        "see LineFollowEnv, DUTY_STEP and x"
+    )
