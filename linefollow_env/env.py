@@ -88,7 +88,9 @@ class LineFollowEnv(gym.Env):
     Terminated when the axle midpoint reaches the route's end (``info["is_success"]`` True), or
     leaves the route: ``|e_y| > 1 m`` or the line unseen for more than 3 s. Truncated after
     ``3 x`` the route's length at cruise speed plus 10 s of simulated time (and by the
-    registry's ``TimeLimit`` of 30 000 steps, 600 s).
+    registry's ``TimeLimit`` of 30 000 steps, 600 s). Every registered id also wraps
+    :class:`~linefollow_env.wrappers.EpisodeEndInfo` outside the ``TimeLimit``, so an episode cut by
+    ``gym.make(..., max_episode_steps=N)`` ends with ``is_success`` and ``episode_metrics`` too.
 
     ## Arguments
 
@@ -224,13 +226,19 @@ class LineFollowEnv(gym.Env):
                     reward -= self.sim.episode.off_route_penalty
                 terminated, truncated = True, False
         if terminated or truncated:
-            info["is_success"] = bool(result["completed"][0])
-            info["episode_metrics"] = self.sim.episode_metrics(0)
+            info.update(self.episode_end_info())
         if self.render_mode is not None:
             self._trail.append((info["x"], info["y"]))
             if self.render_mode == "human":
                 self.render()
         return self._observations.single(self.sim), reward, terminated, truncated, info
+
+    def episode_end_info(self) -> dict[str, Any]:
+        """The end-of-episode infos, ``is_success`` and ``episode_metrics``, of the episode so far.
+
+        The env adds them when it ends an episode; :class:`~linefollow_env.wrappers.EpisodeEndInfo`
+        adds them when a ``TimeLimit`` outside the env truncates it."""
+        return {"is_success": bool(self.sim.completed[0]), "episode_metrics": self.sim.episode_metrics(0)}
 
     def render(self) -> np.ndarray | None:
         """An RGB frame (``rgb_array``), or draw the window (``human``); needs pygame-ce."""

@@ -2,9 +2,17 @@
 
 The paper's virtual sensors "collect and process dynamic motion data"; :class:`TravelLog` keeps
 that data: every step's info (pose, wheel speeds, PWM, reading, lateral and heading error,
-progress, ...) goes to ``<directory>/<prefix>_<episode>.csv`` — or ``.parquet`` when pyarrow is
-installed and ``file_format`` is ``"auto"`` or ``"parquet"`` — with the scenario, the seed and
-the robot's parameters in the CSV's ``#`` header lines or the Parquet schema's metadata.
+progress, ...) goes to ``<directory>/<prefix>_<episode>.csv`` by default: a plain CSV, one header
+row of column names then one row per step (the reset first), readable by any CSV reader. The
+scenario, the seed, the action mode, the time step and the robot's parameters go beside it, in
+``<prefix>_<episode>.json`` (a sidecar JSON). ``file_format="parquet"`` (needs pyarrow) writes
+Parquet instead, with the same columns and that metadata in the schema's metadata;
+``"auto"`` picks Parquet when pyarrow is installed. :func:`read_travel_log` reads either back
+with numbers as numbers.
+
+Columns: ``t`` (s), the action (``action``, the discrete index; PWM: ``action_left`` and
+``action_right``, the duties; empty in the reset row), ``reward``, then the step info's keys
+(``x, y, theta, ...``; ``reading`` an integer 0..255, ``line_lost`` a boolean).
 """
 
 from __future__ import annotations
@@ -15,10 +23,37 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 
 from .infos import INFO_KEYS
+from .jsonio import dumps, write_json
 
-FORMATS = ("auto", "csv", "parquet")
+FORMATS = ("csv", "parquet", "auto")
+PWM_ACTION_COLUMNS = ("action_left", "action_right")
+INT_COLUMNS = frozenset({"action", "reading"})
+BOOL_COLUMNS = frozenset({"line_lost"})
+#: Key of the metadata JSON in a Parquet file's schema metadata.
+METADATA_KEY = "linefollow_env"
+
+
+class EpisodeEndInfo(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Adds ``is_success`` and ``episode_metrics`` when a wrapper below truncated the episode.
+
+    The env adds both itself when it ends an episode; gymnasium's ``TimeLimit`` (what
+    ``gym.make(..., max_episode_steps=N)`` applies) truncates outside the env, which then never
+    knows the episode ended. Every registered id puts this wrapper above the ``TimeLimit`` (the
+    spec's ``additional_wrappers``); wrap by hand when building ``TimeLimit(LineFollowEnv(...))``.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        if (terminated or truncated) and "episode_metrics" not in info:
+            info = {**info, **self.env.unwrapped.episode_end_info()}
+        return observation, reward, terminated, truncated, info
 
 
 def _has_pyarrow() -> bool:
@@ -33,10 +68,12 @@ class TravelLog(gym.Wrapper):
     """Record each episode's per-step infos (plus time, action and reward) to a file.
 
     ``env`` must be (or wrap) a :class:`~linefollow_env.env.LineFollowEnv`. Files are written
-    when an episode ends or the wrapper is closed; :attr:`paths` lists them.
+    when an episode ends or the wrapper is closed; :attr:`paths` lists them (the data files; a
+    CSV's metadata is the ``.json`` of the same name). ``file_format``: ``"csv"`` (default),
+    ``"parquet"`` (pyarrow) or ``"auto"`` (Parquet when pyarrow is installed, else CSV).
     """
 
-    def __init__(self, env: gym.Env, directory: str | Path, prefix: str = "episode", file_format: str = "auto") -> None:
+    def __init__(self, env: gym.Env, directory: str | Path, prefix: str = "episode", file_format: str = "csv") -> None:
         super().__init__(env)
         if file_format not in FORMATS:
             raise ValueError(f"file_format={file_format!r} is invalid: expected one of {list(FORMATS)}")
@@ -52,8 +89,12 @@ class TravelLog(gym.Wrapper):
         self._episode = 0
 
     @property
+    def action_columns(self) -> tuple[str, ...]:
+        return PWM_ACTION_COLUMNS if self.env.unwrapped.action_mode == "pwm" else ("action",)
+
+    @property
     def columns(self) -> tuple[str, ...]:
-        return ("t", "action", "reward", *INFO_KEYS)
+        return ("t", *self.action_columns, "reward", *INFO_KEYS)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         self._flush()
@@ -76,9 +117,10 @@ class TravelLog(gym.Wrapper):
     def _row(self, info: dict[str, Any], action: Any, reward: float) -> dict[str, Any]:
         step = len(self._rows)
         env = self.env.unwrapped
-        action_text = "" if action is None else json.dumps(getattr(action, "tolist", lambda: action)())
-        return {"t": step * env.sim.dt_s, "action": action_text, "reward": float(reward),
-                **{key: info[key] for key in INFO_KEYS}}
+        names = self.action_columns
+        values = [None] * len(names) if action is None else np.atleast_1d(np.asarray(action)).tolist()
+        return {"t": step * env.sim.dt_s, **dict(zip(names, values, strict=True)), "reward": float(reward),
+                **{key: info[key] for key in INFO_KEYS}}  # fmt: skip
 
     def metadata_record(self) -> dict[str, Any]:
         env = self.env.unwrapped
@@ -88,6 +130,7 @@ class TravelLog(gym.Wrapper):
             "seed": self._seed,
             "action_mode": env.action_mode,
             "dt_s": env.sim.dt_s,
+            "columns": list(self.columns),
             "robot": env.robot.to_dict(),
         }
 
@@ -102,38 +145,50 @@ class TravelLog(gym.Wrapper):
             import pyarrow.parquet as pq
 
             table = pa.Table.from_pylist(self._rows)
-            table = table.replace_schema_metadata({"linefollow_env": json.dumps(meta)})
+            table = table.replace_schema_metadata({METADATA_KEY: dumps(meta)})
             pq.write_table(table, path)
         else:
             with path.open("w", newline="") as handle:
-                for key, value in meta.items():
-                    handle.write(f"# {key}: {json.dumps(value)}\n")
                 writer = csv.DictWriter(handle, fieldnames=list(self.columns))
                 writer.writeheader()
                 writer.writerows(self._rows)
+            write_json(metadata_path(path), meta)
         self.paths.append(path)
         self._episode += 1
         self._rows = []
 
 
+def metadata_path(path: str | Path) -> Path:
+    """The sidecar JSON of a CSV travel log: the same name with ``.json``."""
+    return Path(path).with_suffix(".json")
+
+
+def _cell(column: str, text: str) -> Any:
+    """A CSV cell as its value: empty -> None, ``line_lost`` -> bool, ``reading`` / ``action`` -> int, else float."""
+    if text == "":
+        return None
+    if column in BOOL_COLUMNS:
+        if text not in ("True", "False"):
+            raise ValueError(f"column {column!r}: {text!r} is not True or False")
+        return text == "True"
+    return int(text) if column in INT_COLUMNS else float(text)
+
+
 def read_travel_log(path: str | Path) -> tuple[dict[str, Any], dict[str, list[Any]]]:
-    """(metadata, columns) of a :class:`TravelLog` file, CSV or Parquet."""
+    """(metadata, columns) of a :class:`TravelLog` file, CSV (with its sidecar JSON) or Parquet.
+
+    Values come back typed as written: floats, ``reading`` and a discrete ``action`` as int,
+    ``line_lost`` as bool, the reset row's missing action as None."""
     path = Path(path)
     if path.suffix == ".parquet":
         import pyarrow.parquet as pq
 
         table = pq.read_table(path)
-        meta = json.loads(table.schema.metadata[b"linefollow_env"])
+        meta = json.loads(table.schema.metadata[METADATA_KEY.encode()])
         return meta, table.to_pydict()
-    meta: dict[str, Any] = {}
-    with path.open() as handle:
-        lines = handle.readlines()
-    body = []
-    for line in lines:
-        if line.startswith("# "):
-            key, _, value = line[2:].partition(": ")
-            meta[key] = json.loads(value)
-        else:
-            body.append(line)
-    rows = list(csv.DictReader(body))
-    return meta, {key: [row[key] for row in rows] for key in rows[0]} if rows else {}
+    meta = json.loads(metadata_path(path).read_text())
+    with path.open(newline="") as handle:
+        reader = csv.reader(handle)
+        header = next(reader, [])
+        rows = list(reader)
+    return meta, {name: [_cell(name, row[k]) for row in rows] for k, name in enumerate(header)}

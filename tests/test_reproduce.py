@@ -12,6 +12,7 @@ from conftest import reach_by_loop
 from linefollow_agents.manoeuvre import ManoeuvreController
 from linefollow_agents.rollout import rollout
 from linefollow_env import LineFollowEnv, Route, Scenario, StartPose, Straight
+from linefollow_env.jsonio import loads_strict
 from linefollow_env.route import Arc
 from linefollow_experiments import paper
 from linefollow_experiments.reproduce import reproduce
@@ -62,6 +63,15 @@ def test_the_job_writes_tables_claims_report_figures_and_logs(job):
     assert all((out / "figures" / name).stat().st_size > 10_000 for name in figures)
     assert len(list((out / "logs").glob("*.csv"))) == 8
     assert "Table I" in printed and "Claims of the paper" in printed
+
+
+def test_every_json_the_job_writes_is_strict(job):
+    out = job[0]
+    files = sorted(out.rglob("*.json"))
+    assert {"tables.json", "claims.json"} <= {p.name for p in files}
+    assert any(p.parent.name == "logs" for p in files)  # the travel logs' sidecars
+    for path in files:
+        loads_strict(path.read_text())  # raises on NaN / Infinity
 
 
 def test_table_cells_are_the_paper_values_and_our_runs(job):

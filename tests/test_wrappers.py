@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import pickle
 
 import gymnasium as gym
@@ -12,6 +13,8 @@ from gymnasium import spaces
 import linefollow_env  # noqa: F401
 from linefollow_agents.manoeuvre import ManoeuvreController
 from linefollow_env import LineFollowEnv
+from linefollow_env.infos import INFO_KEYS
+from linefollow_env.jsonio import loads_strict
 from linefollow_env.parameters import ParameterError
 from linefollow_env.wrappers import TravelLog, read_travel_log
 
@@ -41,8 +44,48 @@ def test_travel_log_writes_one_file_per_episode_with_its_metadata(tmp_path, file
     assert meta["seed"] == 4 and meta["route"] == "route1" and meta["action_mode"] == "manoeuvre5"
     assert meta["robot"]["track_width_m"] == env.unwrapped.robot.track_width_m
     assert len(columns["x"]) == 51  # the reset row and 50 steps
-    assert float(columns["x"][-1]) == pytest.approx(infos[-1]["x"], abs=1e-12)
-    assert int(columns["reading"][-1]) == infos[-1]["reading"]
+    # Numbers come back as numbers, in both formats, equal to what the env reported.
+    assert columns["x"][-1] == infos[-1]["x"] and type(columns["x"][-1]) is float
+    assert columns["reading"][-1] == infos[-1]["reading"] and type(columns["reading"][-1]) is int
+    assert columns["line_lost"][-1] is infos[-1]["line_lost"]
+    assert columns["action"][0] is None and type(columns["action"][1]) is int
+    assert columns["t"][50] == pytest.approx(50 * 0.02, abs=1e-12)
+
+
+def test_travel_log_csv_is_plain_csv_with_a_sidecar_json(tmp_path):
+    env = TravelLog(gym.make("LineFollowPWM-v0", route="route1", max_episode_steps=20), tmp_path)
+    assert env.file_format == "csv"  # the default, with or without pyarrow
+    env.reset(seed=0)
+    for _ in range(20):
+        env.step(np.array([0.5, 0.4], dtype=np.float32))
+    env.close()
+    (path,) = env.paths
+    with path.open(newline="") as handle:
+        rows = list(csv.reader(handle))
+    assert rows[0] == ["t", "action_left", "action_right", "reward", *INFO_KEYS]  # the header is the first row
+    assert len(rows) == 22 and all(len(row) == len(rows[0]) for row in rows)
+    assert rows[1][1:3] == ["", ""]  # the reset row: no action yet
+    assert float(rows[2][1]) == 0.5 and float(rows[2][2]) == pytest.approx(0.4)
+    meta = loads_strict(path.with_suffix(".json").read_text())
+    assert meta["action_mode"] == "pwm" and meta["columns"] == rows[0]
+    _, columns = read_travel_log(path)
+    assert columns["action_left"][1:] == [0.5] * 20 and columns["action_left"][0] is None
+
+
+def test_time_limit_truncation_still_ends_with_the_episode_infos():
+    steps = 37
+    env = gym.make("LineFollow-v0", route="route1", max_episode_steps=steps)
+    env.reset(seed=0)
+    for k in range(1, steps + 1):
+        _, _, terminated, truncated, info = env.step(5)
+        assert not terminated and truncated == (k == steps)
+        assert ("episode_metrics" in info) == (k == steps)
+    assert info["is_success"] is False
+    assert info["episode_metrics"]["steps"] == steps
+    assert info["episode_metrics"]["time_s"] == pytest.approx(steps * 0.02)
+    # The same metrics as the env's own record of the episode: nothing recomputed outside it.
+    np.testing.assert_equal(info["episode_metrics"], env.unwrapped.sim.episode_metrics(0))  # NaN time_to_complete
+    assert not info["episode_metrics"]["completed"]
 
 
 def test_observation_index_and_dict_modes():
