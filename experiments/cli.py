@@ -170,12 +170,11 @@ def _reproduce(args: argparse.Namespace) -> int:
     from .reproduce import reproduce
 
     if args.robot not in SHIPPED_ROBOTS:
-        print(f"linefollow reproduce: --robot {args.robot!r} is invalid: expected one of {list(SHIPPED_ROBOTS)}",
-              file=sys.stderr)
-        return 2
+        raise CliError(f"--robot {args.robot!r} is invalid: expected one of {list(SHIPPED_ROBOTS)}")
     _, rows, _ = reproduce(
         writable_dir(args.out), robot=shipped_robot(args.robot), figures=not args.no_figures,
         progress=not args.no_progress, learned=not args.no_learned,
+        figure_axis=args.figure_axis,
     )
     return 0 if all(row["completed"] for row in rows if row["mode"] == "manoeuvre5") else 1
 
@@ -192,6 +191,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "claims, draw Figures 7-10 and write a report under the results folder.")
     rep.add_argument("--out", default="results", help="results folder")
     rep.add_argument("--no-figures", action="store_true", help="skip the figures (no matplotlib needed)")
+    rep.add_argument("--figure-axis", choices=("route", "straight-line"), default="route",
+                     help="x axis of Figs. 8-10: distance along the route, or straight-line distance from the start")
     rep.add_argument("--no-progress", action="store_true", help="no progress bar")
     rep.add_argument("--no-learned", action="store_true", help="skip the shipped learned policies' table")
     rep.add_argument("--robot", default="default", help="a shipped robot by name: default (the calibrated "

@@ -82,7 +82,11 @@ def write_report(
     lines.append("")
     if figures:
         lines += ["## Figures", ""]
-        lines += [f"![{p.stem}](figures/{p.name})" for p in figures]
+        from .figures import CAPTIONS, SIGN_CONVENTION
+
+        lines += [f"Sign convention of every figure: {SIGN_CONVENTION}.", ""]
+        for path in figures:
+            lines += [f"![{path.stem}](figures/{path.name})", "", f"*{CAPTIONS.get(path.stem, path.stem)}*", ""]
         lines.append("")
     lines += ["## Robot parameters", "", "```json", dumps(robot.to_dict(), indent=2), "```", "",
               f"Generated in {elapsed_s:.1f} s by `linefollow reproduce`.", ""]

@@ -304,11 +304,14 @@ def reproduce(
     progress: bool = True,
     echo: Any = print,
     learned: bool = True,
+    figure_axis: str = "route",
 ) -> tuple[Results, list[dict[str, Any]], list[Claim]]:
     """The whole main job; returns the runs, the table rows and the claims.
 
     ``learned``: also evaluate the shipped learned policies on the four paper routes, beside
-    the 5-manoeuvre mode (needs the ``[train]`` extra; skipped with a note without it)."""
+    the 5-manoeuvre mode (needs the ``[train]`` extra; skipped with a note without it).
+    ``figure_axis``: Figs. 8-10's x axis, ``"route"`` (distance along the route) or
+    ``"straight-line"`` (distance from the start)."""
     started = time.perf_counter()
     robot = robot or default_robot()
     routes = routes or {name: name for name in paper.ROUTES}
@@ -322,7 +325,7 @@ def reproduce(
     if figures:
         from .figures import make_figures
 
-        figure_paths = make_figures(results, scenarios, robot, out_dir / "figures")
+        figure_paths = make_figures(results, scenarios, robot, out_dir / "figures", figure_axis)
     learned, learned_text = learned_policy_rows(robot, learned)
     if learned:
         write_json(out_dir / "learned_policies.json", learned)

@@ -111,3 +111,32 @@ def test_the_texts_numbers_are_pass_fail_against_the_papers(job):
         assert f"{route} {paper.MODE_LABELS[mode]}: {reach:.1f} m" in by_number[6].detail
     assert by_number[6].passed == expected6
     assert by_number[8].passed == all(1 / 1.5 <= row["ratio"] <= 1.5 for row in rows)
+
+
+def test_figures_share_one_sign_convention_and_plot_against_the_route(job):
+    from linefollow_experiments.figures import (
+        X_AXES,
+        heading_clockwise_deg,
+        omega_clockwise_rad_s,
+        wheel_speed_difference_right_m_s,
+        x_values,
+    )
+
+    _, results, _, _, _ = job
+    run = results["route3", "manoeuvre5"]
+    trace = run.trajectory.trace
+    omega = omega_clockwise_rad_s(trace)
+    difference = wheel_speed_difference_right_m_s(trace)
+    turning = np.abs(omega) > 1e-9
+    assert turning.sum() > 100
+    # omega = (v_r - v_l) / track (CCW +): a right turn has v_l > v_r, so Fig. 10 and Fig. 7 agree in sign.
+    assert np.array_equal(np.sign(difference[turning]), np.sign(omega[turning]))
+    # Fig. 8's heading rises in a right turn: its change per step is the clockwise rate (deg).
+    heading = heading_clockwise_deg(trace, short_routes()["route3"].route.start_heading_rad)
+    assert heading[0] == pytest.approx(50.0)  # the start is turned -50 degrees CCW: 50 degrees clockwise
+    np.testing.assert_allclose(np.diff(heading), np.degrees(omega[1:]) * run.trajectory.dt_s, atol=1e-9)
+    # The default x axis is the distance along the route; the straight-line one is the labelled option.
+    np.testing.assert_array_equal(x_values(run, "route"), trace["progress"])
+    assert X_AXES["straight-line"].startswith("straight-line") and "along the route" in X_AXES["route"]
+    with pytest.raises(ValueError, match="x_axis='r'"):
+        x_values(run, "r")
