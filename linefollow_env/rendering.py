@@ -6,6 +6,7 @@ so it is needed only to render. ``rgb_array`` draws on an off-screen surface: no
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Any
 
@@ -27,7 +28,13 @@ SCALE_PX_PER_M = {"top": 60.0, "driver": 140.0}
 #: Where the robot sits on screen in the driver's view (fraction of width, height).
 DRIVER_ANCHOR = (0.5, 0.8)
 POLYLINE_SPACING_M = 0.05
+#: A turn between two polyline segments sharper than this is a corner: the line is drawn in
+#: pieces that meet there with a round join (offsetting across a corner would fold the outline).
+CORNER_TURN_RAD = 0.2
 MINIMAP_SIZE_PX = 150
+#: The HUD's backing panel: opacity (0-255) and padding around the text.
+HUD_ALPHA = 170
+HUD_PADDING_PX = 5
 COLOURS = {
     "ground": (38, 38, 42),
     "line": (235, 235, 225),
@@ -37,6 +44,7 @@ COLOURS = {
     "sensor_on": (255, 70, 60),
     "trail": (250, 170, 40),
     "hud": (255, 255, 255),
+    "hud_panel": (0, 0, 0),
     "minimap": (0, 0, 0),
 }
 
@@ -63,6 +71,7 @@ class Renderer:
         self.render_mode = render_mode
         self.view = view
         self.polyline = scenario.route.polyline(POLYLINE_SPACING_M)
+        self._pieces = line_pieces(self.polyline, scenario.route.line_width_m)
         self.window = None
         self.clock = None
         self.font = None
@@ -118,11 +127,7 @@ class Renderer:
         to_screen = self._transform(x, y, theta)
         scale = SCALE_PX_PER_M[self.view]
         view_radius = math.hypot(*SCREEN_SIZE_PX) / scale
-        near = np.hypot(self.polyline[:, 0] - x, self.polyline[:, 1] - y) < view_radius
-        width_px = max(1, round(self.scenario.route.line_width_m * scale))
-        for run in _runs(np.flatnonzero(near)):
-            if len(run) > 1:
-                pg.draw.lines(surface, COLOURS["line"], False, to_screen(self.polyline[run]).tolist(), width_px)
+        self._draw_line(surface, to_screen, np.array([x, y]), view_radius, scale)
         if trail is not None and len(trail) > 1:
             pg.draw.lines(surface, COLOURS["trail"], False, to_screen(np.array(trail)).tolist(), 2)
         self._draw_body(surface, to_screen, x, y, theta, sim.bits[index])
@@ -135,6 +140,25 @@ class Renderer:
             self.clock.tick(round(1.0 / sim.dt_s))
             return None
         return np.transpose(np.array(pg.surfarray.pixels3d(surface)), axes=(1, 0, 2)).copy()
+
+    def _draw_line(self, surface: Any, to_screen: Any, centre: np.ndarray, radius_m: float, scale: float) -> None:
+        """The line at its width as filled outlines with anti-aliased edges, round joins at corners."""
+        pg = self.pygame
+        colour = COLOURS["line"]
+        half_px = self.scenario.route.line_width_m / 2 * scale
+        for left, right in self._pieces:
+            near = np.hypot(*(0.5 * (left + right) - centre).T) < radius_m
+            for run in _runs(np.flatnonzero(near)):
+                if len(run) < 2:
+                    continue
+                edge_l, edge_r = to_screen(left[run]), to_screen(right[run])
+                pg.draw.polygon(surface, colour, np.concatenate([edge_l, edge_r[::-1]]).tolist())
+                pg.draw.aalines(surface, colour, False, edge_l.tolist())
+                pg.draw.aalines(surface, colour, False, edge_r.tolist())
+                for end in (run[0], run[-1]):  # round ends: the joins at corners (and the route's ends)
+                    point = to_screen(0.5 * (left[end] + right[end]))
+                    pg.draw.aacircle(surface, colour, point.tolist(), half_px)
+                    pg.draw.circle(surface, colour, point.tolist(), half_px)
 
     def _draw_body(self, surface: Any, to_screen: Any, x: float, y: float, theta: float, bits: np.ndarray) -> None:
         pg = self.pygame
@@ -196,13 +220,44 @@ class Renderer:
             f"e_y {sim.lateral_error_m[index]:+.3f} m   e_psi {math.degrees(sim.heading_error_rad[index]):+.1f} deg"
             f"   view {self.view}",
         ]
-        for row, text in enumerate(lines):
-            surface.blit(self.font.render(text, True, COLOURS["hud"]), (8, 8 + 18 * row))
+        rendered = [self.font.render(text, True, COLOURS["hud"]) for text in lines]
+        width = max(text.get_width() for text in rendered) + 2 * HUD_PADDING_PX
+        height = 18 * len(rendered) + 2 * HUD_PADDING_PX - 4
+        panel = self.pygame.Surface((width, height), self.pygame.SRCALPHA)
+        panel.fill((*COLOURS["hud_panel"], HUD_ALPHA))  # the line and trail never run through the text
+        surface.blit(panel, (8 - HUD_PADDING_PX, 8 - HUD_PADDING_PX))
+        for row, text in enumerate(rendered):
+            surface.blit(text, (8, 8 + 18 * row))
 
     def close(self) -> None:
         if self.window is not None:
             self.pygame.display.quit()
             self.window = None
+
+
+def line_pieces(polyline: np.ndarray, width_m: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The line's outline as (left edge, right edge) point arrays, one pair per piece between corners.
+
+    Each vertex is offset by half the width along the normal of its piece's tangent (central
+    differences; one-sided at a piece's ends), so a rotated line is a smooth band, not a stack of
+    thick segments with gaps at their joins."""
+    keep = np.concatenate([[True], np.hypot(*np.diff(polyline, axis=0).T) > 1e-12])
+    points = polyline[keep]
+    if len(points) < 2:
+        return []
+    direction = np.diff(points, axis=0)
+    heading = np.arctan2(direction[:, 1], direction[:, 0])
+    turn = np.abs(np.angle(np.exp(1j * np.diff(heading))))
+    corners = np.flatnonzero(turn > CORNER_TURN_RAD) + 1  # vertex indices where a piece ends and the next starts
+    bounds = [0, *corners.tolist(), len(points) - 1]
+    pieces = []
+    for start, stop in itertools.pairwise(bounds):
+        piece = points[start : stop + 1]
+        tangent = np.gradient(piece, axis=0)
+        tangent /= np.hypot(*tangent.T)[:, None]
+        normal = np.column_stack([-tangent[:, 1], tangent[:, 0]]) * (width_m / 2)
+        pieces.append((piece + normal, piece - normal))
+    return pieces
 
 
 def _runs(indices: np.ndarray) -> list[np.ndarray]:

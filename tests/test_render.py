@@ -92,3 +92,67 @@ def test_missing_pygame_raises_dependency_not_installed(monkeypatch):
     env.reset(seed=0)
     with pytest.raises(gym.error.DependencyNotInstalled, match=r"linefollow-env\[render\]"):
         env.render()
+
+
+def _rotated_line_frame(view: str):
+    """A frame with the line 35 degrees off the screen's axes (the robot starts turned against it)."""
+    import math
+
+    from linefollow_env import LineFollowEnv, Route, Scenario, StartPose, Straight
+
+    route = Route([Straight(40.0)], (0.0, 0.0), 0.0, name="straight")
+    scenario = Scenario("straight", route, StartPose(progress_m=10.0, heading_offset_rad=math.radians(35.0)))
+    env = LineFollowEnv(route=scenario, render_mode="rgb_array", view=view)
+    env.reset(seed=0)
+    frame = env.render()
+    return env, frame
+
+
+@pytest.mark.parametrize("view", ["driver", "top"])
+def test_a_rotated_line_is_a_solid_band_without_holes(view):
+    from linefollow_env.rendering import COLOURS, MINIMAP_SIZE_PX, SCALE_PX_PER_M, SCREEN_SIZE_PX
+
+    env, frame = _rotated_line_frame(view)
+    renderer = env.unwrapped._renderer
+    x, y, theta = (float(v) for v in env.unwrapped.sim.pose[0])
+    to_screen = renderer._transform(x, y, theta)
+    half_px = env.unwrapped.scenario.route.line_width_m / 2 * SCALE_PX_PER_M[view]
+    # Sample the band's interior (1.5 px inside each edge) along the line, away from the robot,
+    # the HUD (top left), the minimap (top right) and the screen's edges.
+    s = np.linspace(0.0, 40.0, 4001)
+    centre = to_screen(np.column_stack([s, np.zeros_like(s)]))
+    tangent = centre[-1] - centre[0]
+    tangent /= np.linalg.norm(tangent)
+    normal = np.array([-tangent[1], tangent[0]])
+    robot_px = to_screen(np.array([x, y]))
+    width, height = SCREEN_SIZE_PX
+    inside, checked = 0, 0
+    for offset in np.linspace(-(half_px - 1.5), half_px - 1.5, 9):
+        for cx, cy in centre + offset * normal:
+            px, py = round(cx), round(cy)
+            if not (2 <= px < width - 2 and 2 <= py < height - 2) or np.hypot(px - robot_px[0], py - robot_px[1]) < 90:
+                continue
+            if (py < 90 and px < 330) or (py < MINIMAP_SIZE_PX + 10 and px > width - MINIMAP_SIZE_PX - 10):
+                continue
+            checked += 1
+            inside += tuple(frame[py, px]) == COLOURS["line"]
+    assert checked > 1000
+    assert inside == checked, f"{checked - inside} of {checked} interior pixels are not line-coloured (holes)"
+
+
+def test_the_hud_has_a_panel_behind_its_text():
+    import math
+
+    from linefollow_env import LineFollowEnv, Route, Scenario, StartPose, Straight
+    from linefollow_env.rendering import COLOURS
+
+    # A line heading up-left from the screen's centre (top view): it runs under the HUD (top left).
+    route = Route([Straight(40.0)], (0.0, 0.0), 3 * math.pi / 4, name="diagonal")
+    env = LineFollowEnv(route=Scenario("diagonal", route, StartPose(progress_m=5.0)), render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    line = np.array(COLOURS["line"])
+    is_line = (frame == line).all(axis=-1)
+    assert is_line[100:200, 100:300].any(), "the line should cross this part of the screen"
+    assert is_line[90:, :].sum() > 1000
+    assert not is_line[8:76, 8:300].any(), "the line shows through the HUD's text"
