@@ -22,6 +22,9 @@ from linefollow_env.start import start_pose_on_route
 #: The drawing's size, and the resolutions accepted (600 dpi: a 4800-pixel square, ~90 MB while drawing).
 FIGURE_SIZE_IN = 8.0
 DPI_RANGE = (10, 600)
+#: Space around the drawn scenario, and the narrowest the drawing may be as a share of its height.
+MARGIN_M = 2.0
+MIN_ASPECT = 0.45
 ROBOT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
 
 
@@ -64,7 +67,7 @@ def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
 
     ground = scenario.ground
     assert ground is not None
-    fig, ax = plt.subplots(figsize=(FIGURE_SIZE_IN, FIGURE_SIZE_IN))
+    fig, ax = plt.subplots(figsize=(FIGURE_SIZE_IN, FIGURE_SIZE_IN), layout="constrained")
     grey = str(ground.brightness)
     ax.set_facecolor(grey)
     # The line at its width, and its centreline.
@@ -86,11 +89,13 @@ def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
             ax.add_patch(Polygon(_corners(obstacle.as_rectangle()), closed=True, label=label, **style))
         ax.annotate(obstacle.name, (obstacle.x_m, obstacle.y_m), fontsize=7, ha="center", va="center", zorder=6)
     # Robots at their starts.
+    outlines: list[np.ndarray] = []
     for index, robot in enumerate(scenario.robots):
         colour = ROBOT_COLOURS[index % len(ROBOT_COLOURS)]
         params = robot.params
         pose = np.array(start_pose_on_route(scenario.route, robot.start, params))
         body = robot.body.rectangle(pose)[0]
+        outlines.append(_corners(body))
         ax.add_patch(Polygon(_corners(body), closed=True, fill=False, edgecolor=colour, lw=1.5, zorder=7,
                              label=f"robot {robot.name!r}"))  # fmt: skip
         x, y, theta = pose
@@ -110,8 +115,11 @@ def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
     points = [centre, *(_corners(o.as_rectangle()) for o in shapes if o.kind == "rectangle")]
     points += [np.array([[o.x_m - o.radius_m, o.y_m - o.radius_m], [o.x_m + o.radius_m, o.y_m + o.radius_m]])
                for o in shapes if o.kind == "circle"]  # fmt: skip
+    points += outlines  # the robots: the scale bar must not cover a start pose
     allpts = np.concatenate(points)
-    lo, hi = allpts.min(axis=0) - 2.0, allpts.max(axis=0) + 2.0
+    lo, hi = allpts.min(axis=0) - MARGIN_M, allpts.max(axis=0) + MARGIN_M
+    span = np.maximum(hi - lo, MIN_ASPECT * (hi - lo)[::-1])  # a straight route is not a sliver
+    lo, hi = (lo + hi - span) / 2, (lo + hi + span) / 2
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     if ground.textured:
@@ -121,20 +129,29 @@ def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
         ax.imshow(shade, cmap="gray", vmin=0.0, vmax=1.0, origin="lower", extent=(lo[0], hi[0], lo[1], hi[1]),
                   zorder=0, interpolation="bilinear")  # fmt: skip
         ax.set_aspect("equal")
-    span = max(hi - lo)
+    span = float(max(hi - lo))
     bar = 10 ** math.floor(math.log10(span / 4))
-    ax.add_artist(AnchoredSizeBar(ax.transData, bar, f"{bar:g} m", "lower right", pad=0.5, color="white",
-                                  frameon=False, size_vertical=span / 300))  # fmt: skip
+    ax.add_artist(AnchoredSizeBar(ax.transData, bar, f"{bar:g} m", emptiest_corner(allpts, lo, hi), pad=0.5,
+                                  color="white", frameon=False, size_vertical=span / 300))  # fmt: skip
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     textured = " (ground texture: drawn, not yet simulated)" if ground.textured else ""
     ax.set_title(f"{scenario.name}: {scenario.route.total_length_m:.1f} m, {len(scenario.robots)} robot(s), "
                  f"{len(scenario.objects)} object(s){textured}", fontsize=10)  # fmt: skip
-    ax.legend(loc="best", fontsize=8, framealpha=0.9)
+    fig.legend(loc="outside lower center", ncol=3, fontsize=8)  # below the drawing: it hides nothing
     out = Path(out)
     fig.savefig(out, dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     return out
+
+
+def emptiest_corner(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> str:
+    """The corner of the box ``lo``..``hi`` (a matplotlib location) with the fewest ``points`` near it."""
+    rel = (points - lo) / (hi - lo)
+    right, left, low, high = rel[:, 0] > 0.7, rel[:, 0] < 0.3, rel[:, 1] < 0.12, rel[:, 1] > 0.88
+    boxes = {"lower right": right & low, "lower left": left & low, "upper right": right & high,
+             "upper left": left & high}  # fmt: skip
+    return min(boxes, key=lambda corner: int(boxes[corner].sum()))  # ties: the order above (lower right first)
 
 
 def _corners(rect: Sequence[float]) -> np.ndarray:
