@@ -4,7 +4,7 @@
 ``gym.make("linefollow_env:LineFollow-v0", route="route3", action_mode="manoeuvre5")``.
 """
 
-from gymnasium.envs.registration import WrapperSpec, register, registry
+from gymnasium.envs.registration import register, registry
 
 from .action_modes import ACTION_MODES
 from .env import LineFollowEnv
@@ -75,6 +75,4 @@ for _env_id, _kwargs in REGISTERED_IDS.items():
             vector_entry_point="linefollow_env.envs.linefollow:LineFollowVectorEnv",
             max_episode_steps=MAX_EPISODE_STEPS,
             kwargs=_kwargs,
-            # Outside gym.make's TimeLimit: a truncation there still ends with is_success and episode_metrics.
-            additional_wrappers=(WrapperSpec("EpisodeEndInfo", "linefollow_env.wrappers:EpisodeEndInfo", {}),),
         )

@@ -88,9 +88,10 @@ class LineFollowEnv(gym.Env):
     Terminated when the axle midpoint reaches the route's end (``info["is_success"]`` True), or
     leaves the route: ``|e_y| > 1 m`` or the line unseen for more than 3 s. Truncated after
     ``3 x`` the route's length at cruise speed plus 10 s of simulated time (and by the
-    registry's ``TimeLimit`` of 30 000 steps, 600 s). Every registered id also wraps
-    :class:`~linefollow_env.wrappers.EpisodeEndInfo` outside the ``TimeLimit``, so an episode cut by
-    ``gym.make(..., max_episode_steps=N)`` ends with ``is_success`` and ``episode_metrics`` too.
+    registry's ``TimeLimit`` of 30 000 steps, 600 s). A ``TimeLimit`` truncates outside the env,
+    which never learns of it: wrap :class:`~linefollow_env.wrappers.EpisodeEndInfo` around it
+    (``EpisodeEndInfo(gym.make(..., max_episode_steps=N))``) to end such an episode with
+    ``is_success`` and ``episode_metrics`` too.
 
     ## Arguments
 

@@ -40,9 +40,11 @@ class EpisodeEndInfo(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Adds ``is_success`` and ``episode_metrics`` when a wrapper below truncated the episode.
 
     The env adds both itself when it ends an episode; gymnasium's ``TimeLimit`` (what
-    ``gym.make(..., max_episode_steps=N)`` applies) truncates outside the env, which then never
-    knows the episode ended. Every registered id puts this wrapper above the ``TimeLimit`` (the
-    spec's ``additional_wrappers``); wrap by hand when building ``TimeLimit(LineFollowEnv(...))``.
+    ``gym.make(..., max_episode_steps=N)`` applies) truncates outside the env, which never knows
+    the episode ended: ``gym.make`` gives the env a spec without the limit, by design. Wrap this
+    outside the ``TimeLimit``: ``EpisodeEndInfo(gym.make("LineFollow-v0", max_episode_steps=N))``.
+    (It cannot be registered in the ids' ``additional_wrappers``: ``gym.make_vec`` then refuses
+    ``vectorization_mode="vector_entry_point"``.)
     """
 
     def __init__(self, env: gym.Env) -> None:

@@ -16,7 +16,7 @@ from linefollow_env import LineFollowEnv
 from linefollow_env.infos import INFO_KEYS
 from linefollow_env.jsonio import loads_strict
 from linefollow_env.parameters import ParameterError
-from linefollow_env.wrappers import TravelLog, read_travel_log
+from linefollow_env.wrappers import EpisodeEndInfo, TravelLog, read_travel_log
 
 
 def drive(env, steps, controller=None, observation=None):
@@ -74,7 +74,12 @@ def test_travel_log_csv_is_plain_csv_with_a_sidecar_json(tmp_path):
 
 def test_time_limit_truncation_still_ends_with_the_episode_infos():
     steps = 37
-    env = gym.make("LineFollow-v0", route="route1", max_episode_steps=steps)
+    bare = gym.make("LineFollow-v0", route="route1", max_episode_steps=steps)
+    bare.reset(seed=0)
+    for _ in range(steps):
+        *_, truncated, info = bare.step(5)
+    assert truncated and "episode_metrics" not in info  # what gymnasium's TimeLimit alone gives
+    env = EpisodeEndInfo(gym.make("LineFollow-v0", route="route1", max_episode_steps=steps))
     env.reset(seed=0)
     for k in range(1, steps + 1):
         _, _, terminated, truncated, info = env.step(5)
