@@ -33,13 +33,13 @@ from typing import Any
 
 import numpy as np
 
-from .controller import BatchManoeuvreController, drive, manoeuvre_duties
-from .floor import Floor
-from .geometry import neighbour_length, route_self_contacts
-from .parameters import GROUND_BRIGHTNESS, LINE_BRIGHTNESS, RobotParams, default_robot
-from .scenario import CLEARANCE_MARGIN_M, PieceSpec, Scenario, ScenarioRobot, route_from_spec
-from .simulator import BatchSimulator
-from .start import StartPose
+from ..controller import BatchManoeuvreController, drive, manoeuvre_duties
+from ..floor import Floor
+from ..geometry import neighbour_length, route_self_contacts
+from ..parameters import GROUND_BRIGHTNESS, LINE_BRIGHTNESS, RobotParams, default_robot
+from ..scenario import CLEARANCE_MARGIN_M, PieceSpec, Scenario, ScenarioRobot, route_from_spec
+from ..simulator import BatchSimulator
+from ..start import StartPose
 
 Range = tuple[float, float]
 
@@ -373,21 +373,3 @@ def _piece_at(scenario: Scenario, s: float) -> str:
         previous = ""
         length += extent
     return "end"
-
-
-def main() -> None:  # pragma: no cover - a script entry for the full study
-    import sys
-    import time
-
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 1000
-    start = time.perf_counter()
-    study = completion_study(n)
-    elapsed = time.perf_counter() - start
-    print(f"{study['completed']}/{study['n']} completed ({100 * study['rate']:.1f} %) in {elapsed:.1f} s")
-    print("causes:", dict(study["causes"]))
-    for failure in study["failures"][:50]:
-        print(failure)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    main()
