@@ -56,10 +56,11 @@ def test_the_written_fit_is_what_the_env_does_with_that_robot(tmp_path, capsys):
 
 
 def test_json_into_a_missing_folder_is_refused(tmp_path, capsys):
-    with pytest.raises(SystemExit) as exit_info:
-        calibrate.main(["--quick", "--json", str(tmp_path / "missing" / "fit.json")])
-    assert exit_info.value.code == 2
-    assert "--json" in capsys.readouterr().err
+    from linefollow_experiments.cli import main
+
+    assert main(["calibrate", "--quick", "--json", str(tmp_path / "missing" / "fit.json")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("linefollow calibrate: --json") and "does not exist" in err and "Traceback" not in err
 
 
 def test_quick_fit_records_the_texts_numbers_and_the_subsets(tmp_path, capsys):
