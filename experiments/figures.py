@@ -121,7 +121,7 @@ def make_figures(results: Any, scenarios: dict[str, Scenario], robot: RobotParam
             ax.plot(run.trajectory.time_s, omega_clockwise_rad_s(run.trajectory.trace), color=COLORS[mode],
                     lw=0.8, label=paper.MODE_LABELS[mode])
         ax.set(xlabel="time t (s)", ylabel="ω (rad/s, clockwise +)", title="Fig. 7b - angular velocity on Route-3")
-        fig.legend(loc="outside upper center", ncol=2)
+        fig.legend(loc="outside lower center", ncol=2)
         ax.grid(alpha=0.3)
         paths.append(_save(fig, out_dir / "fig7b_route3_omega.png"))
 
