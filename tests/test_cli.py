@@ -67,6 +67,7 @@ def _bad_cases(tmp: Path) -> list[tuple[list[str], str]]:
         (["evaluate", "--policy", "manoeuvre5", "--route", "nope.xml"], "nope.xml"),
         (["reproduce", "--out", unwritable], "cannot create"),
         (["reproduce", "--bogus"], "--bogus"),
+        (["reproduce", "--figure-axis", "r"], "'r'"),
         (["calibrate", "--seed", "-1"], "-1 is out of range"),
         (["calibrate", "--budget", "lots"], "'lots'"),
         (["calibrate", "--random-share", "2"], "'2'"),
