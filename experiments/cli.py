@@ -12,6 +12,7 @@ import argparse
 import os
 import re
 import sys
+import textwrap
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -36,8 +37,20 @@ class CliError(Exception):
     """A bad input at the command line; the message says what, where and what to do."""
 
 
-class HelpFormatter(argparse.RawDescriptionHelpFormatter):
-    """Descriptions as written (their examples keep their lines); every option's default shown."""
+class HelpFormatter(argparse.HelpFormatter):
+    """Descriptions wrapped paragraph by paragraph, but lists and indented examples kept line by
+    line; every option's default shown."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        paragraphs = []
+        for paragraph in text.strip("\n").split("\n\n"):
+            lines = paragraph.splitlines()
+            if any(line.startswith((" ", "*", "-")) for line in lines):
+                paragraphs.append("\n".join(indent + line for line in lines))
+            else:
+                words = " ".join(lines)
+                paragraphs.append(textwrap.fill(words, width, initial_indent=indent, subsequent_indent=indent))
+        return "\n\n".join(paragraphs)
 
     def _get_help_string(self, action: argparse.Action) -> str:
         text = action.help or ""
