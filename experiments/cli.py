@@ -16,8 +16,9 @@ import textwrap
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-#: Exit code of every bad-input error (argparse's own).
+#: Exit code of every bad-input error (argparse's own), and of a run stopped by Ctrl-C.
 USAGE_EXIT = 2
+INTERRUPTED_EXIT = 130
 
 #: Optional dependency -> the extra that brings it (for "what to do" in a missing-module error).
 EXTRA_OF_MODULE = {
@@ -165,6 +166,11 @@ def run(prog: str, func: Callable[[list[str]], int], argv: Sequence[str], debug:
         code = int(func(list(argv)))
         sys.stdout.flush()
         return code
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        print(file=sys.stderr)
+        return INTERRUPTED_EXIT  # Ctrl-C: stopped by the user, no traceback (the shell's 128 + SIGINT)
     except BrokenPipeError:
         # The reader went away (e.g. head): nothing more to say; the Python docs' recipe (signal module notes).
         _silence_stdout()

@@ -201,3 +201,12 @@ def test_benchmark_says_met_or_not_met_beside_each_target():
     assert any("route2" in line and "target <= 1: NOT met" in line for line in lines)
     assert any("memory per robot" in line and "NOT met" in line for line in lines)
     assert lines[-1] == f"targets met: {sum(c['met'] for c in checks.values())} of {len(checks)}"
+
+
+def test_ctrl_c_stops_without_a_traceback(monkeypatch, capsys):
+    def interrupted(argv):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("linefollow_experiments.view_scenario.main", interrupted)
+    assert main(["view", "route1"]) == cli.INTERRUPTED_EXIT
+    assert "Traceback" not in capsys.readouterr().err
