@@ -17,56 +17,56 @@ routes and the 100 held-out routes (what ``tests/test_pid.py`` re-evaluates).
 
 from __future__ import annotations
 
-import argparse
-import json
 import re
 import sys
 from pathlib import Path
 
+from linefollow_env.jsonio import dumps
 
-def build_parser() -> argparse.ArgumentParser:
-    from linefollow_agents.pid import PID_FILE
+from .cli import CliError, Parser, int_in, writable_dir, writable_file
 
-    parser = argparse.ArgumentParser(prog="linefollow tune-pid", description="Grid-search the PID line follower's "
+
+def build_parser() -> Parser:
+    from linefollow_agents.pid import PID_FILE, TUNING_SEEDS
+
+    parser = Parser(prog="linefollow tune-pid", description="Grid-search the PID line follower's "
                                      "gains on generated routes (comfort- and heading-constrained, at cruise "
                                      "duty) and write them with their metrics.")  # fmt: skip
-    parser.add_argument("--out", default=str(PID_FILE), help=f"result file (default: the shipped {PID_FILE.name})")
-    parser.add_argument("--routes", type=int, help="tune on only the first N tuning routes (default: all 32)")
+    parser.add_argument("--out", default=str(PID_FILE), help="result file")
+    parser.add_argument("--routes", type=int_in(1, len(TUNING_SEEDS)),
+                        help=f"tune on only the first N tuning routes, 1..{len(TUNING_SEEDS)} (default: all)")
     parser.add_argument("--force", action="store_true", help="overwrite an existing result file")
     return parser
 
 
 def compact_json(data: object) -> str:
     """Indented JSON with every innermost list on one line (the candidates' table stays readable)."""
-    text = json.dumps(data, indent=2)
+    text = dumps(data, indent=2)
     return re.sub(r"\[\s+([^\[\]{}]*?)\s+\]", lambda m: "[" + " ".join(m.group(1).split()) + "]", text)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Tune, evaluate, write the file; print its summary. Returns 0, or 2 on bad input."""
+    """Tune, evaluate, write the file; print its summary. Returns 0 (bad input: CliError)."""
     args = build_parser().parse_args(argv)
     from linefollow_agents.evaluate import evaluate_heldout, paper_route_rows
     from linefollow_agents.pid import TUNING_SEEDS, PIDGains, PIDPolicy, tune_pid
 
-    out = Path(args.out)
+    writable_dir(Path(args.out).parent)
+    out = writable_file(args.out, suffix=".json")
     if out.exists() and not args.force:
-        print(f"linefollow tune-pid: {out} exists: give --force to overwrite it (or --out FILE)", file=sys.stderr)
-        return 2
-    if args.routes is not None and not 1 <= args.routes <= len(TUNING_SEEDS):
-        print(f"linefollow tune-pid: --routes {args.routes} is invalid: expected 1..{len(TUNING_SEEDS)}",
-              file=sys.stderr)  # fmt: skip
-        return 2
+        raise CliError(f"{out} exists: give --force to overwrite it (or --out FILE)")
     seeds = TUNING_SEEDS if args.routes is None else TUNING_SEEDS[: args.routes]
     result = tune_pid(seeds)
     policy = PIDPolicy(PIDGains.from_dict(result["gains"]))
     result["paper_routes"] = paper_route_rows(policy)
     result["heldout"] = evaluate_heldout(policy)
     result["command"] = "linefollow tune-pid " + " ".join(argv if argv is not None else sys.argv[1:])
-    out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(compact_json(result) + "\n")
-    print(json.dumps({k: result[k] for k in ("gains", "tuning", "search")}, indent=2))
+    print(dumps({k: result[k] for k in ("gains", "tuning", "search")}, indent=2))
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from .cli import module_main
+
+    raise SystemExit(module_main("tune-pid"))

@@ -16,6 +16,7 @@ from linefollow_agents.evaluate import evaluate_routes, greedy_network, load_pol
 from linefollow_agents.train import POLICIES_DIR, TrainConfig, rounded_timesteps, sha256_of, train
 from linefollow_experiments import evaluate_command as evaluate_cli
 from linefollow_experiments import train_command as train_cli
+from linefollow_experiments.cli import main as cli_main
 
 #: A recipe small enough for a test (PPO: 4 envs x 64 steps = 256 timesteps per rollout).
 TINY_TOML = """
@@ -120,7 +121,7 @@ def test_the_cli_records_its_full_command_line(tmp_path, capsys):
 def test_ship_refuses_to_overwrite_a_shipped_policy_without_force(tmp_path, monkeypatch, capsys):
     shipped = POLICIES_DIR / "ppo_pwm.zip"
     before = sha256_of(shipped)
-    assert train_cli.main(["ppo_pwm", "--ship", "--timesteps", "256", "--no-progress", "--no-eval"]) == 2
+    assert cli_main(["train", "ppo_pwm", "--ship", "--timesteps", "256", "--no-progress", "--no-eval"]) == 2
     err = capsys.readouterr().err
     assert "--force" in err and "ppo_pwm.zip" in err and len(err.strip().splitlines()) == 1
     assert sha256_of(shipped) == before
@@ -133,7 +134,7 @@ def test_ship_refuses_to_overwrite_a_shipped_policy_without_force(tmp_path, monk
     monkeypatch.setattr(train_module, "POLICIES_DIR", folder)
     recipe = tmp_path / "tiny.toml"
     recipe.write_text(TINY_TOML)
-    assert train_cli.main([str(recipe), "--ship", "--no-progress", "--no-eval"]) == 2
+    assert cli_main(["train", str(recipe), "--ship", "--no-progress", "--no-eval"]) == 2
     assert (folder / "tiny.zip").read_bytes() == b"an older model"
     assert train_cli.main([str(recipe), "--ship", "--force", "--no-progress", "--no-eval"]) == 0
     assert load_policy(folder / "tiny.zip", trust=True).metadata["training"]["timesteps"] == 256
