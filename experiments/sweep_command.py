@@ -20,23 +20,25 @@ sweep was interrupted (Ctrl-C: Tune saves its state; ``--resume`` continues), 2 
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 from typing import Any
 
+from .cli import CliError, Parser, int_in, writable_dir
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="linefollow sweep", description="Run a sweep file (recipe, values to vary, "
+
+def build_parser() -> Parser:
+    parser = Parser(prog="linefollow sweep", description="Run a sweep file (recipe, values to vary, "
                                      "CPUs per trial, what to report) on Ray Tune: train and evaluate every trial, "
                                      "print a table, write results/sweeps/<name>/.")  # fmt: skip
     parser.add_argument("config", help="sweep file: a .toml path or a name in agents/sweeps (ppo_pwm_seeds, ...)")
     parser.add_argument("--address", help="an existing Ray cluster: auto (this machine's `ray start --head`), "
                         "ray://HOST:PORT or HOST:PORT; default: a local Ray with this machine's cores")  # fmt: skip
-    parser.add_argument("--num-cpus", type=int, help="local Ray only: CPUs to use (default: all)")
-    parser.add_argument("--out", default="results/sweeps", help="results folder (default: results/sweeps)")
-    parser.add_argument("--timesteps", type=int, help="override the training steps of every trial (a shortened run)")
-    parser.add_argument("--heldout", type=int, help="override the number of held-out routes each trial is "
+    parser.add_argument("--num-cpus", type=int_in(1), help="local Ray only: CPUs to use (default: all)")
+    parser.add_argument("--out", default="results/sweeps", help="results folder")
+    parser.add_argument("--timesteps", type=int_in(1), help="override the training steps of every trial (a "
+                        "shortened run)")  # fmt: skip
+    parser.add_argument("--heldout", type=int_in(0), help="override the number of held-out routes each trial is "
                         "evaluated on")  # fmt: skip
     parser.add_argument("--resume", action="store_true", help="continue the interrupted sweep in <out>/<name> "
                         "(finished trials are kept, not rerun)")  # fmt: skip
@@ -45,8 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _fail(message: str) -> int:
-    print(f"linefollow sweep: {message}", file=sys.stderr)
-    return 2
+    raise CliError(message)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -55,9 +56,6 @@ def main(argv: list[str] | None = None) -> int:
     from linefollow_agents.ray_session import RayAddressError, RayMissingError, check_address, require_ray
     from linefollow_agents.sweep_config import SweepError, load_sweep
 
-    for flag, value in (("--timesteps", args.timesteps), ("--heldout", args.heldout), ("--num-cpus", args.num_cpus)):
-        if value is not None and value < (0 if flag == "--heldout" else 1):
-            return _fail(f"{flag} {value} is invalid: expected an integer >= {0 if flag == '--heldout' else 1}")
     if args.num_cpus is not None and args.address is not None:
         return _fail("--num-cpus is for a local Ray only: a cluster at --address has its own CPUs")
     try:
@@ -69,6 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     from linefollow_agents.ray_session import ray_session
     from linefollow_agents.sweep import format_table, run_sweep
 
+    writable_dir(args.out)
     where = f"the Ray cluster at {args.address}" if args.address else "a local Ray"
     try:
         with ray_session(args.address, args.num_cpus):
@@ -146,4 +145,6 @@ def draw_figure(rows: list[dict[str, Any]], sweep: Any, out_dir: Path) -> Path:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from .cli import module_main
+
+    raise SystemExit(module_main("sweep"))
