@@ -41,9 +41,11 @@ from typing import Any, TextIO
 from ray import tune
 from ray.tune.search.basic_variant import BasicVariantGenerator
 
+from linefollow_env.jsonio import to_jsonable, write_json
+
 from .evaluate import evaluate_heldout, load_policy, paper_route_rows
 from .sweep_config import ALL_METRICS, PAPER_ROUTE_METRICS, Sweep, SweepError, trial_config
-from .train import HELDOUT_SEEDS, TrainConfig, _jsonable, train, update_metadata
+from .train import HELDOUT_SEEDS, TrainConfig, train, update_metadata
 
 TUNE_DIR = "tune"
 
@@ -205,7 +207,7 @@ def _rows(sweep: Sweep, results: Any) -> tuple[list[dict[str, Any]], list[dict[s
     for index, (params, metrics, status, error, checkpoint) in enumerate(entries):
         row = {"trial": index, **params, "status": status, "error": error}
         row.update({m: (metrics.get(m) if status == "ok" else None) for m in ALL_METRICS})
-        rows.append(_jsonable(row))
+        rows.append(to_jsonable(row, default=str))
         if status == "ok":
             timing.append(
                 {"trial": index, **params, **{k: metrics.get(k) for k in ("wall_s", "train_wall_s", "started_unix")}}
@@ -227,7 +229,7 @@ def _check_resume(sweep: Sweep, out_dir: Path) -> None:
     recorded = json.loads((out_dir / "sweep.json").read_text()) if (out_dir / "sweep.json").is_file() else None
     if recorded is None or not tune.Tuner.can_restore(str(out_dir / TUNE_DIR)):
         raise SweepError(f"{out_dir}: no interrupted sweep to resume here (run it without --resume)")
-    now = _jsonable(sweep.to_dict())
+    now = to_jsonable(sweep.to_dict(), default=str)
     differ = sorted(k for k in now if k != "source" and recorded.get(k) != now[k])
     if differ:
         raise SweepError(f"{sweep.source}: {', '.join(differ)}: differ from the interrupted run in {out_dir} "
@@ -281,7 +283,7 @@ def run_sweep(sweep: Sweep, out: str | Path = "results/sweeps", *, resume: bool 
                 raise SweepError(f"{out_dir} exists and holds no sweep.json: not replacing it (choose another --out)")
             shutil.rmtree(out_dir)
         out_dir.mkdir(parents=True)
-        (out_dir / "sweep.json").write_text(json.dumps(_jsonable(sweep.to_dict()), indent=2) + "\n")
+        write_json(out_dir / "sweep.json", sweep.to_dict(), default=str)
         search = BasicVariantGenerator(random_state=sweep.seed) if sweep.search == "random" else None
         tune_config = tune.TuneConfig(
             num_samples=sweep.samples if sweep.search == "random" else 1,
@@ -306,11 +308,9 @@ def write_outputs(outcome: SweepOutcome, checkpoints: dict[int, Any]) -> None:
         writer = csv.DictWriter(handle, fieldnames=columns)
         writer.writeheader()
         writer.writerows(outcome.rows)
-    (out_dir / "trials.json").write_text(json.dumps({"sweep": _jsonable(sweep.to_dict()), "rows": outcome.rows,
-                                                     "best": outcome.best}, indent=2) + "\n")  # fmt: skip
-    (out_dir / "timing.json").write_text(
-        json.dumps(_jsonable({"trials": outcome.timing, "sweep_wall_s": outcome.wall_s}), indent=2) + "\n"
-    )
+    write_json(out_dir / "trials.json", {"sweep": sweep.to_dict(), "rows": outcome.rows, "best": outcome.best},
+               default=str)  # fmt: skip
+    write_json(out_dir / "timing.json", {"trials": outcome.timing, "sweep_wall_s": outcome.wall_s}, default=str)
     best_dir = out_dir / "best"
     if best_dir.exists():
         shutil.rmtree(best_dir)
