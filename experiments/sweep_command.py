@@ -24,7 +24,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .cli import CliError, Parser, int_in, writable_dir
+from .cli import CliError, Parser, int_in
 
 
 def build_parser() -> Parser:
@@ -67,7 +67,6 @@ def main(argv: list[str] | None = None) -> int:
     from linefollow_agents.ray_session import ray_session
     from linefollow_agents.sweep import format_table, run_sweep
 
-    writable_dir(args.out)
     where = f"the Ray cluster at {args.address}" if args.address else "a local Ray"
     try:
         with ray_session(args.address, args.num_cpus):

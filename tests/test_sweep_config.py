@@ -172,7 +172,7 @@ def test_bad_command_line_values_exit_2(tmp_path, capsys):
     assert "--heldout" in capsys.readouterr().err
     for n in ("0", "-5"):
         assert main(["evaluate", "--policy", "manoeuvre5", "--heldout", n]) == 2
-        assert f"--heldout {n}" in capsys.readouterr().err
+        assert f"--heldout: {n} is out of range" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
 
 

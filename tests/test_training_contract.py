@@ -98,7 +98,7 @@ def test_checkpoints_carry_metadata_and_evaluate(tmp_path, capsys):
         assert meta["training"]["timesteps"] == int(path.stem.split("_")[-2])
     assert result.metadata["training"]["timesteps"] == 768
     # Our own checkpoint, but a model file outside the shipped folder: it needs --trust.
-    assert evaluate_cli.main(["--policy", str(checkpoints[0]), "--route", "random:1000000", "--json"]) == 2
+    assert cli_main(["evaluate", "--policy", str(checkpoints[0]), "--route", "random:1000000", "--json"]) == 2
     assert "--trust" in capsys.readouterr().err
     code = evaluate_cli.main(["--policy", str(checkpoints[0]), "--trust", "--route", "random:1000000", "--json"])
     row = json.loads(capsys.readouterr().out)

@@ -23,6 +23,7 @@ from linefollow_agents import evaluate as evaluate_module
 from linefollow_agents.evaluate import LearnedPolicy, UntrustedModelError, load_policy, resolve_policy
 from linefollow_agents.train import POLICIES_DIR
 from linefollow_experiments import evaluate_command
+from linefollow_experiments.cli import main as cli_main
 
 SHIPPED = "ppo_pwm"
 
@@ -78,7 +79,7 @@ def test_an_evil_zip_is_refused_without_trust_and_runs_nothing(tmp_path, record_
 def test_the_cli_refuses_an_evil_zip_in_one_line(tmp_path, capsys):
     target = tmp_path / "pwned"
     evil = make_evil(tmp_path, target)
-    assert evaluate_command.main(["--policy", str(evil), "--json"]) == 2
+    assert cli_main(["evaluate", "--policy", str(evil), "--json"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "--trust" in err and str(evil) in err
     assert not target.exists()
@@ -90,7 +91,7 @@ def test_a_bare_name_never_resolves_to_a_file_in_the_working_directory(tmp_path,
     monkeypatch.chdir(tmp_path)
     with pytest.raises(ValueError, match=r"'evil' is not a hand-coded mode or shipped policy.*ppo_pwm"):
         resolve_policy("evil", trust=True)
-    assert evaluate_command.main(["--policy", "evil", "--trust", "--json"]) == 2
+    assert cli_main(["evaluate", "--policy", "evil", "--trust", "--json"]) == 2
     assert "shipped policy" in capsys.readouterr().err
     assert not target.exists()
 
