@@ -40,6 +40,7 @@ import numpy as np
 
 from linefollow_env.parameters import ParameterError, RobotParams, default_robot
 
+from .cli import Parser
 from .sysid import IdentificationError, MotorFit, WheelLog, fitted_speed, identify_motor, simulate_speed
 
 TRAVEL_COLUMNS = ("t", "pwm_left", "v_left", "pwm_right", "v_right")
@@ -299,7 +300,7 @@ def plot_fit(logs: list[WheelLog], fits: dict[str, MotorFit], path: Path) -> Pat
 
 # ---------------------------------------------------------------------- command
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="linefollow identify",
         description="Identify each wheel's third-order "
         "motor (K, three time constants; optionally dead band and saturation) from a "

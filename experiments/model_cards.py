@@ -30,7 +30,6 @@ agents/policies/cards --no-model``.
 
 from __future__ import annotations
 
-import argparse
 import importlib.util
 import json
 import shutil
@@ -44,6 +43,8 @@ from typing import Any
 from linefollow_agents.evaluate import LearnedPolicy, evaluate_batch, load_policy
 from linefollow_agents.train import POLICIES_DIR
 from linefollow_env.scenario import PAPER_ROUTES
+
+from .cli import Parser
 
 #: The shipped policies with a card (every model in agents/policies/).
 CARD_POLICIES = ("ppo_pwm", "dqn_manoeuvre5", "dqn_manoeuvre5_reading")
@@ -252,7 +253,7 @@ def write_card(name: str, out_dir: Path, with_model: bool = True, video: bool = 
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="linefollow model-cards",
         description="Write a Hugging Face / SB3-style model card for each shipped policy, offline: one folder "
         "per policy with README.md (env id, algorithm, mean +/- std return and lateral RMSE over 10 "

@@ -18,11 +18,13 @@ import argparse
 import math
 import sys
 
+from .cli import Parser
+
 CONTROLLER_FAULT = 3
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="linefollow sil",
         description="Compile a C line-following controller (linefollow_controller.h) and run it in the simulator "
         "(firmware in the loop); prints the same metrics as linefollow evaluate.",

@@ -8,7 +8,6 @@ and sensor array, obstacles hatched in red.
 
 from __future__ import annotations
 
-import argparse
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -16,22 +15,31 @@ from pathlib import Path
 import numpy as np
 
 from linefollow_env.collisions import rectangle_corners
-from linefollow_env.scenario import Scenario, example_path, resolve_scenario
+from linefollow_env.scenario import PAPER_ROUTES, Scenario, ScenarioError, example_path, resolve_scenario
 from linefollow_env.sensors import sensor_positions
 from linefollow_env.start import start_pose_on_route
 
+#: The drawing's size, and the resolutions accepted (600 dpi: a 4800-pixel square, ~90 MB while drawing).
+FIGURE_SIZE_IN = 8.0
+DPI_RANGE = (10, 600)
+#: Space around the drawn scenario, and the narrowest the drawing may be as a share of its height.
+MARGIN_M = 2.0
+MIN_ASPECT = 0.45
 ROBOT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink")
 
 
 def _resolve(spec: str) -> Scenario:
     """A path, a paper route's name, or any shipped example's stem (``two_robots``)."""
     path = Path(spec)
-    if path.suffix == ".xml" or path.exists():
-        return resolve_scenario(path)
+    if path.suffix == ".xml" or path.exists() or spec in PAPER_ROUTES:
+        return resolve_scenario(path if spec not in PAPER_ROUTES else spec)
+    from .cli import CliError
+
     try:
-        return resolve_scenario(spec)
-    except Exception:
         return resolve_scenario(example_path(spec))
+    except ScenarioError:
+        raise CliError(f"{spec!r} is neither a file nor a shipped scenario: give a scenario XML path, "
+                            f"a paper route ({', '.join(PAPER_ROUTES)}) or a shipped example's name") from None
 
 
 def _line_polygon(scenario: Scenario, spacing_m: float = 0.05) -> np.ndarray:
@@ -47,7 +55,9 @@ def _line_polygon(scenario: Scenario, spacing_m: float = 0.05) -> np.ndarray:
 
 
 def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
-    """Draw ``scenario`` to the PNG ``out`` and return its path."""
+    """Draw ``scenario`` to the PNG ``out`` and return its path (``dpi`` within :data:`DPI_RANGE`)."""
+    if not DPI_RANGE[0] <= dpi <= DPI_RANGE[1]:
+        raise ValueError(f"dpi={dpi!r} is invalid: expected {DPI_RANGE[0]}..{DPI_RANGE[1]}")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -57,7 +67,7 @@ def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
 
     ground = scenario.ground
     assert ground is not None
-    fig, ax = plt.subplots(figsize=(8, 8))
+    fig, ax = plt.subplots(figsize=(FIGURE_SIZE_IN, FIGURE_SIZE_IN), layout="constrained")
     grey = str(ground.brightness)
     ax.set_facecolor(grey)
     # The line at its width, and its centreline.
@@ -79,11 +89,13 @@ def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
             ax.add_patch(Polygon(_corners(obstacle.as_rectangle()), closed=True, label=label, **style))
         ax.annotate(obstacle.name, (obstacle.x_m, obstacle.y_m), fontsize=7, ha="center", va="center", zorder=6)
     # Robots at their starts.
+    outlines: list[np.ndarray] = []
     for index, robot in enumerate(scenario.robots):
         colour = ROBOT_COLOURS[index % len(ROBOT_COLOURS)]
         params = robot.params
         pose = np.array(start_pose_on_route(scenario.route, robot.start, params))
         body = robot.body.rectangle(pose)[0]
+        outlines.append(_corners(body))
         ax.add_patch(Polygon(_corners(body), closed=True, fill=False, edgecolor=colour, lw=1.5, zorder=7,
                              label=f"robot {robot.name!r}"))  # fmt: skip
         x, y, theta = pose
@@ -103,8 +115,11 @@ def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
     points = [centre, *(_corners(o.as_rectangle()) for o in shapes if o.kind == "rectangle")]
     points += [np.array([[o.x_m - o.radius_m, o.y_m - o.radius_m], [o.x_m + o.radius_m, o.y_m + o.radius_m]])
                for o in shapes if o.kind == "circle"]  # fmt: skip
+    points += outlines  # the robots: the scale bar must not cover a start pose
     allpts = np.concatenate(points)
-    lo, hi = allpts.min(axis=0) - 2.0, allpts.max(axis=0) + 2.0
+    lo, hi = allpts.min(axis=0) - MARGIN_M, allpts.max(axis=0) + MARGIN_M
+    span = np.maximum(hi - lo, MIN_ASPECT * (hi - lo)[::-1])  # a straight route is not a sliver
+    lo, hi = (lo + hi - span) / 2, (lo + hi + span) / 2
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     if ground.textured:
@@ -114,20 +129,29 @@ def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
         ax.imshow(shade, cmap="gray", vmin=0.0, vmax=1.0, origin="lower", extent=(lo[0], hi[0], lo[1], hi[1]),
                   zorder=0, interpolation="bilinear")  # fmt: skip
         ax.set_aspect("equal")
-    span = max(hi - lo)
+    span = float(max(hi - lo))
     bar = 10 ** math.floor(math.log10(span / 4))
-    ax.add_artist(AnchoredSizeBar(ax.transData, bar, f"{bar:g} m", "lower right", pad=0.5, color="white",
-                                  frameon=False, size_vertical=span / 300))  # fmt: skip
+    ax.add_artist(AnchoredSizeBar(ax.transData, bar, f"{bar:g} m", emptiest_corner(allpts, lo, hi), pad=0.5,
+                                  color="white", frameon=False, size_vertical=span / 300))  # fmt: skip
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     textured = " (ground texture: drawn, not yet simulated)" if ground.textured else ""
     ax.set_title(f"{scenario.name}: {scenario.route.total_length_m:.1f} m, {len(scenario.robots)} robot(s), "
                  f"{len(scenario.objects)} object(s){textured}", fontsize=10)  # fmt: skip
-    ax.legend(loc="best", fontsize=8, framealpha=0.9)
+    fig.legend(loc="outside lower center", ncol=3, fontsize=8)  # below the drawing: it hides nothing
     out = Path(out)
     fig.savefig(out, dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     return out
+
+
+def emptiest_corner(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> str:
+    """The corner of the box ``lo``..``hi`` (a matplotlib location) with the fewest ``points`` near it."""
+    rel = (points - lo) / (hi - lo)
+    right, left, low, high = rel[:, 0] > 0.7, rel[:, 0] < 0.3, rel[:, 1] < 0.12, rel[:, 1] > 0.88
+    boxes = {"lower right": right & low, "lower left": left & low, "upper right": right & high,
+             "upper left": left & high}  # fmt: skip
+    return min(boxes, key=lambda corner: int(boxes[corner].sum()))  # ties: the order above (lower right first)
 
 
 def _corners(rect: Sequence[float]) -> np.ndarray:
@@ -136,16 +160,22 @@ def _corners(rect: Sequence[float]) -> np.ndarray:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``view_scenario SCENARIO [--out PNG]``: draw a scenario file or shipped route to a PNG."""
-    parser = argparse.ArgumentParser(prog="linefollow view", description=__doc__.splitlines()[0])
+    from .cli import Parser, int_in, writable_file
+
+    parser = Parser(prog="linefollow view", description=__doc__.splitlines()[0])
     parser.add_argument("scenario", help="a scenario XML path, a paper route (route1..route4) or a shipped example")
     parser.add_argument("--out", default=None, help="PNG to write (default: <scenario name>.png)")
-    parser.add_argument("--dpi", type=int, default=150)
+    parser.add_argument("--dpi", type=int_in(*DPI_RANGE), default=150,
+                        help=f"resolution, {DPI_RANGE[0]}..{DPI_RANGE[1]} (the figure is {FIGURE_SIZE_IN:g} in wide)")
     args = parser.parse_args(argv)
+    out = writable_file(args.out, suffix=".png") if args.out else None  # checked before the work
     scenario = _resolve(args.scenario)
-    out = draw_scenario(scenario, args.out or f"{scenario.name}.png", args.dpi)
-    print(out)
+    out = out or writable_file(f"{scenario.name}.png", suffix=".png")
+    print(draw_scenario(scenario, out, args.dpi))
     return 0
 
 
 if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
+    from .cli import module_main
+
+    raise SystemExit(module_main("view"))
