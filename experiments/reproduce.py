@@ -306,7 +306,9 @@ def reproduce(
     learned: bool = True,
     figure_axis: str = "route",
 ) -> tuple[Results, list[dict[str, Any]], list[Claim]]:
-    """The whole main job; returns the runs, the table rows and the claims.
+    """The whole main job; returns the runs, the table rows and the claims. After the paper's
+    tables it also runs both modes on the shipped competition tracks (``competition.json``, a
+    section of ``report.md``).
 
     ``learned``: also evaluate the shipped learned policies on the four paper routes, beside
     the 5-manoeuvre mode (needs the ``[train]`` extra; skipped with a note without it).
@@ -339,5 +341,11 @@ def reproduce(
         echo(format_claims(claims))
     echo("")
     echo(learned_text)
-    echo(f"\nwrote {report} and {out_dir / 'tables.json'} in {elapsed:.1f} s")
+    from .competition import competition_rows, format_competition_table, write_competition
+
+    competition = competition_rows(robot, progress)
+    write_competition(competition, out_dir, report)
+    echo("")
+    echo(format_competition_table(competition))
+    echo(f"\nwrote {report} and {out_dir / 'tables.json'} in {time.perf_counter() - started:.1f} s")
     return results, rows, claims

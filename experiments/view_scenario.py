@@ -15,9 +15,17 @@ from pathlib import Path
 import numpy as np
 
 from linefollow_env.collisions import rectangle_corners
-from linefollow_env.scenario import PAPER_ROUTES, Scenario, ScenarioError, example_path, resolve_scenario
+from linefollow_env.scenario import (
+    CLEARANCE_MARGIN_M,
+    PAPER_ROUTES,
+    Scenario,
+    ScenarioError,
+    example_path,
+    resolve_scenario,
+)
 from linefollow_env.sensors import sensor_positions
 from linefollow_env.start import start_pose_on_route
+from linefollow_env.tracks import find_crossings
 
 #: The drawing's size, and the resolutions accepted (600 dpi: a 4800-pixel square, ~90 MB while drawing).
 FIGURE_SIZE_IN = 8.0
@@ -42,16 +50,17 @@ def _resolve(spec: str) -> Scenario:
                             f"a paper route ({', '.join(PAPER_ROUTES)}) or a shipped example's name") from None
 
 
-def _line_polygon(scenario: Scenario, spacing_m: float = 0.05) -> np.ndarray:
-    """Outline ``(P, 2)`` of the line: the centreline offset by half the width on both sides."""
+def _line_polygons(scenario: Scenario, spacing_m: float = 0.05) -> list[np.ndarray]:
+    """Outlines ``(P, 2)`` of the painted line, one per stretch between gaps: the centreline offset
+    by half the width on both sides (square ends at gaps; a crossing is two stretches' overlap,
+    filled by the non-zero winding rule)."""
     route = scenario.route
-    count = max(2, math.ceil(route.total_length_m / spacing_m) + 1)
-    x, y, heading = route.point_at(np.linspace(0.0, route.total_length_m, count))
     half = route.line_width_m / 2.0
-    nx, ny = -np.sin(heading), np.cos(heading)
-    left = np.column_stack([x + half * nx, y + half * ny])
-    right = np.column_stack([x - half * nx, y - half * ny])
-    return np.concatenate([left, right[::-1]])
+    polygons = []
+    for points, heading in route.painted_stretches(spacing_m):
+        normal = np.column_stack([-np.sin(heading), np.cos(heading)])
+        polygons.append(np.concatenate([points + half * normal, (points - half * normal)[::-1]]))
+    return polygons
 
 
 def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
@@ -71,8 +80,16 @@ def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
     grey = str(ground.brightness)
     ax.set_facecolor(grey)
     # The line at its width, and its centreline.
-    ax.add_patch(Polygon(_line_polygon(scenario), closed=True, color=str(scenario.floor.line_brightness), lw=0,
-                         zorder=2, label=f"line ({scenario.route.line_width_m:g} m wide)"))  # fmt: skip
+    gaps = f", {len(scenario.route.gaps)} gap(s)" if scenario.route.gaps else ""
+    for k, outline in enumerate(_line_polygons(scenario)):
+        label = f"line ({scenario.route.line_width_m:g} m wide{gaps})" if k == 0 else None
+        ax.add_patch(Polygon(outline, closed=True, color=str(scenario.floor.line_brightness), lw=0, zorder=2,
+                             label=label))  # fmt: skip
+    for k, crossing in enumerate(find_crossings(scenario.route, scenario.route.line_width_m + CLEARANCE_MARGIN_M)):
+        ax.plot(*crossing.xy_m, marker="x", color="tab:purple", ms=9, mew=1.5, zorder=4, ls="",
+                label="crossing" if k == 0 else None)  # fmt: skip
+        ax.annotate(f"{crossing.angle_deg:.0f}°", crossing.xy_m, xytext=(6, 6), textcoords="offset points",
+                    fontsize=7, color="tab:purple", zorder=4)  # fmt: skip
     centre = scenario.route.polyline(0.1)
     ax.plot(centre[:, 0], centre[:, 1], color="k", lw=0.3, ls=":", zorder=3)
     sx, sy = scenario.route.start_xy_m

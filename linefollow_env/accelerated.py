@@ -1,7 +1,8 @@
 """Optional numba kernel of :meth:`BatchSimulator.step` (``pip install numba``; the ``[fast]`` extra).
 
 One compiled loop over the robots does what the numpy path does in ~150 array operations:
-motors, eq. (7), local projection of the axle and the eight sensors, the reading, the metrics,
+motors, eq. (7), local projection of the axle and the eight sensors (the painted line of the
+local window and of the far parts listed near the robot's segment), the reading, the metrics,
 the episode-end flags and the reward. It follows the numpy path's formulas operation by
 operation (the tests hold the two to the same trajectories); the numpy path stays the reference
 and is used whenever numba is absent or ``backend="numpy"`` is asked for. The state comes packed
@@ -29,38 +30,60 @@ OUT_REWARD, OUT_OMEGA = 0, 1
 OUT_TERMINATED, OUT_TRUNCATED, OUT_OFF_ROUTE, OUT_COMPLETED = 0, 1, 2, 3
 
 
-def _nearest(x, y, lo, hi, s_from, s_to, seg_f, seg_i):
-    """Nearest point of segments lo..hi (restricted to s in [s_from, s_to]): (distance, tau, segment)."""
-    best_distance = np.inf
-    best_tau = 0.0
-    best_segment = lo
-    for j in range(lo, hi + 1):
-        start, size = seg_f[j, st.S0], seg_f[j, st.LENGTH]
-        tau_lo = min(max(s_from - start, 0.0), size)
-        tau_hi = min(max(s_to - start, 0.0), size)
-        if not (s_to >= start and s_from <= start + size):
-            continue
-        if seg_i[j, st.KIND] == 1:
-            r, turn, phi0 = seg_f[j, st.RADIUS], seg_f[j, st.TURN], seg_f[j, st.PHI0]
-            rx, ry = x - seg_f[j, st.CX], y - seg_f[j, st.CY]
-            along = ((turn * (_atan2(ry, rx) - phi0)) % TWO_PI) * r
-            if tau_lo <= along <= tau_hi:
-                distance = abs(math.hypot(rx, ry) - r)
-                tau = along
+def _make_nearest(painted_only):
+    """The nearest-segment search, with ``painted_only`` a compile-time constant: the plain search
+    (the axle; the sensors on a route without gaps) compiles to the loop without any gap check."""
+
+    def nearest(x, y, lo, hi, s_from, s_to, seg_f, seg_i):
+        """Nearest point of segments lo..hi (restricted to s in [s_from, s_to]; with ``painted_only``
+        only where the line is painted, square ends at gaps): (distance, tau, segment)."""
+        best_distance = np.inf
+        best_tau = 0.0
+        best_segment = lo
+        for j in range(lo, hi + 1):
+            start, size = seg_f[j, st.S0], seg_f[j, st.LENGTH]
+            tau_lo = min(max(s_from - start, 0.0), size)
+            tau_hi = min(max(s_to - start, 0.0), size)
+            if not (s_to >= start and s_from <= start + size):
+                continue
+            flags = seg_i[j, st.LINE]
+            if painted_only and (flags & st.PAINTED) == 0:
+                continue
+            if seg_i[j, st.KIND] == 1:
+                r, turn, phi0 = seg_f[j, st.RADIUS], seg_f[j, st.TURN], seg_f[j, st.PHI0]
+                rx, ry = x - seg_f[j, st.CX], y - seg_f[j, st.CY]
+                along = ((turn * (_atan2(ry, rx) - phi0)) % TWO_PI) * r
+                if painted_only and along > size:
+                    nearer_end = along - size < TWO_PI * r - along
+                    if (flags & (st.BUTT_END if nearer_end else st.BUTT_START)) != 0:
+                        continue
+                if tau_lo <= along <= tau_hi:
+                    distance = abs(math.hypot(rx, ry) - r)
+                    tau = along
+                else:
+                    lo_angle = phi0 + turn * tau_lo / r
+                    hi_angle = phi0 + turn * tau_hi / r
+                    d_lo = math.hypot(rx - r * math.cos(lo_angle), ry - r * math.sin(lo_angle))
+                    d_hi = math.hypot(rx - r * math.cos(hi_angle), ry - r * math.sin(hi_angle))
+                    distance = min(d_lo, d_hi)
+                    tau = tau_lo if d_lo <= d_hi else tau_hi
             else:
-                lo_angle = phi0 + turn * tau_lo / r
-                hi_angle = phi0 + turn * tau_hi / r
-                d_lo = math.hypot(rx - r * math.cos(lo_angle), ry - r * math.sin(lo_angle))
-                d_hi = math.hypot(rx - r * math.cos(hi_angle), ry - r * math.sin(hi_angle))
-                distance = min(d_lo, d_hi)
-                tau = tau_lo if d_lo <= d_hi else tau_hi
-        else:
-            ax, ay, tx, ty = seg_f[j, st.PX], seg_f[j, st.PY], seg_f[j, st.TX], seg_f[j, st.TY]
-            tau = min(max((x - ax) * tx + (y - ay) * ty, tau_lo), tau_hi)
-            distance = math.hypot(x - ax - tau * tx, y - ay - tau * ty)
-        if distance < best_distance:
-            best_distance, best_tau, best_segment = distance, tau, j
-    return best_distance, best_tau, best_segment
+                ax, ay, tx, ty = seg_f[j, st.PX], seg_f[j, st.PY], seg_f[j, st.TX], seg_f[j, st.TY]
+                raw = (x - ax) * tx + (y - ay) * ty
+                cut_start = raw < 0.0 and (flags & st.BUTT_START) != 0
+                if painted_only and (cut_start or (raw > size and (flags & st.BUTT_END) != 0)):
+                    continue
+                tau = min(max(raw, tau_lo), tau_hi)
+                distance = math.hypot(x - ax - tau * tx, y - ay - tau * ty)
+            if distance < best_distance:
+                best_distance, best_tau, best_segment = distance, tau, j
+        return best_distance, best_tau, best_segment
+
+    return nearest
+
+
+_nearest = _make_nearest(False)
+_nearest_painted = _make_nearest(True)
 
 
 # What the kernel's short names hold (kept short: the formulas below read as the numpy path's):
@@ -70,6 +93,7 @@ def _nearest(x, y, lo, hi, s_from, s_to, seg_f, seg_i):
 #   ints            int_state (N, len(st.INTS)): its per-robot int columns (segment hint, reading, counters)
 #   p               the simulator's scalars packed in st.PARAMS order, read as p[st.P_...]
 #   seg_f, seg_i    the route bank's packed segments (RouteBank.packed()): float and int columns per segment
+#   near_f, near_i  the far parts near each segment (RouteBank.packed()): arc-length range and segment per row
 #   motor_state     (N, 2, 3) motor states per wheel; transition, input_gain: the ZOH motor model
 #                   (DiscreteMotor); wheel_gains: per-wheel duty gains (rad/s per duty)
 #   duty            (N, 2) duties of this step; bits (N, count): the sensor bits written back
@@ -78,11 +102,12 @@ def _nearest(x, y, lo, hi, s_from, s_to, seg_f, seg_i):
 #   i robot, w wheel (0 left, 1 right), k sensor; u, drive: the wheel's clipped duty and its motor input;
 #   z1..z3 / n1..n3: the motor state before / after the step; j, tau: nearest segment and arc length along it;
 #   lo, hi: the window of segments searched; done / off / ended: completed / off route / terminated.
-def _step(duty, motor_state, bits, fs, ints, seg_f, seg_i, transition, input_gain, wheel_gains, sensor_lateral,
-          noise, p, out_f, out_b):  # fmt: skip
+def _step(duty, motor_state, bits, fs, ints, seg_f, seg_i, near_f, near_i, transition, input_gain, wheel_gains,
+          sensor_lateral, noise, p, out_f, out_b):  # fmt: skip
     n = fs.shape[0]
     count = sensor_lateral.shape[0]
     dt = p[st.P_DT]
+    gapped = p[st.P_HAS_GAPS] > 0.0  # any route of the bank with gaps: the sensors need the painted search
     for i in prange(n):  # robots are independent: the parallel build splits them over the cores
         changed = duty[i, 0] != fs[i, st.DUTY_LEFT] or duty[i, 1] != fs[i, st.DUTY_RIGHT]
         fs[i, st.DUTY_LEFT] = duty[i, 0]
@@ -139,7 +164,15 @@ def _step(duty, motor_state, bits, fs, ints, seg_f, seg_i, transition, input_gai
         for k in range(count):
             sx = x + p[st.P_SENSOR_OFFSET] * cos_t - sensor_lateral[k] * sin_t
             sy = y + p[st.P_SENSOR_OFFSET] * sin_t + sensor_lateral[k] * cos_t
-            d, _, _ = _nearest(sx, sy, lo, hi, s_from, s_to, seg_f, seg_i)
+            if gapped:
+                d, _, _ = _nearest_painted(sx, sy, lo, hi, s_from, s_to, seg_f, seg_i)
+            else:
+                d, _, _ = _nearest(sx, sy, lo, hi, s_from, s_to, seg_f, seg_i)
+            for row in range(seg_i[hint, st.NEAR_LO], seg_i[hint, st.NEAR_HI]):  # far parts: a crossing's other pass
+                other = near_i[row]
+                s_lo, s_hi = near_f[row, st.NEAR_S_FROM], near_f[row, st.NEAR_S_TO]
+                far, _, _ = _nearest_painted(sx, sy, other, other, s_lo, s_hi, seg_f, seg_i)
+                d = min(d, far)
             brightness = fs[i, st.LINE_BRIGHTNESS] if d <= half_width else fs[i, st.GROUND_BRIGHTNESS]
             brightness = brightness + noise[i, k]
             seen = brightness > fs[i, st.THRESHOLD] if p[st.P_BRIGHT_LINE] > 0.0 else brightness < fs[i, st.THRESHOLD]
@@ -191,6 +224,7 @@ PARALLEL_MIN_ROBOTS = 1024
 if AVAILABLE:
     _atan2 = njit(cache=True)(_atan2)
     _nearest = njit(cache=True)(_nearest)
+    _nearest_painted = njit(cache=True)(_nearest_painted)
     step_kernel = njit(cache=True)(_step)
     step_kernel_parallel = njit(cache=True, parallel=True)(_step)
 else:  # pragma: no cover

@@ -25,11 +25,17 @@ level from |c|:
 =============  ==========================================  =====================================
 
 The two modes' tables are on the half-sensor grid, which is where c lies whenever one or two
-adjacent sensors see the line. Any other reading (three or more sensors lit at a corner or a
-large heading error, or separated sensors) gives a c off that grid; it takes the level of the
-nearest grid value, ties to the milder level. A reading whose lit sensors balance (c = 0, e.g.
-``10000001``) drives straight. ``00000000`` (line lost) repeats the last command. The level's
-sign follows the line: line left turns left (negative level).
+adjacent sensors see the line. A single run of three or more lit sensors (a corner or a large
+heading error) gives a c off that grid; it takes the level of the nearest grid value, ties to
+the milder level. A reading whose lit sensors balance (c = 0) drives straight; so does
+``11111111``, the array square on a crossing line. ``00000000`` (line lost) repeats the last
+command, which carries the robot straight through a gap in the line. The level's sign follows
+the line: line left turns left (negative level).
+
+**Crossings and junctions** (beyond the paper's tables): a reading whose lit sensors form two or
+more separate runs (``11011000``: the own line and a crossing line beside it, a junction, a
+patch) drives straight, as competition rules require at a crossing; on the paper's four routes
+such readings never occur (a test drives both modes there), so Tables I and II are unchanged.
 
 **The drive loop.** :func:`drive` steps anything shaped like a
 :class:`~linefollow_env.simulator.BatchSimulator` (the simulator itself, a
@@ -95,11 +101,19 @@ def line_position(reading: int) -> float | None:
     return float(lit.mean() - 3.5)
 
 
+def separate_runs(reading: int) -> int:
+    """How many separate runs of lit sensors a reading has (``01100110``: 2)."""
+    bits = int(reading) & 0xFF
+    return bin(bits & ~(bits >> 1)).count("1")
+
+
 def steering_level(reading: int, levels: int) -> int | None:
     """Signed steering level of a reading in the 3- or 5-manoeuvre mode (None: line lost)."""
     c = line_position(reading)
     if c is None:
         return None
+    if separate_runs(reading) >= 2:  # a crossing or a junction: straight through
+        return 0
     grid = LEVEL_GRID[levels]
     # Nearest half-sensor grid point; ties (quarters) go to the milder level.
     index = int(np.ceil(abs(c) * 2.0 - 0.5))

@@ -110,7 +110,9 @@ class LineFollowEnv(gym.Env):
     view="top", backend="auto")``:
 
     * ``route``: ``"route1"`` .. ``"route4"``, a path to a scenario XML file, or a
-      :class:`~linefollow_env.scenario.Scenario`.
+      :class:`~linefollow_env.scenario.Scenario`; ``"random"``: a new generated route at every
+      reset, drawn with ``route_config`` (a :class:`~linefollow_env.generator.RouteGeneratorConfig`
+      or a preset name, ``"paper"`` (default) or ``"competition"``).
     * ``action_mode``, ``observation_mode``: see above.
     * ``robot``: a :class:`~linefollow_env.parameters.RobotParams` (default: the calibrated robot).
     * ``episode``: :class:`~linefollow_env.parameters.EpisodeParams` (reward weights, end rules),
@@ -162,12 +164,13 @@ class LineFollowEnv(gym.Env):
         observation_mode: str = "reading",
         view: str = "top",
         randomize: DomainRandomization | dict[str, Any] | None = None,
-        route_config: RouteGeneratorConfig | dict[str, Any] | None = None,
+        route_config: RouteGeneratorConfig | dict[str, Any] | str | None = None,
         backend: str = "auto",
     ) -> None:
         # Dicts too (YAML, JSON, rl-zoo3's env_kwargs): EpisodeParams / RouteGeneratorConfig fields.
         episode = coerce_params(EpisodeParams, episode, "episode")
-        route_config = coerce_params(RouteGeneratorConfig, route_config, "route_config")
+        if not isinstance(route_config, str):  # a preset name is resolved by RouteGeneratorConfig.coerce
+            route_config = coerce_params(RouteGeneratorConfig, route_config, "route_config")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode={render_mode!r} is invalid: expected None or one of {self.metadata['render_modes']}"
@@ -181,7 +184,7 @@ class LineFollowEnv(gym.Env):
         self.route_config = route_config
         self.random_routes = isinstance(route, str) and route == RANDOM_ROUTE
         if self.random_routes:
-            self.route_config = route_config or RouteGeneratorConfig()
+            self.route_config = RouteGeneratorConfig.coerce(route_config)
             # A placeholder until reset() draws the first route from the seeded generator.
             self.scenario = random_route(np.random.default_rng(0), self.route_config, robot)
         else:

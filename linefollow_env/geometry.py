@@ -10,11 +10,13 @@ overlap tests are in :mod:`linefollow_env.collisions`.)
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from .parameters import CROSSING_STRAIGHT_M
 from .route import Arc, Piece, Route, Straight
 
 #: Position (m) and heading (rad) tolerance for "the route passes the same point again with the
@@ -255,6 +257,7 @@ def route_self_contacts(
     spacing_m: float | None = None,
     allow_rejoins: bool = True,
     enough: int | None = None,
+    crossings: Sequence[Any] = (),
 ) -> list[SelfContact]:
     """Places where the route comes closer to itself than ``clearance_m``, worst first.
 
@@ -274,6 +277,10 @@ def route_self_contacts(
     ``enough``: stop searching once that many contacts are found and return that many, worst
     first among those found (the scenario loader needs one: a route folded onto itself many
     times has millions). Memory stays bounded either way (:func:`close_pair_chunks`).
+
+    ``crossings`` (:class:`linefollow_env.tracks.Crossing`, anything with ``s1``/``s2``): near
+    each, pairs with both parts within ``CROSSING_STRAIGHT_M`` of the two passes are allowed (the
+    crossing's rules are checked by :mod:`linefollow_env.tracks`).
     """
     spacing = spacing_m or min(0.1, 0.4 * clearance_m)
     points, s = sample_route(route, spacing)
@@ -283,7 +290,7 @@ def route_self_contacts(
     total = 0
     # Any chord pair closer than the clearance has endpoints closer than clearance + spacing.
     for i, j in close_pair_chunks(points, clearance_m + spacing):
-        keys = _contact_chords(i, j, points, s, spacing, clearance_m, neighbour, rejoins)
+        keys = _contact_chords(i, j, points, s, spacing, clearance_m, neighbour, rejoins, crossings)
         found.append(keys)
         total += keys.size
         if enough is not None and total >= enough:
@@ -299,16 +306,18 @@ def route_self_contacts(
             for k in order]  # fmt: skip
 
 
-def _contact_chords(i: np.ndarray, j: np.ndarray, points: np.ndarray, s: np.ndarray, spacing: float,
-                    clearance_m: float, neighbour: float, rejoins: list[Rejoin]) -> np.ndarray:  # fmt: skip
-    """Chord pairs ``(k, k+1)``, ``(m, m+1)`` around close sample pairs ``(i, j)`` that are closer
-    than the clearance and not allowed, as keys ``k * len(points) + m``."""
+def far_chord_pairs(
+    i: np.ndarray, j: np.ndarray, points: np.ndarray, s: np.ndarray, spacing: float, neighbour: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Chords ``(k, k + 1)`` of sampled centreline ``points`` (arc lengths ``s``, at most
+    ``spacing`` apart) around close sample pairs ``(i, j)``, as index pairs ``ci < cj`` of chords
+    at least ``neighbour`` apart along the route (neighbours never count)."""
     empty = np.zeros(0, dtype=np.int64)
     # Drop the (many) neighbour pairs before expanding to chords.
     keep = s[j] - s[i] >= neighbour - 2.0 * spacing
     i, j = i[keep], j[keep]
     if i.size == 0:
-        return empty
+        return empty, empty
     last = len(points) - 1
     # Chords (k, k+1) around each close point pair.
     ci = np.concatenate([i - 1, i, i - 1, i])
@@ -319,7 +328,17 @@ def _contact_chords(i: np.ndarray, j: np.ndarray, points: np.ndarray, s: np.ndar
     ci, cj = key // len(points), key % len(points)
     # Neighbours along the route never conflict.
     far = s[cj] - s[ci + 1] >= neighbour
-    ci, cj = ci[far], cj[far]
+    return ci[far], cj[far]
+
+
+def _contact_chords(i: np.ndarray, j: np.ndarray, points: np.ndarray, s: np.ndarray, spacing: float,
+                    clearance_m: float, neighbour: float, rejoins: list[Rejoin],
+                    crossings: Sequence[Any] = ()) -> np.ndarray:  # fmt: skip
+    """Chord pairs ``(k, k+1)``, ``(m, m+1)`` around close sample pairs ``(i, j)`` that are closer
+    than the clearance and not allowed (a tangential rejoin, a valid crossing's zone), as keys
+    ``k * len(points) + m``."""
+    empty = np.zeros(0, dtype=np.int64)
+    ci, cj = far_chord_pairs(i, j, points, s, spacing, neighbour)
     if ci.size == 0:
         return empty
     distance = segment_distance(points[ci], points[ci + 1], points[cj], points[cj + 1])
@@ -328,6 +347,12 @@ def _contact_chords(i: np.ndarray, j: np.ndarray, points: np.ndarray, s: np.ndar
     for rejoin in rejoins:
         near_first = (np.abs(s[ci] - rejoin.s1) <= rejoin.zone_m) | (np.abs(s[ci + 1] - rejoin.s1) <= rejoin.zone_m)
         near_second = (np.abs(s[cj] - rejoin.s2) <= rejoin.zone_m) | (np.abs(s[cj + 1] - rejoin.s2) <= rejoin.zone_m)
+        allowed = near_first & near_second
+        ci, cj = ci[~allowed], cj[~allowed]
+    for crossing in crossings:
+        zone = CROSSING_STRAIGHT_M
+        near_first = (np.abs(s[ci] - crossing.s1) <= zone) & (np.abs(s[ci + 1] - crossing.s1) <= zone)
+        near_second = (np.abs(s[cj] - crossing.s2) <= zone) & (np.abs(s[cj + 1] - crossing.s2) <= zone)
         allowed = near_first & near_second
         ci, cj = ci[~allowed], cj[~allowed]
     return ci * len(points) + cj

@@ -436,3 +436,42 @@ def shipped_robot(name: str = "default") -> RobotParams:
 def default_robot() -> RobotParams:
     """The shipped robot: the calibrated parameters in ``data/robot_default.json``."""
     return shipped_robot("default")
+
+
+# ---------------------------------------------------------------------- competition tracks
+# Real line-following tracks (``../shared/track_rules.md``: All-Japan Robotrace, UKMARS, RoboCup
+# Junior, Robotec) are drawn for robots whose line is 15-20 mm wide. This robot's line is
+# 0.15 m and its sensor pitch 0.10 m, about 8x theirs (0.15 / 0.019 = 7.9), so their lengths
+# are scaled by TRACK_SCALE; angles are kept.
+TRACK_SCALE = 8.0
+#: Crossings: the two passes meet at an angle in this band (directions of travel; the rules
+#: say 90 +- 5 deg, DPRG discussed 70-110 deg; 60-120 deg keeps the reading a clear crossing).
+CROSSING_ANGLE_BAND_DEG = (60.0, 120.0)
+#: Close sample pairs per sample beyond which the crossing search gives up: a track's sample has
+#: ~2 (its neighbours along the line) plus a few at a crossing; a route folded onto itself many more.
+CROSSING_MAX_PAIRS_PER_SAMPLE = 16
+#: Each pass straight for this long before and after the crossing point (the rules' >= 10 cm,
+#: scaled: 8 x 0.10 m; 0.8 m is also 8 sensor pitches, so the whole array has crossed the other
+#: line and sees only its own straight again before the pass may bend).
+CROSSING_STRAIGHT_M = TRACK_SCALE * 0.10
+#: Crossing points at least this far apart (each one's straight zone clear of the other's).
+CROSSING_SPACING_M = 2.0 * CROSSING_STRAIGHT_M
+#: Along the route, the two passes of a crossing at least this far apart (twice the projection
+#: window): the local window around one pass never holds the other, so progress, lateral and
+#: heading errors stay on the robot's own pass through the crossing.
+CROSSING_MIN_LOOP_M = 2.0 * ROUTE_WINDOW_M
+#: Gaps (breaks in the painted line, the route continues): at most this long (RoboCup Junior's
+#: <= 20 cm, scaled: 1.6 m, 1.65 s at the calibrated cruise speed, under the 3 s line-lost timeout),
+GAP_MAX_M = TRACK_SCALE * 0.20
+#: with at least this much painted line before and after each (RoboCup Junior's 5 cm, scaled),
+GAP_LEAD_M = TRACK_SCALE * 0.05
+#: and at least this far (along the route) from a crossing point, so a crossing is never broken.
+GAP_CROSSING_CLEARANCE_M = CROSSING_STRAIGHT_M
+#: Sensors see every part of the route within this distance of the robot's current route
+#: segment, not only the local window: the default off-route bound (1 m) + the array's reach from
+#: the axle (hypot(0.25, 0.35) = 0.43 m) + half a line width, rounded up. Far parts closer than
+#: this are what a crossing shows the array (tangential rejoins like Route-4's stay one tape).
+NEAR_LINE_RADIUS_M = 1.5
+#: Far-part sample pairs per sample beyond which a route is refused as lying on itself: one
+#: parallel pass within the radius gives ~32 (0.1 m samples); a track never has 8 everywhere.
+NEAR_MAX_PAIRS_PER_SAMPLE = 256

@@ -71,7 +71,10 @@ class Renderer:
         self.render_mode = render_mode
         self.view = view
         self.polyline = scenario.route.polyline(POLYLINE_SPACING_M)
-        self._pieces = line_pieces(self.polyline, scenario.route.line_width_m)
+        #: The painted line only (gaps left out); crossings are drawn as the two passes over each other.
+        self.stretches = [points for points, _ in scenario.route.painted_stretches(POLYLINE_SPACING_M)]
+        width = scenario.route.line_width_m
+        self._pieces = [piece for stretch in self.stretches for piece in line_pieces(stretch, width)]
         self.window = None
         self.clock = None
         self.font = None
@@ -191,7 +194,8 @@ class Renderer:
             self._map_origin = lo
             self._minimap = pg.Surface((size, size))
             self._minimap.fill(COLOURS["minimap"])
-            pg.draw.lines(self._minimap, COLOURS["line"], False, self._map_points(self.polyline).tolist(), 2)
+            for stretch in self.stretches:
+                pg.draw.lines(self._minimap, COLOURS["line"], False, self._map_points(stretch).tolist(), 2)
         surface.blit(self._minimap, (SCREEN_SIZE_PX[0] - size - 5, 5))
         dot = self._map_points(np.array([[x, y]]))[0] + np.array([SCREEN_SIZE_PX[0] - size - 5, 5])
         pg.draw.circle(surface, COLOURS["sensor_on"], dot.tolist(), 4)

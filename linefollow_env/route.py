@@ -9,11 +9,20 @@ offset (left of the direction of travel positive) and the unsigned distance.
 Projection is local: given each robot's current progress, only the part of the route within
 ``window_m`` of arc length of it is considered. Each step then costs the same on a 50 m route
 and a 10 km one, and a route that touches itself (Route-4's full circle meets its own straight)
-is seen as one continuous tape rather than two crossing ones.
+is seen as one continuous tape rather than two crossing ones. At a crossing the projection
+stays on the robot's own pass for the same reason (the loader keeps the passes more than twice
+the window apart along the route).
+
+The line the sensors see is the centreline where it is *painted*: a route may have gaps,
+arc-length intervals with no line (the route, and so progress and the errors, continues through
+them; their ends are square). Sensors also see far parts of the route that come within
+``near_radius_m`` of the robot's segment (a crossing's other pass): each segment keeps a short
+list of those parts (:meth:`SegmentTable.distance_near`), so a step stays O(1).
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -21,7 +30,8 @@ from typing import NamedTuple
 import numpy as np
 
 from . import angles
-from .state import SEGMENT_FLOATS, SEGMENT_INTS
+from .parameters import NEAR_LINE_RADIUS_M, NEAR_MAX_PAIRS_PER_SAMPLE
+from .state import BUTT_END, BUTT_START, PAINTED, SEGMENT_FLOATS, SEGMENT_INTS
 
 LINE = 0
 ARC = 1
@@ -67,7 +77,10 @@ def _finite(value: float) -> bool:
     return isinstance(value, (int, float)) and math.isfinite(value)
 
 
-ARRAY_FIELDS = ("kind", "s0", "length", "px", "py", "h0", "tx", "ty", "cx", "cy", "radius", "turn", "phi0")
+ARRAY_FIELDS = ("kind", "line", "s0", "length", "px", "py", "h0", "tx", "ty", "cx", "cy", "radius", "turn", "phi0")
+INT_FIELDS = ("kind", "line")
+#: Sample spacing (m) of the search for far parts near each segment.
+NEAR_SPACING_M = 0.1
 
 
 class SegmentTable:
@@ -80,6 +93,7 @@ class SegmentTable:
     """
 
     kind: np.ndarray
+    line: np.ndarray
     s0: np.ndarray
     length: np.ndarray
     px: np.ndarray
@@ -95,6 +109,13 @@ class SegmentTable:
     window_lo: np.ndarray
     window_hi: np.ndarray
     window_m: float
+    near_lo: np.ndarray
+    near_hi: np.ndarray
+    near_segment: np.ndarray
+    near_from: np.ndarray
+    near_to: np.ndarray
+    near_size: int
+    has_gaps: bool
 
     def _set_window_size(self, size: int) -> None:
         self.window_size = int(size)
@@ -122,6 +143,31 @@ class SegmentTable:
         _, distance = self._nearest_on_candidates(points_xy, candidates, s_from, s_to)
         return distance.min(axis=-1)
 
+    def line_distance(self, points_xy: np.ndarray, segment_hint: np.ndarray, progress_m: np.ndarray) -> np.ndarray:
+        """Distance (m) of points ``(N, K, 2)`` to the *painted* line: the local window (gaps
+        excluded) and the far parts listed near each robot's segment (a crossing's other pass)."""
+        candidates, s_from, s_to = self._local_window(segment_hint, progress_m)
+        _, distance = self._nearest_on_candidates(points_xy, candidates, s_from, s_to, painted_only=self.has_gaps)
+        distance = distance.min(axis=-1)
+        if self.near_size:
+            distance = np.minimum(distance, self.distance_near(points_xy, segment_hint))
+        return distance
+
+    def distance_near(self, points_xy: np.ndarray, segment_hint: np.ndarray) -> np.ndarray:
+        """Distance (m) of points ``(N, K, 2)`` to the painted far parts near each robot's segment
+        (inf where there are none)."""
+        lo, hi = self.near_lo[segment_hint], self.near_hi[segment_hint]
+        rows = lo[:, None] + np.arange(max(self.near_size, 1))
+        valid = rows < hi[:, None]
+        rows = np.where(valid, rows, 0)
+        if not len(self.near_segment):
+            return np.full(points_xy.shape[:-1], np.inf)
+        candidates = self.near_segment[rows][:, None, :]
+        s_from = np.where(valid, self.near_from[rows], np.inf)[:, None, :]
+        s_to = np.where(valid, self.near_to[rows], -np.inf)[:, None, :]
+        _, distance = self._nearest_on_candidates(points_xy, candidates, s_from, s_to, painted_only=True)
+        return distance.min(axis=-1)
+
     def _local_window(
         self, segment_hint: np.ndarray, progress_m: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -129,11 +175,17 @@ class SegmentTable:
         return self.candidates(segment_hint)[:, None, :], reference - self.window_m, reference + self.window_m
 
     def _nearest_on_candidates(
-        self, points_xy: np.ndarray, candidates: np.ndarray, s_from: np.ndarray, s_to: np.ndarray
+        self,
+        points_xy: np.ndarray,
+        candidates: np.ndarray,
+        s_from: np.ndarray,
+        s_to: np.ndarray,
+        painted_only: bool = False,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Arc length along each candidate segment ``(N, 1, W)`` of its nearest point to each point
         ``(N, K, 2)``, restricted to ``s`` in [s_from, s_to], and the distance to it (inf where the
-        segment has no part in that range)."""
+        segment has no part in that range; with ``painted_only`` also where it is a gap, or where
+        the nearest point is beyond a square end at a gap)."""
         px = points_xy[..., 0][..., None]
         py = points_xy[..., 1][..., None]
         s0 = self.s0[candidates]
@@ -145,7 +197,8 @@ class SegmentTable:
         # Straight segments: clamp the projection onto the usable sub-segment.
         tx, ty = self.tx[candidates], self.ty[candidates]
         ax, ay = self.px[candidates], self.py[candidates]
-        tau_line = np.clip((px - ax) * tx + (py - ay) * ty, tau_lo, tau_hi)
+        raw_line = (px - ax) * tx + (py - ay) * ty
+        tau_line = np.clip(raw_line, tau_lo, tau_hi)
         line_dx = px - ax - tau_line * tx
         line_dy = py - ay - tau_line * ty
         distance = np.hypot(line_dx, line_dy)
@@ -167,6 +220,17 @@ class SegmentTable:
             tau_arc = np.where(inside, along, np.where(d_lo <= d_hi, tau_lo, tau_hi))
             tau = np.where(is_arc, tau_arc, tau_line)
             distance = np.where(is_arc, arc_distance, distance)
+        if painted_only:
+            flags = self.line[candidates]
+            before, beyond = raw_line < 0.0, raw_line > length
+            if is_arc.any():
+                # Beyond the arc's end (nearer its end than its start, going round) or before it.
+                past = along > length
+                nearer_end = along - length < TWO_PI * radius - along
+                before = np.where(is_arc, past & ~nearer_end, before)
+                beyond = np.where(is_arc, past & nearer_end, beyond)
+            square_cut = (before & ((flags & BUTT_START) != 0)) | (beyond & ((flags & BUTT_END) != 0))
+            usable = usable & ~(((flags & PAINTED) == 0) | square_cut)
         return tau, np.where(usable, distance, np.inf)
 
     def _project(
@@ -190,6 +254,66 @@ class SegmentTable:
         return Projection(best_distance, lateral, self.s0[segment] + tau, tangent, segment)
 
 
+def _split_at_gaps(
+    gaps: tuple[tuple[float, float], ...], total_m: float, columns: tuple[list, ...]
+) -> tuple[list, ...]:
+    """Segment columns with every segment cut at the gaps' ends; segments inside a gap unpainted,
+    and the painted ends at a gap square (``BUTT_START``/``BUTT_END``)."""
+    for a, b in gaps:
+        if not (_finite(a) and _finite(b) and 0.0 < a < b < total_m):
+            raise RouteError(f"gap ({a!r}, {b!r}) m is invalid: expected 0 < start < end < route length {total_m}")
+    cuts = sorted({value for gap in gaps for value in gap})
+    kind, _, s0, length, px, py, h0, cx, cy, radius, turn, phi0 = columns
+    out: tuple[list, ...] = tuple([] for _ in columns)
+    for index in range(len(kind)):
+        start, size = s0[index], length[index]
+        inner = [c for c in cuts if start < c < start + size]
+        edges = [start, *inner, start + size]
+        for lo, hi in itertools.pairwise(edges):
+            tau = lo - start
+            if kind[index] == ARC:
+                bend = turn[index] * tau / radius[index]
+                angle = phi0[index] + bend
+                x0, y0 = cx[index] + radius[index] * math.cos(angle), cy[index] + radius[index] * math.sin(angle)
+                heading, start_angle = h0[index] + bend, angle
+            else:
+                x0 = px[index] + tau * math.cos(h0[index])
+                y0 = py[index] + tau * math.sin(h0[index])
+                heading, start_angle = h0[index], phi0[index]
+            mid = 0.5 * (lo + hi)
+            in_gap = any(a <= mid <= b for a, b in gaps)
+            flags = 0 if in_gap else PAINTED
+            if not in_gap and any(abs(lo - b) < 1e-12 for _, b in gaps):
+                flags |= BUTT_START
+            if not in_gap and any(abs(hi - a) < 1e-12 for a, _ in gaps):
+                flags |= BUTT_END
+            values = (kind[index], flags, lo, hi - lo, x0, y0, heading, cx[index], cy[index], radius[index],
+                      turn[index], start_angle)  # fmt: skip
+            for column, value in zip(out, values, strict=True):
+                column.append(value)
+    return out
+
+
+def _near_rows(
+    owner: np.ndarray, s: np.ndarray, here: np.ndarray, there: np.ndarray, segments: int, spacing: float
+) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+    """Group sample pairs (a sample of segment ``owner[here]`` near sample ``there``) into rows
+    ``(segment, s_from, s_to)`` per owning segment: one row per run of near samples of a segment."""
+    key_owner, key_segment, key_s = owner[here], owner[there], s[there]
+    order = np.lexsort((key_s, key_segment, key_owner))
+    key_owner, key_segment, key_s = key_owner[order], key_segment[order], key_s[order]
+    new_run = np.ones(len(order), dtype=bool)
+    new_run[1:] = (key_owner[1:] != key_owner[:-1]) | (key_segment[1:] != key_segment[:-1]) | (
+        key_s[1:] - key_s[:-1] > 2.0 * spacing
+    )
+    starts = np.flatnonzero(new_run)
+    ends = np.append(starts[1:], len(order)) - 1
+    row_owner = key_owner[starts]
+    rows = (key_segment[starts].astype(np.int64), key_s[starts] - spacing, key_s[ends] + spacing)
+    by_segment = np.searchsorted(row_owner, np.arange(segments + 1), side="left").astype(np.int64)
+    return rows, by_segment
+
+
 class Route(SegmentTable):
     """A route's centreline, its line width, and fast local projection onto it."""
 
@@ -201,6 +325,8 @@ class Route(SegmentTable):
         line_width_m: float = 0.15,
         name: str = "route",
         window_m: float = 3.0,
+        gaps: tuple[tuple[float, float], ...] = (),
+        near_radius_m: float = NEAR_LINE_RADIUS_M,
     ) -> None:
         if not pieces:
             raise RouteError(f"route {name!r}: needs at least one piece")
@@ -216,6 +342,10 @@ class Route(SegmentTable):
         self.start_heading_rad = float(start_heading_rad)
         self.line_width_m = float(line_width_m)
         self.window_m = float(window_m)
+        if not (_finite(near_radius_m) and near_radius_m >= 0):
+            raise RouteError(f"route {name!r}: near_radius_m={near_radius_m!r} must be a finite number >= 0")
+        self.near_radius_m = float(near_radius_m)
+        self.gaps = tuple((float(a), float(b)) for a, b in gaps)
         self._build()
 
     # ------------------------------------------------------------------ construction
@@ -275,7 +405,13 @@ class Route(SegmentTable):
                 raise RouteError(f"{where}: expected Straight or Arc, got {piece!r}")
         if not kind:
             raise RouteError(f"route {self.name!r}: has corners only, no length")
+        line = [PAINTED] * len(kind)
+        if self.gaps:
+            columns = _split_at_gaps(self.gaps, s, (kind, line, s0, length, px, py, h0, cx, cy, radius, turn, phi0))
+            kind, line, s0, length, px, py, h0, cx, cy, radius, turn, phi0 = columns
+        self.has_gaps = bool(self.gaps)
         self.kind = np.array(kind, dtype=np.int8)
+        self.line = np.array(line, dtype=np.int8)
         self.s0 = np.array(s0)
         self.length = np.array(length)
         self.px, self.py, self.h0 = np.array(px), np.array(py), np.array(h0)
@@ -290,6 +426,51 @@ class Route(SegmentTable):
         self.window_lo = np.searchsorted(s_end, self.s0 - self.window_m, side="left")
         self.window_hi = np.searchsorted(self.s0, s_end + self.window_m, side="right") - 1
         self._set_window_size(int(np.max(self.window_hi - self.window_lo + 1)))
+        self._build_near()
+
+    def _build_near(self) -> None:
+        """For each segment, the far parts of the route within ``near_radius_m`` of it.
+
+        Far: more than ``window_m`` of arc length away from the segment's own samples, so the
+        local window cannot hold them. Tangential rejoins (Route-4's circle meeting its own
+        straight) are left out, over the zone where the two passes are within the radius: the
+        route there is one continuous tape, seen through the local window.
+        """
+        from .geometry import close_pair_chunks, find_rejoins  # geometry builds on this module: imported here
+
+        spacing = NEAR_SPACING_M
+        count = np.maximum(1, np.ceil(self.length / spacing).astype(np.int64))
+        owner = np.repeat(np.arange(self.segment_count), count + 1)
+        offsets = np.arange(len(owner)) - np.repeat(np.cumsum(count + 1) - (count + 1), count + 1)
+        s = self.s0[owner] + self.length[owner] * offsets / np.repeat(count, count + 1)
+        x, y, _ = self.point_at(s)
+        empty = np.zeros(0, dtype=np.int64)
+        rows: tuple[np.ndarray, np.ndarray, np.ndarray] = (empty, np.zeros(0), np.zeros(0))
+        by_segment = np.zeros(self.segment_count + 1, dtype=np.int64)
+        if self.near_radius_m > 0:
+            kept, bound = [], NEAR_MAX_PAIRS_PER_SAMPLE * len(s)
+            for ci, cj in close_pair_chunks(np.stack([x, y], axis=-1), self.near_radius_m + spacing):
+                far = np.abs(s[ci] - s[cj]) > self.window_m - spacing
+                kept.append((ci[far], cj[far]))
+                if sum(len(a) for a, _ in kept) > bound:  # bounded work and memory on hostile input
+                    raise RouteError(f"the route lies on itself over and over (more than {bound} close sample pairs "
+                                     "of far parts): expected a route that does not cross or touch itself "
+                                     "except at crossings")  # fmt: skip
+            i = np.concatenate([a for a, _ in kept]) if kept else empty
+            j = np.concatenate([b for _, b in kept]) if kept else empty
+            for rejoin in find_rejoins(self, self.near_radius_m, 4.0 * self.near_radius_m) if len(i) else []:
+                zone = rejoin.zone_m
+                first = (np.abs(s[i] - rejoin.s1) <= zone) & (np.abs(s[j] - rejoin.s2) <= zone)
+                second = (np.abs(s[j] - rejoin.s1) <= zone) & (np.abs(s[i] - rejoin.s2) <= zone)
+                keep = ~(first | second)
+                i, j = i[keep], j[keep]
+            if len(i):
+                rows, by_segment = _near_rows(owner, s, np.concatenate([i, j]), np.concatenate([j, i]),
+                                              self.segment_count, spacing)  # fmt: skip
+        self.near_segment, self.near_from, self.near_to = rows
+        self.near_lo = by_segment[:-1].copy()
+        self.near_hi = by_segment[1:].copy()
+        self.near_size = int(np.max(self.near_hi - self.near_lo)) if self.segment_count else 0
 
     @property
     def segment_count(self) -> int:
@@ -322,6 +503,17 @@ class Route(SegmentTable):
         x, y, _ = self.point_at(np.linspace(0.0, self.total_length_m, count))
         return np.stack([x, y], axis=-1)
 
+    def painted_stretches(self, spacing_m: float = 0.1) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Each painted stretch of the line (the route split at its gaps), for drawing: points
+        ``(P, 2)`` at most ``spacing_m`` apart, ends exact, and the tangent heading at each."""
+        edges = [0.0, *(value for gap in sorted(self.gaps) for value in gap), self.total_length_m]
+        stretches = []
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            count = max(2, math.ceil((b - a) / spacing_m) + 1)
+            x, y, heading = self.point_at(np.linspace(a, b, count))
+            stretches.append((np.stack([x, y], axis=-1), heading))
+        return stretches
+
     def project_global(self, points_xy: np.ndarray) -> Projection:
         """Project points ``(..., 2)`` onto the whole route (reset-time use: scans every segment)."""
         points = np.asarray(points_xy, dtype=float)
@@ -339,18 +531,29 @@ class RouteBank(SegmentTable):
     route at a robot's reset) without touching the others.
     """
 
-    def __init__(self, routes: list[Route] | tuple[Route, ...], capacity: int | None = None) -> None:
+    def __init__(
+        self, routes: list[Route] | tuple[Route, ...], capacity: int | None = None, near_capacity: int | None = None
+    ) -> None:
         if not routes:
             raise RouteError("a route bank needs at least one route")
         self.capacity = int(capacity or max(route.segment_count for route in routes))
+        self.near_capacity = int(near_capacity or max(len(route.near_segment) for route in routes))
         self.window_m = float(routes[0].window_m)
         size = len(routes) * self.capacity
         for name in ARRAY_FIELDS:
-            setattr(self, name, np.zeros(size, dtype=np.int8 if name == "kind" else float))
+            setattr(self, name, np.zeros(size, dtype=np.int8 if name in INT_FIELDS else float))
         self.window_lo = np.zeros(size, dtype=np.int64)
         self.window_hi = np.zeros(size, dtype=np.int64)
+        self.near_lo = np.zeros(size, dtype=np.int64)
+        self.near_hi = np.zeros(size, dtype=np.int64)
+        near_size = len(routes) * self.near_capacity
+        self.near_segment = np.zeros(near_size, dtype=np.int64)
+        self.near_from = np.zeros(near_size)
+        self.near_to = np.zeros(near_size)
+        self.near_size = 0
+        self.has_gaps = False
         self.routes: list[Route] = list(routes)
-        self._packed: tuple[np.ndarray, np.ndarray] | None = None
+        self._packed: tuple[np.ndarray, ...] | None = None
         self._set_window_size(1)
         for slot, route in enumerate(routes):
             self.assign(slot, route)
@@ -364,7 +567,8 @@ class RouteBank(SegmentTable):
         return slot * self.capacity
 
     def fits(self, route: Route) -> bool:
-        return route.segment_count <= self.capacity and route.window_m == self.window_m
+        return (route.segment_count <= self.capacity and len(route.near_segment) <= self.near_capacity
+                and route.window_m == self.window_m)  # fmt: skip
 
     def assign(self, slot: int, route: Route) -> None:
         """Put ``route`` in ``slot`` (it must fit: see :meth:`fits`)."""
@@ -379,16 +583,31 @@ class RouteBank(SegmentTable):
             getattr(self, name)[start:stop] = getattr(route, name)
         self.window_lo[start:stop] = route.window_lo + start
         self.window_hi[start:stop] = route.window_hi + start
+        near_start = slot * self.near_capacity
+        near_stop = near_start + len(route.near_segment)
+        self.near_lo[start:stop] = route.near_lo + near_start
+        self.near_hi[start:stop] = route.near_hi + near_start
+        self.near_segment[near_start:near_stop] = route.near_segment + start
+        self.near_from[near_start:near_stop] = route.near_from
+        self.near_to[near_start:near_stop] = route.near_to
         self.routes[slot] = route
         self._packed = None
         if route.window_size > self.window_size:
             self._set_window_size(route.window_size)
+        # Gaps and far parts are looked at only when some route has them (the paper's have none).
+        self.near_size = max(route.near_size for route in self.routes)
+        self.has_gaps = any(route.has_gaps for route in self.routes)
 
-    def packed(self) -> tuple[np.ndarray, np.ndarray]:
-        """The segments as two matrices, float ``(M, 12)`` and int ``(M, 3)`` (columns as in
-        ``state.SEGMENT_FLOATS``/``SEGMENT_INTS``), for the numba kernel; rebuilt after :meth:`assign`."""
+    def packed(self) -> tuple[np.ndarray, ...]:
+        """The segments as two matrices, float ``(M, 12)`` and int ``(M, 6)`` (columns as in
+        ``state.SEGMENT_FLOATS``/``SEGMENT_INTS``), and the far-part rows as float ``(E, 2)``
+        (``state.NEAR_FLOATS``) and their segments ``(E,)``, for the numba kernel; rebuilt after
+        :meth:`assign`."""
         if self._packed is None:
             floats = np.stack([getattr(self, name).astype(float) for name in SEGMENT_FLOATS], axis=1)
             ints = np.stack([getattr(self, name).astype(np.int64) for name in SEGMENT_INTS], axis=1)
-            self._packed = (np.ascontiguousarray(floats), np.ascontiguousarray(ints))
+            near = np.stack([self.near_from, self.near_to], axis=1) if len(self.near_from) else np.zeros((1, 2))
+            near_segment = self.near_segment if len(self.near_segment) else np.zeros(1, dtype=np.int64)
+            self._packed = (np.ascontiguousarray(floats), np.ascontiguousarray(ints), np.ascontiguousarray(near),
+                            np.ascontiguousarray(near_segment, dtype=np.int64))  # fmt: skip
         return self._packed

@@ -237,7 +237,8 @@ class BatchSimulator:
             # Grow every slot; re-base the robots' segment hints onto the new layout.
             local = self.segment - self.robot_slot * self.bank.capacity
             capacity = max(self.bank.capacity, route.segment_count)
-            self.bank = RouteBank(self.bank.routes, capacity)
+            near_capacity = max(self.bank.near_capacity, len(route.near_segment))
+            self.bank = RouteBank(self.bank.routes, capacity, near_capacity)
             self.segment[:] = self.robot_slot * capacity + local
         self.bank.assign(int(self.robot_slot[index]), route)
         was_textured = self.grounds[index] is not None
@@ -301,7 +302,7 @@ class BatchSimulator:
         segment, progress = self.segment[indices], self.progress_m[indices]
         axle = self.bank.project_local(pose[:, None, :2], segment, progress)
         sensor_xy = sensor_positions(pose, self.robot.sensors)
-        sensor_distance = self.bank.distance_local(sensor_xy, segment, progress)
+        sensor_distance = self.bank.line_distance(sensor_xy, segment, progress)
         self.segment[indices] = axle.segment[:, 0]
         self.progress_m[indices] = axle.progress_m[:, 0]
         self.lateral_error_m[indices] = axle.lateral_m[:, 0]
@@ -407,6 +408,7 @@ class BatchSimulator:
                 "progress_cap": ep.progress_cap,
                 "w_speed_tracking": ep.speed_tracking_weight,
                 "w_comfort": ep.comfort_weight,
+                "has_gaps": 0.0,  # set at every step: set_route may bring a route with gaps
             }
             self._kernel_buffers = (
                 np.array([float(values[name]) for name in state.PARAMS]),
@@ -418,10 +420,11 @@ class BatchSimulator:
         params, sensor_lateral, noise, out_f, out_b = self._kernel_buffers
         if self.noise_std.any():
             noise = self.rng.standard_normal(noise.shape) * self.noise_std[:, None]
-        seg_f, seg_i = self.bank.packed()
+        seg_f, seg_i, near_f, near_i = self.bank.packed()
+        params[state.P_HAS_GAPS] = 1.0 if self.bank.has_gaps else 0.0
         kernel = accelerated.step_kernel_parallel if n >= accelerated.PARALLEL_MIN_ROBOTS else accelerated.step_kernel
         kernel(
-            duty, self.motor_state, self.bits, self.float_state, self.int_state, seg_f, seg_i,
+            duty, self.motor_state, self.bits, self.float_state, self.int_state, seg_f, seg_i, near_f, near_i,
             motor.transition, motor.input_gain, motor.wheel_gains_rad_s, sensor_lateral, noise, params, out_f, out_b,
         )  # fmt: skip
         # Fresh arrays for the caller: the buffers are overwritten by the next step.

@@ -42,18 +42,25 @@ LINE_LOST_TOTAL, CHANGES, MAX_STEPS, COMPLETED = (I[k] for k in INTS[6:])
 
 #: Packed route segments: float columns and int columns of ``RouteBank.packed()``.
 SEGMENT_FLOATS = ("s0", "length", "px", "py", "h0", "tx", "ty", "cx", "cy", "radius", "turn", "phi0")
-SEGMENT_INTS = ("kind", "window_lo", "window_hi")
+SEGMENT_INTS = ("kind", "window_lo", "window_hi", "line", "near_lo", "near_hi")
 S0, LENGTH, PX, PY, H0, TX, TY, CX, CY, RADIUS, TURN, PHI0 = range(len(SEGMENT_FLOATS))
-KIND, WINDOW_LO, WINDOW_HI = range(len(SEGMENT_INTS))
+KIND, WINDOW_LO, WINDOW_HI, LINE, NEAR_LO, NEAR_HI = range(len(SEGMENT_INTS))
+#: Bits of a segment's ``line`` column: the line is painted along it (not a gap), and its start or
+#: end is a square (butt) end at a gap rather than a round joint with the next piece.
+PAINTED, BUTT_START, BUTT_END = 1, 2, 4
+#: Far parts of the route near a segment (``RouteBank.packed_near()``): for segment j, rows
+#: near_lo[j]..near_hi[j]-1 give a segment index and the arc-length range [s_from, s_to] of it.
+NEAR_FLOATS = ("s_from", "s_to")
+NEAR_S_FROM, NEAR_S_TO = range(len(NEAR_FLOATS))
 
 #: Scalars of one simulator, packed for the kernel.
 PARAMS = (
     "dead_band", "saturation", "wheel_radius", "track_width", "dt", "window_m", "sensor_offset", "bright_line",
     "end_tolerance", "off_route_lateral", "line_lost_limit", "lateral_tolerance", "heading_tolerance",
     "cruise_speed", "w_progress", "w_lateral", "w_heading", "w_completion", "w_off_route", "progress_cap",
-    "w_speed_tracking", "w_comfort",
+    "w_speed_tracking", "w_comfort", "has_gaps",
 )  # fmt: skip
 (P_DEAD_BAND, P_SATURATION, P_WHEEL_RADIUS, P_TRACK_WIDTH, P_DT, P_WINDOW, P_SENSOR_OFFSET, P_BRIGHT_LINE,
  P_END_TOLERANCE, P_OFF_ROUTE, P_LOST_LIMIT, P_LATERAL_TOLERANCE, P_HEADING_TOLERANCE, P_CRUISE,
  P_W_PROGRESS, P_W_LATERAL, P_W_HEADING, P_W_COMPLETION, P_W_OFF_ROUTE,
- P_PROGRESS_CAP, P_W_SPEED_TRACKING, P_W_COMFORT) = range(len(PARAMS))  # fmt: skip
+ P_PROGRESS_CAP, P_W_SPEED_TRACKING, P_W_COMFORT, P_HAS_GAPS) = range(len(PARAMS))  # fmt: skip

@@ -59,12 +59,13 @@ class LineFollowVectorEnv(VectorEnv):
         view: str = "top",
         max_episode_steps: int | None = None,
         randomize: DomainRandomization | dict[str, Any] | None = None,
-        route_config: RouteGeneratorConfig | dict[str, Any] | None = None,
+        route_config: RouteGeneratorConfig | dict[str, Any] | str | None = None,
         backend: str = "auto",
     ) -> None:
         # Dicts too (YAML, JSON, rl-zoo3's env_kwargs): EpisodeParams / RouteGeneratorConfig fields.
         episode = coerce_params(EpisodeParams, episode, "episode")
-        route_config = coerce_params(RouteGeneratorConfig, route_config, "route_config")
+        if not isinstance(route_config, str):  # a preset name is resolved by RouteGeneratorConfig.coerce
+            route_config = coerce_params(RouteGeneratorConfig, route_config, "route_config")
         autoreset_mode = AutoresetMode(autoreset_mode)
         if autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
             raise ValueError(f"autoreset_mode={autoreset_mode!r} is invalid: expected NEXT_STEP or SAME_STEP")
@@ -83,7 +84,7 @@ class LineFollowVectorEnv(VectorEnv):
             raise ValueError(f"max_episode_steps={max_episode_steps!r} is invalid: expected None or an integer >= 1")
         self.max_episode_steps = max_episode_steps
         self.random_routes = isinstance(route, str) and route == RANDOM_ROUTE
-        self.route_config = route_config or RouteGeneratorConfig() if self.random_routes else route_config
+        self.route_config = RouteGeneratorConfig.coerce(route_config) if self.random_routes else route_config
         per_env = isinstance(route, (list, tuple)) or self.random_routes
         if isinstance(route, (list, tuple)) and len(route) != self.num_envs:
             raise ValueError(f"got {len(route)} routes for num_envs={self.num_envs}: expected one or one per env")

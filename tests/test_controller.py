@@ -99,10 +99,15 @@ def test_every_reading_has_a_level_in_range(levels):
 @pytest.mark.parametrize("levels", [3, 5])
 def test_levels_are_the_nearest_grid_value_exactly(levels):
     """Independent exact derivation: c = mean lit index - 3.5 (as a Fraction), nearest half-pitch
-    grid point, ties to the milder level, sign of c."""
+    grid point, ties to the milder level, sign of c; two or more separate runs of lit sensors (a
+    crossing, a junction) drive straight."""
     grid = GRID[levels]
     for reading in range(1, 256):
-        lit = [i for i, bit in enumerate(format(reading, "08b")) if bit == "1"]
+        text = format(reading, "08b")
+        if len([run for run in text.split("0") if run]) >= 2:
+            assert steering_level(reading, levels) == 0, text
+            continue
+        lit = [i for i, bit in enumerate(text) if bit == "1"]
         c = Fraction(sum(lit), len(lit)) - Fraction(7, 2)
         twice = 2 * abs(c)
         best = min(range(8), key=lambda k: (abs(twice - k), grid[k]))

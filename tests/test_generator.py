@@ -43,7 +43,7 @@ def test_generator_rules_hold(thousand):
                 assert c.arc_radius_m[0] <= spec.radius_m <= c.arc_radius_m[1]
             if spec.tag == "corner":
                 corners += 1
-                assert c.corner_angle_deg[0] <= spec.angle_deg <= c.corner_angle_deg[1] <= 90
+                assert c.corner_angle_deg[0] <= spec.angle_deg <= c.corner_angle_deg[1] <= 90  # the paper preset
                 for neighbour in (specs[i - 1], specs[i + 1]):
                     assert neighbour.tag == "straight" and neighbour.length_m >= c.corner_straight_m
     assert corners > 50  # corners do occur
@@ -76,7 +76,7 @@ def test_defaults_follow_the_robot_geometry():
 
 def test_bad_configuration_is_named():
     with pytest.raises(ValueError, match="corner_angle_deg"):
-        RouteGeneratorConfig(corner_angle_deg=(30.0, 120.0)).resolve()
+        RouteGeneratorConfig(corner_angle_deg=(30.0, 160.0)).resolve()  # at most 150 (CORNER_MAX_DEG)
 
 
 def test_the_five_manoeuvre_controller_completes_at_least_95_percent():

@@ -132,9 +132,9 @@ def test_the_base_document_is_valid(write):
     assert scenario.robots[0].name == "a" and scenario.collisions.objects
 
 
-@pytest.mark.parametrize("case", sorted(EDITS))
-def test_fault_is_a_scenario_error_naming_file_line_and_field(write, case):
-    old, new, field, marker = EDITS[case]
+def assert_edit_fails(write, case: str, old: str, new: str, field: str, marker: str) -> str:
+    """BASE with ``old`` replaced by ``new`` must fail to load with one ScenarioError naming the
+    file, the line holding ``marker`` and ``field``; returns the message."""
     assert old in BASE, case
     text = BASE.replace(old, new, 1)
     path = write(f"{case}.xml", text)
@@ -150,6 +150,12 @@ def test_fault_is_a_scenario_error_naming_file_line_and_field(write, case):
     assert error.field == field, f"{case}: field {error.field!r} != {field!r}: {message}"
     if field:
         assert field in message, message
+    return message
+
+
+@pytest.mark.parametrize("case", sorted(EDITS))
+def test_fault_is_a_scenario_error_naming_file_line_and_field(write, case):
+    message = assert_edit_fails(write, case, *EDITS[case])
     assert "expected" in message or "allowed" in message or "needs" in message, message
 
 

@@ -63,6 +63,15 @@ def test_the_job_writes_tables_claims_report_figures_and_logs(job):
     assert all((out / "figures" / name).stat().st_size > 10_000 for name in figures)
     assert len(list((out / "logs").glob("*.csv"))) == 8
     assert "Table I" in printed and "Claims of the paper" in printed
+    # After the paper's tables: both hand-coded modes on the four shipped competition tracks.
+    competition = json.loads((out / "competition.json").read_text())
+    assert [(r["route"], r["mode"]) for r in competition] == [
+        (f"competition{k}", mode) for k in (1, 2, 3, 4) for mode in ("manoeuvre3", "manoeuvre5")
+    ]
+    assert printed.index("Competition tracks") > printed.index("Table II")
+    assert "## Competition tracks" in report
+    eight = next(r for r in competition if r["route"] == "competition1" and r["mode"] == "manoeuvre5")
+    assert eight["completed"] and eight["progress_m"] == pytest.approx(eight["route_length_m"])
 
 
 def test_every_json_the_job_writes_is_strict(job):

@@ -14,14 +14,29 @@ ahead and aside the array sees) and ``R_turn = track_width * cruise_duty / (2 * 
 * arcs: radius >= ``max(4 R_turn, 2 reach)``: the controller needs headroom above its sharpest
   command, and the line must stay under the array (a radius below the array's reach lets the
   line leave it sideways);
-* corners: only up to 90 deg (the paper's Route-3), only after a straight of at least
+* corners: up to 90 deg by default (the paper's Route-3; ``corner_angle_deg`` up to 150), only
+  after a straight of at least
   ``corner_straight_m = max(5 reach, 5 s * v)`` and followed by one as long, so the robot is
   settled when it meets the corner and recovers after it;
 * a straight lead-in of ``lead_in_m`` (the same length) at the start, where the robot starts
   aligned (progress 0, pivot "sensors");
 * no two parts of the route more than ``4 clearance`` apart along it come within ``clearance =
   2 reach + line width`` of each other, so a robot on one part never sees another; the result is
-  also valid under the scenario loader's rule (:func:`linefollow_env.geometry.route_self_contacts`).
+  also valid under the scenario loader's rules (:func:`linefollow_env.tracks.layout_problems`).
+
+Competition features (off by default, so :meth:`RouteGeneratorConfig.paper` draws the first
+release's routes bit for bit; on in :meth:`RouteGeneratorConfig.competition`, with a
+``difficulty`` in [0, 1] for a curriculum):
+
+* crossings (``crossing_probability``, ``crossing_angle_deg``): a loop motif, a straight, an arc
+  turning ``360 - angle`` deg and a straight back across the first one at ``angle``; both
+  straights reach ``max(CROSSING_STRAIGHT_M, clearance / sin(angle))`` beyond the crossing
+  point, so nothing but the crossing itself comes within the clearance there;
+* gaps (``gap_probability``, ``gap_length_m``, ``dash_probability``): on straights, a single
+  break or a dashed stretch, at least ``lead_in_m`` after the straight's start (the robot has
+  settled) and ``GAP_LEAD_M`` before its end;
+* acute corners (``corner_angle_deg`` up to 150 deg) and tight arcs (``tight_arc_factor``: the
+  smallest radius as a fraction of the followable ``r_min``).
 """
 
 from __future__ import annotations
@@ -35,11 +50,30 @@ import numpy as np
 
 from ..controller import BatchManoeuvreController, drive, manoeuvre_duties
 from ..floor import Floor
-from ..geometry import neighbour_length, route_self_contacts
-from ..parameters import GROUND_BRIGHTNESS, LINE_BRIGHTNESS, ParameterError, Range, RobotParams, default_robot, shown
+from ..geometry import neighbour_length
+from ..parameters import (
+    CROSSING_ANGLE_BAND_DEG,
+    CROSSING_MIN_LOOP_M,
+    CROSSING_STRAIGHT_M,
+    GAP_LEAD_M,
+    GAP_MAX_M,
+    GROUND_BRIGHTNESS,
+    LINE_BRIGHTNESS,
+    ParameterError,
+    Range,
+    RobotParams,
+    coerce_params,
+    default_robot,
+    shown,
+)
 from ..scenario import CLEARANCE_MARGIN_M, PieceSpec, Scenario, ScenarioRobot, route_from_spec
 from ..simulator import BatchSimulator
 from ..start import StartPose
+from ..tracks import layout_problems
+
+#: The sharpest corner the generator draws (deg): competition rule sets go beyond 90 deg.
+CORNER_MAX_DEG = 150.0
+PRESETS = ("paper", "competition")
 
 Bounds = tuple[float, float]
 #: Limits of a generator configuration (see :meth:`RouteGeneratorConfig.check`). The samples bound
@@ -75,6 +109,12 @@ class RouteGeneratorConfig:
     a corner. ``lead_in_m``: first straight. ``line_width_m``: default 1.5 sensor pitches (between
     the paper's one and two). ``clearance_m``: see the module doc. ``start_heading_deg``: ``None``
     draws it uniformly. ``max_attempts``: piece draws before giving up.
+
+    Competition features (module doc): ``crossing_probability`` (chance, before a piece, of a
+    crossing loop), ``crossing_angle_deg`` (within ``CROSSING_ANGLE_BAND_DEG``),
+    ``gap_probability`` (chance a long-enough straight has a gap), ``gap_length_m`` (at most
+    ``GAP_MAX_M``), ``dash_probability`` (chance such a straight is dashed rather than broken
+    once), ``tight_arc_factor`` (in (0, 1]: smallest arc radius as a fraction of ``r_min``).
     """
 
     total_length_m: Bounds | None = None
@@ -93,6 +133,54 @@ class RouteGeneratorConfig:
     line_brightness: float = LINE_BRIGHTNESS
     ground_brightness: float = GROUND_BRIGHTNESS
     max_attempts: int = 5000
+    crossing_probability: float = 0.0
+    crossing_angle_deg: Range = (90.0, 90.0)
+    gap_probability: float = 0.0
+    gap_length_m: Range = (0.2, 0.6)
+    dash_probability: float = 0.5
+    tight_arc_factor: float = 1.0
+
+    @classmethod
+    def paper(cls) -> RouteGeneratorConfig:
+        """The first release's routes (straights, arcs, corners up to 90 deg), bit for bit."""
+        return cls()
+
+    @classmethod
+    def competition(cls, difficulty: float = 1.0) -> RouteGeneratorConfig:
+        """Competition-like routes: crossings, gaps and dashed lines, acute corners up to 150
+        deg, tight arcs. ``difficulty`` in [0, 1] moves every feature linearly from the paper
+        preset (0: equal to :meth:`paper`) to the full competition mix (1), for a curriculum."""
+        if not (isinstance(difficulty, (int, float)) and 0.0 <= difficulty <= 1.0):
+            raise ValueError(f"difficulty={difficulty!r} is invalid: expected a number in [0, 1]")
+        d = float(difficulty)
+
+        def lerp(a: float, b: float) -> float:
+            return a + d * (b - a) if d else a
+
+        return cls(
+            corner_probability=lerp(0.15, 0.3),
+            corner_angle_deg=(30.0, lerp(90.0, CORNER_MAX_DEG)),
+            crossing_probability=lerp(0.0, 0.4),
+            crossing_angle_deg=(lerp(90.0, 75.0), lerp(90.0, 105.0)),
+            gap_probability=lerp(0.0, 0.4),
+            gap_length_m=(lerp(0.2, 0.3), lerp(0.6, 1.2)),
+            tight_arc_factor=lerp(1.0, 2.0 / 3.0),
+        )
+
+    @classmethod
+    def coerce(cls, value: RouteGeneratorConfig | dict[str, Any] | str | None) -> RouteGeneratorConfig:
+        """A config from a config, a dict of its fields, a preset name (``"paper"``,
+        ``"competition"``) or None (paper)."""
+        if isinstance(value, dict):
+            value = coerce_params(cls, value, "route_config")
+        if value is None:
+            return cls()
+        if isinstance(value, cls):
+            return value
+        if isinstance(value, str) and value in PRESETS:
+            return cls.paper() if value == "paper" else cls.competition()
+        raise ParameterError(f"route_config={shown(value)} is invalid: expected a RouteGeneratorConfig, a dict of "
+                             f"its fields or one of {list(PRESETS)}")  # fmt: skip
 
     def resolve(self, robot: RobotParams | None = None) -> RouteGeneratorConfig:
         """This configuration with every ``None`` derived from ``robot`` (default: the shipped one),
@@ -116,7 +204,7 @@ class RouteGeneratorConfig:
             self,
             total_length_m=self.total_length_m or pair(60.0 * v, 150.0 * v),
             straight_length_m=self.straight_length_m or pair(max(2.0 * reach, 2.0 * v), max(20.0 * reach, 15.0 * v)),
-            arc_radius_m=self.arc_radius_m or pair(r_min, 20.0 * r_min),
+            arc_radius_m=self.arc_radius_m or pair(self.tight_arc_factor * r_min, 20.0 * r_min),
             corner_straight_m=self.corner_straight_m or round(settle, mm),
             lead_in_m=self.lead_in_m or round(settle, mm),
             line_width_m=width,
@@ -132,7 +220,9 @@ class RouteGeneratorConfig:
         length = Range(0.0, GENERATOR_MAX_LENGTH_M, "m", low_open=True)
         for name, bound in (("total_length_m", length), ("straight_length_m", length), ("arc_radius_m", length),
                             ("arc_angle_deg", Range(0.0, 360.0, "deg", low_open=True)),
-                            ("corner_angle_deg", Range(0.0, 90.0, "deg", low_open=True))):  # fmt: skip
+                            ("corner_angle_deg", Range(0.0, CORNER_MAX_DEG, "deg", low_open=True)),
+                            ("crossing_angle_deg", Range(*CROSSING_ANGLE_BAND_DEG, "deg")),
+                            ("gap_length_m", Range(0.0, GAP_MAX_M, "m", low_open=True))):  # fmt: skip
             value = getattr(self, name)
             if value is None and not derived:
                 continue
@@ -144,8 +234,11 @@ class RouteGeneratorConfig:
             bound = Range(0.0, 10.0, "m", low_open=True) if name == "line_width_m" else length
             if getattr(self, name) is not None or derived:
                 bound.check(f"route_config.{name}", getattr(self, name))
-        for name in ("corner_probability", "arc_probability"):
+        for name in ("corner_probability", "arc_probability", "crossing_probability", "gap_probability",
+                     "dash_probability"):  # fmt: skip
             Range(0.0, 1.0, "(a probability)").check(f"route_config.{name}", getattr(self, name))
+        Range(0.0, 1.0, "(a fraction of r_min)", low_open=True).check("route_config.tight_arc_factor",
+                                                                     self.tight_arc_factor)  # fmt: skip
         for name in ("line_brightness", "ground_brightness"):
             Range(0.0, 1.0, "(brightness)").check(f"route_config.{name}", getattr(self, name))
         xy = self.start_xy_m
@@ -205,6 +298,12 @@ class _Builder:
     points: list[np.ndarray] = field(default_factory=list)
     s_points: list[np.ndarray] = field(default_factory=list)
     length: float = 0.0
+    #: Crossings made so far: (s1, s2, zone); pairs within ``zone`` of both passes may be close.
+    zones: list[tuple[float, float, float]] = field(default_factory=list)
+    #: Pieces that carry a crossing (no gap goes on them).
+    crossing_pieces: set[int] = field(default_factory=set)
+    #: For a crossing's second straight: its length after the crossing (what counts before a corner).
+    settled_after: dict[int, float] = field(default_factory=dict)
 
     def trace(self, piece: PieceSpec) -> tuple[np.ndarray, np.ndarray, tuple[float, float, float], float]:
         """Samples ``(n, 2)``, their arc lengths, the end pose and the length of ``piece`` from here."""
@@ -246,7 +345,11 @@ class _Builder:
             if not far.any():
                 continue
             d2 = (block[:, None, 0] - old[None, :, 0]) ** 2 + (block[:, None, 1] - old[None, :, 1]) ** 2
-            if not np.all(d2[far] >= clearance**2):
+            conflict = far & (d2 < clearance**2)
+            # Crossings: contact is allowed inside each crossing's zone (both passes near it).
+            for s1, s2, zone in self.zones:
+                conflict &= ~((np.abs(s_old[None, :] - s1) <= zone) & (np.abs(s_block[:, None] - s2) <= zone))
+            if conflict.any():
                 return False
         return True
 
@@ -264,6 +367,9 @@ class _Builder:
         self.points.pop()
         self.s_points.pop()
         self.x, self.y, self.heading, self.length = self.poses.pop()
+        self.zones = [zone for zone in self.zones if zone[1] < self.length]
+        self.crossing_pieces.discard(len(self.pieces))
+        self.settled_after.pop(len(self.pieces), None)
         return piece
 
 
@@ -300,6 +406,10 @@ def random_route(
         best = 0.0
         while b.length < target and attempts < c.max_attempts:
             attempts += 1
+            if c.crossing_probability > 0 and rng.random() < c.crossing_probability and _cross(rng, c, b, target):
+                failures = 0
+                best = max(best, b.length)
+                continue
             piece = _next_piece(rng, c, b, target)
             if b.fits(piece, c.clearance_m):
                 b.push(piece)
@@ -327,12 +437,13 @@ def random_route(
             raise GenerationError(f"no valid route in {c.max_attempts} piece draws: loosen the configuration {c}")
         if not _close(rng, c, b):
             continue
-        route = route_from_spec(b.pieces, c.start_xy_m, heading_deg, c.line_width_m, name)
-        if route_self_contacts(route, c.line_width_m + CLEARANCE_MARGIN_M):  # pragma: no cover - belt and braces
+        pieces = _with_gaps(rng, c, b) if c.gap_probability > 0 else b.pieces
+        route = route_from_spec(pieces, c.start_xy_m, heading_deg, c.line_width_m, name)
+        if layout_problems(route, c.line_width_m + CLEARANCE_MARGIN_M):  # belt and braces: the loader's rules
             continue
         floor = Floor(c.line_brightness, c.ground_brightness)
         return Scenario(name, route, StartPose(), floor, "<random_route>", (ScenarioRobot(name="robot0"),),
-                        route_spec=tuple(b.pieces))  # fmt: skip
+                        route_spec=tuple(pieces))  # fmt: skip
 
 
 def _next_piece(rng: np.random.Generator, c: RouteGeneratorConfig, b: _Builder, target: float) -> PieceSpec:
@@ -340,7 +451,9 @@ def _next_piece(rng: np.random.Generator, c: RouteGeneratorConfig, b: _Builder, 
     last = b.pieces[-1]
     direction = "left" if rng.random() < 0.5 else "right"
     if last.tag == "straight":
-        if last.length_m >= c.corner_straight_m and rng.random() < c.corner_probability:
+        # A corner only after corner_straight_m of straight; after a crossing, of straight past it.
+        settled = b.settled_after.get(len(b.pieces) - 1, last.length_m)
+        if settled >= c.corner_straight_m and rng.random() < c.corner_probability:
             return PieceSpec("corner", angle_deg=_uniform(rng, c.corner_angle_deg, 2), direction=direction)
         kind = "arc"
     else:
@@ -354,6 +467,69 @@ def _next_piece(rng: np.random.Generator, c: RouteGeneratorConfig, b: _Builder, 
     if radius * math.radians(angle) > room:
         angle = max(c.arc_angle_deg[0], round(math.degrees(room / radius), 2))
     return PieceSpec("arc", radius_m=radius, angle_deg=angle, direction=direction)
+
+
+def _cross(rng: np.random.Generator, c: RouteGeneratorConfig, b: _Builder, target: float) -> bool:
+    """Try the crossing motif from the current end (module doc); True if it was added."""
+    assert c.straight_length_m and c.arc_radius_m and c.clearance_m and c.total_length_m
+    if b.pieces[-1].tag == "corner":
+        return False
+    angle = _uniform(rng, c.crossing_angle_deg, 2)
+    direction = "left" if rng.random() < 0.5 else "right"
+    turn = math.radians(360.0 - angle)  # the arc's turn; the second straight comes back at `angle`
+    # Along the second straight from the arc's end to the crossing (t) and, on the first, from the
+    # crossing to the arc's start (delta), per metre of radius.
+    t_per_r = (1.0 - math.cos(turn)) / -math.sin(turn)
+    delta_per_r = -(math.sin(turn) + t_per_r * math.cos(turn))
+    zone = round(max(CROSSING_STRAIGHT_M, c.clearance_m / math.sin(math.radians(angle))) + b.spacing, 3)
+    # A compact loop: the radius from the lowest 5 % of the arc bounds, the straights short.
+    r_lo, r_hi = c.arc_radius_m
+    radius = _uniform(rng, (r_lo, r_lo + 0.25 * (r_hi - r_lo) / 5.0), 3)
+    radius = math.ceil(max(radius, zone / min(t_per_r, delta_per_r)) * 1000.0) / 1000.0
+    before = _uniform(rng, (zone, max(zone, 2.0 * c.straight_length_m[0])), 3)
+    after = _uniform(rng, (zone, max(zone, 2.0 * c.straight_length_m[0])), 3)
+    t, delta = radius * t_per_r, radius * delta_per_r
+    first = PieceSpec("straight", length_m=round(before + delta, 3))
+    arc = PieceSpec("arc", radius_m=radius, angle_deg=round(360.0 - angle, 2), direction=direction)
+    second = PieceSpec("straight", length_m=round(t + after, 3))
+    if delta + radius * turn + t < CROSSING_MIN_LOOP_M:
+        return False
+    total = first.length_m + radius * turn + second.length_m
+    if b.length + total > min(target + c.straight_length_m[0], c.total_length_m[1] - c.straight_length_m[0]):
+        return False
+    start = b.length
+    for pushed, piece in enumerate((first, arc, second)):
+        if piece is second:
+            b.zones.append((start + before, b.length + t, zone))
+        if not b.fits(piece, c.clearance_m):
+            for _ in range(pushed):
+                b.pop()
+            b.zones = [z for z in b.zones if z[1] < b.length]
+            return False
+        b.push(piece)
+    b.crossing_pieces.update({len(b.pieces) - 3, len(b.pieces) - 1})
+    b.settled_after[len(b.pieces) - 1] = after
+    return True
+
+
+def _with_gaps(rng: np.random.Generator, c: RouteGeneratorConfig, b: _Builder) -> list[PieceSpec]:
+    """The pieces, straights long enough given a break or a dashed stretch (``count`` gaps of
+    one length, one period) starting ``lead_in_m`` into the straight, ending ``GAP_LEAD_M`` before
+    its end."""
+    assert c.lead_in_m
+    pieces = list(b.pieces)
+    for index, piece in enumerate(pieces):
+        if piece.tag != "straight" or index in b.crossing_pieces or rng.random() >= c.gap_probability:
+            continue
+        at = c.lead_in_m  # the robot has settled on the straight
+        length = _uniform(rng, c.gap_length_m, 3)
+        period = round(length + _uniform(rng, (GAP_LEAD_M, 2.0 * GAP_LEAD_M), 3), 3)
+        wanted = int(rng.integers(2, 6)) if rng.random() < c.dash_probability else 1
+        room = piece.length_m - GAP_LEAD_M - at - length  # for the starts of the 2nd, 3rd, ... gaps
+        count = min(wanted, 1 + int(room // period)) if room >= 0 else 0
+        if count:
+            pieces[index] = replace(piece, gaps=((at, length, count, period if count > 1 else 0.0),))
+    return pieces
 
 
 def _close(rng: np.random.Generator, c: RouteGeneratorConfig, b: _Builder) -> bool:
@@ -393,7 +569,8 @@ def completion_study(
     """Drive the paper's ``levels``-manoeuvre controller on the routes of seeds ``seed .. seed+n-1``
     (all at once, one route per robot on one :class:`~linefollow_env.simulator.BatchSimulator`).
 
-    Returns ``completed``/``n``/``rate``, ``causes`` (a Counter of how episodes ended:
+    Returns ``completed``/``n``/``rate``, ``lateral_rmse_m`` (over the completed runs' steps),
+    ``causes`` (a Counter of how episodes ended:
     ``completed``, ``off_route`` (|e_y| beyond the bound), ``line_lost`` (unseen too long),
     ``time_limit``) and ``failures``: per failed route its seed, cause, progress and the piece
     being driven (tag and parameters), to see what kind of geometry defeats the controller.
@@ -403,15 +580,20 @@ def completion_study(
     sim = BatchSimulator([s.route for s in scenarios], robot, num_robots=n, floor=[s.floor for s in scenarios])
     sim.reset(np.arange(n), StartPose())
     controller = BatchManoeuvreController(n, levels, manoeuvre_duties(robot.manoeuvres, levels))
-    run = drive(sim, controller, record=("progress_m",))
+    run = drive(sim, controller, record=("progress_m", "sum_lateral_sq", "steps"))
     cause, where = run.cause, run.recorded["progress_m"]
     failures = []
     for i in np.flatnonzero(cause != "completed"):
         failures.append({"seed": seed + int(i), "cause": cause[i], "progress_m": float(where[i]),
                          "piece": _piece_at(scenarios[i], float(where[i]))})  # fmt: skip
     completed = int(np.sum(cause == "completed"))
+    # Lateral RMSE over the completed runs' steps, as they were when each run ended (robots go on
+    # moving until all have ended).
+    done = cause == "completed"
+    steps = run.recorded["steps"][done]
+    rmse = float(np.sqrt(run.recorded["sum_lateral_sq"][done].sum() / steps.sum())) if steps.sum() else math.nan
     return {"n": n, "completed": completed, "rate": completed / n, "causes": Counter(cause.tolist()),
-            "failures": failures}  # fmt: skip
+            "failures": failures, "lateral_rmse_m": rmse}  # fmt: skip
 
 
 def _piece_at(scenario: Scenario, s: float) -> str:
@@ -419,15 +601,20 @@ def _piece_at(scenario: Scenario, s: float) -> str:
     length = 0.0
     spec = scenario.route_spec or ()
     previous = ""
-    for piece in spec:
-        extent = piece.length_m if piece.tag == "straight" else piece.radius_m * math.radians(piece.angle_deg)
+    for index, piece in enumerate(spec):
+        extent = piece.extent_m
         if piece.tag == "corner":
             previous = f"corner {piece.angle_deg:g} deg {piece.direction}"
             continue
         if length <= s <= length + extent:
             what = (f"straight {piece.length_m:g} m" if piece.tag == "straight"
                     else f"arc R={piece.radius_m:g} m {piece.angle_deg:g} deg {piece.direction}")  # fmt: skip
-            return f"{what} (at {s - length:.1f} m into it{'; after ' + previous if previous else ''})"
+            after = f"; after {previous}" if previous else ""
+            following = spec[index + 1] if index + 1 < len(spec) else None
+            # Failing within a metre of a corner is failing at that corner.
+            if following is not None and following.tag == "corner" and length + extent - s < 1.0:
+                after += f"; before corner {following.angle_deg:g} deg {following.direction}"
+            return f"{what} (at {s - length:.1f} m into it{after})"
         previous = ""
         length += extent
     return "end"

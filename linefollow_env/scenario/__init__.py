@@ -37,7 +37,7 @@ collisions :mod:`linefollow_env.collisions`', the start :mod:`linefollow_env.sta
 
 from ..collisions import Collisions, Footprint, Shape, obstacle_hits
 from ..floor import Ground, GroundNoise
-from .lookup import PAPER_ROUTES, example_path, paper_route_path, resolve_scenario
+from .lookup import COMPETITION_ROUTES, PAPER_ROUTES, example_path, paper_route_path, resolve_scenario
 from .model import (
     ROBOT_FIELDS,
     AbsolutePose,
@@ -73,6 +73,7 @@ from .writer import save_scenario, scenario_to_xml
 
 __all__ = [
     "CLEARANCE_MARGIN_M",
+    "COMPETITION_ROUTES",
     "FORMAT_VERSION",
     "LIMITS",
     "MAX_FILE_BYTES",

@@ -9,6 +9,9 @@ from .model import Scenario
 from .reader import ScenarioError, load_scenario
 
 PAPER_ROUTES = ("route1", "route2", "route3", "route4")
+#: Competition-like tracks (crossings, gaps, acute corners, tight arcs: docs/competition_routes.md).
+COMPETITION_ROUTES = ("competition1", "competition2", "competition3", "competition4")
+NAMED_ROUTES = PAPER_ROUTES + COMPETITION_ROUTES
 
 
 def paper_route_path(name: str) -> Path:
@@ -27,11 +30,13 @@ def example_path(name: str) -> Path:
 
 
 def resolve_scenario(route: str | Path | Scenario) -> Scenario:
-    """A scenario from a paper route's name, a file path or a :class:`Scenario`."""
+    """A scenario from a shipped route's name (paper or competition), a file path or a :class:`Scenario`."""
     if isinstance(route, Scenario):
         return route
     if isinstance(route, str) and route in PAPER_ROUTES:
         return load_scenario(paper_route_path(route))
+    if isinstance(route, str) and route in COMPETITION_ROUTES:
+        return load_scenario(example_path(route))
     if isinstance(route, (str, Path)):
         return load_scenario(route)
-    raise ScenarioError(f"route={route!r} is invalid: expected one of {list(PAPER_ROUTES)}, a path or a Scenario")
+    raise ScenarioError(f"route={route!r} is invalid: expected one of {list(NAMED_ROUTES)}, a path or a Scenario")

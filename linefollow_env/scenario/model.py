@@ -113,6 +113,20 @@ class PieceSpec:
     angle_deg: float = 0.0
     direction: str = "left"
     points: tuple[tuple[float, float], ...] = ()
+    #: Gaps of a straight or an arc, as written: ``(at_m, length_m, count, period_m)`` each.
+    gaps: tuple[tuple[float, float, int, float], ...] = ()
+
+    @property
+    def extent_m(self) -> float:
+        """Arc length of a straight or an arc (0 for a corner)."""
+        if self.tag == "straight":
+            return self.length_m
+        return self.radius_m * math.radians(self.angle_deg) if self.tag == "arc" else 0.0
+
+    def gap_intervals(self, s_start_m: float = 0.0) -> list[tuple[float, float]]:
+        """The gaps as arc-length intervals, the piece starting at ``s_start_m``."""
+        return [(s_start_m + at + k * period, s_start_m + at + k * period + length)
+                for at, length, count, period in self.gaps for k in range(count)]  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -161,7 +175,7 @@ class Scenario:
     def key(self) -> tuple[Any, ...]:
         """What equality compares."""
         r = self.route
-        route_key = (r.name, r.pieces, r.start_xy_m, r.start_heading_rad, r.line_width_m, r.window_m)
+        route_key = (r.name, r.pieces, r.start_xy_m, r.start_heading_rad, r.line_width_m, r.window_m, r.gaps)
         return (self.name, route_key, self.floor, self.robots, self.ground, self.objects, self.collisions,
                 self.time_step_s)  # fmt: skip
 
@@ -204,14 +218,19 @@ def route_from_spec(
     name: str,
     max_length_m: float | None = None,
 ) -> Route:
-    """The :class:`Route` of pieces as written in a file (polylines become corners + straights).
+    """The :class:`Route` of pieces as written in a file (polylines become corners + straights,
+    gaps of straights and arcs arc-length intervals of the route).
 
     ``max_length_m``: raise :class:`RouteTooLongError` before building a longer route.
     """
     pieces: list[Piece] = []
+    gaps: list[tuple[float, float]] = []
     x, y = start_xy_m
     heading = math.radians(start_heading_deg)
+    s = 0.0
     for index, spec in enumerate(specs):
+        gaps.extend(spec.gap_intervals(s))
+        s += spec.extent_m if spec.tag != "polyline" else 0.0
         if spec.tag == "straight":
             pieces.append(Straight(spec.length_m))
         elif spec.tag in ("arc", "corner"):
@@ -234,6 +253,7 @@ def route_from_spec(
                     pieces.append(Arc(0.0, turn))
                 pieces.append(Straight(length))
                 x, y, heading = px, py, direction
+                s += length
             continue
         # Track the pose for a later polyline.
         piece = pieces[-1]
@@ -253,4 +273,4 @@ def route_from_spec(
         if length > max_length_m:
             raise RouteTooLongError(length, max_length_m)
     return Route(pieces, start_xy_m, math.radians(start_heading_deg), line_width_m=line_width_m, name=name,
-                 window_m=ROUTE_WINDOW_M)  # fmt: skip
+                 window_m=ROUTE_WINDOW_M, gaps=tuple(gaps))  # fmt: skip

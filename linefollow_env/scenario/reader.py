@@ -6,7 +6,9 @@ UTF-8, ASCII or Latin-1, malformed XML, a size over one of the documented limits
 parts, route length, robots, obstacles, patches before anything of that size is built, value
 ranges when read), an unknown element or attribute (``length_cm`` is told it is in the wrong
 unit), a missing or out-of-range value, a non-finite number, a route that touches itself
-(:func:`linefollow_env.geometry.route_self_contacts`), a line narrower than a robot's sensor
+(:func:`linefollow_env.geometry.route_self_contacts`) other than at a valid crossing, a crossing
+or a gap breaking the track rules (:mod:`linefollow_env.tracks`: angle band, straight zones,
+spacing, gap length and placement), a line narrower than a robot's sensor
 pitch, a robot starting off the route or inside an obstacle: each raises :class:`ScenarioError`
 naming the file, the line, the element and field, and what is valid. Nothing is clamped.
 """
@@ -18,7 +20,7 @@ import re
 import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -28,8 +30,9 @@ from defusedxml.ElementTree import DefusedXMLParser
 
 from ..collisions import Collisions, Footprint, Shape, obstacle_hits, rectangles_overlap
 from ..floor import Floor, Ground, GroundNoise, check_floor
-from ..geometry import piece_bounds, route_self_contacts
+from ..geometry import piece_bounds
 from ..parameters import (
+    GAP_LEAD_M,
     GROUND_BRIGHTNESS,
     LINE_BRIGHTNESS,
     LINE_WIDTH_M,
@@ -41,6 +44,7 @@ from ..parameters import (
 )
 from ..route import Route, RouteError, Straight
 from ..start import StartPose, start_pose_on_route
+from ..tracks import layout_problems
 from .model import (
     ROBOT_FIELDS,
     AbsolutePose,
@@ -305,10 +309,9 @@ def _parse_route(reader: _Reader, node: Node, name: str) -> tuple[Route, tuple[P
     pieces = node.children[1:]
     if not pieces:
         raise reader.error(node, "has no pieces: expected a <straight>, <arc> or <polyline>", "straight")
-    parts = len(pieces) + sum(len(child.children) for child in pieces if child.tag == "polyline")
-    if parts > MAX_ROUTE_PARTS:
-        raise reader.error(node, f"has {parts} pieces and polyline points: expected at most {MAX_ROUTE_PARTS} "
-                           "(the route parts limit)", "route")  # fmt: skip
+    # Polyline points and <gap> elements first (cheap), each gap's count once read (below).
+    parts = len(pieces) + sum(len(child.children) for child in pieces)
+    _check_parts(reader, node, parts)
     specs: list[PieceSpec] = []
     for child in pieces:
         v = reader.value
@@ -317,6 +320,10 @@ def _parse_route(reader: _Reader, node: Node, name: str) -> tuple[Route, tuple[P
         elif child.tag == "arc":
             specs.append(PieceSpec("arc", radius_m=v(child, "radius_m"), angle_deg=v(child, "angle_deg"),
                                    direction=v(child, "direction")))  # fmt: skip
+        if child.tag in ("straight", "arc"):
+            specs[-1] = _parse_gaps(reader, child, specs[-1])
+            parts += sum(count - 1 for _, _, count, _ in specs[-1].gaps)
+            _check_parts(reader, node, parts)
         elif child.tag == "corner":
             specs.append(PieceSpec("corner", angle_deg=v(child, "angle_deg"), direction=v(child, "direction")))
         else:
@@ -336,6 +343,35 @@ def _parse_route(reader: _Reader, node: Node, name: str) -> tuple[Route, tuple[P
     except RouteError as exc:
         raise reader.error(node, f"is invalid: {exc}", "route") from None
     return route, tuple(specs), pieces
+
+
+def _check_parts(reader: _Reader, node: Node, parts: int) -> None:
+    if parts > MAX_ROUTE_PARTS:
+        raise reader.error(node, f"has {parts} pieces, polyline points and gaps: expected at most "
+                           f"{MAX_ROUTE_PARTS} (the route parts limit)", "route")  # fmt: skip
+
+
+def _parse_gaps(reader: _Reader, node: Node, spec: PieceSpec) -> PieceSpec:
+    """``spec`` with the <gap> children of its element, each inside the piece and not overlapping
+    its own dashes (the rules across gaps, corners and crossings are checked on the whole route)."""
+    gaps = []
+    for gap in _children(node, "gap"):
+        at, length = reader.value(gap, "at_m"), reader.value(gap, "length_m")
+        count, period = reader.value(gap, "count", 1), reader.value(gap, "period_m")
+        if count > 1 and period is None:
+            raise reader.error(gap, f"count={count} needs period_m (from one gap's start to the next's)", "period_m")
+        period = 0.0 if period is None else period
+        if count > 1 and period < length + GAP_LEAD_M:
+            raise reader.error(gap, f"period_m={period:g} makes its gaps overlap or leaves less than {GAP_LEAD_M:g} m "
+                               f"of line between them: expected period_m >= length_m + {GAP_LEAD_M:g} = "
+                               f"{length + GAP_LEAD_M:g}", "period_m")  # fmt: skip
+        end = at + (count - 1) * period + length
+        if end >= spec.extent_m:
+            raise reader.error(gap, f"ends at {end:g} m into its <{node.tag}> of {spec.extent_m:g} m: "
+                               f"expected at_m + (count - 1) * period_m + length_m < {spec.extent_m:g}",
+                               "at_m")  # fmt: skip
+        gaps.append((at, length, count, period))
+    return replace(spec, gaps=tuple(gaps)) if gaps else spec
 
 
 def _piece_nodes_by_s(route: Route, specs: tuple[PieceSpec, ...], nodes: list[Node]) -> list[tuple[float, float, Node]]:
@@ -372,11 +408,22 @@ def _node_at(ranges: list[tuple[float, float, Node]], s: float) -> Node:
 def _check_route_geometry(reader: _Reader, route: Route, specs: tuple[PieceSpec, ...], nodes: list[Node],
                           route_node: Node) -> None:  # fmt: skip
     clearance = route.line_width_m + CLEARANCE_MARGIN_M
-    contacts = route_self_contacts(route, clearance, enough=1)
-    if not contacts:
+    problems = layout_problems(route, clearance, enough=1)
+    if not problems:
         return
-    contact = contacts[0]
     ranges = _piece_nodes_by_s(route, specs, nodes)
+    problem = problems[0]
+    if problem.contact is None:  # a crossing or gap rule: name the <gap>, or the piece
+        gap_nodes = [(a, b, gap) for spec, node, (lo, _, _) in zip(specs, nodes, ranges, strict=True)
+                     for gap, (a, b) in zip(_gap_nodes(spec, node), spec.gap_intervals(lo), strict=True)]  # fmt: skip
+        starting = [gap for a, _, gap in gap_nodes if abs(a - problem.s_m) <= 1e-9]
+        element = next(iter(starting), next((gap for a, b, gap in gap_nodes if a <= problem.s_m <= b), None))
+        if element is None or problem.field not in ("gap", "length_m"):
+            element = _node_at(ranges, problem.s_m)
+        what = "breaks a gap rule" if problem.field in ("gap", "length_m") else "makes the route cross or touch itself"
+        raise ScenarioError(f"<{element.tag}> {what}: {problem.message}", reader.source, element.line,
+                            element.tag, problem.field)  # fmt: skip
+    contact = problem.contact
     first, second = _node_at(ranges, contact.s1), _node_at(ranges, contact.s2)
     raise ScenarioError(
         f"<{second.tag}> makes the route cross or touch itself: at arc length {contact.s2:.3f} m (this piece) it comes "
@@ -386,6 +433,11 @@ def _check_route_geometry(reader: _Reader, route: Route, specs: tuple[PieceSpec,
         f"{clearance:g} m apart (only tangential rejoins at piece joints, like Route-4's circle, may touch)",
         reader.source, second.line, second.tag, "route",
     )
+
+
+def _gap_nodes(spec: PieceSpec, node: Node) -> list[Node]:
+    """The <gap> element of each of ``spec``'s gap intervals (a dashed one repeated per gap)."""
+    return [gap for gap, (_, _, count, _) in zip(_children(node, "gap"), spec.gaps, strict=False) for _ in range(count)]
 
 
 def _parse_robot(reader: _Reader, node: Node, index: int, route: Route, floor: Floor,

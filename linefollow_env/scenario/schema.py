@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from ..parameters import GROUND_BRIGHTNESS, LINE_BRIGHTNESS, LINE_WIDTH_M, MAX_LATENCY_STEPS, TIME_STEP_S
+from ..parameters import GAP_MAX_M, GROUND_BRIGHTNESS, LINE_BRIGHTNESS, LINE_WIDTH_M, MAX_LATENCY_STEPS, TIME_STEP_S
 
 FORMAT_VERSION = "2"
 READABLE_VERSIONS = ("1", "2")
@@ -34,7 +34,8 @@ MAX_FILE_BYTES = 1_000_000
 MAX_NESTING_DEPTH = 8
 #: Elements in a file, counted while parsing (the largest valid file has about 7 600).
 MAX_ELEMENTS = 10_000
-#: Route pieces plus polyline points (each point is a straight, and maybe a corner).
+#: Route pieces plus polyline points plus gaps (each point is a straight, and maybe a corner; each
+#: gap of a dashed line's ``count`` splits a piece once more).
 MAX_ROUTE_PARTS = 5_000
 #: The route's total length (m): it is sampled every few centimetres to check self-contact.
 MAX_ROUTE_LENGTH_M = 2_000.0
@@ -80,7 +81,8 @@ LIMITS: tuple[Limit, ...] = (
     Limit("nesting depth", f"{MAX_NESTING_DEPTH} elements", "elements inside elements (a valid file needs 4)",
           "while parsing, at the first element too deep"),
     Limit("elements", _n(MAX_ELEMENTS), "elements in the file", "while parsing, at the first element too many"),
-    Limit("route parts", _n(MAX_ROUTE_PARTS), "route pieces plus polyline points", "before the route is built"),
+    Limit("route parts", _n(MAX_ROUTE_PARTS), "route pieces, polyline points and gaps (each of a `<gap count>`)",
+          "before the route is built"),
     Limit("route length", f"{_n(MAX_ROUTE_LENGTH_M)} m", "the route's total length (also each straight's)",
           "before the self-contact check samples it"),
     Limit("robots", _n(MAX_ROBOTS), "`<robot>` elements", "before any robot is built"),
@@ -246,7 +248,8 @@ SCHEMA: dict[str, ElementSpec] = {
         ElementSpec(
             "scenario/route",
             f"The line: a start pose, then pieces in order (at least one straight, arc or polyline; at most "
-            f"{_n(MAX_ROUTE_PARTS)} pieces and polyline points together, at most {_n(MAX_ROUTE_LENGTH_M)} m long).",
+            f"{_n(MAX_ROUTE_PARTS)} pieces, polyline points and gaps together, at most "
+            f"{_n(MAX_ROUTE_LENGTH_M)} m long).",
             (_num("line_width_m", "m", "width of the line", default=number_text(LINE_WIDTH_M), minimum=0.0,
                   min_open=True, maximum=MAX_LINE_WIDTH_M),
              _num("line_brightness", "brightness", "the line's brightness", default=number_text(LINE_BRIGHTNESS),
@@ -262,7 +265,22 @@ SCHEMA: dict[str, ElementSpec] = {
             "scenario/route/straight", "A straight piece along the current heading.",
             (_num("length_m", "m", "its length", required=True, minimum=0.0, min_open=True,
                   maximum=MAX_ROUTE_LENGTH_M),),
+            (("gap", 0, None),),
         ),
+        *(ElementSpec(
+            f"scenario/route/{piece}/gap",
+            f"A break in the painted line of its <{piece}> (the route, its progress and errors continue): the "
+            "line is absent for the sensors and the drawing; with count > 1 a dashed stretch, a gap every "
+            "period_m. Rules: docs/scenario_schema.md, 'Crossings and gaps'.",
+            (_num("at_m", "m", "where the (first) gap starts, from the piece's start", required=True, minimum=0.0),
+             _num("length_m", "m", "the gap's length along the line", required=True, minimum=0.0, min_open=True,
+                  maximum=GAP_MAX_M),
+             AttributeSpec("count", "integer", "-", "number of gaps (a dashed line)", default="1", minimum=1,
+                           maximum=MAX_ROUTE_PARTS),
+             _num("period_m", "m", "from one gap's start to the next's (count > 1)", default="none",
+                  minimum=0.0, min_open=True)),
+            since=2,
+        ) for piece in ("straight", "arc")),
         ElementSpec(
             "scenario/route/arc", "A circular piece.",
             (_num("radius_m", "m", "its radius (use <corner> for a sharp turn)", required=True, minimum=0.0,
@@ -270,6 +288,7 @@ SCHEMA: dict[str, ElementSpec] = {
              _num("angle_deg", "deg", "how far it turns", required=True, minimum=0.0, maximum=360.0, min_open=True),
              AttributeSpec("direction", "choice", "-", "which way it turns", required=True,
                            choices=("left", "right"))),
+            (("gap", 0, None),),
         ),
         ElementSpec(
             "scenario/route/corner", "A sharp turn: the heading changes at a point.",

@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import quoteattr
@@ -29,15 +30,31 @@ def _degrees_text(angle_rad: float) -> str:
 
 def _spec_of(route: Route) -> tuple[PieceSpec, ...]:
     specs = []
+    s = 0.0
     for piece in route.pieces:
         if isinstance(piece, Straight):
-            specs.append(PieceSpec("straight", length_m=piece.length_m))
+            spec = PieceSpec("straight", length_m=piece.length_m)
         else:
             direction = "left" if piece.angle_rad > 0 else "right"
             degrees = float(_degrees_text(abs(piece.angle_rad)))
             tag = "corner" if piece.radius_m == 0 else "arc"
-            specs.append(PieceSpec(tag, radius_m=piece.radius_m, angle_deg=degrees, direction=direction))
+            spec = PieceSpec(tag, radius_m=piece.radius_m, angle_deg=degrees, direction=direction)
+        extent = piece.length_m if isinstance(piece, Straight) else piece.radius_m * abs(piece.angle_rad)
+        # A gap is written on the piece it starts on (the loader wants it inside that piece).
+        gaps = tuple((a - s, b - a, 1, 0.0) for a, b in route.gaps if s <= a < s + extent)
+        specs.append(replace(spec, gaps=gaps) if gaps else spec)
+        s += extent
     return tuple(specs)
+
+
+def _gap_lines(spec: PieceSpec) -> list[str]:
+    lines = []
+    for at, length, count, period in spec.gaps:
+        pairs: list[tuple[str, Any]] = [("at_m", at), ("length_m", length)]
+        if count > 1:
+            pairs += [("count", count), ("period_m", period)]
+        lines.append(f"      <gap{_attrs(pairs)}/>")
+    return lines
 
 
 def _attrs(pairs: list[tuple[str, Any]]) -> str:
@@ -78,11 +95,12 @@ def scenario_to_xml(scenario: Scenario) -> str:
     heading = float(_degrees_text(r.start_heading_rad))
     lines.append(f"    <start{_attrs([('x_m', x), ('y_m', y), ('heading_deg', heading)])}/>")
     for spec in s.route_spec or _spec_of(r):
-        if spec.tag == "straight":
-            lines.append(f"    <straight{_attrs([('length_m', spec.length_m)])}/>")
-        elif spec.tag == "arc":
-            pairs = [("radius_m", spec.radius_m), ("angle_deg", spec.angle_deg), ("direction", spec.direction)]
-            lines.append(f"    <arc{_attrs(pairs)}/>")
+        if spec.tag in ("straight", "arc"):
+            arc = [("radius_m", spec.radius_m), ("angle_deg", spec.angle_deg), ("direction", spec.direction)]
+            pairs = [("length_m", spec.length_m)] if spec.tag == "straight" else arc
+            gaps = _gap_lines(spec)
+            head = f"    <{spec.tag}{_attrs(pairs)}"
+            lines.extend([head + ">", *gaps, f"    </{spec.tag}>"] if gaps else [head + "/>"])
         elif spec.tag == "corner":
             lines.append(f"    <corner{_attrs([('angle_deg', spec.angle_deg), ('direction', spec.direction)])}/>")
         else:
