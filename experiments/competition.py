@@ -74,9 +74,14 @@ def write_competition(rows: list[dict[str, Any]], out_dir: Path, report: Path | 
     path = out_dir / "competition.json"
     path.write_text(json.dumps(rows, indent=2))
     if report is not None:
-        lines = ["", "## Competition tracks (the hand-coded modes)", "",
-                 "| route | features | mode | completed | progress (m) | lateral RMSE (m) | max abs e_y (m) | "
-                 "heading MSE (rad²) | line lost (s) |", "|---|---|---|---|---:|---:|---:|---:|---:|"]  # fmt: skip
+        lines = [
+            "",
+            "## Competition tracks (the hand-coded modes)",
+            "",
+            "| route | features | mode | completed | progress (m) | lateral RMSE (m) | max abs e_y (m) | "
+            "heading MSE (rad²) | line lost (s) |",
+            "|---|---|---|---|---:|---:|---:|---:|---:|",
+        ]
         for r in rows:
             lines.append(
                 f"| {r['route']} | {r['features']} | {paper.MODE_LABELS[r['mode']]} "

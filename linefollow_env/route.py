@@ -127,9 +127,7 @@ class SegmentTable:
         hi = self.window_hi[segment_hint]
         return np.minimum(lo[:, None] + self._offsets, hi[:, None])
 
-    def project_local(
-        self, points_xy: np.ndarray, segment_hint: np.ndarray, progress_m: np.ndarray
-    ) -> Projection:
+    def project_local(self, points_xy: np.ndarray, segment_hint: np.ndarray, progress_m: np.ndarray) -> Projection:
         """Project points ``(N, K, 2)`` of N robots onto the route near each robot's progress.
 
         Only centreline within ``window_m`` of arc length of ``progress_m[n]`` is considered.
@@ -287,8 +285,20 @@ def _split_at_gaps(
                 flags |= BUTT_START
             if not in_gap and any(abs(hi - a) < 1e-12 for a, _ in gaps):
                 flags |= BUTT_END
-            values = (kind[index], flags, lo, hi - lo, x0, y0, heading, cx[index], cy[index], radius[index],
-                      turn[index], start_angle)  # fmt: skip
+            values = (
+                kind[index],
+                flags,
+                lo,
+                hi - lo,
+                x0,
+                y0,
+                heading,
+                cx[index],
+                cy[index],
+                radius[index],
+                turn[index],
+                start_angle,
+            )
             for column, value in zip(out, values, strict=True):
                 column.append(value)
     return out
@@ -303,8 +313,10 @@ def _near_rows(
     order = np.lexsort((key_s, key_segment, key_owner))
     key_owner, key_segment, key_s = key_owner[order], key_segment[order], key_s[order]
     new_run = np.ones(len(order), dtype=bool)
-    new_run[1:] = (key_owner[1:] != key_owner[:-1]) | (key_segment[1:] != key_segment[:-1]) | (
-        key_s[1:] - key_s[:-1] > 2.0 * spacing
+    new_run[1:] = (
+        (key_owner[1:] != key_owner[:-1])
+        | (key_segment[1:] != key_segment[:-1])
+        | (key_s[1:] - key_s[:-1] > 2.0 * spacing)
     )
     starts = np.flatnonzero(new_run)
     ends = np.append(starts[1:], len(order)) - 1
@@ -453,9 +465,11 @@ class Route(SegmentTable):
                 far = np.abs(s[ci] - s[cj]) > self.window_m - spacing
                 kept.append((ci[far], cj[far]))
                 if sum(len(a) for a, _ in kept) > bound:  # bounded work and memory on hostile input
-                    raise RouteError(f"the route lies on itself over and over (more than {bound} close sample pairs "
-                                     "of far parts): expected a route that does not cross or touch itself "
-                                     "except at crossings")  # fmt: skip
+                    raise RouteError(
+                        f"the route lies on itself over and over (more than {bound} close sample pairs "
+                        "of far parts): expected a route that does not cross or touch itself "
+                        "except at crossings"
+                    )
             i = np.concatenate([a for a, _ in kept]) if kept else empty
             j = np.concatenate([b for _, b in kept]) if kept else empty
             for rejoin in find_rejoins(self, self.near_radius_m, 4.0 * self.near_radius_m) if len(i) else []:
@@ -465,8 +479,9 @@ class Route(SegmentTable):
                 keep = ~(first | second)
                 i, j = i[keep], j[keep]
             if len(i):
-                rows, by_segment = _near_rows(owner, s, np.concatenate([i, j]), np.concatenate([j, i]),
-                                              self.segment_count, spacing)  # fmt: skip
+                rows, by_segment = _near_rows(
+                    owner, s, np.concatenate([i, j]), np.concatenate([j, i]), self.segment_count, spacing
+                )
         self.near_segment, self.near_from, self.near_to = rows
         self.near_lo = by_segment[:-1].copy()
         self.near_hi = by_segment[1:].copy()
@@ -567,8 +582,11 @@ class RouteBank(SegmentTable):
         return slot * self.capacity
 
     def fits(self, route: Route) -> bool:
-        return (route.segment_count <= self.capacity and len(route.near_segment) <= self.near_capacity
-                and route.window_m == self.window_m)  # fmt: skip
+        return (
+            route.segment_count <= self.capacity
+            and len(route.near_segment) <= self.near_capacity
+            and route.window_m == self.window_m
+        )
 
     def assign(self, slot: int, route: Route) -> None:
         """Put ``route`` in ``slot`` (it must fit: see :meth:`fits`)."""
@@ -608,6 +626,10 @@ class RouteBank(SegmentTable):
             ints = np.stack([getattr(self, name).astype(np.int64) for name in SEGMENT_INTS], axis=1)
             near = np.stack([self.near_from, self.near_to], axis=1) if len(self.near_from) else np.zeros((1, 2))
             near_segment = self.near_segment if len(self.near_segment) else np.zeros(1, dtype=np.int64)
-            self._packed = (np.ascontiguousarray(floats), np.ascontiguousarray(ints), np.ascontiguousarray(near),
-                            np.ascontiguousarray(near_segment, dtype=np.int64))  # fmt: skip
+            self._packed = (
+                np.ascontiguousarray(floats),
+                np.ascontiguousarray(ints),
+                np.ascontiguousarray(near),
+                np.ascontiguousarray(near_segment, dtype=np.int64),
+            )
         return self._packed

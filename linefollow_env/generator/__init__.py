@@ -179,8 +179,10 @@ class RouteGeneratorConfig:
             return value
         if isinstance(value, str) and value in PRESETS:
             return cls.paper() if value == "paper" else cls.competition()
-        raise ParameterError(f"route_config={shown(value)} is invalid: expected a RouteGeneratorConfig, a dict of "
-                             f"its fields or one of {list(PRESETS)}")  # fmt: skip
+        raise ParameterError(
+            f"route_config={shown(value)} is invalid: expected a RouteGeneratorConfig, a dict of "
+            f"its fields or one of {list(PRESETS)}"
+        )
 
     def resolve(self, robot: RobotParams | None = None) -> RouteGeneratorConfig:
         """This configuration with every ``None`` derived from ``robot`` (default: the shipped one),
@@ -218,33 +220,50 @@ class RouteGeneratorConfig:
         inconsistent field (with its value and the accepted range). ``derived=False``: check only
         the fields given (``None`` ones are derived later), not their consistency."""
         length = Range(0.0, GENERATOR_MAX_LENGTH_M, "m", low_open=True)
-        for name, bound in (("total_length_m", length), ("straight_length_m", length), ("arc_radius_m", length),
-                            ("arc_angle_deg", Range(0.0, 360.0, "deg", low_open=True)),
-                            ("corner_angle_deg", Range(0.0, CORNER_MAX_DEG, "deg", low_open=True)),
-                            ("crossing_angle_deg", Range(*CROSSING_ANGLE_BAND_DEG, "deg")),
-                            ("gap_length_m", Range(0.0, GAP_MAX_M, "m", low_open=True))):  # fmt: skip
+        for name, bound in (
+            ("total_length_m", length),
+            ("straight_length_m", length),
+            ("arc_radius_m", length),
+            ("arc_angle_deg", Range(0.0, 360.0, "deg", low_open=True)),
+            ("corner_angle_deg", Range(0.0, CORNER_MAX_DEG, "deg", low_open=True)),
+            ("crossing_angle_deg", Range(*CROSSING_ANGLE_BAND_DEG, "deg")),
+            ("gap_length_m", Range(0.0, GAP_MAX_M, "m", low_open=True)),
+        ):
             value = getattr(self, name)
             if value is None and not derived:
                 continue
-            if not (isinstance(value, tuple) and len(value) == 2 and all(bound.contains(v) for v in value)
-                    and value[0] <= value[1]):  # fmt: skip
-                raise ParameterError(f"route_config.{name}={shown(value)} is invalid: expected (low, high) with "
-                                     f"low <= high, each {bound}")  # fmt: skip
+            if not (
+                isinstance(value, tuple)
+                and len(value) == 2
+                and all(bound.contains(v) for v in value)
+                and value[0] <= value[1]
+            ):
+                raise ParameterError(
+                    f"route_config.{name}={shown(value)} is invalid: expected (low, high) with "
+                    f"low <= high, each {bound}"
+                )
         for name in ("corner_straight_m", "lead_in_m", "clearance_m", "line_width_m"):
             bound = Range(0.0, 10.0, "m", low_open=True) if name == "line_width_m" else length
             if getattr(self, name) is not None or derived:
                 bound.check(f"route_config.{name}", getattr(self, name))
-        for name in ("corner_probability", "arc_probability", "crossing_probability", "gap_probability",
-                     "dash_probability"):  # fmt: skip
+        for name in (
+            "corner_probability",
+            "arc_probability",
+            "crossing_probability",
+            "gap_probability",
+            "dash_probability",
+        ):
             Range(0.0, 1.0, "(a probability)").check(f"route_config.{name}", getattr(self, name))
-        Range(0.0, 1.0, "(a fraction of r_min)", low_open=True).check("route_config.tight_arc_factor",
-                                                                     self.tight_arc_factor)  # fmt: skip
+        Range(0.0, 1.0, "(a fraction of r_min)", low_open=True).check(
+            "route_config.tight_arc_factor", self.tight_arc_factor
+        )
         for name in ("line_brightness", "ground_brightness"):
             Range(0.0, 1.0, "(brightness)").check(f"route_config.{name}", getattr(self, name))
         xy = self.start_xy_m
         if not (isinstance(xy, tuple) and len(xy) == 2 and all(GENERATOR_START_XY.contains(v) for v in xy)):
-            raise ParameterError(f"route_config.start_xy_m={shown(xy)} is invalid: expected (x, y), each "
-                                 f"{GENERATOR_START_XY}")  # fmt: skip
+            raise ParameterError(
+                f"route_config.start_xy_m={shown(xy)} is invalid: expected (x, y), each {GENERATOR_START_XY}"
+            )
         if self.start_heading_deg is not None:
             Range(-360.0, 360.0, "deg (or None: drawn)").check("route_config.start_heading_deg", self.start_heading_deg)
         Range(1, GENERATOR_MAX_ATTEMPTS, integer=True).check("route_config.max_attempts", self.max_attempts)
@@ -253,14 +272,20 @@ class RouteGeneratorConfig:
         assert self.lead_in_m is not None and self.corner_straight_m is not None and self.clearance_m is not None
         assert self.total_length_m is not None and self.straight_length_m is not None and self.arc_radius_m is not None
         if self.lead_in_m + self.straight_length_m[0] > self.total_length_m[0]:
-            raise ParameterError(f"route_config.total_length_m={self.total_length_m!r} is too short for "
-                                 f"lead_in_m={self.lead_in_m}: expected a low >= lead-in + shortest straight")
+            raise ParameterError(
+                f"route_config.total_length_m={self.total_length_m!r} is too short for "
+                f"lead_in_m={self.lead_in_m}: expected a low >= lead-in + shortest straight"
+            )
         if self.total_length_m[1] - self.straight_length_m[0] < self.total_length_m[0]:
-            raise ParameterError(f"route_config.total_length_m={self.total_length_m!r} is too narrow: expected high - "
-                                 f"low >= the shortest straight {self.straight_length_m[0]}")  # fmt: skip
+            raise ParameterError(
+                f"route_config.total_length_m={self.total_length_m!r} is too narrow: expected high - "
+                f"low >= the shortest straight {self.straight_length_m[0]}"
+            )
         if self.lead_in_m > self.straight_length_m[1]:
-            raise ParameterError(f"route_config.lead_in_m={self.lead_in_m} is invalid: expected <= the longest "
-                                 f"straight {self.straight_length_m[1]}")  # fmt: skip
+            raise ParameterError(
+                f"route_config.lead_in_m={self.lead_in_m} is invalid: expected <= the longest "
+                f"straight {self.straight_length_m[1]}"
+            )
         if self.corner_straight_m > self.straight_length_m[1]:
             raise ParameterError(
                 f"route_config.corner_straight_m={self.corner_straight_m} is invalid: expected <= the longest "
@@ -442,8 +467,9 @@ def random_route(
         if layout_problems(route, c.line_width_m + CLEARANCE_MARGIN_M):  # belt and braces: the loader's rules
             continue
         floor = Floor(c.line_brightness, c.ground_brightness)
-        return Scenario(name, route, StartPose(), floor, "<random_route>", (ScenarioRobot(name="robot0"),),
-                        route_spec=tuple(pieces))  # fmt: skip
+        return Scenario(
+            name, route, StartPose(), floor, "<random_route>", (ScenarioRobot(name="robot0"),), route_spec=tuple(pieces)
+        )
 
 
 def _next_piece(rng: np.random.Generator, c: RouteGeneratorConfig, b: _Builder, target: float) -> PieceSpec:
@@ -584,16 +610,28 @@ def completion_study(
     cause, where = run.cause, run.recorded["progress_m"]
     failures = []
     for i in np.flatnonzero(cause != "completed"):
-        failures.append({"seed": seed + int(i), "cause": cause[i], "progress_m": float(where[i]),
-                         "piece": _piece_at(scenarios[i], float(where[i]))})  # fmt: skip
+        failures.append(
+            {
+                "seed": seed + int(i),
+                "cause": cause[i],
+                "progress_m": float(where[i]),
+                "piece": _piece_at(scenarios[i], float(where[i])),
+            }
+        )
     completed = int(np.sum(cause == "completed"))
     # Lateral RMSE over the completed runs' steps, as they were when each run ended (robots go on
     # moving until all have ended).
     done = cause == "completed"
     steps = run.recorded["steps"][done]
     rmse = float(np.sqrt(run.recorded["sum_lateral_sq"][done].sum() / steps.sum())) if steps.sum() else math.nan
-    return {"n": n, "completed": completed, "rate": completed / n, "causes": Counter(cause.tolist()),
-            "failures": failures, "lateral_rmse_m": rmse}  # fmt: skip
+    return {
+        "n": n,
+        "completed": completed,
+        "rate": completed / n,
+        "causes": Counter(cause.tolist()),
+        "failures": failures,
+        "lateral_rmse_m": rmse,
+    }
 
 
 def _piece_at(scenario: Scenario, s: float) -> str:
@@ -607,8 +645,11 @@ def _piece_at(scenario: Scenario, s: float) -> str:
             previous = f"corner {piece.angle_deg:g} deg {piece.direction}"
             continue
         if length <= s <= length + extent:
-            what = (f"straight {piece.length_m:g} m" if piece.tag == "straight"
-                    else f"arc R={piece.radius_m:g} m {piece.angle_deg:g} deg {piece.direction}")  # fmt: skip
+            what = (
+                f"straight {piece.length_m:g} m"
+                if piece.tag == "straight"
+                else f"arc R={piece.radius_m:g} m {piece.angle_deg:g} deg {piece.direction}"
+            )
             after = f"; after {previous}" if previous else ""
             following = spec[index + 1] if index + 1 < len(spec) else None
             # Failing within a metre of a corner is failing at that corner.

@@ -20,14 +20,18 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError:
         n = 0
     if n < 1:
-        print(f"python -m linefollow_env.generator: N={argv[0]!r} is invalid: expected a positive integer (routes)",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"python -m linefollow_env.generator: N={argv[0]!r} is invalid: expected a positive integer (routes)",
+            file=sys.stderr,
+        )
         return 2
     presets = argv[1:] or list(PRESETS)
     unknown = [p for p in presets if p not in PRESETS]
     if unknown:
-        print(f"python -m linefollow_env.generator: preset {unknown[0]!r} is invalid: expected one of "
-              f"{list(PRESETS)}", file=sys.stderr)  # fmt: skip
+        print(
+            f"python -m linefollow_env.generator: preset {unknown[0]!r} is invalid: expected one of {list(PRESETS)}",
+            file=sys.stderr,
+        )
         return 2
     for preset in presets:
         config = RouteGeneratorConfig.coerce(preset)
@@ -36,8 +40,10 @@ def main(argv: list[str] | None = None) -> int:
             study = completion_study(n, config=config, levels=levels)
             elapsed = time.perf_counter() - start
             rate = f"{study['completed']}/{study['n']} completed ({100 * study['rate']:.1f} %)"
-            print(f"{preset:12s} {levels}-manoeuvre: {rate}, lateral RMSE {study['lateral_rmse_m']:.4f} m, "
-                  f"in {elapsed:.1f} s")  # fmt: skip
+            print(
+                f"{preset:12s} {levels}-manoeuvre: {rate}, lateral RMSE {study['lateral_rmse_m']:.4f} m, "
+                f"in {elapsed:.1f} s"
+            )
             print("  causes:", dict(study["causes"]))
             for failure in study["failures"][:10]:
                 print("  ", failure)
