@@ -312,7 +312,8 @@ class RobotParams:
 
     def __post_init__(self) -> None:
         check_ranges(self, "robot")
-        for name, kind in (("motor", MotorParams), ("sensors", SensorParams), ("manoeuvres", ManoeuvreTable)):
+        for name, kind in (("motor", MotorParams), ("sensors", SensorParams), ("manoeuvres", ManoeuvreTable),
+                           ("timing", TimingParams)):  # fmt: skip
             _require(isinstance(getattr(self, name), kind), f"robot.{name}", getattr(self, name),
                      f"a {kind.__name__}")  # fmt: skip
         motor = self.motor

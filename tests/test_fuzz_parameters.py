@@ -66,7 +66,7 @@ def kwargs_of(cls, **special: st.SearchStrategy) -> st.SearchStrategy:
     for item in dataclasses.fields(cls):
         if item.name in special:
             strategies[item.name] = special[item.name]
-        elif item.name in ("motor", "sensors", "manoeuvres"):
+        elif item.name in ("motor", "sensors", "manoeuvres", "timing"):  # nested dataclasses: fuzzed on their own
             continue
         else:
             default = item.default
