@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from linefollow_env.parameters import ParameterError, RobotParams, default_robot
+from linefollow_env.wrappers import metadata_path
 
 from .cli import Parser
 from .sysid import IdentificationError, MotorFit, WheelLog, fitted_speed, identify_motor, simulate_speed
@@ -86,8 +87,15 @@ def _step_of(path: Path, t: np.ndarray) -> float:
 
 
 def _read_csv(path: Path) -> tuple[list[str], dict[str, list[str]], dict[str, Any]]:
-    """Header, columns and ``# key: json`` metadata lines of a CSV file."""
+    """Header, columns and metadata of a CSV file: a travel log's sidecar JSON (see
+    :func:`linefollow_env.wrappers.metadata_path`) or ``# key: json`` lines in a plain CSV."""
     meta: dict[str, Any] = {}
+    sidecar = metadata_path(path)
+    if sidecar.is_file():
+        try:
+            meta.update(json.loads(sidecar.read_text()))
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            raise LogError(f"{sidecar}: the travel log's metadata is not JSON") from None
     try:
         lines = path.read_text().splitlines()
     except UnicodeDecodeError:

@@ -138,7 +138,7 @@ def test_episode_and_route_config_take_dicts_from_config_files():
                    route_config={"corner_probability": 0.4, "corner_angle_deg": [45.0, 90.0]})  # fmt: skip
     assert env.unwrapped.sim.episode == EpisodeParams(lateral_weight=200.0, progress_cap=1.0)
     assert env.unwrapped.route_config == RouteGeneratorConfig(corner_probability=0.4, corner_angle_deg=(45.0, 90.0))
-    with pytest.raises(ParameterError, match=r"unknown episode key\(s\) \['lateral_weigth'\]"):
+    with pytest.raises(ParameterError, match=r"unknown episode key\(s\) 'lateral_weigth'"):
         gym.make("LineFollow-v0", episode={"lateral_weigth": 1.0})
     with pytest.raises(ParameterError, match="route_config=3 is invalid"):
         gym.make("LineFollow-v0", route="random", route_config=3)
