@@ -18,6 +18,7 @@ reproduce: $(BIN)/python
 test: $(BIN)/python
 	$(PIP) -e ".[dev,train,sweep]"
 	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 	SDL_VIDEODRIVER=dummy MPLBACKEND=Agg $(BIN)/python -m pytest -q
 
 clean:

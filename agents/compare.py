@@ -41,8 +41,9 @@ COLUMNS: tuple[tuple[str, Callable[[dict[str, Any]], str]], ...] = (
 )
 
 
-def baseline_rows(robot: RobotParams | None = None, baseline: dict[str, dict[str, Any]] | None = None,
-                  pid: bool = True) -> list[dict[str, Any]]:  # fmt: skip
+def baseline_rows(
+    robot: RobotParams | None = None, baseline: dict[str, dict[str, Any]] | None = None, pid: bool = True
+) -> list[dict[str, Any]]:
     """Rows of the 3-mode, the 5-mode and (when ``pid`` and shipped) the tuned PID."""
     baseline = baseline or manoeuvre5_baseline(robot)
     policies: list[Any] = [HandCodedPolicy(3), HandCodedPolicy(5)]
@@ -64,11 +65,14 @@ def format_comparison(rows: Sequence[dict[str, Any]]) -> str:
     widths = [max(len(h), *(len(c[k]) for c in cells)) for k, h in enumerate(headers)]
 
     def line(values: Sequence[str]) -> str:
-        return "  ".join(v.ljust(w) if k < 2 else v.rjust(w) for k, (v, w) in enumerate(zip(values, widths,
-                                                                                             strict=True)))  # fmt: skip
+        return "  ".join(
+            v.ljust(w) if k < 2 else v.rjust(w) for k, (v, w) in enumerate(zip(values, widths, strict=True))
+        )
 
-    title = ("Every controller on the paper's routes beside the 5-manoeuvre mode (x 5-mode: ratio to its value on "
-             "the route; speed: route progress / time). Learned policies: trained on generated routes only.")
+    title = (
+        "Every controller on the paper's routes beside the 5-manoeuvre mode (x 5-mode: ratio to its value on "
+        "the route; speed: route progress / time). Learned policies: trained on generated routes only."
+    )
     return "\n".join([title, line(headers), *(line(c) for c in cells)])
 
 

@@ -47,8 +47,9 @@ def split(seeds: Sequence[int], parts: int) -> list[list[int]]:
     return [seeds[i : i + size] for i in range(0, len(seeds), size)]
 
 
-def evaluate_routes_ray(policy_spec: str, seeds: Sequence[int], address: str | None = None,
-                        tasks: int | None = None, trust: bool = False) -> list[dict[str, Any]]:  # fmt: skip
+def evaluate_routes_ray(
+    policy_spec: str, seeds: Sequence[int], address: str | None = None, tasks: int | None = None, trust: bool = False
+) -> list[dict[str, Any]]:
     """Per-route metrics of ``policy_spec`` on the generated routes of ``seeds``, as Ray tasks (seed order).
 
     ``trust``: as :func:`~linefollow_agents.evaluate.load_policy`, for every worker that loads the model.
@@ -64,17 +65,22 @@ def evaluate_routes_ray(policy_spec: str, seeds: Sequence[int], address: str | N
         return [row for rows in ray.get(futures) for row in rows]
 
 
-def evaluate_heldout_ray(policy_spec: str, seeds: Sequence[int], address: str | None = None,
-                         tasks: int | None = None, trust: bool = False) -> dict[str, Any]:  # fmt: skip
+def evaluate_heldout_ray(
+    policy_spec: str, seeds: Sequence[int], address: str | None = None, tasks: int | None = None, trust: bool = False
+) -> dict[str, Any]:
     """:func:`~linefollow_agents.evaluate.evaluate_heldout` of ``policy_spec`` over Ray: the same summary."""
     name = resolve_policy(policy_spec, trust=trust).name  # fails here, before Ray starts, on a bad spec
     seeds = list(seeds)
     return heldout_summary(name, seeds, evaluate_routes_ray(policy_spec, seeds, address, tasks, trust))
 
 
-def evaluate_heldout_auto(policy_spec: str, seeds: Sequence[int], address: str | None = None,
-                          policy: HandCodedPolicy | LearnedPolicy | None = None,
-                          trust: bool = False) -> dict[str, Any]:  # fmt: skip
+def evaluate_heldout_auto(
+    policy_spec: str,
+    seeds: Sequence[int],
+    address: str | None = None,
+    policy: HandCodedPolicy | LearnedPolicy | None = None,
+    trust: bool = False,
+) -> dict[str, Any]:
     """Over Ray when ``address`` is given or there are :data:`RAY_MIN_ROUTES` routes or more and Ray is
     installed; else in this process (with ``policy``, already loaded, when given)."""
     if address is not None or (len(seeds) >= RAY_MIN_ROUTES and find_spec("ray") is not None):

@@ -45,10 +45,23 @@ from .train import HELDOUT_SEEDS, POLICIES_DIR, generated_route, sha256_of
 SHIPPED_POLICIES = ("ppo_pwm", "dqn_manoeuvre5")
 HAND_CODED = {"manoeuvre5": 5, "manoeuvre3": 3}
 #: Metric keys copied into table rows.
-ROW_METRICS = ("lateral_rmse_m", "lateral_mse_m2", "heading_mse_rad2", "heading_rmse_rad", "max_abs_lateral_m",
-               "completed", "time_s", "time_to_complete_s", "share_within_0_2m", "share_within_1_5deg",
-               "rms_wheel_speed_difference_m_s", "manoeuvre_changes", "line_lost_s", "progress_m",
-               "mean_speed_m_s")  # fmt: skip
+ROW_METRICS = (
+    "lateral_rmse_m",
+    "lateral_mse_m2",
+    "heading_mse_rad2",
+    "heading_rmse_rad",
+    "max_abs_lateral_m",
+    "completed",
+    "time_s",
+    "time_to_complete_s",
+    "share_within_0_2m",
+    "share_within_1_5deg",
+    "rms_wheel_speed_difference_m_s",
+    "manoeuvre_changes",
+    "line_lost_s",
+    "progress_m",
+    "mean_speed_m_s",
+)
 
 
 class UntrustedModelError(RuntimeError):
@@ -92,8 +105,7 @@ class LearnedPolicy:
     def __post_init__(self) -> None:
         self.name = str(self.metadata.get("name", self.path.stem))
         self.action_mode = str(self.metadata["action_mode"])
-        obs = {k: v for k, v in self.metadata["observation"].items()
-               if k in ObservationConfig.__dataclass_fields__}  # fmt: skip
+        obs = {k: v for k, v in self.metadata["observation"].items() if k in ObservationConfig.__dataclass_fields__}
         self.config = ObservationConfig.from_dict(obs)
         self.observation_mode = self.config.env_observation_mode
         #: The policy decides every ``action_repeat`` env steps and holds its action in between.
@@ -223,20 +235,28 @@ def load_policy(path: str | Path, shipped_only: bool = False, trust: bool = Fals
         raise FileNotFoundError(f"no model file {path}")
     metadata = _metadata_of(path)
     if metadata is None:
-        raise FileNotFoundError(f"{path}: no metadata file {path.with_suffix('.json').name} beside it (what the "
-                                "policy sees and how it acts is recorded there)")  # fmt: skip
+        raise FileNotFoundError(
+            f"{path}: no metadata file {path.with_suffix('.json').name} beside it (what the "
+            "policy sees and how it acts is recorded there)"
+        )
     shipped = is_shipped(path)
     if not shipped and (shipped_only or not trust):
-        why = "only shipped policies are allowed here" if shipped_only else (
-            "pass --trust (trust=True) only if you trust its source")
-        raise UntrustedModelError(f"{path} is not a shipped policy (not in {POLICIES_DIR}): model files are pickles, "
-                                  f"loading one runs code it names; refusing to unpickle it ({why})")  # fmt: skip
+        why = (
+            "only shipped policies are allowed here"
+            if shipped_only
+            else ("pass --trust (trust=True) only if you trust its source")
+        )
+        raise UntrustedModelError(
+            f"{path} is not a shipped policy (not in {POLICIES_DIR}): model files are pickles, "
+            f"loading one runs code it names; refusing to unpickle it ({why})"
+        )
     recorded = metadata.get("sha256")
     if recorded is None and shipped:
         raise UntrustedModelError(f"{path}: no SHA-256 recorded in its metadata: refusing to unpickle it")
     if recorded is not None and sha256_of(path) != recorded:
-        raise UntrustedModelError(f"{path}: SHA-256 differs from the one recorded in its metadata (tampered or "
-                                  "damaged): refusing to load it")  # fmt: skip
+        raise UntrustedModelError(
+            f"{path}: SHA-256 differs from the one recorded in its metadata (tampered or damaged): refusing to load it"
+        )
     from stable_baselines3 import DQN, PPO
 
     algo = {"ppo": PPO, "dqn": DQN}[metadata["algo"]]
@@ -267,8 +287,10 @@ def resolve_policy(spec: str | Path, shipped_only: bool = False, trust: bool = F
         if spec.isidentifier() and shipped.is_file():
             return load_policy(shipped, shipped_only=True)
         names = [*sorted(HAND_CODED), "pid", *sorted(p.stem for p in POLICIES_DIR.glob("*.zip"))]
-        raise ValueError(f"--policy {spec!r} is not a hand-coded mode or shipped policy: expected one of {names}, "
-                         "or a path to a model .zip (e.g. ./model.zip, with --trust)")  # fmt: skip
+        raise ValueError(
+            f"--policy {spec!r} is not a hand-coded mode or shipped policy: expected one of {names}, "
+            "or a path to a model .zip (e.g. ./model.zip, with --trust)"
+        )
     return load_policy(spec, shipped_only=shipped_only, trust=trust)
 
 
@@ -310,9 +332,15 @@ def evaluate_batch(
     robot = robot or default_robot()
     scenarios = [resolve_route(r, robot) for r in routes]
     n = len(scenarios)
-    env = LineFollowVectorEnv(n, route=scenarios if n > 1 else scenarios[0], action_mode=policy.action_mode,
-                              robot=robot, episode=episode, observation_mode=policy.observation_mode,
-                              randomize=randomize)  # fmt: skip
+    env = LineFollowVectorEnv(
+        n,
+        route=scenarios if n > 1 else scenarios[0],
+        action_mode=policy.action_mode,
+        robot=robot,
+        episode=episode,
+        observation_mode=policy.observation_mode,
+        randomize=randomize,
+    )
     observation, _ = env.reset(seed=0 if seeds is None else [int(s) for s in seeds])
     start_progress_m = env.sim.progress_m.copy()
     policy.begin(observation)
@@ -341,15 +369,17 @@ def mean_speed(metrics: dict[str, Any], start_progress_m: float = 0.0) -> float:
     return (metrics["progress_m"] - start_progress_m) / metrics["time_s"] if metrics["time_s"] > 0 else 0.0
 
 
-def evaluate_routes(policy: HandCodedPolicy | LearnedPolicy, routes: Sequence[str | Path | Scenario],
-                    robot: RobotParams | None = None) -> list[dict[str, Any]]:  # fmt: skip
+def evaluate_routes(
+    policy: HandCodedPolicy | LearnedPolicy, routes: Sequence[str | Path | Scenario], robot: RobotParams | None = None
+) -> list[dict[str, Any]]:
     """Rows ``{policy, route, <metrics>}`` of :func:`evaluate_batch`."""
     metrics = evaluate_batch(policy, routes, robot)
     return [{"policy": policy.name, "route": route_label(r), **m} for r, m in zip(routes, metrics, strict=True)]
 
 
-def evaluate_heldout(policy: HandCodedPolicy | LearnedPolicy, seeds: Sequence[int] = HELDOUT_SEEDS,
-                     robot: RobotParams | None = None) -> dict[str, Any]:  # fmt: skip
+def evaluate_heldout(
+    policy: HandCodedPolicy | LearnedPolicy, seeds: Sequence[int] = HELDOUT_SEEDS, robot: RobotParams | None = None
+) -> dict[str, Any]:
     """Generalisation: completion and errors on generated routes never used in training."""
     seeds = list(seeds)
     return heldout_summary(policy.name, seeds, evaluate_batch(policy, [f"random:{s}" for s in seeds], robot))
@@ -379,9 +409,12 @@ def heldout_summary(policy_name: str, seeds: Sequence[int], rows: Sequence[dict[
 #: The 5-manoeuvre mode's metrics copied beside a policy's (``manoeuvre5_<key>``): what it is compared with.
 BASELINE_METRICS = ("lateral_rmse_m", "heading_mse_rad2", "rms_wheel_speed_difference_m_s", "mean_speed_m_s")
 #: Ratio keys of a row (``<key>_ratio_to_manoeuvre5``): the row's metric over the 5-mode's on the same route.
-RATIO_KEYS = {"lateral_rmse_m": "lateral_rmse", "heading_mse_rad2": "heading_mse",
-              "rms_wheel_speed_difference_m_s": "rms_wheel_speed_difference",
-              "mean_speed_m_s": "mean_speed"}  # fmt: skip
+RATIO_KEYS = {
+    "lateral_rmse_m": "lateral_rmse",
+    "heading_mse_rad2": "heading_mse",
+    "rms_wheel_speed_difference_m_s": "rms_wheel_speed_difference",
+    "mean_speed_m_s": "mean_speed",
+}
 
 
 def manoeuvre5_baseline(robot: RobotParams | None = None) -> dict[str, dict[str, Any]]:
@@ -389,8 +422,9 @@ def manoeuvre5_baseline(robot: RobotParams | None = None) -> dict[str, dict[str,
     return {r["route"]: r for r in evaluate_routes(HandCodedPolicy(5), PAPER_ROUTES, robot)}
 
 
-def paper_route_rows(policy: Any, baseline: dict[str, dict[str, Any]] | None = None,
-                     robot: RobotParams | None = None) -> list[dict[str, Any]]:  # fmt: skip
+def paper_route_rows(
+    policy: Any, baseline: dict[str, dict[str, Any]] | None = None, robot: RobotParams | None = None
+) -> list[dict[str, Any]]:
     """Rows on the four paper routes, with the 5-manoeuvre mode's metrics and the ratios to them
     (``lateral_rmse_ratio_to_manoeuvre5``, ``heading_mse_...``, ``rms_wheel_speed_difference_...``,
     ``mean_speed_...``). ``policy``: any batch policy of :func:`evaluate_batch` (learned, hand-coded, PID)."""
@@ -398,8 +432,12 @@ def paper_route_rows(policy: Any, baseline: dict[str, dict[str, Any]] | None = N
         baseline = manoeuvre5_baseline(robot)
     rows = []
     for row in evaluate_routes(policy, PAPER_ROUTES, robot):
-        out = {"policy": row["policy"], "action_mode": policy.action_mode, "route": row["route"],
-               **{k: row[k] for k in ROW_METRICS if k in row}}  # fmt: skip
+        out = {
+            "policy": row["policy"],
+            "action_mode": policy.action_mode,
+            "route": row["route"],
+            **{k: row[k] for k in ROW_METRICS if k in row},
+        }
         hand_coded = baseline[row["route"]]
         out.update({f"manoeuvre5_{k}": hand_coded[k] for k in BASELINE_METRICS})
         for key, label in RATIO_KEYS.items():
@@ -408,8 +446,9 @@ def paper_route_rows(policy: Any, baseline: dict[str, dict[str, Any]] | None = N
     return rows
 
 
-def evaluate_shipped_on_paper_routes(names: Sequence[str] = SHIPPED_POLICIES,
-                                     robot: RobotParams | None = None) -> list[dict[str, Any]]:  # fmt: skip
+def evaluate_shipped_on_paper_routes(
+    names: Sequence[str] = SHIPPED_POLICIES, robot: RobotParams | None = None
+) -> list[dict[str, Any]]:
     """The main job's table: each shipped policy on Route-1..4, one row per (policy, route).
 
     Loads only this package's own files (inside ``policies/`` with a matching SHA-256). Rows:

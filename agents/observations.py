@@ -101,8 +101,11 @@ class ObservationConfig:
 
     def describe(self, action_mode: str) -> str:
         """One line saying what the policy sees (for the metadata JSON and the docs)."""
-        parts = [f"the last {self.stack} IR readings (8 bits each, newest first)" if self.stack > 1
-                 else "the current IR reading (8 bits)"]
+        parts = [
+            f"the last {self.stack} IR readings (8 bits each, newest first)"
+            if self.stack > 1
+            else "the current IR reading (8 bits)"
+        ]
         if self.previous:
             parts.append("the last different reading (8 bits)")
         if self.age:
@@ -122,8 +125,9 @@ class FeatureBuilder:
     the features of all robots, shape ``(N, size)``, float32.
     """
 
-    def __init__(self, config: ObservationConfig, action_mode: str, num_envs: int,
-                 robot: RobotParams | None = None) -> None:
+    def __init__(
+        self, config: ObservationConfig, action_mode: str, num_envs: int, robot: RobotParams | None = None
+    ) -> None:
         if action_mode not in ACTION_MODES:
             raise ValueError(f"action_mode={action_mode!r} is invalid: expected one of {list(ACTION_MODES)}")
         self.config = config
@@ -221,8 +225,9 @@ class FeatureVecEnv(VecEnvWrapper):
     seen had the episode gone on.
     """
 
-    def __init__(self, venv: Any, config: ObservationConfig, action_mode: str,
-                 robot: RobotParams | None = None) -> None:
+    def __init__(
+        self, venv: Any, config: ObservationConfig, action_mode: str, robot: RobotParams | None = None
+    ) -> None:
         self.builder = FeatureBuilder(config, action_mode, venv.num_envs, robot)
         super().__init__(venv, observation_space=self.builder.space)
         self._actions: np.ndarray | None = None

@@ -76,8 +76,9 @@ class PIDGains:
                 raise ValueError(f"pid.{name}={value!r} is invalid: expected a finite number >= 0")
         for name in ("lost_error_m", "base_duty"):
             value = getattr(self, name)
-            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
-                                      or not math.isfinite(value) or value <= 0):  # fmt: skip
+            if value is not None and (
+                isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0
+            ):
                 raise ValueError(f"pid.{name}={value!r} is invalid: expected a finite number > 0 or None (default)")
         if self.base_duty is not None and self.base_duty > 1.0:
             raise ValueError(f"pid.base_duty={self.base_duty!r} is invalid: expected a duty in (0, 1]")
@@ -112,8 +113,13 @@ class BatchPIDController:
     robots that restart).
     """
 
-    def __init__(self, num_robots: int, gains: PIDGains | Sequence[PIDGains], robot: RobotParams | None = None,
-                 dt_s: float | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        num_robots: int,
+        gains: PIDGains | Sequence[PIDGains],
+        robot: RobotParams | None = None,
+        dt_s: float | None = None,
+    ) -> None:
         if isinstance(num_robots, bool) or not isinstance(num_robots, (int, np.integer)) or num_robots < 1:
             raise ValueError(f"num_robots={num_robots!r} is invalid: expected an integer >= 1")
         n = self.num_robots = int(num_robots)
@@ -176,8 +182,9 @@ class PIDPolicy:
     observation_mode = "index"
     action_mode = "pwm"
 
-    def __init__(self, gains: PIDGains | Sequence[PIDGains], robot: RobotParams | None = None,
-                 name: str = "pid") -> None:  # fmt: skip
+    def __init__(
+        self, gains: PIDGains | Sequence[PIDGains], robot: RobotParams | None = None, name: str = "pid"
+    ) -> None:
         self.gains = gains
         self.robot = robot or default_robot()
         self.name = name
@@ -257,30 +264,46 @@ def tune_pid(
         rows = evaluate_batch(PIDPolicy(gains, robot), routes * len(group), robot)
         for k, candidate in enumerate(group):
             scores.append(score(candidate, rows[k * len(routes) : (k + 1) * len(routes)], reference))
-    feasible = [s for s in scores if s["completed"] == len(routes) and s["comfort_ratio"] <= comfort_limit
-                and s["heading_ratio"] <= heading_limit]  # fmt: skip
+    feasible = [
+        s
+        for s in scores
+        if s["completed"] == len(routes) and s["comfort_ratio"] <= comfort_limit and s["heading_ratio"] <= heading_limit
+    ]
     if not feasible:
-        raise RuntimeError(f"no candidate of the grid completes every tuning route within the comfort limit "
-                           f"{comfort_limit} and the heading limit {heading_limit}: widen the grid")  # fmt: skip
+        raise RuntimeError(
+            f"no candidate of the grid completes every tuning route within the comfort limit "
+            f"{comfort_limit} and the heading limit {heading_limit}: widen the grid"
+        )
     best = min(feasible, key=lambda s: s["lateral_ratio"])
     names = list(grid)
     return {
         "gains": best["gains"],
         "objective": "least lateral RMSE ratio to the 5-manoeuvre mode over all the tuning driving, every route "
-                     f"completed, RMS wheel-speed difference ratio <= {comfort_limit}, heading mean square ratio "
-                     f"<= {heading_limit}; base duty = cruise duty (the 5-mode's speed)",
+        f"completed, RMS wheel-speed difference ratio <= {comfort_limit}, heading mean square ratio "
+        f"<= {heading_limit}; base duty = cruise duty (the 5-mode's speed)",
         "tuning": {k: v for k, v in best.items() if k != "gains"},
-        "search": {"method": "grid", "grid": {k: list(v) for k, v in grid.items()}, "candidates": len(candidates),
-                   "feasible": len(feasible), "seeds": [seeds[0], seeds[-1]], "routes": len(seeds),
-                   "generator": "linefollow_env.generator.random_route, default RouteGeneratorConfig",
-                   "comfort_limit": comfort_limit, "heading_limit": heading_limit,
-                   "wall_s": round(time.perf_counter() - started, 1)},
-        "candidates": {"columns": [*names, "completed", "lateral_ratio", "heading_ratio", "comfort_ratio",
-                                   "speed_ratio"],
-                       "rows": [[s["gains"][k] for k in names] + [s["completed"]]
-                                + [round(s[k], 4) for k in ("lateral_ratio", "heading_ratio", "comfort_ratio",
-                                                            "speed_ratio")] for s in scores]},
-    }  # fmt: skip
+        "search": {
+            "method": "grid",
+            "grid": {k: list(v) for k, v in grid.items()},
+            "candidates": len(candidates),
+            "feasible": len(feasible),
+            "seeds": [seeds[0], seeds[-1]],
+            "routes": len(seeds),
+            "generator": "linefollow_env.generator.random_route, default RouteGeneratorConfig",
+            "comfort_limit": comfort_limit,
+            "heading_limit": heading_limit,
+            "wall_s": round(time.perf_counter() - started, 1),
+        },
+        "candidates": {
+            "columns": [*names, "completed", "lateral_ratio", "heading_ratio", "comfort_ratio", "speed_ratio"],
+            "rows": [
+                [s["gains"][k] for k in names]
+                + [s["completed"]]
+                + [round(s[k], 4) for k in ("lateral_ratio", "heading_ratio", "comfort_ratio", "speed_ratio")]
+                for s in scores
+            ],
+        },
+    }
 
 
 def pooled(rows: Sequence[dict[str, Any]], mean_square_key: str, root: bool = False) -> float:

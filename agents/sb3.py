@@ -80,8 +80,11 @@ class LineFollowSB3VecEnv(VecEnv):
                 if self.full_info:
                     self.reset_infos[i] = self._env_info(infos, i)
                 if self.monitor:
-                    info["episode"] = {"r": self.episode_returns[i], "l": self.episode_lengths[i],
-                                       "t": round(time.time() - self.t_start, 6)}  # fmt: skip
+                    info["episode"] = {
+                        "r": self.episode_returns[i],
+                        "l": self.episode_lengths[i],
+                        "t": round(time.time() - self.t_start, 6),
+                    }
                     self.episode_returns[i] = 0
                     self.episode_lengths[i] = 0
             elif self.full_info:

@@ -62,8 +62,9 @@ def trial_metrics(policy: Any, heldout: int) -> tuple[dict[str, Any], dict[str, 
         "rms_wheel_speed_difference_m_s": float(sum(r["rms_wheel_speed_difference_m_s"] for r in rows) / len(rows)),
         "mean_speed_m_s": float(sum(r["mean_speed_m_s"] for r in rows) / len(rows)),
     }
-    metrics.update({key: float(r["lateral_rmse_ratio_to_manoeuvre5"])
-                    for key, r in zip(PAPER_ROUTE_METRICS, rows, strict=True)})  # fmt: skip
+    metrics.update(
+        {key: float(r["lateral_rmse_ratio_to_manoeuvre5"]) for key, r in zip(PAPER_ROUTE_METRICS, rows, strict=True)}
+    )
     sections: dict[str, Any] = {"paper_routes": rows}
     if heldout:
         summary = evaluate_heldout(policy, HELDOUT_SEEDS[:heldout])
@@ -75,8 +76,9 @@ def trial_metrics(policy: Any, heldout: int) -> tuple[dict[str, Any], dict[str, 
     return metrics, sections
 
 
-def run_trial(params: dict[str, Any], recipe: dict[str, Any], timesteps: int | None, heldout: int,
-              sweep_name: str) -> None:  # fmt: skip
+def run_trial(
+    params: dict[str, Any], recipe: dict[str, Any], timesteps: int | None, heldout: int, sweep_name: str
+) -> None:
     """Tune's function trainable: train, evaluate, report the metrics with the model as checkpoint."""
     started = time.time()
     config = trial_config(TrainConfig.from_dict(recipe), params, timesteps, source=f"sweep {sweep_name}")
@@ -85,8 +87,11 @@ def run_trial(params: dict[str, Any], recipe: dict[str, Any], timesteps: int | N
         policy = load_policy(result.model_path, trust=True)  # the model this trial has just trained
         metrics, sections = trial_metrics(policy, heldout)
         update_metadata(result.metadata_path, sweep={"name": sweep_name, "params": params}, **sections)
-        timing = {"started_unix": started, "wall_s": time.time() - started,
-                  "train_wall_s": result.metadata["training"]["wall_time_s"]}  # fmt: skip
+        timing = {
+            "started_unix": started,
+            "wall_s": time.time() - started,
+            "train_wall_s": result.metadata["training"]["wall_time_s"],
+        }
         tune.report({**metrics, **timing}, checkpoint=tune.Checkpoint.from_directory(tmp))
 
 
@@ -127,11 +132,15 @@ class Progress(tune.Callback):
     def on_trial_complete(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
         self.done += 1
         r = trial.last_result or {}
-        head = ", ".join(f"{m} {_fmt(r.get(m))}" for m in ("lateral_rmse_ratio_mean", "heldout_completion",
-                                                            "rms_wheel_speed_difference_m_s"))  # fmt: skip
+        head = ", ".join(
+            f"{m} {_fmt(r.get(m))}"
+            for m in ("lateral_rmse_ratio_mean", "heldout_completion", "rms_wheel_speed_difference_m_s")
+        )
         wall = r.get("wall_s")
-        self._print(f"[{self.done + self.failed}/{self.sweep.n_trials}] done      {_label(trial.config, self.keys)}: "
-                    f"{head}" + (f" ({wall:.0f} s)" if wall else ""))  # fmt: skip
+        self._print(
+            f"[{self.done + self.failed}/{self.sweep.n_trials}] done      {_label(trial.config, self.keys)}: "
+            f"{head}" + (f" ({wall:.0f} s)" if wall else "")
+        )
 
     def on_trial_error(self, iteration: int, trials: list, trial: Any, **info: Any) -> None:
         self.failed += 1
@@ -139,8 +148,10 @@ class Progress(tune.Callback):
         path = getattr(trial, "error_file", None)
         if path and Path(path).is_file():
             error = Path(path).read_text()
-        self._print(f"[{self.done + self.failed}/{self.sweep.n_trials}] FAILED    {_label(trial.config, self.keys)}: "
-                    f"{_error_line(error)} (the sweep goes on)")  # fmt: skip
+        self._print(
+            f"[{self.done + self.failed}/{self.sweep.n_trials}] FAILED    {_label(trial.config, self.keys)}: "
+            f"{_error_line(error)} (the sweep goes on)"
+        )
 
 
 # ---------------------------------------------------------------------- the sweep
@@ -180,8 +191,9 @@ def param_space(sweep: Sweep) -> dict[str, Any]:
 
 def _trainable(sweep: Sweep) -> Any:
     recipe = sweep.recipe_config.to_dict()
-    trainable = tune.with_parameters(run_trial, recipe=recipe, timesteps=sweep.timesteps, heldout=sweep.heldout,
-                                     sweep_name=sweep.name)  # fmt: skip
+    trainable = tune.with_parameters(
+        run_trial, recipe=recipe, timesteps=sweep.timesteps, heldout=sweep.heldout, sweep_name=sweep.name
+    )
     return tune.with_resources(trainable, {"cpu": sweep.cpus})
 
 
@@ -232,8 +244,10 @@ def _check_resume(sweep: Sweep, out_dir: Path) -> None:
     now = to_jsonable(sweep.to_dict(), default=str)
     differ = sorted(k for k in now if k != "source" and recorded.get(k) != now[k])
     if differ:
-        raise SweepError(f"{sweep.source}: {', '.join(differ)}: differ from the interrupted run in {out_dir} "
-                         "(resume with the same file and overrides, or run it afresh without --resume)")  # fmt: skip
+        raise SweepError(
+            f"{sweep.source}: {', '.join(differ)}: differ from the interrupted run in {out_dir} "
+            "(resume with the same file and overrides, or run it afresh without --resume)"
+        )
 
 
 @contextmanager
@@ -254,8 +268,14 @@ def _quiet_tune() -> Iterator[None]:
             os.environ["RAY_AIR_NEW_OUTPUT"] = output
 
 
-def run_sweep(sweep: Sweep, out: str | Path = "results/sweeps", *, resume: bool = False,
-              callbacks: Sequence[Any] = (), stream: TextIO | None = None) -> SweepOutcome:  # fmt: skip
+def run_sweep(
+    sweep: Sweep,
+    out: str | Path = "results/sweeps",
+    *,
+    resume: bool = False,
+    callbacks: Sequence[Any] = (),
+    stream: TextIO | None = None,
+) -> SweepOutcome:
     """Run (or resume) ``sweep`` on the current Ray (see :func:`~linefollow_agents.ray_session.ray_session`).
 
     Writes ``<out>/<name>/``: ``sweep.json`` (the checked file), ``trials.csv`` and ``trials.json``
@@ -266,17 +286,27 @@ def run_sweep(sweep: Sweep, out: str | Path = "results/sweeps", *, resume: bool 
 
     out_dir = (Path(out) / sweep.name).resolve()
     if sweep.cpus > cluster_cpus():
-        raise SweepError(f"{sweep.source}: resources.cpus: {sweep.cpus:g} CPUs per trial, but the Ray cluster has "
-                         f"{cluster_cpus():g}")  # fmt: skip
+        raise SweepError(
+            f"{sweep.source}: resources.cpus: {sweep.cpus:g} CPUs per trial, but the Ray cluster has {cluster_cpus():g}"
+        )
     start = time.perf_counter()
     progress = Progress(sweep, stream)
-    run_config = tune.RunConfig(name=TUNE_DIR, storage_path=str(out_dir), verbose=0,
-                                failure_config=tune.FailureConfig(max_failures=0, fail_fast=False),
-                                callbacks=[progress, *callbacks])  # fmt: skip
+    run_config = tune.RunConfig(
+        name=TUNE_DIR,
+        storage_path=str(out_dir),
+        verbose=0,
+        failure_config=tune.FailureConfig(max_failures=0, fail_fast=False),
+        callbacks=[progress, *callbacks],
+    )
     if resume:
         _check_resume(sweep, out_dir)
-        tuner = tune.Tuner.restore(str(out_dir / TUNE_DIR), _trainable(sweep), resume_unfinished=True,
-                                   resume_errored=False, restart_errored=False)  # fmt: skip
+        tuner = tune.Tuner.restore(
+            str(out_dir / TUNE_DIR),
+            _trainable(sweep),
+            resume_unfinished=True,
+            resume_errored=False,
+            restart_errored=False,
+        )
     else:
         if out_dir.exists():  # a rerun replaces its own earlier results, never a folder that is not a sweep's
             if not (out_dir / "sweep.json").is_file():
@@ -290,8 +320,9 @@ def run_sweep(sweep: Sweep, out: str | Path = "results/sweeps", *, resume: bool 
             search_alg=search,
             trial_dirname_creator=lambda t: f"trial_{t.trial_id}",
         )
-        tuner = tune.Tuner(_trainable(sweep), param_space=param_space(sweep), tune_config=tune_config,
-                           run_config=run_config)  # fmt: skip
+        tuner = tune.Tuner(
+            _trainable(sweep), param_space=param_space(sweep), tune_config=tune_config, run_config=run_config
+        )
     with _quiet_tune():
         results = tuner.fit()
     rows, timing, checkpoints = _rows(sweep, results)
@@ -308,8 +339,9 @@ def write_outputs(outcome: SweepOutcome, checkpoints: dict[int, Any]) -> None:
         writer = csv.DictWriter(handle, fieldnames=columns)
         writer.writeheader()
         writer.writerows(outcome.rows)
-    write_json(out_dir / "trials.json", {"sweep": sweep.to_dict(), "rows": outcome.rows, "best": outcome.best},
-               default=str)  # fmt: skip
+    write_json(
+        out_dir / "trials.json", {"sweep": sweep.to_dict(), "rows": outcome.rows, "best": outcome.best}, default=str
+    )
     write_json(out_dir / "timing.json", {"trials": outcome.timing, "sweep_wall_s": outcome.wall_s}, default=str)
     best_dir = out_dir / "best"
     if best_dir.exists():
@@ -323,8 +355,13 @@ def format_table(outcome: SweepOutcome) -> str:
     sweep = outcome.sweep
     keys = list(sweep.vary)
     columns = ["trial", *keys, *sweep.metrics, "status"]
-    cells = [[_fmt(r.get(c)) if c != "status" else (r["status"] if not r["error"] else f"failed: {r['error'][:60]}")
-              for c in columns] for r in outcome.rows]  # fmt: skip
+    cells = [
+        [
+            _fmt(r.get(c)) if c != "status" else (r["status"] if not r["error"] else f"failed: {r['error'][:60]}")
+            for c in columns
+        ]
+        for r in outcome.rows
+    ]
     widths = [max(len(c), *(len(row[i]) for row in cells)) if cells else len(c) for i, c in enumerate(columns)]
     lines = ["  ".join(c.rjust(w) for c, w in zip(columns, widths, strict=True))]
     lines += ["  ".join(v.rjust(w) for v, w in zip(row, widths, strict=True)) for row in cells]
@@ -339,8 +376,10 @@ def format_table(outcome: SweepOutcome) -> str:
                 stats.append(f"{m} {mean:.4g} ± {sd:.2g}")
         lines.append(f"mean ± sd over {len(ok)} finished trials: " + ", ".join(stats))
     if outcome.best is not None:
-        lines.append(f"best ({sweep.mode} {sweep.best}): trial {outcome.best['trial']} "
-                     f"{_label(outcome.best, keys)} -> {outcome.out_dir / 'best'}")  # fmt: skip
+        lines.append(
+            f"best ({sweep.mode} {sweep.best}): trial {outcome.best['trial']} "
+            f"{_label(outcome.best, keys)} -> {outcome.out_dir / 'best'}"
+        )
     return "\n".join(lines)
 
 

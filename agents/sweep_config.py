@@ -131,14 +131,27 @@ class Sweep:
         return len(self.grid()) if self.search == "grid" else self.samples
 
     def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "recipe": self.recipe, "search": self.search, "vary": self.vary,
-                "samples": self.samples, "seed": self.seed, "timesteps": self.timesteps, "heldout": self.heldout,
-                "cpus": self.cpus, "metrics": list(self.metrics), "best": self.best, "mode": self.mode,
-                "figure": self.figure, "source": self.source}  # fmt: skip
+        return {
+            "name": self.name,
+            "recipe": self.recipe,
+            "search": self.search,
+            "vary": self.vary,
+            "samples": self.samples,
+            "seed": self.seed,
+            "timesteps": self.timesteps,
+            "heldout": self.heldout,
+            "cpus": self.cpus,
+            "metrics": list(self.metrics),
+            "best": self.best,
+            "mode": self.mode,
+            "figure": self.figure,
+            "source": self.source,
+        }
 
 
-def trial_config(recipe: TrainConfig, params: dict[str, Any], timesteps: int | None = None,
-                 source: str = "<sweep>") -> TrainConfig:  # fmt: skip
+def trial_config(
+    recipe: TrainConfig, params: dict[str, Any], timesteps: int | None = None, source: str = "<sweep>"
+) -> TrainConfig:
     """The recipe with ``params`` (parameter path -> value) applied, as a checked :class:`TrainConfig`."""
     data = recipe.to_dict()
     data["observation"] = dict(data["observation"])
@@ -165,8 +178,12 @@ def _fail(source: str, field: str, message: str) -> SweepError:
 def _check_path(source: str, path: str, algo: str) -> None:
     if "." not in path:
         if path not in TOP_LEVEL:
-            raise _fail(source, f"vary.{path}", f"unknown parameter: expected one of {list(TOP_LEVEL)} or "
-                        f"<section>.<key> with a section in {list(SECTIONS)}")  # fmt: skip
+            raise _fail(
+                source,
+                f"vary.{path}",
+                f"unknown parameter: expected one of {list(TOP_LEVEL)} or "
+                f"<section>.<key> with a section in {list(SECTIONS)}",
+            )
         return
     section, key = path.split(".", 1)
     if section not in SECTIONS:
@@ -191,8 +208,13 @@ def _values_to_check(source: str, field: str, spec: Any, search: str) -> list[An
         if not isinstance(args, list) or not args:
             raise _fail(source, field, "choice takes a non-empty list of values")
         return args
-    if not (isinstance(args, list) and len(args) == 2 and all(isinstance(a, (int, float)) for a in args)
-            and all(math.isfinite(a) for a in args) and args[0] < args[1]):  # fmt: skip
+    if not (
+        isinstance(args, list)
+        and len(args) == 2
+        and all(isinstance(a, (int, float)) for a in args)
+        and all(math.isfinite(a) for a in args)
+        and args[0] < args[1]
+    ):
         raise _fail(source, field, f"{kind} takes [low, high] with low < high, got {args!r}")
     if kind == "loguniform" and args[0] <= 0:
         raise _fail(source, field, f"loguniform needs low > 0, got {args!r}")
@@ -254,8 +276,11 @@ def parse_sweep(data: dict[str, Any], source: str = "<memory>", default_name: st
     metrics = tuple(report.get("metrics", ALL_METRICS))
     bad = [m for m in (*metrics, report.get("best", "lateral_rmse_ratio_mean")) if m not in ALL_METRICS]
     if bad or not metrics:
-        raise _fail(source, "report.metrics" if not bad or bad[0] in metrics else "report.best",
-                    f"unknown or no metric {bad}: expected any of {list(ALL_METRICS)}")  # fmt: skip
+        raise _fail(
+            source,
+            "report.metrics" if not bad or bad[0] in metrics else "report.best",
+            f"unknown or no metric {bad}: expected any of {list(ALL_METRICS)}",
+        )
     mode = report.get("mode", "min")
     if mode not in ("min", "max"):
         raise _fail(source, "report.mode", f"{mode!r} is invalid: expected 'min' or 'max'")
@@ -263,10 +288,22 @@ def parse_sweep(data: dict[str, Any], source: str = "<memory>", default_name: st
     if figure not in FIGURES:
         raise _fail(source, "report.figure", f"{figure!r} is invalid: expected one of {list(FIGURES)}")
     seed = _positive_int(source, "seed", data.get("seed", 0), minimum=0)
-    return Sweep(name=str(data.get("name", default_name)), recipe=recipe_name, search=search, vary=dict(vary),
-                 samples=samples, seed=seed, timesteps=timesteps, heldout=heldout, cpus=float(cpus), metrics=metrics,
-                 best=report.get("best", "lateral_rmse_ratio_mean"), mode=mode, figure=figure,
-                 source=source)  # fmt: skip
+    return Sweep(
+        name=str(data.get("name", default_name)),
+        recipe=recipe_name,
+        search=search,
+        vary=dict(vary),
+        samples=samples,
+        seed=seed,
+        timesteps=timesteps,
+        heldout=heldout,
+        cpus=float(cpus),
+        metrics=metrics,
+        best=report.get("best", "lateral_rmse_ratio_mean"),
+        mode=mode,
+        figure=figure,
+        source=source,
+    )
 
 
 def sweep_path(name_or_path: str | Path) -> Path:

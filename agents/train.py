@@ -86,8 +86,10 @@ class TrainConfig:
         if self.algo not in ALGOS:
             raise ValueError(f"algo={self.algo!r} is invalid: expected one of {list(ALGOS)}")
         if self.action_mode not in ALGO_ACTION_MODES[self.algo]:
-            raise ValueError(f"{self.algo} cannot drive action_mode={self.action_mode!r}: expected one of "
-                             f"{list(ALGO_ACTION_MODES[self.algo])}")
+            raise ValueError(
+                f"{self.algo} cannot drive action_mode={self.action_mode!r}: expected one of "
+                f"{list(ALGO_ACTION_MODES[self.algo])}"
+            )
         for name, low in (("total_timesteps", 1), ("seed", 0), ("n_envs", 1), ("action_repeat", 1)):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
@@ -108,17 +110,32 @@ class TrainConfig:
 
     def env_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of the env (without route), as in training; evaluation uses them too."""
-        return {"action_mode": self.action_mode, "observation_mode": self.observation.env_observation_mode,
-                "episode": self.episode_params, "randomize": self.randomize or None}  # fmt: skip
+        return {
+            "action_mode": self.action_mode,
+            "observation_mode": self.observation.env_observation_mode,
+            "episode": self.episode_params,
+            "randomize": self.randomize or None,
+        }
 
     def to_dict(self) -> dict[str, Any]:
-        return {"name": self.name, "algo": self.algo, "action_mode": self.action_mode,
-                "total_timesteps": self.total_timesteps, "seed": self.seed, "n_envs": self.n_envs,
-                "policy": self.policy, "action_repeat": self.action_repeat, "observation": self.observation.to_dict(),
-                "episode": self.episode,
-                "randomize": self.randomize, "routes": self.routes, "shaping": self.shaping,
-                "route_seed_start": self.route_seed_start,
-                "algo_kwargs": self.algo_kwargs, "source": self.source}  # fmt: skip
+        return {
+            "name": self.name,
+            "algo": self.algo,
+            "action_mode": self.action_mode,
+            "total_timesteps": self.total_timesteps,
+            "seed": self.seed,
+            "n_envs": self.n_envs,
+            "policy": self.policy,
+            "action_repeat": self.action_repeat,
+            "observation": self.observation.to_dict(),
+            "episode": self.episode,
+            "randomize": self.randomize,
+            "routes": self.routes,
+            "shaping": self.shaping,
+            "route_seed_start": self.route_seed_start,
+            "algo_kwargs": self.algo_kwargs,
+            "source": self.source,
+        }
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "<memory>") -> TrainConfig:
@@ -165,8 +182,9 @@ def load_config(name_or_path: str | Path) -> TrainConfig:
 
 
 # ---------------------------------------------------------------------- routes
-def generated_route(seed: int, config: RouteGeneratorConfig | None = None,
-                    robot: RobotParams | None = None) -> Scenario:  # fmt: skip
+def generated_route(
+    seed: int, config: RouteGeneratorConfig | None = None, robot: RobotParams | None = None
+) -> Scenario:
     """The procedurally generated route of ``seed`` (``random:SEED``): same seed, same route."""
     return random_route(np.random.default_rng(int(seed)), config, robot, name=f"random:{int(seed)}")
 
@@ -178,8 +196,15 @@ class RandomRouteVecEnv(LineFollowSB3VecEnv):
     order at each step's episode ends, so a run's route sequence depends only on its start.
     """
 
-    def __init__(self, num_envs: int, route_config: RouteGeneratorConfig | None = None, route_seed_start: int = 0,
-                 robot: RobotParams | None = None, lateral_abs_weight: float = 0.0, **env_kwargs: Any) -> None:
+    def __init__(
+        self,
+        num_envs: int,
+        route_config: RouteGeneratorConfig | None = None,
+        route_seed_start: int = 0,
+        robot: RobotParams | None = None,
+        lateral_abs_weight: float = 0.0,
+        **env_kwargs: Any,
+    ) -> None:
         self.route_config = route_config
         self.lateral_abs_weight = float(lateral_abs_weight)
         self.route_robot = robot or default_robot()
@@ -270,12 +295,12 @@ def make_training_env(config: TrainConfig, robot: RobotParams | None = None) -> 
     features of ``config.observation``, episode statistics (``VecMonitor``) for the logs."""
     from stable_baselines3.common.vec_env import VecMonitor
 
-    venv: Any = RandomRouteVecEnv(config.n_envs, config.generator_config, config.route_seed_start, robot,
-                                  **config.shaping, **config.env_kwargs())  # fmt: skip
+    venv: Any = RandomRouteVecEnv(
+        config.n_envs, config.generator_config, config.route_seed_start, robot, **config.shaping, **config.env_kwargs()
+    )
     if config.action_repeat > 1:
         venv = ActionRepeatVecEnv(venv, config.action_repeat)
-    return VecMonitor(FeatureVecEnv(venv, config.observation, config.action_mode, robot),
-                      info_keywords=("is_success",))  # fmt: skip
+    return VecMonitor(FeatureVecEnv(venv, config.observation, config.action_mode, robot), info_keywords=("is_success",))
 
 
 # ---------------------------------------------------------------------- steps
@@ -291,8 +316,10 @@ def rollout_timesteps(config: TrainConfig) -> int:
     per_env = config.algo_kwargs.get(key, default)
     if isinstance(per_env, (list, tuple)):  # DQN's (frequency, unit)
         if len(per_env) != 2 or per_env[1] != "step":
-            raise ValueError(f"{config.source}: {key}={per_env!r}: only a frequency in steps rounds "
-                             "--timesteps predictably (an int, or [n, \"step\"])")  # fmt: skip
+            raise ValueError(
+                f"{config.source}: {key}={per_env!r}: only a frequency in steps rounds "
+                '--timesteps predictably (an int, or [n, "step"])'
+            )
         per_env = per_env[0]
     return int(per_env) * config.n_envs
 
@@ -307,8 +334,9 @@ def rounded_timesteps(config: TrainConfig, requested: int) -> int:
 
 
 # ---------------------------------------------------------------------- callbacks
-def _callbacks(config: TrainConfig, total: int, progress: bool, checkpoint_every: int | None, out_dir: Path,
-               record: Any) -> list[Any]:  # fmt: skip
+def _callbacks(
+    config: TrainConfig, total: int, progress: bool, checkpoint_every: int | None, out_dir: Path, record: Any
+) -> list[Any]:
     from stable_baselines3.common.callbacks import BaseCallback
 
     callbacks: list[Any] = []
@@ -371,8 +399,15 @@ def build_model(config: TrainConfig, env: Any, tensorboard: str | Path | None = 
 
     algo = {"ppo": PPO, "dqn": DQN}[config.algo]
     kwargs = dict(config.algo_kwargs)
-    return algo(config.policy, env, seed=config.seed, device="cpu", verbose=0,
-                tensorboard_log=None if tensorboard is None else str(tensorboard), **kwargs)  # fmt: skip
+    return algo(
+        config.policy,
+        env,
+        seed=config.seed,
+        device="cpu",
+        verbose=0,
+        tensorboard_log=None if tensorboard is None else str(tensorboard),
+        **kwargs,
+    )
 
 
 def sha256_of(path: str | Path) -> str:
@@ -385,8 +420,11 @@ def robot_record() -> dict[str, Any]:
 
     text = resources.files("linefollow_env").joinpath("data/robot_default.json").read_text()
     data = json.loads(text)
-    return {"robot": default_robot().to_dict(), "calibrated": data.get("calibration") is not None,
-            "robot_file_sha256": hashlib.sha256(text.encode()).hexdigest()}  # fmt: skip
+    return {
+        "robot": default_robot().to_dict(),
+        "calibrated": data.get("calibration") is not None,
+        "robot_file_sha256": hashlib.sha256(text.encode()).hexdigest(),
+    }
 
 
 def default_command(config: TrainConfig, requested: int) -> str:
@@ -395,9 +433,18 @@ def default_command(config: TrainConfig, requested: int) -> str:
     return shlex.join(["linefollow", "train", source, "--seed", str(config.seed), "--timesteps", str(requested)])
 
 
-def save_with_metadata(model: Any, model_path: Path, config: TrainConfig, *, requested: int, wall_s: float,
-                       routes_used: int, threads: int, command: str,
-                       checkpoint: bool = False) -> dict[str, Any]:  # fmt: skip
+def save_with_metadata(
+    model: Any,
+    model_path: Path,
+    config: TrainConfig,
+    *,
+    requested: int,
+    wall_s: float,
+    routes_used: int,
+    threads: int,
+    command: str,
+    checkpoint: bool = False,
+) -> dict[str, Any]:
     """Save ``model`` as ``model_path`` and write its metadata JSON beside it (``.json``): what the
     policy sees and how it acts (all :func:`~linefollow_agents.evaluate.load_policy` needs), the
     full config, steps, wall time, route seeds, robot and the model's SHA-256. Returns the metadata."""
@@ -410,10 +457,13 @@ def save_with_metadata(model: Any, model_path: Path, config: TrainConfig, *, req
         "algo": config.algo,
         "action_mode": config.action_mode,
         "action_repeat": config.action_repeat,
-        "observation": {**config.observation.to_dict(), "env_observation_mode": config.observation.env_observation_mode,
-                        "size": config.observation.size(config.action_mode),
-                        "description": config.observation.describe(config.action_mode),
-                        "reading_only": config.observation.reading_only},
+        "observation": {
+            **config.observation.to_dict(),
+            "env_observation_mode": config.observation.env_observation_mode,
+            "size": config.observation.size(config.action_mode),
+            "description": config.observation.describe(config.action_mode),
+            "reading_only": config.observation.reading_only,
+        },
         "config": config.to_dict(),
         "training": {
             "timesteps": int(model.num_timesteps),
@@ -475,12 +525,23 @@ def train(
     start = time.perf_counter()
 
     def record(model: Any, path: Path, checkpoint: bool = False) -> dict[str, Any]:
-        return save_with_metadata(model, path, config, requested=requested, wall_s=time.perf_counter() - start,
-                                  routes_used=_route_env(env).routes_used, threads=threads, command=command,
-                                  checkpoint=checkpoint)  # fmt: skip
+        return save_with_metadata(
+            model,
+            path,
+            config,
+            requested=requested,
+            wall_s=time.perf_counter() - start,
+            routes_used=_route_env(env).routes_used,
+            threads=threads,
+            command=command,
+            checkpoint=checkpoint,
+        )
 
-    model.learn(total_timesteps=total, tb_log_name=config.name,
-                callback=_callbacks(config, total, progress, checkpoint_every, out_dir, record))  # fmt: skip
+    model.learn(
+        total_timesteps=total,
+        tb_log_name=config.name,
+        callback=_callbacks(config, total, progress, checkpoint_every, out_dir, record),
+    )
     model_path = out_dir / f"{config.name}.zip"
     metadata = record(model, model_path)
     env.close()

@@ -53,11 +53,17 @@ from .train import HYPERPARAMS_DIR, TrainConfig, load_config
 #: rl-zoo3 files (``agents/hyperparams/rl_zoo3/<algo>.yml``): env id -> the TOML recipe translated.
 ZOO_DIR = HYPERPARAMS_DIR / "rl_zoo3"
 ZOO_RECIPES = {
-    "ppo": {"LineFollowPWM-v0": "ppo_pwm", "LineFollowManoeuvre5-v0": "ppo_manoeuvre5",
-            "LineFollowManoeuvre3-v0": "ppo_manoeuvre3"},
-    "dqn": {"LineFollowManoeuvre5-v0": "dqn_manoeuvre5", "LineFollowManoeuvre3-v0": "dqn_manoeuvre3",
-            "LineFollow-v0": "dqn_manoeuvre5_reading"},
-}  # fmt: skip
+    "ppo": {
+        "LineFollowPWM-v0": "ppo_pwm",
+        "LineFollowManoeuvre5-v0": "ppo_manoeuvre5",
+        "LineFollowManoeuvre3-v0": "ppo_manoeuvre3",
+    },
+    "dqn": {
+        "LineFollowManoeuvre5-v0": "dqn_manoeuvre5",
+        "LineFollowManoeuvre3-v0": "dqn_manoeuvre3",
+        "LineFollow-v0": "dqn_manoeuvre5_reading",
+    },
+}
 WRAPPERS = "linefollow_agents.zoo"
 
 
@@ -69,8 +75,10 @@ class Features(FeatureObservation):
     def __init__(self, env: gym.Env, **observation: Any) -> None:
         config = ObservationConfig.from_dict(observation)
         if config.wheel_speeds != isinstance(env.observation_space, spaces.Dict):
-            raise ValueError(f"Features({observation}) needs the env's observation_mode="
-                             f"{config.env_observation_mode!r}: set env_kwargs.observation_mode")  # fmt: skip
+            raise ValueError(
+                f"Features({observation}) needs the env's observation_mode="
+                f"{config.env_observation_mode!r}: set env_kwargs.observation_mode"
+            )
         super().__init__(env, config)
 
 
@@ -119,8 +127,11 @@ def zoo_hyperparams(config: TrainConfig) -> dict[str, Any]:
     entry.update(algo_kwargs)
     if policy_kwargs:  # rl-zoo3 evaluates this string
         entry["policy_kwargs"] = "dict(" + ", ".join(f"{k}={v!r}" for k, v in policy_kwargs.items()) + ")"
-    env_kwargs: dict[str, Any] = {"route": "random", "action_mode": config.action_mode,
-                                  "observation_mode": config.observation.env_observation_mode}  # fmt: skip
+    env_kwargs: dict[str, Any] = {
+        "route": "random",
+        "action_mode": config.action_mode,
+        "observation_mode": config.observation.env_observation_mode,
+    }
     for key, section in (("episode", config.episode), ("randomize", config.randomize), ("route_config", config.routes)):
         if section:
             env_kwargs[key] = dict(section)
@@ -142,13 +153,15 @@ def zoo_file_text(algo: str) -> str:
     """The text of ``agents/hyperparams/rl_zoo3/<algo>.yml``."""
     import yaml
 
-    header = [f"# rl-zoo3 hyper-parameters for {algo.upper()}, keyed by env id. Generated from the TOML recipes by",
-              "# `python -m linefollow_agents.zoo` (do not edit by hand: tests hold this file to the recipes).",
-              "# Train: python -m rl_zoo3.train --algo " + algo + " --env ENV_ID --gym-packages linefollow_env \\",
-              f"#            --conf-file agents/hyperparams/rl_zoo3/{algo}.yml --seed 0 --num-threads 1",
-              "# What rl-zoo3 cannot express (the route seed sequence, the batched vector env, the evaluation):",
-              "# see the docstring of linefollow_agents.zoo (agents/zoo.py).",
-              ""]  # fmt: skip
+    header = [
+        f"# rl-zoo3 hyper-parameters for {algo.upper()}, keyed by env id. Generated from the TOML recipes by",
+        "# `python -m linefollow_agents.zoo` (do not edit by hand: tests hold this file to the recipes).",
+        "# Train: python -m rl_zoo3.train --algo " + algo + " --env ENV_ID --gym-packages linefollow_env \\",
+        f"#            --conf-file agents/hyperparams/rl_zoo3/{algo}.yml --seed 0 --num-threads 1",
+        "# What rl-zoo3 cannot express (the route seed sequence, the batched vector env, the evaluation):",
+        "# see the docstring of linefollow_agents.zoo (agents/zoo.py).",
+        "",
+    ]
     parts = []
     for env_id, recipe in ZOO_RECIPES[algo].items():
         body = yaml.safe_dump({env_id: zoo_hyperparams(load_config(recipe))}, sort_keys=False, width=100)

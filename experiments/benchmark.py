@@ -217,8 +217,11 @@ def target_checks(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
 
     def check(key: str, name: str, value: float, at_least: bool) -> None:
         bound = TARGETS[key]
-        checks[name] = {"value": value, "target": (">= " if at_least else "<= ") + f"{bound:g}",
-                        "met": bool(value >= bound if at_least else value <= bound)}  # fmt: skip
+        checks[name] = {
+            "value": value,
+            "target": (">= " if at_least else "<= ") + f"{bound:g}",
+            "met": bool(value >= bound if at_least else value <= bound),
+        }
 
     for env_id, value in results["single"].items():
         if "ratio" in value:
@@ -251,31 +254,43 @@ def format_results(results: dict[str, Any]) -> str:
     lines.append("vector env, robot-steps/s, ours vs CartPoleVectorEnv:")
     for n, value in results["vector"].items():
         verdict = f"   {_verdict(checks['vector N=4096 ratio'])}" if n == 4096 else ""
-        lines.append(f"  N={n:<6} ours {spread(value['ours']):>32}   CartPole {spread(value['CartPoleVectorEnv']):>34}"
-                     f"   ratio {value['ratio']:.3f}{verdict}")
+        lines.append(
+            f"  N={n:<6} ours {spread(value['ours']):>32}   CartPole {spread(value['CartPoleVectorEnv']):>34}"
+            f"   ratio {value['ratio']:.3f}{verdict}"
+        )
     cost = results["route_length"]
     lines.append(
         f"route length: 50 m {cost['50m']['robot_steps_per_s']['median']:,.0f} vs "
         f"{cost['10km']['route_length_m'] / 1000:.1f} km {cost['10km']['robot_steps_per_s']['median']:,.0f} "
         f"robot-steps/s: cost ratio {cost['cost_ratio']:.3f} {_verdict(checks['route length cost ratio'])}"
     )
-    lines.append(f"memory per robot: {results['bytes_per_robot_16384']:.0f} bytes "
-                 f"{_verdict(checks['memory bytes per robot'])}")  # fmt: skip
+    lines.append(
+        f"memory per robot: {results['bytes_per_robot_16384']:.0f} bytes {_verdict(checks['memory bytes per robot'])}"
+    )
     if results.get("sb3"):
         sb3 = results["sb3"]
-        lines.append(f"SB3 PPO fps, {sb3['num_envs']} envs: adapter {spread(sb3['ours_fps'])} vs DummyVecEnv "
-                     f"{spread(sb3['dummy_fps'])}: ratio {sb3['ratio']:.2f}")
+        lines.append(
+            f"SB3 PPO fps, {sb3['num_envs']} envs: adapter {spread(sb3['ours_fps'])} vs DummyVecEnv "
+            f"{spread(sb3['dummy_fps'])}: ratio {sb3['ratio']:.2f}"
+        )
     gym_figures = results.get("gymnasium_performance")
     if gym_figures:
-        lines.append(f"gymnasium.utils.performance ({gym_figures['seconds']:g} s each; random actions sampled per "
-                     "step, resets counted):")
+        lines.append(
+            f"gymnasium.utils.performance ({gym_figures['seconds']:g} s each; random actions sampled per "
+            "step, resets counted):"
+        )
         for name, value in gym_figures.items():
             if name == "seconds":
                 continue
-            ratios = (f"   ratios {value['benchmark_step_ratio']:.2f} / {value['benchmark_init_ratio']:.2f}"
-                      if "benchmark_step_ratio" in value else "")  # fmt: skip
-            lines.append(f"  {name:<26}benchmark_step {value['benchmark_step_per_s']:>10,.0f} steps/s   "
-                         f"benchmark_init {value['benchmark_init_per_s']:>8,.0f} /s{ratios}")
+            ratios = (
+                f"   ratios {value['benchmark_step_ratio']:.2f} / {value['benchmark_init_ratio']:.2f}"
+                if "benchmark_step_ratio" in value
+                else ""
+            )
+            lines.append(
+                f"  {name:<26}benchmark_step {value['benchmark_step_per_s']:>10,.0f} steps/s   "
+                f"benchmark_init {value['benchmark_init_per_s']:>8,.0f} /s{ratios}"
+            )
     lines.append(f"targets met: {sum(c['met'] for c in checks.values())} of {len(checks)}")
     return "\n".join(lines)
 
@@ -286,9 +301,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = Parser(prog="linefollow benchmark", description=__doc__)
     parser.add_argument("--repeats", type=int_in(1), default=5, help="timed repetitions per figure")
     parser.add_argument("--quick", action="store_true", help="fewer steps and sizes (a smoke run)")
-    parser.add_argument("--gym-seconds", type=float, default=None,
-                        help=f"seconds per gymnasium.utils.performance figure (default {GYM_SECONDS:g}, "
-                        f"{GYM_SECONDS_QUICK:g} with --quick)")
+    parser.add_argument(
+        "--gym-seconds",
+        type=float,
+        default=None,
+        help=f"seconds per gymnasium.utils.performance figure (default {GYM_SECONDS:g}, "
+        f"{GYM_SECONDS_QUICK:g} with --quick)",
+    )
     parser.add_argument("--out", default="results/benchmark.json", help="JSON output")
     args = parser.parse_args(argv)
     writable_dir(Path(args.out).parent or ".")

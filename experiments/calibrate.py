@@ -163,16 +163,25 @@ def base_scenario(name: str) -> Scenario:
 #: The two Route-2 shapes the fit chooses between (both 72.36 m long, curvature 1/50 m).
 ROUTE2_PIECES = {
     "route2_gentle": (Straight(10.0), Arc(50.0, -math.radians(60.0)), Straight(10.0)),
-    "route2_winding": (Straight(10.0), *(Arc(50.0, sign * math.radians(15.0)) for sign in (-1, 1, -1, 1)),
-                       Straight(10.0)),
+    "route2_winding": (
+        Straight(10.0),
+        *(Arc(50.0, sign * math.radians(15.0)) for sign in (-1, 1, -1, 1)),
+        Straight(10.0),
+    ),
 }
 
 
 def route2_shape(key: str, line_width: float) -> Scenario:
     """Route-2 in one of its two candidate shapes, with the shipped Route-2's start and floor."""
     shipped = base_scenario("route2")
-    route = Route(list(ROUTE2_PIECES[key]), shipped.route.start_xy_m, shipped.route.start_heading_rad,
-                  line_width_m=line_width, name=key, window_m=shipped.route.window_m)
+    route = Route(
+        list(ROUTE2_PIECES[key]),
+        shipped.route.start_xy_m,
+        shipped.route.start_heading_rad,
+        line_width_m=line_width,
+        name=key,
+        window_m=shipped.route.window_m,
+    )
     return Scenario(key, route, shipped.start, shipped.floor, f"<{key}>")
 
 
@@ -182,14 +191,24 @@ def scenario(route_key: str, line_width: float) -> Scenario:
         return route2_shape(route_key, line_width)
     sc = base_scenario(route_key)
     r = sc.route
-    route = Route(r.pieces, r.start_xy_m, r.start_heading_rad, line_width_m=line_width, name=r.name,
-                  window_m=r.window_m)
+    route = Route(
+        r.pieces, r.start_xy_m, r.start_heading_rad, line_width_m=line_width, name=r.name, window_m=r.window_m
+    )
     return Scenario(sc.name, route, sc.start, sc.floor, sc.source)
 
 
 # ---------------------------------------------------------------------------- batched evaluation
-METRIC_KEYS = ("heading_mse_rad2", "lateral_mse_m2", "lateral_rmse_m", "completed", "manoeuvre_changes",
-               "rms_wheel_speed_difference_m_s", "steps", "max_abs_lateral_m", "reach_m")
+METRIC_KEYS = (
+    "heading_mse_rad2",
+    "lateral_mse_m2",
+    "lateral_rmse_m",
+    "completed",
+    "manoeuvre_changes",
+    "rms_wheel_speed_difference_m_s",
+    "steps",
+    "max_abs_lateral_m",
+    "reach_m",
+)
 #: The routes whose approach distance the text gives (the others' ``reach_m`` is NaN, unused).
 REACH_ROUTES = tuple(sorted({route for route, _ in published.REACH_DISTANCE_M}))
 
@@ -214,28 +233,39 @@ def simulate(job: tuple[str, Physical, Tables, Tables, float | None]) -> dict[in
     cruise = np.concatenate([tables3.cruise, tables5.cruise])
     reference = robot_params(phys, float(np.median(cruise)), DUMMY_3, DUMMY_5)
     sim = BatchSimulator(sc.route, reference, num_robots=n, floor=sc.floor)
-    duties = [manoeuvre_duties(ManoeuvreTable(float(c), tuple(map(float, d)), DUMMY_5), 3)
-              for c, d in zip(tables3.cruise, tables3.deltas, strict=True)]
-    duties += [manoeuvre_duties(ManoeuvreTable(float(c), DUMMY_3, tuple(map(float, d))), 5)
-               for c, d in zip(tables5.cruise, tables5.deltas, strict=True)]
+    duties = [
+        manoeuvre_duties(ManoeuvreTable(float(c), tuple(map(float, d)), DUMMY_5), 3)
+        for c, d in zip(tables3.cruise, tables3.deltas, strict=True)
+    ]
+    duties += [
+        manoeuvre_duties(ManoeuvreTable(float(c), DUMMY_3, tuple(map(float, d))), 5)
+        for c, d in zip(tables5.cruise, tables5.deltas, strict=True)
+    ]
     controller = BatchManoeuvreController(n, [3] * m3 + [5] * m5, duties)
     episode = sim.episode
     if patience is not None:
         episode = dataclasses.replace(episode, time_limit_factor=min(patience, episode.time_limit_factor))
     # Each robot's own time limit (the simulator's is its reference robot's, of the median cruise duty).
-    limits = np.array([
-        time_limit_steps(sc.route.total_length_m, robot_params(phys, float(c), DUMMY_3, DUMMY_5).cruise_speed_m_s,
-                         episode, sim.dt_s)
-        for c in cruise
-    ])  # fmt: skip
+    limits = np.array(
+        [
+            time_limit_steps(
+                sc.route.total_length_m,
+                robot_params(phys, float(c), DUMMY_3, DUMMY_5).cruise_speed_m_s,
+                episode,
+                sim.dt_s,
+            )
+            for c in cruise
+        ]
+    )
     sim.reset(np.arange(n), sc.start, initial_duty=cruise)
     traces: list[tuple[np.ndarray, np.ndarray]] = [(sim.lateral_error_m.copy(), sim.distance_m.copy())]
 
     def keep(_: dict[str, np.ndarray]) -> None:
         traces.append((sim.lateral_error_m.copy(), sim.distance_m.copy()))
 
-    run = drive(sim, controller, max_steps=limits, record=METRIC_INPUTS,
-                on_step=keep if route_key in REACH_ROUTES else None)
+    run = drive(
+        sim, controller, max_steps=limits, record=METRIC_INPUTS, on_step=keep if route_key in REACH_ROUTES else None
+    )
     totals = {key: values.astype(float) for key, values in run.recorded.items()}
     derived = episode_metrics_from_totals(totals, sim.dt_s)
     metrics = {key: derived[key] for key in METRIC_KEYS if key != "reach_m"}
@@ -283,8 +313,9 @@ class Design:
         return [(key, phys, tables3, tables5, SEARCH_PATIENCE) for key in keys]
 
 
-def best_of_design(design: Design, results: dict[str, dict[int, dict[str, np.ndarray]]],
-                   reading: str, shape: str, text_weight: float) -> dict[str, Candidate]:
+def best_of_design(
+    design: Design, results: dict[str, dict[int, dict[str, np.ndarray]]], reading: str, shape: str, text_weight: float
+) -> dict[str, Candidate]:
     """The best pairing of a design's tables for each variant of the objective (one lateral
     reading and Route-2 shape)."""
     g, a, _ = design.t3_u.shape
@@ -292,28 +323,46 @@ def best_of_design(design: Design, results: dict[str, dict[int, dict[str, np.nda
     keys = route_keys(shape)
     best: dict[str, Candidate] = {}
     for gi in range(g):
-        m3 = {k: np.stack([results[r][3][k][gi * a:(gi + 1) * a] for r in keys], axis=-1)[:, None, :]
-              for k in METRIC_KEYS}
-        m5 = {k: np.stack([results[r][5][k][gi * b:(gi + 1) * b] for r in keys], axis=-1)[None, :, :]
-              for k in METRIC_KEYS}
+        m3 = {
+            k: np.stack([results[r][3][k][gi * a : (gi + 1) * a] for r in keys], axis=-1)[:, None, :]
+            for k in METRIC_KEYS
+        }
+        m5 = {
+            k: np.stack([results[r][5][k][gi * b : (gi + 1) * b] for r in keys], axis=-1)[None, :, :]
+            for k in METRIC_KEYS
+        }
         parts = objective_parts(m3, m5, reading)
         for variant in VARIANTS:
             values = combine(parts, variant, text_weight)
             i, j = np.unravel_index(int(np.argmin(values)), values.shape)
             if variant not in best or values[i, j] < best[variant].value:
-                best[variant] = Candidate(float(values[i, j]), design.phys_u.copy(), float(design.cruise_u[gi]),
-                                          design.t3_u[gi, i].copy(), design.t5_u[gi, j].copy(),
-                                          {k: float(v[i, j]) for k, v in parts.items()})
+                best[variant] = Candidate(
+                    float(values[i, j]),
+                    design.phys_u.copy(),
+                    float(design.cruise_u[gi]),
+                    design.t3_u[gi, i].copy(),
+                    design.t5_u[gi, j].copy(),
+                    {k: float(v[i, j]) for k, v in parts.items()},
+                )
     return best
 
 
 def random_design(rng: np.random.Generator, g: int, a: int, b: int, fixed_width: float | None) -> Design:
-    return Design(rng.random(PHYS_DIM), rng.random(g), rng.random((g, a, TABLE3_DIM)), rng.random((g, b, TABLE5_DIM)),
-                  fixed_width)
+    return Design(
+        rng.random(PHYS_DIM), rng.random(g), rng.random((g, a, TABLE3_DIM)), rng.random((g, b, TABLE5_DIM)), fixed_width
+    )
 
 
-def local_design(rng: np.random.Generator, centre: Candidate, sigma: float, g: int, a: int, b: int,
-                 perturb_phys: bool, fixed_width: float | None) -> Design:
+def local_design(
+    rng: np.random.Generator,
+    centre: Candidate,
+    sigma: float,
+    g: int,
+    a: int,
+    b: int,
+    perturb_phys: bool,
+    fixed_width: float | None,
+) -> Design:
     """Perturbations around ``centre``; the first cruise value and first tables are the centre's."""
     phys_u = np.clip(centre.phys_u + (sigma * rng.standard_normal(PHYS_DIM) if perturb_phys else 0.0), 0.0, 1.0)
     cruise_u = np.clip(centre.cruise_u + sigma * rng.standard_normal(g), 0.0, 1.0)
@@ -330,8 +379,8 @@ def run_designs(pool: Any, designs: list[Design]) -> list[dict[str, dict[int, di
     outputs = pool.map(simulate, jobs, chunksize=1) if pool is not None else [simulate(j) for j in jobs]
     results: list[dict[str, dict[int, dict[str, np.ndarray]]]] = []
     for i in range(len(designs)):
-        chunk = outputs[5 * i:5 * (i + 1)]
-        keys = [job[0] for job in jobs[5 * i:5 * (i + 1)]]
+        chunk = outputs[5 * i : 5 * (i + 1)]
+        keys = [job[0] for job in jobs[5 * i : 5 * (i + 1)]]
         results.append(dict(zip(keys, chunk, strict=True)))
     return results
 
@@ -352,8 +401,11 @@ def env_metrics(robot: RobotParams, line_width: float, shape: str) -> dict[tuple
         for mode in MODES:
             env = LineFollowEnv(route=scenario(key, line_width), action_mode=f"manoeuvre{mode}", robot=robot)
             trajectory = rollout(env, ManoeuvreController(mode))
-            reach = reach_distance_m(trajectory.trace["lateral_error"], trajectory.trace["distance"],
-                                     line_width / 2.0)[0] if key in REACH_ROUTES else np.nan
+            reach = (
+                reach_distance_m(trajectory.trace["lateral_error"], trajectory.trace["distance"], line_width / 2.0)[0]
+                if key in REACH_ROUTES
+                else np.nan
+            )
             out[(key, mode)] = {**trajectory.metrics, "reach_m": float(reach)}
     return out
 
@@ -378,8 +430,17 @@ def cells_of(metrics: dict[tuple[str, int], dict[str, Any]], reading: str, shape
         for r, key in enumerate(route_keys(shape)):
             for mode in MODES:
                 ours = float(metrics[(key, mode)][metric])
-                cells.append({"table": table, "route": r + 1, "mode": mode, "metric": metric,
-                              "paper": paper[mode][r], "ours": ours, "ratio": ours / paper[mode][r]})
+                cells.append(
+                    {
+                        "table": table,
+                        "route": r + 1,
+                        "mode": mode,
+                        "metric": metric,
+                        "paper": paper[mode][r],
+                        "ours": ours,
+                        "ratio": ours / paper[mode][r],
+                    }
+                )
     return cells
 
 
@@ -390,12 +451,15 @@ def metric_arrays(metrics: dict[tuple[str, int], dict[str, Any]], shape: str, mo
 def text_rows(metrics: dict[tuple[str, int], dict[str, Any]], shape: str) -> list[dict[str, Any]]:
     """The text's numbers (text_numbers.py's readings): the paper's, ours and the ratio."""
     values = text_of(metric_arrays(metrics, shape, 3), metric_arrays(metrics, shape, 5))
-    return [{"number": key, "paper": target, "ours": float(values[key]), "ratio": float(values[key]) / target}
-            for key, target in text_targets().items()]
+    return [
+        {"number": key, "paper": target, "ours": float(values[key]), "ratio": float(values[key]) / target}
+        for key, target in text_targets().items()
+    ]
 
 
-def report(metrics: dict[tuple[str, int], dict[str, Any]], reading: str,
-           shape: str) -> tuple[dict[str, float], list[str]]:
+def report(
+    metrics: dict[tuple[str, int], dict[str, Any]], reading: str, shape: str
+) -> tuple[dict[str, float], list[str]]:
     """Print the 16 cells, the text's numbers and the orderings; the objective's parts and the
     list of violated orderings."""
     cells = cells_of(metrics, reading, shape)
@@ -403,12 +467,21 @@ def report(metrics: dict[tuple[str, int], dict[str, Any]], reading: str,
     for c in cells:
         factor = max(c["ratio"], 1.0 / c["ratio"])
         flag = "" if factor <= 1.5 else (">x1.5" if factor <= 2.0 else ">x2")
-        print(f"{c['table']:5} {c['route']:<5} {c['mode']:<4} {c['paper']:>10.6f} {c['ours']:>10.6f} "
-              f"{c['ratio']:>7.3f}  {flag}")
+        print(
+            f"{c['table']:5} {c['route']:<5} {c['mode']:<4} {c['paper']:>10.6f} {c['ours']:>10.6f} "
+            f"{c['ratio']:>7.3f}  {flag}"
+        )
     m3, m5 = metric_arrays(metrics, shape, 3), metric_arrays(metrics, shape, 5)
-    terms = constraint_terms(m3["heading_mse_rad2"], m5["heading_mse_rad2"], m3[reading], m5[reading],
-                             m3["manoeuvre_changes"], m5["manoeuvre_changes"],
-                             m3["rms_wheel_speed_difference_m_s"], m5["rms_wheel_speed_difference_m_s"])
+    terms = constraint_terms(
+        m3["heading_mse_rad2"],
+        m5["heading_mse_rad2"],
+        m3[reading],
+        m5[reading],
+        m3["manoeuvre_changes"],
+        m5["manoeuvre_changes"],
+        m3["rms_wheel_speed_difference_m_s"],
+        m5["rms_wheel_speed_difference_m_s"],
+    )
     strict = [name for name, _ in terms]
     violated = []
     # Re-check strictly (no margin) for the report.
@@ -421,14 +494,17 @@ def report(metrics: dict[tuple[str, int], dict[str, Any]], reading: str,
         print(f"  VIOLATED: {name}")
     for mode in MODES:
         arr = metric_arrays(metrics, shape, mode)
-        print(f"  {mode}-mode manoeuvre changes {arr['manoeuvre_changes'].astype(int).tolist()}, "
-              f"rms wheel-speed diff {np.round(arr['rms_wheel_speed_difference_m_s'], 4).tolist()} m/s")
+        print(
+            f"  {mode}-mode manoeuvre changes {arr['manoeuvre_changes'].astype(int).tolist()}, "
+            f"rms wheel-speed diff {np.round(arr['rms_wheel_speed_difference_m_s'], 4).tolist()} m/s"
+        )
     print(f"\n{'text number':32} {'paper':>8} {'ours':>8} {'ratio':>7}")
     for row in text_rows(metrics, shape):
         flag = "" if max(row["ratio"], 1.0 / row["ratio"]) <= published.TEXT_TOLERANCE else ">tol"
         print(f"{row['number']:32} {row['paper']:>8.3f} {row['ours']:>8.3f} {row['ratio']:>7.3f}  {flag}")
-    parts = objective_parts({k: v[None, None, :] for k, v in m3.items()},
-                            {k: v[None, None, :] for k, v in m5.items()}, reading)
+    parts = objective_parts(
+        {k: v[None, None, :] for k, v in m3.items()}, {k: v[None, None, :] for k, v in m5.items()}, reading
+    )
     return {k: float(v[0, 0]) for k, v in parts.items()}, violated
 
 
@@ -450,8 +526,9 @@ def parse_budget(text: str) -> tuple[int | None, float | None]:
     except ValueError:
         evaluations = minutes = None
     if not ((evaluations is not None and evaluations >= 1) or (minutes is not None and 0 < minutes < math.inf)):
-        raise ValueError(f"--budget {text!r} is invalid: expected a number of candidates >= 1 (600) "
-                         "or positive minutes (15m)")
+        raise ValueError(
+            f"--budget {text!r} is invalid: expected a number of candidates >= 1 (600) or positive minutes (15m)"
+        )
     return evaluations, minutes
 
 
@@ -484,20 +561,39 @@ def main(argv: list[str] | None = None) -> int:
     parser = Parser(prog="linefollow calibrate", description=__doc__.split("\n\n")[0].replace("``", ""))
     parser.add_argument("--seed", type=int_in(0), default=0, help="random seed")
     parser.add_argument("--budget", default="600", help="physical candidates (e.g. 600) or minutes (e.g. 15m)")
-    parser.add_argument("--random-share", type=_fraction, default=0.3,
-                        help="share of the budget spent on random search, 0..1")
+    parser.add_argument(
+        "--random-share", type=_fraction, default=0.3, help="share of the budget spent on random search, 0..1"
+    )
     parser.add_argument("--workers", type=int_in(1), default=2, help="parallel processes")
-    parser.add_argument("--text-weight", type=float, default=1.0,
-                        help="weight of the text's numbers against the table cells in the joint objective "
-                             "(1: each of the six text numbers counts as much as a cell)")
-    parser.add_argument("--from-scratch", action="store_true",
-                        help="do not start the search from the shipped robot (linefollow_env/data/robot_default.json)")
-    parser.add_argument("--write", action="store_true", help="write the fit into the shipped defaults"
-                        " (linefollow_env/data/robot_default.json)")
-    parser.add_argument("--json", metavar="FILE", help="also write the fit (robot, the 16 cells, orderings, "
-                        "re-check) to FILE as JSON, as --write would (also with --quick)")
-    parser.add_argument("--line-width", type=_positive_m, default=None,
-                        help="fix the line width (m, e.g. 0.15 of the shipped route files) instead of fitting it")
+    parser.add_argument(
+        "--text-weight",
+        type=float,
+        default=1.0,
+        help="weight of the text's numbers against the table cells in the joint objective "
+        "(1: each of the six text numbers counts as much as a cell)",
+    )
+    parser.add_argument(
+        "--from-scratch",
+        action="store_true",
+        help="do not start the search from the shipped robot (linefollow_env/data/robot_default.json)",
+    )
+    parser.add_argument(
+        "--write",
+        action="store_true",
+        help="write the fit into the shipped defaults (linefollow_env/data/robot_default.json)",
+    )
+    parser.add_argument(
+        "--json",
+        metavar="FILE",
+        help="also write the fit (robot, the 16 cells, orderings, "
+        "re-check) to FILE as JSON, as --write would (also with --quick)",
+    )
+    parser.add_argument(
+        "--line-width",
+        type=_positive_m,
+        default=None,
+        help="fix the line width (m, e.g. 0.15 of the shipped route files) instead of fitting it",
+    )
     parser.add_argument("--quick", action="store_true", help="a tiny smoke run (well under a minute)")
     parser.add_argument("--no-check", action="store_true", help="skip the single-env re-check of the fit")
     args = parser.parse_args(argv)
@@ -576,8 +672,7 @@ def main(argv: list[str] | None = None) -> int:
             while remaining(refined, share, t_phase) or refined == 0:
                 centre = best[(*leader(variant), variant)]
                 before = centre.value
-                batch = [local_design(rng, centre, sigma, g, a, b, True, args.line_width)
-                         for _ in range(per_batch)]
+                batch = [local_design(rng, centre, sigma, g, a, b, True, args.line_width) for _ in range(per_batch)]
                 consider(batch, run_designs(pool, batch))
                 refined += len(batch)
                 improved = best[(*leader(variant), variant)].value < before - 1e-9
@@ -594,8 +689,10 @@ def main(argv: list[str] | None = None) -> int:
 
     print("\nbest objective (batched evaluation) per lateral reading, Route-2 shape and variant:")
     for key in sorted(best):
-        print(f"  {key[0]:15} {key[1]:8} {key[2]:7} {best[key].value:.4f}  "
-              + " ".join(f"{k}={v:.3f}" for k, v in best[key].parts.items()))
+        print(
+            f"  {key[0]:15} {key[1]:8} {key[2]:7} {best[key].value:.4f}  "
+            + " ".join(f"{k}={v:.3f}" for k, v in best[key].parts.items())
+        )
     reading, shape = leader("joint")
     subsets = {}
     for variant in VARIANTS:
@@ -603,8 +700,13 @@ def main(argv: list[str] | None = None) -> int:
         metrics = batched_metrics(robot, phys, shape)
         print(f"\n===== best of variant {variant!r} (reading {reading}, Route-2 {shape})")
         parts, violated = report(metrics, reading, shape)
-        subsets[variant] = {"robot": robot.to_dict(), "parts": parts, "violated_orderings": violated,
-                            "cells": cells_of(metrics, reading, shape), "text_numbers": text_rows(metrics, shape)}
+        subsets[variant] = {
+            "robot": robot.to_dict(),
+            "parts": parts,
+            "violated_orderings": violated,
+            "cells": cells_of(metrics, reading, shape),
+            "text_numbers": text_rows(metrics, shape),
+        }
     chosen = best[(reading, shape, "joint")]
     robot, phys = candidate_robot(chosen, args.line_width)
     print(f"\nchosen: lateral reading {reading}, Route-2 shape {shape}, joint objective {chosen.value:.4f}")
@@ -623,8 +725,10 @@ def main(argv: list[str] | None = None) -> int:
                         print(f"  {k} {m}: env {reference[k][m]} batched {metrics[k][m]}")
     elapsed = time.monotonic() - started
     print(f"\nwall time {elapsed:.0f} s")
-    command = (f"linefollow calibrate --seed {args.seed} --budget {args.budget} --random-share {args.random_share:g} "
-               f"--text-weight {args.text_weight:g}")
+    command = (
+        f"linefollow calibrate --seed {args.seed} --budget {args.budget} --random-share {args.random_share:g} "
+        f"--text-weight {args.text_weight:g}"
+    )
     if args.line_width is not None:
         command += f" --line-width {args.line_width}"
     command += f" --workers {args.workers}" + " --from-scratch" * args.from_scratch + " --quick" * args.quick
@@ -637,8 +741,9 @@ def main(argv: list[str] | None = None) -> int:
         "lateral_reading": reading,
         "route2_shape": shape,
         "line_width_m": phys.line_width,
-        "best_objective_per_reading": {r: min(best[(r, s, "joint")].value for s in ROUTE2_SHAPES)
-                                       for r in LATERAL_READINGS},
+        "best_objective_per_reading": {
+            r: min(best[(r, s, "joint")].value for s in ROUTE2_SHAPES) for r in LATERAL_READINGS
+        },
         "best_objective_per_route2_shape": {s: best[(reading, s, "joint")].value for s in ROUTE2_SHAPES},
         "violated_orderings": violated,
         "env_check_identical": exact,
@@ -647,7 +752,7 @@ def main(argv: list[str] | None = None) -> int:
         "subsets": subsets,
         "command": command,
         "wall_time_s": round(elapsed, 1),
-    }  # fmt: skip
+    }
     if args.json:
         path = Path(args.json)
         path.write_text(fit_text(robot, calibration))
@@ -658,8 +763,10 @@ def main(argv: list[str] | None = None) -> int:
         else:
             print(f"wrote {write_defaults(robot, calibration)}")
             if shape != "winding":
-                print(f"note: the fit prefers Route-2 {shape}; the shipped routes/route2.xml is the winding road "
-                      "(routes/route2_gentle.xml holds the other shape)")
+                print(
+                    f"note: the fit prefers Route-2 {shape}; the shipped routes/route2.xml is the winding road "
+                    "(routes/route2_gentle.xml holds the other shape)"
+                )
     return 0
 
 

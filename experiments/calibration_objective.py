@@ -42,8 +42,16 @@ def _hinge(smaller: np.ndarray, larger: np.ndarray) -> np.ndarray:
     return np.maximum(gap, 0.0)
 
 
-def constraint_terms(h3: np.ndarray, h5: np.ndarray, l3: np.ndarray, l5: np.ndarray, c3: np.ndarray,
-                     c5: np.ndarray, w3: np.ndarray, w5: np.ndarray) -> list[tuple[str, np.ndarray]]:
+def constraint_terms(
+    h3: np.ndarray,
+    h5: np.ndarray,
+    l3: np.ndarray,
+    l5: np.ndarray,
+    c3: np.ndarray,
+    c5: np.ndarray,
+    w3: np.ndarray,
+    w5: np.ndarray,
+) -> list[tuple[str, np.ndarray]]:
     """Named ordering violations (log units, 0 = holds); arrays ``(..., 4)`` per route, broadcastable."""
     terms: list[tuple[str, np.ndarray]] = []
     for r in range(4):
@@ -84,7 +92,7 @@ def text_of(m3: dict[str, np.ndarray], m5: dict[str, np.ndarray]) -> dict[str, n
     """The text's numbers of every pairing (text_numbers.text_values), from per-route arrays ``(..., 4)``
     holding ``max_abs_lateral_m`` and ``reach_m`` (Route-1 is index 0, Route-3 index 2)."""
     reach = {}
-    for (route, mode) in published.REACH_DISTANCE_M:
+    for route, mode in published.REACH_DISTANCE_M:
         arrays = m3 if mode == "manoeuvre3" else m5
         reach[route, mode] = arrays["reach_m"][..., published.ROUTES.index(route)]
     return text_values(m3["max_abs_lateral_m"], m5["max_abs_lateral_m"], reach)
@@ -95,8 +103,16 @@ def objective_parts(m3: dict[str, np.ndarray], m5: dict[str, np.ndarray], readin
     ``(1, B, 4)`` -> ``(A, B)`` for ``tables``, ``text`` and ``penalty`` (INFEASIBLE included)."""
     h3, h5 = m3["heading_mse_rad2"], m5["heading_mse_rad2"]
     l3, l5 = m3[reading], m5[reading]
-    terms = constraint_terms(h3, h5, l3, l5, m3["manoeuvre_changes"], m5["manoeuvre_changes"],
-                             m3["rms_wheel_speed_difference_m_s"], m5["rms_wheel_speed_difference_m_s"])
+    terms = constraint_terms(
+        h3,
+        h5,
+        l3,
+        l5,
+        m3["manoeuvre_changes"],
+        m5["manoeuvre_changes"],
+        m3["rms_wheel_speed_difference_m_s"],
+        m5["rms_wheel_speed_difference_m_s"],
+    )
     completed = np.all(m3["completed"], axis=-1) & np.all(m5["completed"], axis=-1)
     penalty = PENALTY_WEIGHT * sum(t for _, t in terms)
     tables = fit_term(h3, h5, l3, l5)

@@ -38,6 +38,7 @@ PHYS_DIM = len(PHYSICAL_BOUNDS)
 TABLE3_DIM = 3
 TABLE5_DIM = 5
 
+
 # ---------------------------------------------------------------------------- parameters
 @dataclass(frozen=True)
 class Physical:
@@ -123,16 +124,23 @@ def _unit(value: float, lo: float, hi: float, log: bool) -> float:
     return (math.log(value / lo) / math.log(hi / lo)) if log else (value - lo) / (hi - lo)
 
 
-def unit_of_robot(robot: RobotParams, line_width: float, fixed_width: float | None
-                  ) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
+def unit_of_robot(
+    robot: RobotParams, line_width: float, fixed_width: float | None
+) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
     """The unit-cube point of ``robot`` on a line ``line_width`` wide: ``(phys_u, cruise_u, t3_u, t5_u)``.
 
     The inverse of the maps above (within rounding); a robot outside the bounds raises ValueError.
     """
-    values = {"gain": robot.motor.gain_rad_s_per_duty, "tau_m": robot.motor.time_constants_s[0],
-              "tau_d": robot.motor.time_constants_s[1], "tau_e": robot.motor.time_constants_s[2],
-              "track_width": robot.track_width_m, "pitch": robot.sensors.pitch_m, "offset": robot.sensors.offset_m,
-              "width_ratio": line_width / robot.sensors.pitch_m}
+    values = {
+        "gain": robot.motor.gain_rad_s_per_duty,
+        "tau_m": robot.motor.time_constants_s[0],
+        "tau_d": robot.motor.time_constants_s[1],
+        "tau_e": robot.motor.time_constants_s[2],
+        "track_width": robot.track_width_m,
+        "pitch": robot.sensors.pitch_m,
+        "offset": robot.sensors.offset_m,
+        "width_ratio": line_width / robot.sensors.pitch_m,
+    }
     phys_u = []
     for name, lo, hi, log in PHYSICAL_BOUNDS:
         if name == "pitch" and fixed_width is not None:

@@ -66,8 +66,11 @@ def plain(text: str | None) -> str | None:
     backquotes) become their bare names."""
     if text is None:
         return None
-    text = re.sub(r":[a-z]+:`~?([^`<]*?)(?:\s*<[^>]*>)?`", lambda m: m.group(1).split(".")[-1]
-                  if m.group(0).split("`")[1].startswith("~") else m.group(1), text)  # fmt: skip
+    text = re.sub(
+        r":[a-z]+:`~?([^`<]*?)(?:\s*<[^>]*>)?`",
+        lambda m: m.group(1).split(".")[-1] if m.group(0).split("`")[1].startswith("~") else m.group(1),
+        text,
+    )
     return text.replace("``", "").replace("::\n", ":\n")
 
 
@@ -112,8 +115,9 @@ def writable_dir(path: str | Path, option: str = "--out") -> Path:
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise CliError(f"{option} {str(path)!r}: cannot create the folder ({exc.strerror}); "
-                       "give a folder you can write to") from None  # fmt: skip
+        raise CliError(
+            f"{option} {str(path)!r}: cannot create the folder ({exc.strerror}); give a folder you can write to"
+        ) from None
     if not os.access(folder, os.W_OK | os.X_OK):
         raise CliError(f"{option} {str(path)!r}: the folder is not writable; give a folder you can write to")
     return folder
@@ -191,31 +195,45 @@ def _reproduce(args: argparse.Namespace) -> int:
     if args.robot not in SHIPPED_ROBOTS:
         raise CliError(f"--robot {args.robot!r} is invalid: expected one of {list(SHIPPED_ROBOTS)}")
     _, rows, _ = reproduce(
-        writable_dir(args.out), robot=shipped_robot(args.robot), figures=not args.no_figures,
-        progress=not args.no_progress, learned=not args.no_learned,
+        writable_dir(args.out),
+        robot=shipped_robot(args.robot),
+        figures=not args.no_figures,
+        progress=not args.no_progress,
+        learned=not args.no_learned,
         figure_axis=args.figure_axis,
     )
     return 0 if all(row["completed"] for row in rows if row["mode"] == "manoeuvre5") else 1
 
 
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = Parser(prog="linefollow", description="linefollow-env: the line-following robot of "
-                    "Bakirci (2023) as a Gymnasium environment.")
+    parser = Parser(
+        prog="linefollow",
+        description="linefollow-env: the line-following robot of Bakirci (2023) as a Gymnasium environment.",
+    )
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error (anywhere on the line)")
     sub = parser.add_subparsers(dest="command", required=True)
-    rep = sub.add_parser("reproduce", help="run both hand-coded modes on the paper's four routes and compare "
-                         "with Tables I and II", description="Reproduce the paper's Tables I and II, check its "
-                         "claims, draw Figures 7-10 and write a report under the results folder.")
+    rep = sub.add_parser(
+        "reproduce",
+        help="run both hand-coded modes on the paper's four routes and compare with Tables I and II",
+        description="Reproduce the paper's Tables I and II, check its "
+        "claims, draw Figures 7-10 and write a report under the results folder.",
+    )
     rep.add_argument("--out", default="results", help="results folder")
     rep.add_argument("--no-figures", action="store_true", help="skip the figures (no matplotlib needed)")
-    rep.add_argument("--figure-axis", choices=("route", "straight-line"), default="route",
-                     help="x axis of Figs. 8-10: distance along the route, or straight-line distance from the start")
+    rep.add_argument(
+        "--figure-axis",
+        choices=("route", "straight-line"),
+        default="route",
+        help="x axis of Figs. 8-10: distance along the route, or straight-line distance from the start",
+    )
     rep.add_argument("--no-progress", action="store_true", help="no progress bar")
     rep.add_argument("--no-learned", action="store_true", help="skip the shipped learned policies' table")
-    rep.add_argument("--robot", default="default", help="a shipped robot by name: default (the calibrated "
-                     "robot, tables only) or joint_fit (tables and the text's numbers; docs/calibration.md)")
+    rep.add_argument(
+        "--robot",
+        default="default",
+        help="a shipped robot by name: default (the calibrated "
+        "robot, tables only) or joint_fit (tables and the text's numbers; docs/calibration.md)",
+    )
     rep.set_defaults(func=_reproduce)
     # Listed for --help only: main() hands these to their own modules before parsing.
     sub.add_parser("calibrate", help="fit the robot's free parameters to the paper's tables")

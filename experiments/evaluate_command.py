@@ -29,20 +29,39 @@ from .cli import CliError, Parser, int_in
 
 
 def build_parser() -> Parser:
-    parser = Parser(prog="linefollow evaluate", description="Evaluate a learned or hand-coded "
-                                     "line follower deterministically on a route (metrics as the paper's "
-                                     "controllers report them).")  # fmt: skip
-    parser.add_argument("--policy", required=True, help="manoeuvre5, manoeuvre3, pid, a shipped policy name "
-                        "(ppo_pwm, dqn_manoeuvre5) or a path to a model .zip (needs --trust)")
-    parser.add_argument("--trust", action="store_true", help="load a model file that is not a shipped policy: "
-                        "model files are pickles and loading one runs code; only for files from a source you "
-                        "trust (docs/security.md)")  # fmt: skip
-    parser.add_argument("--route", action="append", help="route1..route4, a scenario file or random:SEED "
-                        "(repeatable; default route1)")  # fmt: skip
-    parser.add_argument("--heldout", type=int_in(1), metavar="N", help="instead: the first N (>= 1) held-out "
-                        "generated routes (seeds 1_000_000..), summarised")  # fmt: skip
-    parser.add_argument("--address", help="with --heldout: evaluate on Ray (auto, ray://HOST:PORT; the [sweep] "
-                        "extra); without it Ray is used, locally, from 2000 routes on")  # fmt: skip
+    parser = Parser(
+        prog="linefollow evaluate",
+        description="Evaluate a learned or hand-coded "
+        "line follower deterministically on a route (metrics as the paper's "
+        "controllers report them).",
+    )
+    parser.add_argument(
+        "--policy",
+        required=True,
+        help="manoeuvre5, manoeuvre3, pid, a shipped policy name "
+        "(ppo_pwm, dqn_manoeuvre5) or a path to a model .zip (needs --trust)",
+    )
+    parser.add_argument(
+        "--trust",
+        action="store_true",
+        help="load a model file that is not a shipped policy: "
+        "model files are pickles and loading one runs code; only for files from a source you "
+        "trust (docs/security.md)",
+    )
+    parser.add_argument(
+        "--route", action="append", help="route1..route4, a scenario file or random:SEED (repeatable; default route1)"
+    )
+    parser.add_argument(
+        "--heldout",
+        type=int_in(1),
+        metavar="N",
+        help="instead: the first N (>= 1) held-out generated routes (seeds 1_000_000..), summarised",
+    )
+    parser.add_argument(
+        "--address",
+        help="with --heldout: evaluate on Ray (auto, ray://HOST:PORT; the [sweep] "
+        "extra); without it Ray is used, locally, from 2000 routes on",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     return parser
 

@@ -85,8 +85,9 @@ def x_values(run: Any, x_axis: str) -> np.ndarray:
     return run.trajectory.trace["progress"] if x_axis == "route" else run.distance_from_start_m
 
 
-def make_figures(results: Any, scenarios: dict[str, Scenario], robot: RobotParams, out_dir: Path,
-                 x_axis: str = "route") -> list[Path]:  # fmt: skip
+def make_figures(
+    results: Any, scenarios: dict[str, Scenario], robot: RobotParams, out_dir: Path, x_axis: str = "route"
+) -> list[Path]:
     """Figs. 7a, 7b, 8-10 and the trajectories as PNGs in ``out_dir``; Figs. 8-10 against ``x_axis``."""
     import matplotlib
 
@@ -107,8 +108,11 @@ def make_figures(results: Any, scenarios: dict[str, Scenario], robot: RobotParam
         for level, omega in profiles.items():
             ax.plot(t, omega, style, label=f"{paper.MODE_LABELS[mode]}: {level_name(robot.manoeuvres, levels, level)}")
     ax.axvline(STEP_AT_S, color="grey", lw=0.8)
-    ax.set(xlabel="time t (s)", ylabel="angular velocity ω (rad/s, clockwise +)",
-           title="Fig. 7a - ω after a step from straight driving into each manoeuvre")
+    ax.set(
+        xlabel="time t (s)",
+        ylabel="angular velocity ω (rad/s, clockwise +)",
+        title="Fig. 7a - ω after a step from straight driving into each manoeuvre",
+    )
     fig.legend(loc="outside right center", fontsize=7)
     ax.grid(alpha=0.3)
     paths.append(_save(fig, out_dir / "fig7a_manoeuvre_profiles.png"))
@@ -118,32 +122,53 @@ def make_figures(results: Any, scenarios: dict[str, Scenario], robot: RobotParam
         fig, ax = plt.subplots(figsize=(8, 4.2), layout="constrained")
         for mode in paper.MODES:
             run = results["route3", mode]
-            ax.plot(run.trajectory.time_s, omega_clockwise_rad_s(run.trajectory.trace), color=COLORS[mode],
-                    lw=0.8, label=paper.MODE_LABELS[mode])
+            ax.plot(
+                run.trajectory.time_s,
+                omega_clockwise_rad_s(run.trajectory.trace),
+                color=COLORS[mode],
+                lw=0.8,
+                label=paper.MODE_LABELS[mode],
+            )
         ax.set(xlabel="time t (s)", ylabel="ω (rad/s, clockwise +)", title="Fig. 7b - angular velocity on Route-3")
         fig.legend(loc="outside lower center", ncol=2)
         ax.grid(alpha=0.3)
         paths.append(_save(fig, out_dir / "fig7b_route3_omega.png"))
 
     panels = (
-        (8, "fig8_heading.png", "heading, clockwise from the start direction (deg)",
-         lambda route, tr: heading_clockwise_deg(tr, scenarios[route].route.start_heading_rad)),
+        (
+            8,
+            "fig8_heading.png",
+            "heading, clockwise from the start direction (deg)",
+            lambda route, tr: heading_clockwise_deg(tr, scenarios[route].route.start_heading_rad),
+        ),
         (9, "fig9_lateral.png", "lateral deviation |e_y| (m)", lambda _, tr: np.abs(tr["lateral_error"])),
-        (10, "fig10_wheel_speed_difference.png", "wheel-speed difference v_l − v_r (m/s)",
-         lambda _, tr: wheel_speed_difference_right_m_s(tr)),
-    )  # fmt: skip
-    titles = {8: "Fig. 8 - heading", 9: "Fig. 9 - total amount of lateral deviation",
-              10: "Fig. 10 - wheel-speed difference (right turn +)"}  # fmt: skip
+        (
+            10,
+            "fig10_wheel_speed_difference.png",
+            "wheel-speed difference v_l − v_r (m/s)",
+            lambda _, tr: wheel_speed_difference_right_m_s(tr),
+        ),
+    )
+    titles = {
+        8: "Fig. 8 - heading",
+        9: "Fig. 9 - total amount of lateral deviation",
+        10: "Fig. 10 - wheel-speed difference (right turn +)",
+    }
     for number, name, label, quantity in panels:
         fig, axes = plt.subplots(2, 2, figsize=(11, 7.6), layout="constrained")
         for ax, route in zip(axes.flat, routes, strict=False):
             for mode in paper.MODES:
                 run = results[route, mode]
-                ax.plot(x_values(run, x_axis), quantity(route, run.trajectory.trace), color=COLORS[mode], lw=0.8,
-                        label=paper.MODE_LABELS[mode])  # fmt: skip
+                ax.plot(
+                    x_values(run, x_axis),
+                    quantity(route, run.trajectory.trace),
+                    color=COLORS[mode],
+                    lw=0.8,
+                    label=paper.MODE_LABELS[mode],
+                )
             ax.set(title=route, xlabel=xlabel, ylabel=label)
             ax.grid(alpha=0.3)
-        for ax in list(axes.flat)[len(routes):]:
+        for ax in list(axes.flat)[len(routes) :]:
             ax.set_visible(False)
         fig.suptitle(f"{titles[number]} against the {xlabel.split(' (')[0]}")
         fig.legend(*axes.flat[0].get_legend_handles_labels(), loc="outside lower center", ncol=2)
@@ -152,8 +177,7 @@ def make_figures(results: Any, scenarios: dict[str, Scenario], robot: RobotParam
     # Trajectories: a 2 x 2 grid at equal scale, each panel at least MIN_PANEL_ASPECT as wide as high.
     columns = min(2, len(routes)) or 1
     rows = max(1, -(-len(routes) // columns))
-    fig, axes = plt.subplots(rows, columns, figsize=(4.0 * columns, 5.2 * rows), layout="constrained",
-                             squeeze=False)  # fmt: skip
+    fig, axes = plt.subplots(rows, columns, figsize=(4.0 * columns, 5.2 * rows), layout="constrained", squeeze=False)
     for ax, route in zip(axes.flat, routes, strict=False):
         line = scenarios[route].route.polyline(0.05)
         ax.plot(line[:, 0], line[:, 1], color="black", lw=3, alpha=0.25, label="route")
@@ -165,7 +189,7 @@ def make_figures(results: Any, scenarios: dict[str, Scenario], robot: RobotParam
         _equal_limits(ax, np.concatenate(points))
         ax.set(title=route, xlabel="x (m)", ylabel="y (m)")
         ax.grid(alpha=0.3)
-    for ax in list(axes.flat)[len(routes):]:
+    for ax in list(axes.flat)[len(routes) :]:
         ax.set_visible(False)
     fig.suptitle("Trajectories of the axle midpoint over the routes")
     fig.legend(*axes.flat[0].get_legend_handles_labels(), loc="outside lower center", ncol=3)

@@ -76,10 +76,17 @@ def evaluate_card(policy: LearnedPolicy) -> dict[str, Any]:
     per_route: dict[str, Any] = {}
     for route in PAPER_ROUTES:
         episodes = [
-            {"seed": seed, "return": row["episode_return"], "lateral_rmse_m": row["lateral_rmse_m"],
-             "completed": bool(row["completed"]), "time_s": row["time_s"], "steps": int(row["steps"])}
-            for r, seed, row in zip(routes, seeds, rows, strict=True) if r == route
-        ]  # fmt: skip
+            {
+                "seed": seed,
+                "return": row["episode_return"],
+                "lateral_rmse_m": row["lateral_rmse_m"],
+                "completed": bool(row["completed"]),
+                "time_s": row["time_s"],
+                "steps": int(row["steps"]),
+            }
+            for r, seed, row in zip(routes, seeds, rows, strict=True)
+            if r == route
+        ]
         mean_reward, std_reward = _mean_std([e["return"] for e in episodes])
         rmse_mean, rmse_std = _mean_std([e["lateral_rmse_m"] for e in episodes])
         per_route[route] = {
@@ -128,13 +135,15 @@ def record_replay(policy: LearnedPolicy, out: Path) -> Path:
         mode = policy.observation_mode
         env: Any = gym.make(env_id, route=REPLAY_ROUTE, render_mode="rgb_array", observation_mode=mode)
         dt_s = env.unwrapped.sim.dt_s
-        env = gym.wrappers.RecordVideo(env, str(folder), episode_trigger=lambda _: True, name_prefix="replay",
-                                       disable_logger=True)  # fmt: skip
+        env = gym.wrappers.RecordVideo(
+            env, str(folder), episode_trigger=lambda _: True, name_prefix="replay", disable_logger=True
+        )
         if policy.action_repeat > 1:
             env = ActionRepeat(env, policy.action_repeat)
         env = FeatureObservation(env, policy.config)
-        features, info = env.reset(seed=0, options={"progress": REPLAY_START_PROGRESS_M, "lateral_offset": 0.0,
-                                                    "heading_offset": 0.0})  # fmt: skip
+        features, info = env.reset(
+            seed=0, options={"progress": REPLAY_START_PROGRESS_M, "lateral_offset": 0.0, "heading_offset": 0.0}
+        )
         for _ in range(round(REPLAY_MAX_S / dt_s / policy.action_repeat)):
             action = policy.predict_features(features[None])[0]
             features, _, terminated, truncated, info = env.step(action)
@@ -149,14 +158,33 @@ def record_replay(policy: LearnedPolicy, out: Path) -> Path:
 
 def _front_matter(results: dict[str, Any]) -> str:
     env_id, algo = results["env_id"], ALGO_NAMES[results["algo"]]
-    lines = ["---", "library_name: stable-baselines3", "tags:", f"- {env_id}", "- deep-reinforcement-learning",
-             "- reinforcement-learning", "- stable-baselines3", "- line-following", "model-index:",
-             f"- name: {algo}", "  results:"]  # fmt: skip
+    lines = [
+        "---",
+        "library_name: stable-baselines3",
+        "tags:",
+        f"- {env_id}",
+        "- deep-reinforcement-learning",
+        "- reinforcement-learning",
+        "- stable-baselines3",
+        "- line-following",
+        "model-index:",
+        f"- name: {algo}",
+        "  results:",
+    ]
     for route, r in results["per_route"].items():
-        lines += ["  - task:", "      type: reinforcement-learning", "      name: reinforcement-learning",
-                  "    dataset:", f"      name: {env_id} {route}", f"      type: {env_id}", "    metrics:",
-                  "    - type: mean_reward", f"      value: {r['mean_reward']:.2f} +/- {r['std_reward']:.2f}",
-                  "      name: mean_reward", "      verified: false"]  # fmt: skip
+        lines += [
+            "  - task:",
+            "      type: reinforcement-learning",
+            "      name: reinforcement-learning",
+            "    dataset:",
+            f"      name: {env_id} {route}",
+            f"      type: {env_id}",
+            "    metrics:",
+            "    - type: mean_reward",
+            f"      value: {r['mean_reward']:.2f} +/- {r['std_reward']:.2f}",
+            "      name: mean_reward",
+            "      verified: false",
+        ]
     return "\n".join([*lines, "---", ""])
 
 
@@ -164,74 +192,78 @@ def card_text(policy: LearnedPolicy, results: dict[str, Any], with_model: bool) 
     meta = policy.metadata
     env_id, algo, name = results["env_id"], ALGO_NAMES[results["algo"]], policy.name
     training = meta["training"]
-    rows = [f"| {route} | {r['mean_reward']:.2f} ± {r['std_reward']:.2f} | {r['lateral_rmse_m_mean']:.4f} ± "
-            f"{r['lateral_rmse_m_std']:.4f} | {r['completed']}/{len(r['episodes'])} |"
-            for route, r in results["per_route"].items()]  # fmt: skip
+    rows = [
+        f"| {route} | {r['mean_reward']:.2f} ± {r['std_reward']:.2f} | {r['lateral_rmse_m_mean']:.4f} ± "
+        f"{r['lateral_rmse_m_std']:.4f} | {r['completed']}/{len(r['episodes'])} |"
+        for route, r in results["per_route"].items()
+    ]
     # In a card folder with the model: its files; else the shipped copy, by name (hash-checked both ways).
     # A copy outside the package is refused unless trusted: it unpickles (see docs/security.md).
     loader = f'load_policy("{name}.zip", trust=True)' if with_model else f'resolve_policy("{name}")'
     decision = f"every {policy.action_repeat * 20} ms" if policy.action_repeat > 1 else "every 20 ms"
     wrap = f"ActionRepeat(env, {policy.action_repeat})" if policy.action_repeat > 1 else "env"
-    return "\n".join([
-        _front_matter(results),
-        f"# {algo} agent playing {env_id} (`{name}`)",
-        "",
-        f"A line follower for the calibrated robot of linefollow-env (Bakirci 2023's robot), trained with "
-        f"stable-baselines3 {training['stable_baselines3']} on procedurally generated routes only (never the "
-        "paper's four routes it is evaluated on).",
-        "",
-        f"- **Env id**: `{env_id}` (`import linefollow_env`); actions: `{policy.action_mode}`, {decision}",
-        f"- **Algorithm**: {algo} (`{meta['config']['policy']}`)",
-        f"- **Sees**: {meta['observation']['description']} (observation_mode `{policy.observation_mode}` through "
-        "`linefollow_agents.observations.FeatureObservation`)",
-        f"- **env_kwargs** (evaluation): `{json.dumps(card_env_kwargs(policy))}` (`env_kwargs.yml`)",
-        "- **Hyper-parameters**: `hyperparams.toml` (rl-zoo3 form: `agents/hyperparams/rl_zoo3/"
-        f"{results['algo']}.yml`)",
-        "",
-        f"## Evaluation: {results['n_eval_episodes']} deterministic episodes per paper route",
-        "",
-        "Episode return (the env's default reward) and lateral RMSE, mean ± std (population std, as SB3's "
-        "`evaluate_policy`); the policy acts greedily. The env is deterministic, so what differs between a "
-        f"route's episodes is {results['what_varies']}. Per-episode numbers: `results.json`.",
-        "",
-        "| route | return | lateral RMSE (m) | completed |",
-        "|---|---|---|---|",
-        *rows,
-        "",
-        f"All {len(results['routes']) * results['n_eval_episodes']} episodes: return {results['mean_reward']:.2f} ± "
-        f"{results['std_reward']:.2f}.",
-        "",
-        f"Replay: `replay.mp4`, {REPLAY_ROUTE}'s first sharp corner (progress {REPLAY_START_PROGRESS_M:g} m to "
-        f"{REPLAY_END_PROGRESS_M:g} m, starting on the line), recorded with `gymnasium.wrappers.RecordVideo`.",
-        "",
-        "## Usage",
-        "",
-        "```python",
-        "import gymnasium as gym",
-        "import linefollow_env",
-        f"from linefollow_agents.evaluate import {'load_policy' if with_model else 'resolve_policy'}",
-        "from linefollow_agents.observations import FeatureObservation",
-        *(["from linefollow_agents.zoo import ActionRepeat"] if policy.action_repeat > 1 else []),
-        "",
-        f"policy = {loader}   # checks the SHA-256 in its metadata JSON, then unpickles",
-        f'env = gym.make("{env_id}", route="route3", observation_mode="{policy.observation_mode}")',
-        f"env = FeatureObservation({wrap}, policy.config)",
-        "obs, info = env.reset(seed=0)",
-        "action = policy.predict_features(obs[None])[0]",
-        "```",
-        "",
-        "**SB3 model files unpickle when loaded: load only files from a source you trust.**",
-        "",
-        "## Training",
-        "",
-        f"`{training['command']}`: {training['timesteps']:,} steps in {training['wall_time_s']:g} s "
-        f"({training['threads']} thread), route seeds {training['route_seeds'][0]}..{training['route_seeds'][1]} "
-        f"(held-out routes {training['heldout_seeds'][0]}..{training['heldout_seeds'][1]}: "
-        f"{meta['heldout']['completed']}/{meta['heldout']['n']} completed), torch {training['torch']}.",
-        "",
-        "Written by `linefollow model-cards`.",
-        "",
-    ])  # fmt: skip
+    return "\n".join(
+        [
+            _front_matter(results),
+            f"# {algo} agent playing {env_id} (`{name}`)",
+            "",
+            f"A line follower for the calibrated robot of linefollow-env (Bakirci 2023's robot), trained with "
+            f"stable-baselines3 {training['stable_baselines3']} on procedurally generated routes only (never the "
+            "paper's four routes it is evaluated on).",
+            "",
+            f"- **Env id**: `{env_id}` (`import linefollow_env`); actions: `{policy.action_mode}`, {decision}",
+            f"- **Algorithm**: {algo} (`{meta['config']['policy']}`)",
+            f"- **Sees**: {meta['observation']['description']} (observation_mode `{policy.observation_mode}` through "
+            "`linefollow_agents.observations.FeatureObservation`)",
+            f"- **env_kwargs** (evaluation): `{json.dumps(card_env_kwargs(policy))}` (`env_kwargs.yml`)",
+            "- **Hyper-parameters**: `hyperparams.toml` (rl-zoo3 form: `agents/hyperparams/rl_zoo3/"
+            f"{results['algo']}.yml`)",
+            "",
+            f"## Evaluation: {results['n_eval_episodes']} deterministic episodes per paper route",
+            "",
+            "Episode return (the env's default reward) and lateral RMSE, mean ± std (population std, as SB3's "
+            "`evaluate_policy`); the policy acts greedily. The env is deterministic, so what differs between a "
+            f"route's episodes is {results['what_varies']}. Per-episode numbers: `results.json`.",
+            "",
+            "| route | return | lateral RMSE (m) | completed |",
+            "|---|---|---|---|",
+            *rows,
+            "",
+            f"All {len(results['routes']) * results['n_eval_episodes']} episodes: "
+            f"return {results['mean_reward']:.2f} ± {results['std_reward']:.2f}.",
+            "",
+            f"Replay: `replay.mp4`, {REPLAY_ROUTE}'s first sharp corner (progress {REPLAY_START_PROGRESS_M:g} m to "
+            f"{REPLAY_END_PROGRESS_M:g} m, starting on the line), recorded with `gymnasium.wrappers.RecordVideo`.",
+            "",
+            "## Usage",
+            "",
+            "```python",
+            "import gymnasium as gym",
+            "import linefollow_env",
+            f"from linefollow_agents.evaluate import {'load_policy' if with_model else 'resolve_policy'}",
+            "from linefollow_agents.observations import FeatureObservation",
+            *(["from linefollow_agents.zoo import ActionRepeat"] if policy.action_repeat > 1 else []),
+            "",
+            f"policy = {loader}   # checks the SHA-256 in its metadata JSON, then unpickles",
+            f'env = gym.make("{env_id}", route="route3", observation_mode="{policy.observation_mode}")',
+            f"env = FeatureObservation({wrap}, policy.config)",
+            "obs, info = env.reset(seed=0)",
+            "action = policy.predict_features(obs[None])[0]",
+            "```",
+            "",
+            "**SB3 model files unpickle when loaded: load only files from a source you trust.**",
+            "",
+            "## Training",
+            "",
+            f"`{training['command']}`: {training['timesteps']:,} steps in {training['wall_time_s']:g} s "
+            f"({training['threads']} thread), route seeds {training['route_seeds'][0]}..{training['route_seeds'][1]} "
+            f"(held-out routes {training['heldout_seeds'][0]}..{training['heldout_seeds'][1]}: "
+            f"{meta['heldout']['completed']}/{meta['heldout']['n']} completed), torch {training['torch']}.",
+            "",
+            "Written by `linefollow model-cards`.",
+            "",
+        ]
+    )
 
 
 def write_card(name: str, out_dir: Path, with_model: bool = True, video: bool = True) -> Path:
@@ -260,17 +292,25 @@ def main(argv: list[str] | None = None) -> int:
         "deterministic episodes per paper route, the starts varied by seed), results.json, env_kwargs.yml, "
         "hyperparams.toml, the model and a RecordVideo replay (replay.mp4).",
     )
-    parser.add_argument("--out", default="model_cards", help="folder for the cards, one sub-folder per policy "
-                        "(default: model_cards)")  # fmt: skip
-    parser.add_argument("--policy", action="append", choices=CARD_POLICIES,
-                        help="a policy to write (repeatable; default: all shipped policies)")  # fmt: skip
+    parser.add_argument(
+        "--out", default="model_cards", help="folder for the cards, one sub-folder per policy (default: model_cards)"
+    )
+    parser.add_argument(
+        "--policy",
+        action="append",
+        choices=CARD_POLICIES,
+        help="a policy to write (repeatable; default: all shipped policies)",
+    )
     parser.add_argument("--no-model", action="store_true", help="do not copy the model files into the cards")
     parser.add_argument("--no-video", action="store_true", help="skip the replay video (no [render] extra needed)")
     args = parser.parse_args(argv)
     missing = [m for m in ("pygame", "moviepy") if importlib.util.find_spec(m) is None]
     if not args.no_video and missing:
-        print(f"linefollow model-cards: the replay video needs {' and '.join(missing)} (the [render] extra): "
-              "pip install 'linefollow-env[render]', or pass --no-video", file=sys.stderr)  # fmt: skip
+        print(
+            f"linefollow model-cards: the replay video needs {' and '.join(missing)} (the [render] extra): "
+            "pip install 'linefollow-env[render]', or pass --no-video",
+            file=sys.stderr,
+        )
         return 2
     out = Path(args.out)
     for name in args.policy or CARD_POLICIES:

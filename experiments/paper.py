@@ -28,8 +28,12 @@ HEADING_LIMIT = 0.0262  # "maximum heading error of 1.5 degrees (0.0262 radians)
 MAX_LATERAL_3MODE_M = 0.37  # "lateral deviations of up to 0.37 metres" (3-manoeuvre mode)
 MAX_LATERAL_REDUCTION = 0.65  # "up to 65 % less lateral deviation" (5-manoeuvre mode)
 #: Distance (m) after which the robot reaches the line, as the paper describes Fig. 8.
-REACH_DISTANCE_M = {("route1", "manoeuvre3"): 4.0, ("route1", "manoeuvre5"): 2.0,
-                    ("route3", "manoeuvre3"): 6.0, ("route3", "manoeuvre5"): 3.0}
+REACH_DISTANCE_M = {
+    ("route1", "manoeuvre3"): 4.0,
+    ("route1", "manoeuvre5"): 2.0,
+    ("route3", "manoeuvre3"): 6.0,
+    ("route3", "manoeuvre5"): 3.0,
+}
 
 # Our readings of the text's numbers (docs/calibration.md, "The text's numbers"):
 #: "reaches the line": the axle midpoint over the painted line, |e_y| <= half the line width, and

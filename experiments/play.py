@@ -24,8 +24,12 @@ def next_action(action: Any, key: str, action_mode: str, levels: int, cruise_dut
         raise ValueError(f"key={key!r} is invalid: expected one of {KEYS}")
     if action_mode == "pwm":
         left, right = (float(v) for v in action)
-        change = {"up": (DUTY_STEP, DUTY_STEP), "down": (-DUTY_STEP, -DUTY_STEP),
-                  "left": (-DUTY_STEP, DUTY_STEP), "right": (DUTY_STEP, -DUTY_STEP)}[key]
+        change = {
+            "up": (DUTY_STEP, DUTY_STEP),
+            "down": (-DUTY_STEP, -DUTY_STEP),
+            "left": (-DUTY_STEP, DUTY_STEP),
+            "right": (DUTY_STEP, -DUTY_STEP),
+        }[key]
         return np.clip(np.array([left + change[0], right + change[1]], dtype=np.float32), -1.0, 1.0)
     level = int(action) - levels
     if key == "left":
@@ -48,8 +52,12 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = Parser(prog="linefollow play", description=__doc__)
     parser.add_argument("--route", default="route1", help="route1..route4 or a scenario file")
-    parser.add_argument("--mode", default="manoeuvre5", choices=["manoeuvre3", "manoeuvre5", "pwm"],
-                        help="action mode: the paper's 3- or 5-manoeuvre commands, or the two duties")
+    parser.add_argument(
+        "--mode",
+        default="manoeuvre5",
+        choices=["manoeuvre3", "manoeuvre5", "pwm"],
+        help="action mode: the paper's 3- or 5-manoeuvre commands, or the two duties",
+    )
     parser.add_argument("--view", default="top", choices=["top", "driver"], help="the observer's or the driver's view")
     args = parser.parse_args(argv)
 
@@ -63,8 +71,9 @@ def main(argv: list[str] | None = None) -> int:
         raise CliError(f"--route {args.route!r}: no such file; give {', '.join(PAPER_ROUTES)} or a scenario XML path")
     resolve_scenario(args.route)  # a bad file is reported before a window opens
 
-    env = gym.make("linefollow_env:LineFollow-v0", route=args.route, action_mode=args.mode,
-                   render_mode="human", view=args.view)
+    env = gym.make(
+        "linefollow_env:LineFollow-v0", route=args.route, action_mode=args.mode, render_mode="human", view=args.view
+    )
     base = env.unwrapped
     cruise = base.robot.manoeuvres.cruise_duty
     action = initial_action(args.mode, base.levels, cruise)

@@ -33,8 +33,12 @@ def write_report(
     ]
     for table, title in (("heading", "Table I - heading error"), ("lateral", "Table II - lateral deviation")):
         other = "our RMSE (rad)" if table == "heading" else "our MSE (m²)"
-        lines += [f"## {title}", "", f"| route | mode | paper | ours | ratio | {other} | completed |",
-                  "|---|---|---:|---:|---:|---:|---|"]
+        lines += [
+            f"## {title}",
+            "",
+            f"| route | mode | paper | ours | ratio | {other} | completed |",
+            "|---|---|---:|---:|---:|---:|---|",
+        ]
         for row in rows:
             if row["table"] == table:
                 value = row["rmse"] if table == "heading" else row["mse"]
@@ -70,8 +74,13 @@ def write_report(
     else:
         lines.append(learned_text)
     lines.append("")
-    lines += ["## Per-run metrics", "", "| route | mode | time (s) | max abs e_y (m) | line lost (s) | changes |"
-              " RMS dv (m/s) | within 0.2 m | within 1.5° |", "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    lines += [
+        "## Per-run metrics",
+        "",
+        "| route | mode | time (s) | max abs e_y (m) | line lost (s) | changes |"
+        " RMS dv (m/s) | within 0.2 m | within 1.5° |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for (route, mode), run in results.items():
         m = run.metrics
         lines.append(
@@ -88,8 +97,16 @@ def write_report(
         for path in figures:
             lines += [f"![{path.stem}](figures/{path.name})", "", f"*{CAPTIONS.get(path.stem, path.stem)}*", ""]
         lines.append("")
-    lines += ["## Robot parameters", "", "```json", dumps(robot.to_dict(), indent=2), "```", "",
-              f"Generated in {elapsed_s:.1f} s by `linefollow reproduce`.", ""]
+    lines += [
+        "## Robot parameters",
+        "",
+        "```json",
+        dumps(robot.to_dict(), indent=2),
+        "```",
+        "",
+        f"Generated in {elapsed_s:.1f} s by `linefollow reproduce`.",
+        "",
+    ]
     path = out_dir / "report.md"
     path.write_text("\n".join(lines))
     return path

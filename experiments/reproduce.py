@@ -77,8 +77,7 @@ def run_all(
         controller = ManoeuvreController(env.levels)
         if log_dir is not None:
             env = TravelLog(env, log_dir, prefix=f"{route}_{mode}", file_format="csv")
-        results[route, mode] = Run(route, mode, rollout(env, controller, seed=0),
-                                    scenarios[route].route.line_width_m)
+        results[route, mode] = Run(route, mode, rollout(env, controller, seed=0), scenarios[route].route.line_width_m)
         env.close()
         bar.update(1)
     bar.close()
@@ -184,8 +183,12 @@ def check_claims(results: Results) -> list[Claim]:
         if not m(route, "manoeuvre5", key) < m(route, "manoeuvre3", key)
     ]
     claims.append(
-        Claim(1, "5-mode below 3-mode on every route, heading and lateral", not worse,
-              "holds on all 8 pairs" if not worse else f"fails for {worse}")
+        Claim(
+            1,
+            "5-mode below 3-mode on every route, heading and lateral",
+            not worse,
+            "holds on all 8 pairs" if not worse else f"fails for {worse}",
+        )
     )
     ordering_ok, notes = True, []
     for mode in paper.MODES:
@@ -200,14 +203,22 @@ def check_claims(results: Results) -> list[Claim]:
     ok3 = all(lateral[r, mo] <= limit for r in ("route1", "route2", "route4") for mo in paper.MODES)
     ok3 &= lateral["route3", "manoeuvre3"] > limit >= lateral["route3", "manoeuvre5"]
     claims.append(
-        Claim(3, "lateral RMSE within 0.2 m on routes 1, 2, 4; Route-3 over it in 3-mode, within in 5-mode", ok3,
-              ", ".join(f"{r}/{mo[-1]}: {v:.3f} m" for (r, mo), v in lateral.items()))
+        Claim(
+            3,
+            "lateral RMSE within 0.2 m on routes 1, 2, 4; Route-3 over it in 3-mode, within in 5-mode",
+            ok3,
+            ", ".join(f"{r}/{mo[-1]}: {v:.3f} m" for (r, mo), v in lateral.items()),
+        )
     )
     heading = {(r, mo): m(r, mo, h) for r in paper.ROUTES for mo in paper.MODES}
     ok4 = all((heading[r, mo] > paper.HEADING_LIMIT) == (r == "route3") for r, mo in heading)
     claims.append(
-        Claim(4, "heading (Table I value) within 0.0262 on all routes but Route-3, which exceeds it", ok4,
-              ", ".join(f"{r}/{mo[-1]}: {v:.4f}" for (r, mo), v in heading.items()))
+        Claim(
+            4,
+            "heading (Table I value) within 0.0262 on all routes but Route-3, which exceeds it",
+            ok4,
+            ", ".join(f"{r}/{mo[-1]}: {v:.4f}" for (r, mo), v in heading.items()),
+        )
     )
     max3 = np.array([m(r, "manoeuvre3", "max_abs_lateral_m") for r in paper.ROUTES])
     max5 = np.array([m(r, "manoeuvre5", "max_abs_lateral_m") for r in paper.ROUTES])
@@ -216,48 +227,74 @@ def check_claims(results: Results) -> list[Claim]:
     ok5 = within(largest, targets["max_lateral_3mode_m"], tol)
     ok5 &= within(fraction, targets["max_lateral_fraction_5mode"], tol)
     claims.append(
-        Claim(5, f"3-mode max lateral deviation within x{tol:g} of the paper's 0.37 m; the 5-mode's largest "
-              f"reduction of it (paper: 65 %, i.e. 35 % remains) with the remaining fraction within x{tol:g}", ok5,
-              f"3-mode max {largest:.3f} m ({paper.ROUTES[int(np.argmax(max3))]}), 5-mode max {max5.max():.3f} m; "
-              "reduction per route "
-              + ", ".join(f"{r}: {100 * (1 - b / a):.0f} %" for r, a, b in zip(paper.ROUTES, max3, max5, strict=True))
-              + f"; up to {100 * (1 - fraction):.0f} %")
+        Claim(
+            5,
+            f"3-mode max lateral deviation within x{tol:g} of the paper's 0.37 m; the 5-mode's largest "
+            f"reduction of it (paper: 65 %, i.e. 35 % remains) with the remaining fraction within x{tol:g}",
+            ok5,
+            f"3-mode max {largest:.3f} m ({paper.ROUTES[int(np.argmax(max3))]}), 5-mode max {max5.max():.3f} m; "
+            "reduction per route "
+            + ", ".join(f"{r}: {100 * (1 - b / a):.0f} %" for r, a, b in zip(paper.ROUTES, max3, max5, strict=True))
+            + f"; up to {100 * (1 - fraction):.0f} %",
+        )
     )
     reach = {key: results[key].reach_distance_m for key in paper.REACH_DISTANCE_M}
     ok6 = all(within(reach[key], d, tol) for key, d in paper.REACH_DISTANCE_M.items())
     claims.append(
-        Claim(6, f"distance travelled to reach the line (axle midpoint over the line for {paper.REACH_HOLD_M:g} m) "
-              f"within x{tol:g} of the paper's", ok6,
-              ", ".join(f"{r} {paper.MODE_LABELS[mo]}: {reach[r, mo]:.1f} m (paper ~{d:g} m)"
-                        for (r, mo), d in paper.REACH_DISTANCE_M.items()))
+        Claim(
+            6,
+            f"distance travelled to reach the line (axle midpoint over the line for {paper.REACH_HOLD_M:g} m) "
+            f"within x{tol:g} of the paper's",
+            ok6,
+            ", ".join(
+                f"{r} {paper.MODE_LABELS[mo]}: {reach[r, mo]:.1f} m (paper ~{d:g} m)"
+                for (r, mo), d in paper.REACH_DISTANCE_M.items()
+            ),
+        )
     )
-    changes_ok = all(m(r, "manoeuvre3", "manoeuvre_changes") < m(r, "manoeuvre5", "manoeuvre_changes")
-                     for r in paper.ROUTES)
+    changes_ok = all(
+        m(r, "manoeuvre3", "manoeuvre_changes") < m(r, "manoeuvre5", "manoeuvre_changes") for r in paper.ROUTES
+    )
     speed_ok = all(
         m(r, "manoeuvre5", "rms_wheel_speed_difference_m_s") < m(r, "manoeuvre3", "rms_wheel_speed_difference_m_s")
         for r in paper.ROUTES
     )
     claims.append(
-        Claim(7, "ride comfort: 3-mode fewer manoeuvre changes; 5-mode smaller wheel-speed differences",
-              changes_ok and speed_ok,
-              "changes 3/5: " + ", ".join(
-                  f"{r}: {m(r, 'manoeuvre3', 'manoeuvre_changes'):.0f}/{m(r, 'manoeuvre5', 'manoeuvre_changes'):.0f}"
-                  for r in paper.ROUTES)
-              + "; RMS wheel-speed difference 3/5 (m/s): " + ", ".join(
-                  f"{r}: {m(r, 'manoeuvre3', 'rms_wheel_speed_difference_m_s'):.3f}/"
-                  f"{m(r, 'manoeuvre5', 'rms_wheel_speed_difference_m_s'):.3f}" for r in paper.ROUTES))
+        Claim(
+            7,
+            "ride comfort: 3-mode fewer manoeuvre changes; 5-mode smaller wheel-speed differences",
+            changes_ok and speed_ok,
+            "changes 3/5: "
+            + ", ".join(
+                f"{r}: {m(r, 'manoeuvre3', 'manoeuvre_changes'):.0f}/{m(r, 'manoeuvre5', 'manoeuvre_changes'):.0f}"
+                for r in paper.ROUTES
+            )
+            + "; RMS wheel-speed difference 3/5 (m/s): "
+            + ", ".join(
+                f"{r}: {m(r, 'manoeuvre3', 'rms_wheel_speed_difference_m_s'):.3f}/"
+                f"{m(r, 'manoeuvre5', 'rms_wheel_speed_difference_m_s'):.3f}"
+                for r in paper.ROUTES
+            ),
+        )
     )
-    cells = [(table, route, mode, ours / ref)
-             for table, values, key in (("I", paper.HEADING_TABLE, h), ("II", paper.LATERAL_TABLE, lat))
-             for mode in paper.MODES for route, ref in zip(paper.ROUTES, values[mode], strict=True)
-             for ours in (m(route, mode, key),)]
+    cells = [
+        (table, route, mode, ours / ref)
+        for table, values, key in (("I", paper.HEADING_TABLE, h), ("II", paper.LATERAL_TABLE, lat))
+        for mode in paper.MODES
+        for route, ref in zip(paper.ROUTES, values[mode], strict=True)
+        for ours in (m(route, mode, key),)
+    ]
     factor = paper.CELL_TOLERANCE
     outside = [c for c in cells if not within(c[3], 1.0, factor)]
     claims.append(
-        Claim(8, f"all 16 cells of Tables I and II within x{factor:g} of the paper's (the calibration's target)",
-              not outside, f"{len(cells) - len(outside)}/16 within; worst ratio "
-              f"{max((c[3] for c in cells), key=lambda q: abs(math.log(q))):.2f}"
-              + ("; outside: " + ", ".join(f"{t} {r}/{mo[-1]} x{q:.2f}" for t, r, mo, q in outside) if outside else ""))
+        Claim(
+            8,
+            f"all 16 cells of Tables I and II within x{factor:g} of the paper's (the calibration's target)",
+            not outside,
+            f"{len(cells) - len(outside)}/16 within; worst ratio "
+            f"{max((c[3] for c in cells), key=lambda q: abs(math.log(q))):.2f}"
+            + ("; outside: " + ", ".join(f"{t} {r}/{mo[-1]} x{q:.2f}" for t, r, mo, q in outside) if outside else ""),
+        )
     )
     return claims
 

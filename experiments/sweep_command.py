@@ -28,20 +28,31 @@ from .cli import CliError, Parser, int_in
 
 
 def build_parser() -> Parser:
-    parser = Parser(prog="linefollow sweep", description="Run a sweep file (recipe, values to vary, "
-                                     "CPUs per trial, what to report) on Ray Tune: train and evaluate every trial, "
-                                     "print a table, write results/sweeps/<name>/.")  # fmt: skip
+    parser = Parser(
+        prog="linefollow sweep",
+        description="Run a sweep file (recipe, values to vary, "
+        "CPUs per trial, what to report) on Ray Tune: train and evaluate every trial, "
+        "print a table, write results/sweeps/<name>/.",
+    )
     parser.add_argument("config", help="sweep file: a .toml path or a name in agents/sweeps (ppo_pwm_seeds, ...)")
-    parser.add_argument("--address", help="an existing Ray cluster: auto (this machine's `ray start --head`), "
-                        "ray://HOST:PORT or HOST:PORT; default: a local Ray with this machine's cores")  # fmt: skip
+    parser.add_argument(
+        "--address",
+        help="an existing Ray cluster: auto (this machine's `ray start --head`), "
+        "ray://HOST:PORT or HOST:PORT; default: a local Ray with this machine's cores",
+    )
     parser.add_argument("--num-cpus", type=int_in(1), help="local Ray only: CPUs to use (default: all)")
     parser.add_argument("--out", default="results/sweeps", help="results folder")
-    parser.add_argument("--timesteps", type=int_in(1), help="override the training steps of every trial (a "
-                        "shortened run)")  # fmt: skip
-    parser.add_argument("--heldout", type=int_in(0), help="override the number of held-out routes each trial is "
-                        "evaluated on")  # fmt: skip
-    parser.add_argument("--resume", action="store_true", help="continue the interrupted sweep in <out>/<name> "
-                        "(finished trials are kept, not rerun)")  # fmt: skip
+    parser.add_argument(
+        "--timesteps", type=int_in(1), help="override the training steps of every trial (a shortened run)"
+    )
+    parser.add_argument(
+        "--heldout", type=int_in(0), help="override the number of held-out routes each trial is evaluated on"
+    )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the interrupted sweep in <out>/<name> (finished trials are kept, not rerun)",
+    )
     parser.add_argument("--no-figure", action="store_true", help="skip the figure (no matplotlib needed)")
     return parser
 
@@ -70,8 +81,11 @@ def main(argv: list[str] | None = None) -> int:
     where = f"the Ray cluster at {args.address}" if args.address else "a local Ray"
     try:
         with ray_session(args.address, args.num_cpus):
-            print(f"sweep {sweep.name}: {sweep.n_trials} trial(s) of {Path(sweep.recipe).stem} ({sweep.search} over "
-                  f"{', '.join(sweep.vary)}), {sweep.cpus:g} CPU(s) each, on {where}", flush=True)  # fmt: skip
+            print(
+                f"sweep {sweep.name}: {sweep.n_trials} trial(s) of {Path(sweep.recipe).stem} ({sweep.search} over "
+                f"{', '.join(sweep.vary)}), {sweep.cpus:g} CPU(s) each, on {where}",
+                flush=True,
+            )
             outcome = run_sweep(sweep, args.out, resume=args.resume)
     except (SweepError, RayAddressError) as exc:
         return _fail(str(exc))
@@ -83,16 +97,22 @@ def main(argv: list[str] | None = None) -> int:
     if outcome.failed:
         print(f"{len(outcome.failed)} trial(s) failed: see the table", file=sys.stderr)
     if outcome.interrupted:
-        print(f"interrupted: resume with linefollow sweep {args.config} --resume"
-              + (f" --out {args.out}" if args.out != "results/sweeps" else ""), file=sys.stderr)  # fmt: skip
+        print(
+            f"interrupted: resume with linefollow sweep {args.config} --resume"
+            + (f" --out {args.out}" if args.out != "results/sweeps" else ""),
+            file=sys.stderr,
+        )
     return 1 if outcome.failed or outcome.interrupted else 0
 
 
 # ---------------------------------------------------------------------- figures
 def pareto_front(points: list[tuple[float, float]]) -> list[int]:
     """Indices of the points no other point beats on both coordinates (lower is better), by x."""
-    front = [i for i, (x, y) in enumerate(points)
-             if not any((x2 <= x and y2 <= y) and (x2 < x or y2 < y) for x2, y2 in points)]  # fmt: skip
+    front = [
+        i
+        for i, (x, y) in enumerate(points)
+        if not any((x2 <= x and y2 <= y) and (x2 < x or y2 < y) for x2, y2 in points)
+    ]
     return sorted(front, key=lambda i: points[i])
 
 
@@ -107,8 +127,12 @@ def draw_figure(rows: list[dict[str, Any]], sweep: Any, out_dir: Path) -> Path:
 
     ok = [r for r in rows if r["status"] == "ok"]
     keys = list(sweep.vary)
-    labels = [" ".join(f"{k.split('.')[-1]}={r[k]:.3g}" if isinstance(r[k], float) else f"{k.split('.')[-1]}={r[k]}"
-                       for k in keys) for r in ok]  # fmt: skip
+    labels = [
+        " ".join(
+            f"{k.split('.')[-1]}={r[k]:.3g}" if isinstance(r[k], float) else f"{k.split('.')[-1]}={r[k]}" for k in keys
+        )
+        for r in ok
+    ]
     if sweep.figure == "pareto":
         x = [r["lateral_rmse_ratio_mean"] for r in ok]
         y = [r["rms_wheel_speed_difference_m_s"] for r in ok]
@@ -119,9 +143,11 @@ def draw_figure(rows: list[dict[str, Any]], sweep: Any, out_dir: Path) -> Path:
         for xi, yi, label in zip(x, y, labels, strict=True):
             ax.annotate(label, (xi, yi), fontsize=7, xytext=(4, 4), textcoords="offset points")
         ax.axvline(1.0, color="grey", lw=0.8, ls="--", label="5-manoeuvre mode's lateral RMSE")
-        ax.set(xlabel="lateral RMSE / 5-manoeuvre mode's (mean over Route-1..4; lower: more precise)",
-               ylabel="RMS wheel-speed difference (m/s; lower: more comfortable)",
-               title=f"{sweep.name}: precision vs comfort")  # fmt: skip
+        ax.set(
+            xlabel="lateral RMSE / 5-manoeuvre mode's (mean over Route-1..4; lower: more precise)",
+            ylabel="RMS wheel-speed difference (m/s; lower: more comfortable)",
+            title=f"{sweep.name}: precision vs comfort",
+        )
         ax.legend(fontsize=8)
         path = out_dir / "pareto.png"
     else:
@@ -130,8 +156,12 @@ def draw_figure(rows: list[dict[str, Any]], sweep: Any, out_dir: Path) -> Path:
         fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(ok) + 2), 4.5))
         width = 0.8 / len(PAPER_ROUTE_METRICS)
         for j, metric in enumerate(PAPER_ROUTE_METRICS):
-            ax.bar(np.arange(len(ok)) + (j - 1.5) * width, [r[metric] for r in ok], width,
-                   label=metric.removeprefix("lateral_rmse_ratio_").replace("route", "Route-"))  # fmt: skip
+            ax.bar(
+                np.arange(len(ok)) + (j - 1.5) * width,
+                [r[metric] for r in ok],
+                width,
+                label=metric.removeprefix("lateral_rmse_ratio_").replace("route", "Route-"),
+            )
         ax.axhline(1.0, color="grey", lw=0.8, ls="--", label="5-manoeuvre mode")
         ax.set_xticks(np.arange(len(ok)), labels, fontsize=8)
         ax.set(ylabel="lateral RMSE / 5-manoeuvre mode's", title=f"{sweep.name}: per trial, per paper route")

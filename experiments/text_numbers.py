@@ -25,8 +25,9 @@ REACH_KEYS = tuple(paper.REACH_DISTANCE_M)
 NEVER_REACHED_M = 1e3
 
 
-def reach_distance_m(lateral_m: np.ndarray, distance_m: np.ndarray, tolerance_m: float,
-                     hold_m: float = paper.REACH_HOLD_M) -> np.ndarray:
+def reach_distance_m(
+    lateral_m: np.ndarray, distance_m: np.ndarray, tolerance_m: float, hold_m: float = paper.REACH_HOLD_M
+) -> np.ndarray:
     """Distance travelled when each robot reaches the line (NaN if it never does).
 
     ``lateral_m`` and ``distance_m`` are ``(T, N)`` step-major traces (step 0 = the reset state);
@@ -54,8 +55,10 @@ def max_deviation(max3: np.ndarray, max5: np.ndarray) -> tuple[np.ndarray, np.nd
 
 def text_targets() -> dict[str, float]:
     """The paper's text numbers in the order of :func:`text_values`."""
-    targets = {"max_lateral_3mode_m": paper.MAX_LATERAL_3MODE_M,
-               "max_lateral_fraction_5mode": 1.0 - paper.MAX_LATERAL_REDUCTION}
+    targets = {
+        "max_lateral_3mode_m": paper.MAX_LATERAL_3MODE_M,
+        "max_lateral_fraction_5mode": 1.0 - paper.MAX_LATERAL_REDUCTION,
+    }
     targets.update({f"reach_{route}_{mode}_m": d for (route, mode), d in paper.REACH_DISTANCE_M.items()})
     return targets
 

@@ -34,26 +34,49 @@ SEED_RANGE = (0, 2**32 - 1)
 
 
 def build_parser() -> Parser:
-    parser = Parser(prog="linefollow train", description="Train a PPO or DQN line follower on "
-                                     "procedurally generated routes (never the paper's four) from a hyper-parameter "
-                                     "file, then evaluate it on the paper routes and 100 held-out ones.")  # fmt: skip
-    parser.add_argument("config", nargs="?", help="hyper-parameter file: a name in agents/hyperparams (ppo_pwm, "
-                        "dqn_manoeuvre5, ...) or a .toml path; or give --algo and --action-mode")  # fmt: skip
+    parser = Parser(
+        prog="linefollow train",
+        description="Train a PPO or DQN line follower on "
+        "procedurally generated routes (never the paper's four) from a hyper-parameter "
+        "file, then evaluate it on the paper routes and 100 held-out ones.",
+    )
+    parser.add_argument(
+        "config",
+        nargs="?",
+        help="hyper-parameter file: a name in agents/hyperparams (ppo_pwm, "
+        "dqn_manoeuvre5, ...) or a .toml path; or give --algo and --action-mode",
+    )
     parser.add_argument("--algo", choices=("ppo", "dqn"), help="with --action-mode: use <algo>_<action_mode>.toml")
     parser.add_argument("--action-mode", choices=("pwm", "manoeuvre5", "manoeuvre3"))
     parser.add_argument("--out", default="runs", help="output folder (--ship: the policies folder instead)")
-    parser.add_argument("--ship", action="store_true", help="write the model into agents/policies and record its "
-                        "evaluation in the metadata (a shipped policy)")  # fmt: skip
+    parser.add_argument(
+        "--ship",
+        action="store_true",
+        help="write the model into agents/policies and record its evaluation in the metadata (a shipped policy)",
+    )
     parser.add_argument("--force", action="store_true", help="with --ship: overwrite a shipped policy of that name")
-    parser.add_argument("--timesteps", type=int_in(1), help="override total_timesteps of the file (rounded up to whole "
-                        "rollouts: PPO n_steps x n_envs, DQN train_freq x n_envs)")  # fmt: skip
-    parser.add_argument("--seed", type=int_in(*SEED_RANGE), help="override the file's seed, 0..2**32-1 "
-                        "(same seed: same model on CPU)")  # fmt: skip
+    parser.add_argument(
+        "--timesteps",
+        type=int_in(1),
+        help="override total_timesteps of the file (rounded up to whole "
+        "rollouts: PPO n_steps x n_envs, DQN train_freq x n_envs)",
+    )
+    parser.add_argument(
+        "--seed", type=int_in(*SEED_RANGE), help="override the file's seed, 0..2**32-1 (same seed: same model on CPU)"
+    )
     parser.add_argument("--tensorboard", metavar="DIR", help="write TensorBoard logs to DIR (needs tensorboard)")
-    parser.add_argument("--checkpoint-every", type=int_in(1), metavar="STEPS", help="save a checkpoint (model and "
-                        "metadata: evaluable) every STEPS steps under OUT/checkpoints")  # fmt: skip
-    parser.add_argument("--threads", type=int_in(1), default=1, help="torch threads, >= 1 (1: fastest for small "
-                        "MLPs and needed for bit-repeatable runs)")  # fmt: skip
+    parser.add_argument(
+        "--checkpoint-every",
+        type=int_in(1),
+        metavar="STEPS",
+        help="save a checkpoint (model and metadata: evaluable) every STEPS steps under OUT/checkpoints",
+    )
+    parser.add_argument(
+        "--threads",
+        type=int_in(1),
+        default=1,
+        help="torch threads, >= 1 (1: fastest for small MLPs and needed for bit-repeatable runs)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--no-eval", action="store_true", help="skip the evaluation after training")
     return parser
@@ -77,25 +100,43 @@ def main(argv: list[str] | None = None) -> int:
         raise CliError(str(exc)) from None
     out = POLICIES_DIR if args.ship else writable_dir(args.out)
     if args.ship and (out / f"{config.name}.zip").exists() and not args.force:
-        raise CliError(f"{out / (config.name + '.zip')} is a shipped policy: give --force to overwrite it "
-                       "(or --out DIR to train beside it)")  # fmt: skip
+        raise CliError(
+            f"{out / (config.name + '.zip')} is a shipped policy: give --force to overwrite it "
+            "(or --out DIR to train beside it)"
+        )
     if args.tensorboard:
         import tensorboard  # noqa: F401  (a missing [tensorboard] extra is reported by the CLI)
 
         writable_dir(args.tensorboard, "--tensorboard")
-    result = train(config, out, total_timesteps=args.timesteps, seed=args.seed, progress=not args.no_progress,
-                   tensorboard=args.tensorboard, checkpoint_every=args.checkpoint_every,
-                   threads=args.threads, command=shlex.join(["linefollow", "train", *argv]))  # fmt: skip
+    result = train(
+        config,
+        out,
+        total_timesteps=args.timesteps,
+        seed=args.seed,
+        progress=not args.no_progress,
+        tensorboard=args.tensorboard,
+        checkpoint_every=args.checkpoint_every,
+        threads=args.threads,
+        command=shlex.join(["linefollow", "train", *argv]),
+    )
     if args.ship:
         shutil.copyfile(config_path(args.config), out / f"{config.name}.toml")
     summary: dict = {"model": str(result.model_path), "training": result.metadata["training"]}
     if not args.no_eval:
         sections = record_evaluation(result.model_path, trust=True)  # the model this run just wrote
         rows, heldout = sections["paper_routes"], sections["heldout"]
-        summary.update({"paper_routes": [{k: r[k] for k in ("route", "lateral_rmse_m", "lateral_rmse_ratio_to_"
-                                                            "manoeuvre5", "completed", "time_s")} for r in rows],
-                        "heldout": {k: heldout[k] for k in ("n", "completed", "completion_rate",
-                                                            "lateral_rmse_m_mean")}})  # fmt: skip
+        summary.update(
+            {
+                "paper_routes": [
+                    {
+                        k: r[k]
+                        for k in ("route", "lateral_rmse_m", "lateral_rmse_ratio_to_manoeuvre5", "completed", "time_s")
+                    }
+                    for r in rows
+                ],
+                "heldout": {k: heldout[k] for k in ("n", "completed", "completion_rate", "lateral_rmse_m_mean")},
+            }
+        )
     print(dumps(summary, indent=2))
     return 0
 

@@ -29,12 +29,18 @@ from .cli import CliError, Parser, int_in, writable_dir, writable_file
 def build_parser() -> Parser:
     from linefollow_agents.pid import PID_FILE, TUNING_SEEDS
 
-    parser = Parser(prog="linefollow tune-pid", description="Grid-search the PID line follower's "
-                                     "gains on generated routes (comfort- and heading-constrained, at cruise "
-                                     "duty) and write them with their metrics.")  # fmt: skip
+    parser = Parser(
+        prog="linefollow tune-pid",
+        description="Grid-search the PID line follower's "
+        "gains on generated routes (comfort- and heading-constrained, at cruise "
+        "duty) and write them with their metrics.",
+    )
     parser.add_argument("--out", default=str(PID_FILE), help="result file")
-    parser.add_argument("--routes", type=int_in(1, len(TUNING_SEEDS)),
-                        help=f"tune on only the first N tuning routes, 1..{len(TUNING_SEEDS)} (default: all)")
+    parser.add_argument(
+        "--routes",
+        type=int_in(1, len(TUNING_SEEDS)),
+        help=f"tune on only the first N tuning routes, 1..{len(TUNING_SEEDS)} (default: all)",
+    )
     parser.add_argument("--force", action="store_true", help="overwrite an existing result file")
     return parser
 

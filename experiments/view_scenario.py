@@ -38,8 +38,10 @@ def _resolve(spec: str) -> Scenario:
     try:
         return resolve_scenario(example_path(spec))
     except ScenarioError:
-        raise CliError(f"{spec!r} is neither a file nor a shipped scenario: give a scenario XML path, "
-                            f"a paper route ({', '.join(PAPER_ROUTES)}) or a shipped example's name") from None
+        raise CliError(
+            f"{spec!r} is neither a file nor a shipped scenario: give a scenario XML path, "
+            f"a paper route ({', '.join(PAPER_ROUTES)}) or a shipped example's name"
+        ) from None
 
 
 def _line_polygon(scenario: Scenario, spacing_m: float = 0.05) -> np.ndarray:
@@ -71,8 +73,16 @@ def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
     grey = str(ground.brightness)
     ax.set_facecolor(grey)
     # The line at its width, and its centreline.
-    ax.add_patch(Polygon(_line_polygon(scenario), closed=True, color=str(scenario.floor.line_brightness), lw=0,
-                         zorder=2, label=f"line ({scenario.route.line_width_m:g} m wide)"))  # fmt: skip
+    ax.add_patch(
+        Polygon(
+            _line_polygon(scenario),
+            closed=True,
+            color=str(scenario.floor.line_brightness),
+            lw=0,
+            zorder=2,
+            label=f"line ({scenario.route.line_width_m:g} m wide)",
+        )
+    )
     centre = scenario.route.polyline(0.1)
     ax.plot(centre[:, 0], centre[:, 1], color="k", lw=0.3, ls=":", zorder=3)
     sx, sy = scenario.route.start_xy_m
@@ -96,8 +106,17 @@ def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
         pose = np.array(start_pose_on_route(scenario.route, robot.start, params))
         body = robot.body.rectangle(pose)[0]
         outlines.append(_corners(body))
-        ax.add_patch(Polygon(_corners(body), closed=True, fill=False, edgecolor=colour, lw=1.5, zorder=7,
-                             label=f"robot {robot.name!r}"))  # fmt: skip
+        ax.add_patch(
+            Polygon(
+                _corners(body),
+                closed=True,
+                fill=False,
+                edgecolor=colour,
+                lw=1.5,
+                zorder=7,
+                label=f"robot {robot.name!r}",
+            )
+        )
         x, y, theta = pose
         c, s = math.cos(theta), math.sin(theta)
         for side in (1, -1):
@@ -107,14 +126,22 @@ def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
             ax.add_patch(Polygon(_corners(wheel), closed=True, color=colour, zorder=7))
         sensors = sensor_positions(pose[None, :], params.sensors)[0]
         ax.plot(sensors[:, 0], sensors[:, 1], ls="", marker="o", ms=2.5, color=colour, zorder=8)
-        ax.annotate("", xy=(x + 0.6 * c, y + 0.6 * s), xytext=(x, y),
-                    arrowprops={"arrowstyle": "->", "color": colour, "lw": 1.2}, zorder=8)  # fmt: skip
+        ax.annotate(
+            "",
+            xy=(x + 0.6 * c, y + 0.6 * s),
+            xytext=(x, y),
+            arrowprops={"arrowstyle": "->", "color": colour, "lw": 1.2},
+            zorder=8,
+        )
     ax.set_aspect("equal")
     ax.autoscale_view()
     shapes = (*scenario.objects, *ground.patches)
     points = [centre, *(_corners(o.as_rectangle()) for o in shapes if o.kind == "rectangle")]
-    points += [np.array([[o.x_m - o.radius_m, o.y_m - o.radius_m], [o.x_m + o.radius_m, o.y_m + o.radius_m]])
-               for o in shapes if o.kind == "circle"]  # fmt: skip
+    points += [
+        np.array([[o.x_m - o.radius_m, o.y_m - o.radius_m], [o.x_m + o.radius_m, o.y_m + o.radius_m]])
+        for o in shapes
+        if o.kind == "circle"
+    ]
     points += outlines  # the robots: the scale bar must not cover a start pose
     allpts = np.concatenate(points)
     lo, hi = allpts.min(axis=0) - MARGIN_M, allpts.max(axis=0) + MARGIN_M
@@ -126,18 +153,39 @@ def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
         # The textured ground as the model defines it (Ground.brightness_at), under everything.
         gx, gy = np.meshgrid(np.linspace(lo[0], hi[0], 400), np.linspace(lo[1], hi[1], 400))
         shade = ground.brightness_at(np.stack([gx, gy], axis=-1))
-        ax.imshow(shade, cmap="gray", vmin=0.0, vmax=1.0, origin="lower", extent=(lo[0], hi[0], lo[1], hi[1]),
-                  zorder=0, interpolation="bilinear")  # fmt: skip
+        ax.imshow(
+            shade,
+            cmap="gray",
+            vmin=0.0,
+            vmax=1.0,
+            origin="lower",
+            extent=(lo[0], hi[0], lo[1], hi[1]),
+            zorder=0,
+            interpolation="bilinear",
+        )
         ax.set_aspect("equal")
     span = float(max(hi - lo))
     bar = 10 ** math.floor(math.log10(span / 4))
-    ax.add_artist(AnchoredSizeBar(ax.transData, bar, f"{bar:g} m", emptiest_corner(allpts, lo, hi), pad=0.5,
-                                  color="white", frameon=False, size_vertical=span / 300))  # fmt: skip
+    ax.add_artist(
+        AnchoredSizeBar(
+            ax.transData,
+            bar,
+            f"{bar:g} m",
+            emptiest_corner(allpts, lo, hi),
+            pad=0.5,
+            color="white",
+            frameon=False,
+            size_vertical=span / 300,
+        )
+    )
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     textured = " (ground texture: drawn, not yet simulated)" if ground.textured else ""
-    ax.set_title(f"{scenario.name}: {scenario.route.total_length_m:.1f} m, {len(scenario.robots)} robot(s), "
-                 f"{len(scenario.objects)} object(s){textured}", fontsize=10)  # fmt: skip
+    ax.set_title(
+        f"{scenario.name}: {scenario.route.total_length_m:.1f} m, {len(scenario.robots)} robot(s), "
+        f"{len(scenario.objects)} object(s){textured}",
+        fontsize=10,
+    )
     fig.legend(loc="outside lower center", ncol=3, fontsize=8)  # below the drawing: it hides nothing
     out = Path(out)
     fig.savefig(out, dpi=dpi, bbox_inches="tight")
@@ -149,8 +197,12 @@ def emptiest_corner(points: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> str:
     """The corner of the box ``lo``..``hi`` (a matplotlib location) with the fewest ``points`` near it."""
     rel = (points - lo) / (hi - lo)
     right, left, low, high = rel[:, 0] > 0.7, rel[:, 0] < 0.3, rel[:, 1] < 0.12, rel[:, 1] > 0.88
-    boxes = {"lower right": right & low, "lower left": left & low, "upper right": right & high,
-             "upper left": left & high}  # fmt: skip
+    boxes = {
+        "lower right": right & low,
+        "lower left": left & low,
+        "upper right": right & high,
+        "upper left": left & high,
+    }
     return min(boxes, key=lambda corner: int(boxes[corner].sum()))  # ties: the order above (lower right first)
 
 
@@ -165,8 +217,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = Parser(prog="linefollow view", description=__doc__.splitlines()[0])
     parser.add_argument("scenario", help="a scenario XML path, a paper route (route1..route4) or a shipped example")
     parser.add_argument("--out", default=None, help="PNG to write (default: <scenario name>.png)")
-    parser.add_argument("--dpi", type=int_in(*DPI_RANGE), default=150,
-                        help=f"resolution, {DPI_RANGE[0]}..{DPI_RANGE[1]} (the figure is {FIGURE_SIZE_IN:g} in wide)")
+    parser.add_argument(
+        "--dpi",
+        type=int_in(*DPI_RANGE),
+        default=150,
+        help=f"resolution, {DPI_RANGE[0]}..{DPI_RANGE[1]} (the figure is {FIGURE_SIZE_IN:g} in wide)",
+    )
     args = parser.parse_args(argv)
     out = writable_file(args.out, suffix=".png") if args.out else None  # checked before the work
     scenario = _resolve(args.scenario)

@@ -78,8 +78,23 @@ def _nearest(x, y, lo, hi, s_from, s_to, seg_f, seg_i):
 #   i robot, w wheel (0 left, 1 right), k sensor; u, drive: the wheel's clipped duty and its motor input;
 #   z1..z3 / n1..n3: the motor state before / after the step; j, tau: nearest segment and arc length along it;
 #   lo, hi: the window of segments searched; done / off / ended: completed / off route / terminated.
-def _step(duty, motor_state, bits, fs, ints, seg_f, seg_i, transition, input_gain, wheel_gains, sensor_lateral,
-          noise, p, out_f, out_b):  # fmt: skip
+def _step(
+    duty,
+    motor_state,
+    bits,
+    fs,
+    ints,
+    seg_f,
+    seg_i,
+    transition,
+    input_gain,
+    wheel_gains,
+    sensor_lateral,
+    noise,
+    p,
+    out_f,
+    out_b,
+):
     n = fs.shape[0]
     count = sensor_lateral.shape[0]
     dt = p[st.P_DT]

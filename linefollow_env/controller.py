@@ -140,9 +140,7 @@ class BatchManoeuvreController:
     its last command while its line is lost; :meth:`reset` forgets them (straight).
     """
 
-    def __init__(
-        self, num_robots: int, levels: int | Sequence[int], duties: np.ndarray | Sequence[np.ndarray]
-    ) -> None:
+    def __init__(self, num_robots: int, levels: int | Sequence[int], duties: np.ndarray | Sequence[np.ndarray]) -> None:
         if isinstance(num_robots, bool) or not isinstance(num_robots, (int, np.integer)) or num_robots < 1:
             raise ValueError(f"num_robots={num_robots!r} is invalid: expected an integer >= 1")
         n = self.num_robots = int(num_robots)

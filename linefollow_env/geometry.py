@@ -133,8 +133,9 @@ def close_pair_chunks(
     ranges = []
     for dx, dy in _HALF_NEIGHBOURHOOD:
         target = key + dx * rows + dy
-        ranges.append((np.searchsorted(sorted_key, target, side="left"),
-                       np.searchsorted(sorted_key, target, side="right")))  # fmt: skip
+        ranges.append(
+            (np.searchsorted(sorted_key, target, side="left"), np.searchsorted(sorted_key, target, side="right"))
+        )
     per_point = np.cumsum(sum(hi - lo for lo, hi in ranges))
     start = 0
     while start < count:
@@ -295,12 +296,22 @@ def route_self_contacts(
     distance = segment_distance(points[ci], points[ci + 1], points[cj], points[cj + 1])
     order = np.lexsort((s[ci], distance))[:enough]
     where = points[ci]
-    return [SelfContact(float(s[ci[k]]), float(s[cj[k]]), float(distance[k]), (float(where[k, 0]), float(where[k, 1])))
-            for k in order]  # fmt: skip
+    return [
+        SelfContact(float(s[ci[k]]), float(s[cj[k]]), float(distance[k]), (float(where[k, 0]), float(where[k, 1])))
+        for k in order
+    ]
 
 
-def _contact_chords(i: np.ndarray, j: np.ndarray, points: np.ndarray, s: np.ndarray, spacing: float,
-                    clearance_m: float, neighbour: float, rejoins: list[Rejoin]) -> np.ndarray:  # fmt: skip
+def _contact_chords(
+    i: np.ndarray,
+    j: np.ndarray,
+    points: np.ndarray,
+    s: np.ndarray,
+    spacing: float,
+    clearance_m: float,
+    neighbour: float,
+    rejoins: list[Rejoin],
+) -> np.ndarray:
     """Chord pairs ``(k, k+1)``, ``(m, m+1)`` around close sample pairs ``(i, j)`` that are closer
     than the clearance and not allowed, as keys ``k * len(points) + m``."""
     empty = np.zeros(0, dtype=np.int64)

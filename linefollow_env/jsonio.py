@@ -47,8 +47,9 @@ def dumps(value: Any, *, indent: int | None = None, default: Callable[[Any], Any
     return json.dumps(to_jsonable(value, default), indent=indent, allow_nan=False)
 
 
-def write_json(path: str | Path, value: Any, *, indent: int | None = 2,
-               default: Callable[[Any], Any] | None = None) -> Path:  # fmt: skip
+def write_json(
+    path: str | Path, value: Any, *, indent: int | None = 2, default: Callable[[Any], Any] | None = None
+) -> Path:
     """Write ``value`` as strict JSON (with a final newline) to ``path`` and return the path."""
     path = Path(path)
     path.write_text(dumps(value, indent=indent, default=default) + "\n")

@@ -18,9 +18,7 @@ def body_rates(v_left_m_s: np.ndarray, v_right_m_s: np.ndarray, track_width_m: f
     return 0.5 * (v_left_m_s + v_right_m_s), (v_right_m_s - v_left_m_s) / track_width_m
 
 
-def integrate_pose(
-    pose: np.ndarray, v_m_s: np.ndarray, omega_rad_s: np.ndarray, dt_s: float
-) -> None:
+def integrate_pose(pose: np.ndarray, v_m_s: np.ndarray, omega_rad_s: np.ndarray, dt_s: float) -> None:
     """Advance poses ``(N, 3)`` = (x, y, theta) in place by one step of eq. (7).
 
     theta is left unwrapped (continuous), so heading histories need no unwrapping.
@@ -29,4 +27,3 @@ def integrate_pose(
     pose[:, 0] += dt_s * v_m_s * np.cos(mid_heading)
     pose[:, 1] += dt_s * v_m_s * np.sin(mid_heading)
     pose[:, 2] += dt_s * omega_rad_s
-

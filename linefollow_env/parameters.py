@@ -117,8 +117,12 @@ def check_ranges(params: Any, prefix: str) -> None:
         name = f"{prefix}.{item.name}"
         if "length" in item.metadata:
             length = item.metadata["length"]
-            _require(isinstance(value, tuple) and len(value) == length, name, value,
-                     f"a tuple of {length} values, each {bound}")  # fmt: skip
+            _require(
+                isinstance(value, tuple) and len(value) == length,
+                name,
+                value,
+                f"a tuple of {length} values, each {bound}",
+            )
             for i, entry in enumerate(value):
                 bound.check(f"{name}[{i}]", entry)
         else:
@@ -222,8 +226,9 @@ class ManoeuvreTable:
 
     cruise_duty: float = bounded(0.6, 0.0, 1.0, "duty", low_open=True, high_open=True)
     deltas_3: tuple[float, float, float] = bounded_items((0.08, 0.18, 0.32), 0.0, 2.0, "duty", low_open=True)
-    deltas_5: tuple[float, float, float, float, float] = bounded_items((0.04, 0.10, 0.18, 0.28, 0.40), 0.0, 2.0, "duty",
-                                                                low_open=True)  # fmt: skip
+    deltas_5: tuple[float, float, float, float, float] = bounded_items(
+        (0.04, 0.10, 0.18, 0.28, 0.40), 0.0, 2.0, "duty", low_open=True
+    )
 
     #: The paper's names of the levels, mildest first.
     NAMES_3 = ("mid-slow", "mid-fast", "fast-sharp")
@@ -234,8 +239,12 @@ class ManoeuvreTable:
         for name, deltas in (("deltas_3", self.deltas_3), ("deltas_5", self.deltas_5)):
             previous = 0.0
             for i, delta in enumerate(deltas):
-                _require(delta > previous, f"manoeuvres.{name}[{i}]", delta,
-                         f"a duty difference > {previous} (levels grow strictly)")  # fmt: skip
+                _require(
+                    delta > previous,
+                    f"manoeuvres.{name}[{i}]",
+                    delta,
+                    f"a duty difference > {previous} (levels grow strictly)",
+                )
                 _require(
                     self.cruise_duty + delta <= 1.0 and self.cruise_duty - delta >= -1.0,
                     f"manoeuvres.{name}[{i}]",
@@ -312,18 +321,29 @@ class RobotParams:
 
     def __post_init__(self) -> None:
         check_ranges(self, "robot")
-        for name, kind in (("motor", MotorParams), ("sensors", SensorParams), ("manoeuvres", ManoeuvreTable),
-                           ("timing", TimingParams)):  # fmt: skip
-            _require(isinstance(getattr(self, name), kind), f"robot.{name}", getattr(self, name),
-                     f"a {kind.__name__}")  # fmt: skip
+        for name, kind in (
+            ("motor", MotorParams),
+            ("sensors", SensorParams),
+            ("manoeuvres", ManoeuvreTable),
+            ("timing", TimingParams),
+        ):
+            _require(isinstance(getattr(self, name), kind), f"robot.{name}", getattr(self, name), f"a {kind.__name__}")
         motor = self.motor
         top = self.wheel_radius_m * motor.gain_rad_s_per_duty * max(motor.gain_left_scale, motor.gain_right_scale)
-        _require(top <= MAX_WHEEL_SPEED_M_S, "robot.wheel_radius_m", self.wheel_radius_m,
-                 f"a radius whose top wheel speed (radius x motor gain {motor.gain_rad_s_per_duty:g} x gain factor) "
-                 f"is at most {MAX_WHEEL_SPEED_M_S:g} m/s; it is {top:g} m/s")  # fmt: skip
-        _require(self.cruise_speed_m_s >= MIN_CRUISE_SPEED_M_S, "manoeuvres.cruise_duty", self.manoeuvres.cruise_duty,
-                 f"a cruise duty whose cruise speed (wheel radius x motor gain x duty) is at least "
-                 f"{MIN_CRUISE_SPEED_M_S:g} m/s; it is {self.cruise_speed_m_s:g} m/s")  # fmt: skip
+        _require(
+            top <= MAX_WHEEL_SPEED_M_S,
+            "robot.wheel_radius_m",
+            self.wheel_radius_m,
+            f"a radius whose top wheel speed (radius x motor gain {motor.gain_rad_s_per_duty:g} x gain factor) "
+            f"is at most {MAX_WHEEL_SPEED_M_S:g} m/s; it is {top:g} m/s",
+        )
+        _require(
+            self.cruise_speed_m_s >= MIN_CRUISE_SPEED_M_S,
+            "manoeuvres.cruise_duty",
+            self.manoeuvres.cruise_duty,
+            f"a cruise duty whose cruise speed (wheel radius x motor gain x duty) is at least "
+            f"{MIN_CRUISE_SPEED_M_S:g} m/s; it is {self.cruise_speed_m_s:g} m/s",
+        )
 
     @property
     def cruise_speed_m_s(self) -> float:

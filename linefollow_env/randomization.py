@@ -64,8 +64,10 @@ class DomainRandomization:
         for name in ("sensor_latency_steps_max", "actuator_latency_steps_max"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_LATENCY_STEPS:
-                raise ParameterError(f"randomize.{name}={shown(value)} is invalid: expected an integer number of "
-                                     f"control steps in [0, {MAX_LATENCY_STEPS}]")  # fmt: skip
+                raise ParameterError(
+                    f"randomize.{name}={shown(value)} is invalid: expected an integer number of "
+                    f"control steps in [0, {MAX_LATENCY_STEPS}]"
+                )
 
     @classmethod
     def coerce(cls, value: DomainRandomization | dict[str, Any] | None) -> DomainRandomization | None:

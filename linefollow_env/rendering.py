@@ -173,9 +173,15 @@ class Renderer:
         pg.draw.polygon(surface, COLOURS["body"], to_screen(np.array(body)).tolist())
         for side in (1, -1):
             hub = centre + left * side * half_track
-            wheel = [hub + forward * a + left * b for a, b in
-                     ((-robot.wheel_radius_m, 0.02), (robot.wheel_radius_m, 0.02),
-                      (robot.wheel_radius_m, -0.02), (-robot.wheel_radius_m, -0.02))]
+            wheel = [
+                hub + forward * a + left * b
+                for a, b in (
+                    (-robot.wheel_radius_m, 0.02),
+                    (robot.wheel_radius_m, 0.02),
+                    (robot.wheel_radius_m, -0.02),
+                    (-robot.wheel_radius_m, -0.02),
+                )
+            ]
             pg.draw.polygon(surface, COLOURS["wheel"], to_screen(np.array(wheel)).tolist())
         sensors = sensor_positions(np.array([[x, y, theta]]), robot.sensors)[0]
         radius = max(2, round(0.02 * SCALE_PX_PER_M[self.view]))

@@ -81,11 +81,24 @@ def start_from_options(start: StartPose, options: Any, route: Route, off_route_m
     if not options:
         return start
     values = {
-        "progress_m": _option("progress", options.get("progress", start.progress_m), 0.0, route.total_length_m,
-                              True, "m (the route's length)"),
-        "lateral_offset_m": _option("lateral_offset", options.get("lateral_offset", start.lateral_offset_m),
-                                    -off_route_m, off_route_m, False, "m (the off-route bound)"),
-        "heading_offset_rad": _option("heading_offset", options.get("heading_offset", start.heading_offset_rad),
-                                      -math.pi, math.pi, False, "rad"),
-    }  # fmt: skip
+        "progress_m": _option(
+            "progress",
+            options.get("progress", start.progress_m),
+            0.0,
+            route.total_length_m,
+            True,
+            "m (the route's length)",
+        ),
+        "lateral_offset_m": _option(
+            "lateral_offset",
+            options.get("lateral_offset", start.lateral_offset_m),
+            -off_route_m,
+            off_route_m,
+            False,
+            "m (the off-route bound)",
+        ),
+        "heading_offset_rad": _option(
+            "heading_offset", options.get("heading_offset", start.heading_offset_rad), -math.pi, math.pi, False, "rad"
+        ),
+    }
     return StartPose(pivot=start.pivot, **values)

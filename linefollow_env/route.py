@@ -106,9 +106,7 @@ class SegmentTable:
         hi = self.window_hi[segment_hint]
         return np.minimum(lo[:, None] + self._offsets, hi[:, None])
 
-    def project_local(
-        self, points_xy: np.ndarray, segment_hint: np.ndarray, progress_m: np.ndarray
-    ) -> Projection:
+    def project_local(self, points_xy: np.ndarray, segment_hint: np.ndarray, progress_m: np.ndarray) -> Projection:
         """Project points ``(N, K, 2)`` of N robots onto the route near each robot's progress.
 
         Only centreline within ``window_m`` of arc length of ``progress_m[n]`` is considered.

@@ -119,13 +119,37 @@ class BatchSimulator:
 
     #: Attributes that are views of ``float_state``/``int_state`` (rebuilt on unpickling).
     _VIEW_ATTRIBUTES = (
-        "pose", "wheel_speed_m_s", "duty", "progress_m", "lateral_error_m", "heading_error_rad", "distance_m",
-        "route_length_m", "line_width_m", "line_brightness", "ground_brightness", "threshold", "noise_std",
-        "wheel_gain_scale", "start_xy", "sum_lateral_sq", "sum_heading_sq", "max_abs_lateral_m",
-        "sum_speed_difference_sq", "segment", "reading", "steps", "line_lost_steps", "steps_within_lateral",
-        "steps_within_heading", "steps_line_lost", "manoeuvre_changes", "max_steps_per_robot", "completed",
+        "pose",
+        "wheel_speed_m_s",
+        "duty",
+        "progress_m",
+        "lateral_error_m",
+        "heading_error_rad",
+        "distance_m",
+        "route_length_m",
+        "line_width_m",
+        "line_brightness",
+        "ground_brightness",
+        "threshold",
+        "noise_std",
+        "wheel_gain_scale",
+        "start_xy",
+        "sum_lateral_sq",
+        "sum_heading_sq",
+        "max_abs_lateral_m",
+        "sum_speed_difference_sq",
+        "segment",
+        "reading",
+        "steps",
+        "line_lost_steps",
+        "steps_within_lateral",
+        "steps_within_heading",
+        "steps_line_lost",
+        "manoeuvre_changes",
+        "max_steps_per_robot",
+        "completed",
         "totals",
-    )  # fmt: skip
+    )
 
     def _bind_views(self) -> None:
         """Name the columns of the packed state (see state.py)."""
@@ -369,7 +393,13 @@ class BatchSimulator:
         progress_gain = self.progress_m - previous_progress
         cruise = self.robot.cruise_speed_m_s
         reward = metrics.step_reward(
-            progress_gain, *errors, end["completed"], end["off_route"], self.episode, cruise, self.dt_s,
+            progress_gain,
+            *errors,
+            end["completed"],
+            end["off_route"],
+            self.episode,
+            cruise,
+            self.dt_s,
             self.wheel_speed_m_s,
         )
         return {
@@ -421,9 +451,22 @@ class BatchSimulator:
         seg_f, seg_i = self.bank.packed()
         kernel = accelerated.step_kernel_parallel if n >= accelerated.PARALLEL_MIN_ROBOTS else accelerated.step_kernel
         kernel(
-            duty, self.motor_state, self.bits, self.float_state, self.int_state, seg_f, seg_i,
-            motor.transition, motor.input_gain, motor.wheel_gains_rad_s, sensor_lateral, noise, params, out_f, out_b,
-        )  # fmt: skip
+            duty,
+            self.motor_state,
+            self.bits,
+            self.float_state,
+            self.int_state,
+            seg_f,
+            seg_i,
+            motor.transition,
+            motor.input_gain,
+            motor.wheel_gains_rad_s,
+            sensor_lateral,
+            noise,
+            params,
+            out_f,
+            out_b,
+        )
         # Fresh arrays for the caller: the buffers are overwritten by the next step.
         flags = out_b.copy()
         return {

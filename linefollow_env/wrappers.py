@@ -121,8 +121,12 @@ class TravelLog(gym.Wrapper):
         env = self.env.unwrapped
         names = self.action_columns
         values = [None] * len(names) if action is None else np.atleast_1d(np.asarray(action)).tolist()
-        return {"t": step * env.sim.dt_s, **dict(zip(names, values, strict=True)), "reward": float(reward),
-                **{key: info[key] for key in INFO_KEYS}}  # fmt: skip
+        return {
+            "t": step * env.sim.dt_s,
+            **dict(zip(names, values, strict=True)),
+            "reward": float(reward),
+            **{key: info[key] for key in INFO_KEYS},
+        }
 
     def metadata_record(self) -> dict[str, Any]:
         env = self.env.unwrapped

@@ -24,11 +24,20 @@ DT = TIME_STEP_S
 #: examples every run) or "long" (25x the examples, fresh random ones each run). Each fuzz test
 #: takes a share of ``max_examples`` with :func:`fuzz_examples`.
 FUZZ_PROFILES = {
-    "ci": settings(max_examples=100, deadline=None, derandomize=True, print_blob=True,
-                   suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large]),
-    "long": settings(max_examples=2500, deadline=None, print_blob=True,
-                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large]),
-}  # fmt: skip
+    "ci": settings(
+        max_examples=100,
+        deadline=None,
+        derandomize=True,
+        print_blob=True,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+    ),
+    "long": settings(
+        max_examples=2500,
+        deadline=None,
+        print_blob=True,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+    ),
+}
 for _name, _profile in FUZZ_PROFILES.items():
     settings.register_profile(_name, _profile)
 FUZZ_PROFILE = os.environ.get("LINEFOLLOW_FUZZ", "ci")

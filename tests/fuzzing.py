@@ -69,9 +69,14 @@ junk = st.one_of(
 )
 anything = st.one_of(numbers, junk)
 dtypes = st.one_of(
-    hnp.integer_dtypes(), hnp.unsigned_integer_dtypes(), hnp.floating_dtypes(), hnp.boolean_dtypes(),
-    hnp.complex_number_dtypes(), hnp.unicode_string_dtypes(max_len=3), st.just(np.dtype(object)),
-)  # fmt: skip
+    hnp.integer_dtypes(),
+    hnp.unsigned_integer_dtypes(),
+    hnp.floating_dtypes(),
+    hnp.boolean_dtypes(),
+    hnp.complex_number_dtypes(),
+    hnp.unicode_string_dtypes(max_len=3),
+    st.just(np.dtype(object)),
+)
 
 
 def mostly(plausible: st.SearchStrategy, hostile: st.SearchStrategy, parts: int = 4) -> st.SearchStrategy:

@@ -27,11 +27,17 @@ START = '<start x_m="0" y_m="0" heading_deg="0"/>'
 NARROW_LINE_M = 0.1
 
 
-def scenario(name: str, pieces: str, *, start: str = START, line_width_m: float = 0.15, before: str = "",
-             after: str = "") -> str:  # fmt: skip
+def scenario(
+    name: str, pieces: str, *, start: str = START, line_width_m: float = 0.15, before: str = "", after: str = ""
+) -> str:
     """A format-2 document: ``before`` the route (simulation, ground), ``after`` it (robots, objects)."""
-    return (HEAD.format(name=name) + before + f'<route line_width_m="{line_width_m!r}">\n{start}\n{pieces}</route>\n'
-            + after + "</scenario>\n")  # fmt: skip
+    return (
+        HEAD.format(name=name)
+        + before
+        + f'<route line_width_m="{line_width_m!r}">\n{start}\n{pieces}</route>\n'
+        + after
+        + "</scenario>\n"
+    )
 
 
 def zigzag_polyline(points: int, step_m: float, amplitude_m: float) -> str:
@@ -77,10 +83,13 @@ def serpentine(leg_m: float = 20.0, radius_m: float = 0.15) -> str:
 def most_robots_objects_patches() -> str:
     """100 robots 1 m apart on a 200 m straight, 1 000 obstacles and 1 000 ground patches beside
     it, noise, and collisions on (the robot-robot and robot-obstacle start checks)."""
-    ground = ['<ground brightness="0.15">', f'<noise amplitude="0.05" cell_m="{MIN_NOISE_CELL_M!r}" '
-              f'seed="{MAX_NOISE_SEED}"/>']  # fmt: skip
-    ground += [f'<circle x_m="{k * 0.2!r}" y_m="-5" radius_m="0.05" brightness="0.3"/>'
-               for k in range(MAX_GROUND_PATCHES)]  # fmt: skip
+    ground = [
+        '<ground brightness="0.15">',
+        f'<noise amplitude="0.05" cell_m="{MIN_NOISE_CELL_M!r}" seed="{MAX_NOISE_SEED}"/>',
+    ]
+    ground += [
+        f'<circle x_m="{k * 0.2!r}" y_m="-5" radius_m="0.05" brightness="0.3"/>' for k in range(MAX_GROUND_PATCHES)
+    ]
     ground.append("</ground>\n")
     robots = "".join(f'<robot name="r{k}"><start progress_m="{k}"/></robot>\n' for k in range(MAX_ROBOTS))
     objects = "".join(
@@ -99,15 +108,21 @@ def extreme_values() -> str:
     size = MAX_SIZE_M
     angle = math.degrees((MAX_ROUTE_LENGTH_M - 11.0) / MAX_RADIUS_M)
     start = f'<start x_m="{c!r}" y_m="{-c!r}" heading_deg="{-MAX_HEADING_DEG!r}"/>'
-    pieces = (f'<straight length_m="5"/>\n<arc radius_m="{MAX_RADIUS_M!r}" angle_deg="{angle!r}" direction="left"/>\n'
-              '<straight length_m="5"/>\n')  # fmt: skip
-    before = (f'<simulation time_step_s="{MIN_TIME_STEP_S!r}"/>\n<ground brightness="0.15">\n'
-              f'<noise amplitude="0.1" cell_m="{MIN_NOISE_CELL_M!r}" seed="{MAX_NOISE_SEED}"/>\n'
-              f'<rectangle x_m="{-c!r}" y_m="{c!r}" length_m="{size!r}" width_m="{size!r}" '
-              f'heading_deg="{MAX_HEADING_DEG!r}" brightness="0.5"/>\n</ground>\n')  # fmt: skip
-    after = (f'<robot name="far"><footprint length_m="{size!r}" width_m="{size!r}" rear_m="{size / 2!r}"/>'
-             f'<start progress_m="{MAX_ROUTE_LENGTH_M - 20.0!r}" heading_offset_deg="{MAX_HEADING_DEG!r}"/></robot>\n'
-             f'<objects><circle x_m="{-c!r}" y_m="{-c!r}" radius_m="{size!r}"/></objects>\n')  # fmt: skip
+    pieces = (
+        f'<straight length_m="5"/>\n<arc radius_m="{MAX_RADIUS_M!r}" angle_deg="{angle!r}" direction="left"/>\n'
+        '<straight length_m="5"/>\n'
+    )
+    before = (
+        f'<simulation time_step_s="{MIN_TIME_STEP_S!r}"/>\n<ground brightness="0.15">\n'
+        f'<noise amplitude="0.1" cell_m="{MIN_NOISE_CELL_M!r}" seed="{MAX_NOISE_SEED}"/>\n'
+        f'<rectangle x_m="{-c!r}" y_m="{c!r}" length_m="{size!r}" width_m="{size!r}" '
+        f'heading_deg="{MAX_HEADING_DEG!r}" brightness="0.5"/>\n</ground>\n'
+    )
+    after = (
+        f'<robot name="far"><footprint length_m="{size!r}" width_m="{size!r}" rear_m="{size / 2!r}"/>'
+        f'<start progress_m="{MAX_ROUTE_LENGTH_M - 20.0!r}" heading_offset_deg="{MAX_HEADING_DEG!r}"/></robot>\n'
+        f'<objects><circle x_m="{-c!r}" y_m="{-c!r}" radius_m="{size!r}"/></objects>\n'
+    )
     return scenario("extremes", pieces, start=start, before=before, after=after)
 
 

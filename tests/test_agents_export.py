@@ -24,10 +24,20 @@ from linefollow_env.sensors import unpack_reading
 def reading_only_dqn(tmp_path_factory):
     """A real DQN that sees only the reading, trained for a few hundred steps."""
     out = tmp_path_factory.mktemp("dqn")
-    config = TrainConfig(name="dqn_reading_test", algo="dqn", action_mode="manoeuvre5", total_timesteps=600,
-                         n_envs=4, observation=ObservationConfig(),
-                         algo_kwargs={"learning_starts": 100, "batch_size": 32, "buffer_size": 2000,
-                                      "policy_kwargs": {"net_arch": [16]}})  # fmt: skip
+    config = TrainConfig(
+        name="dqn_reading_test",
+        algo="dqn",
+        action_mode="manoeuvre5",
+        total_timesteps=600,
+        n_envs=4,
+        observation=ObservationConfig(),
+        algo_kwargs={
+            "learning_starts": 100,
+            "batch_size": 32,
+            "buffer_size": 2000,
+            "policy_kwargs": {"net_arch": [16]},
+        },
+    )
     result = train(config, out, progress=False)
     return load_policy(result.model_path, trust=True), out
 
@@ -54,9 +64,11 @@ def test_the_c_header_compiles_and_holds_the_table(reading_only_dqn, tmp_path):
     policy, _ = reading_only_dqn
     header, _ = export_policy(policy, tmp_path)
     source = tmp_path / "main.c"
-    source.write_text(f'#include <stdio.h>\n#include "{header.name}"\n'
-                      "int main(void) { for (int r = 0; r < 256; r++) printf(\"%d \", LF_ACTION[r]); "
-                      'printf("%f", LF_DUTY[LF_STRAIGHT][0]); return 0; }\n')  # fmt: skip
+    source.write_text(
+        f'#include <stdio.h>\n#include "{header.name}"\n'
+        'int main(void) { for (int r = 0; r < 256; r++) printf("%d ", LF_ACTION[r]); '
+        'printf("%f", LF_DUTY[LF_STRAIGHT][0]); return 0; }\n'
+    )
     binary = tmp_path / "main"
     subprocess.run(["cc", "-std=c99", "-Wall", "-Werror", "-o", str(binary), str(source)], check=True, cwd=tmp_path)
     printed = subprocess.run([str(binary)], check=True, capture_output=True, text=True).stdout.split()

@@ -40,17 +40,29 @@ from linefollow_experiments.cli import main as cli_main
 FULL = ObservationConfig(stack=3, previous=True, age=True, last_action=True, wheel_speeds=True)
 
 
-def tiny(algo: str, action_mode: str, observation: ObservationConfig = FULL, action_repeat: int = 1,
-         **algo_kwargs) -> TrainConfig:  # fmt: skip
+def tiny(
+    algo: str, action_mode: str, observation: ObservationConfig = FULL, action_repeat: int = 1, **algo_kwargs
+) -> TrainConfig:
     """A config small enough for a test: few envs, small nets, short rollouts."""
-    kwargs = {"ppo": {"n_steps": 64, "batch_size": 128, "n_epochs": 2},
-              "dqn": {"learning_starts": 200, "buffer_size": 5000, "batch_size": 32, "train_freq": 1}}[algo]
+    kwargs = {
+        "ppo": {"n_steps": 64, "batch_size": 128, "n_epochs": 2},
+        "dqn": {"learning_starts": 200, "buffer_size": 5000, "batch_size": 32, "train_freq": 1},
+    }[algo]
     kwargs = {**kwargs, "policy_kwargs": {"net_arch": [16, 16]}, **algo_kwargs}
-    return TrainConfig(name=f"{algo}_{action_mode}_test", algo=algo, action_mode=action_mode, total_timesteps=2048,
-                       n_envs=4, action_repeat=action_repeat, observation=observation,
-                       episode={"lateral_weight": 20.0}, shaping={"lateral_abs_weight": 1.0},
-                       randomize={"start_heading_rad": 0.8}, routes={"corner_probability": 0.5},
-                       algo_kwargs=kwargs)  # fmt: skip
+    return TrainConfig(
+        name=f"{algo}_{action_mode}_test",
+        algo=algo,
+        action_mode=action_mode,
+        total_timesteps=2048,
+        n_envs=4,
+        action_repeat=action_repeat,
+        observation=observation,
+        episode={"lateral_weight": 20.0},
+        shaping={"lateral_abs_weight": 1.0},
+        randomize={"start_heading_rad": 0.8},
+        routes={"corner_probability": 0.5},
+        algo_kwargs=kwargs,
+    )
 
 
 def test_every_algo_and_action_mode_has_a_hyperparameter_file():
@@ -75,8 +87,14 @@ def test_short_training_run_saves_a_model_that_evaluates(tmp_path, algo, action_
     assert policy.action_repeat == repeat
     route = resolve_route("random:1000000")
     metrics = evaluate_routes(policy, [route])[0]
-    for key in ("lateral_rmse_m", "heading_mse_rad2", "max_abs_lateral_m", "completed", "time_s",
-                "rms_wheel_speed_difference_m_s"):  # fmt: skip
+    for key in (
+        "lateral_rmse_m",
+        "heading_mse_rad2",
+        "max_abs_lateral_m",
+        "completed",
+        "time_s",
+        "rms_wheel_speed_difference_m_s",
+    ):
         assert key in metrics
 
 

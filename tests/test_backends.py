@@ -40,8 +40,16 @@ def run(backend, route, steps, levels=5, noise=0.0, pwm_seed=None, robot=None, e
     trace = []
 
     def keep(out):
-        trace.append((sim.float_state.copy(), sim.int_state.copy(), sim.motor_state.copy(), out["reward"],
-                      out["terminated"], out["truncated"]))  # fmt: skip
+        trace.append(
+            (
+                sim.float_state.copy(),
+                sim.int_state.copy(),
+                sim.motor_state.copy(),
+                out["reward"],
+                out["terminated"],
+                out["truncated"],
+            )
+        )
 
     drive(sim, policy, max_steps=steps, on_step=keep)
     assert len(trace) == steps, "no episode may end early: the traces compare every step"

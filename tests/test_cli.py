@@ -136,8 +136,12 @@ def test_closed_pipe_is_quiet(tmp_path):
     """``linefollow evaluate --json | head -c0``: the reader is gone before the JSON is written."""
     script = Path(sys.executable).parent / "linefollow"
     command = [str(script)] if script.exists() else [sys.executable, "-m", "linefollow_experiments.cli"]
-    process = subprocess.Popen([*command, "evaluate", "--policy", "manoeuvre5", "--route", "route1", "--json"],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)  # fmt: skip
+    process = subprocess.Popen(
+        [*command, "evaluate", "--policy", "manoeuvre5", "--route", "route1", "--json"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        cwd=tmp_path,
+    )
     process.stdout.close()
     err = process.stderr.read().decode()
     process.wait(timeout=120)
@@ -190,23 +194,32 @@ def test_benchmark_says_met_or_not_met_beside_each_target():
         return {"median": value, "min": value, "max": value}
 
     results = {
-        "single": {"CartPole-v1": spread(100.0), "LineFollowPWM-v0": {**spread(60.0), "ratio": 0.6},
-                   "LineFollowManoeuvre5-v0": {**spread(40.0), "ratio": 0.4}},
+        "single": {
+            "CartPole-v1": spread(100.0),
+            "LineFollowPWM-v0": {**spread(60.0), "ratio": 0.6},
+            "LineFollowManoeuvre5-v0": {**spread(40.0), "ratio": 0.4},
+        },
         "reset_ms": {"route1": spread(0.5), "route2": spread(1.5)},
         "vector": {4096: {"ours": spread(1.0), "CartPoleVectorEnv": spread(2.0), "ratio": 0.5}},
-        "route_length": {"50m": {"robot_steps_per_s": spread(10.0)},
-                         "10km": {"route_length_m": 10_000.0, "robot_steps_per_s": spread(9.0)}, "cost_ratio": 1.1},
+        "route_length": {
+            "50m": {"robot_steps_per_s": spread(10.0)},
+            "10km": {"route_length_m": 10_000.0, "robot_steps_per_s": spread(9.0)},
+            "cost_ratio": 1.1,
+        },
         "bytes_per_robot_16384": 2000.0,
         "sb3": None,
-    }  # fmt: skip
+    }
     assert (TARGETS["single_step_ratio"], TARGETS["reset_ms"], TARGETS["vector_4096_ratio"]) == (0.5, 1.0, 0.6)
     checks = target_checks(results)
     assert {name: c["met"] for name, c in checks.items()} == {
-        "single LineFollowPWM-v0 ratio": True, "single LineFollowManoeuvre5-v0 ratio": False,
-        "reset route1 ms": True, "reset route2 ms": False,
+        "single LineFollowPWM-v0 ratio": True,
+        "single LineFollowManoeuvre5-v0 ratio": False,
+        "reset route1 ms": True,
+        "reset route2 ms": False,
         "vector N=4096 ratio": False,
-        "route length cost ratio": True, "memory bytes per robot": False,
-    }  # fmt: skip
+        "route length cost ratio": True,
+        "memory bytes per robot": False,
+    }
     text = format_results(results)
     lines = text.splitlines()
     assert any("LineFollowPWM-v0" in line and "target >= 0.5: met)" in line for line in lines)

@@ -78,7 +78,9 @@ def test_footprint_rectangle_reaches_rear_m_behind_the_axle():
 
 def test_obstacle_hits_keeps_the_obstacles_order():
     body = np.array([SQUARE])
-    objects = (Shape("rectangle", 5.0, 0.0, length_m=1.0, width_m=1.0, name="far box"),
-               Shape("circle", 0.0, 1.5, radius_m=0.6, name="near post"),
-               Shape("rectangle", -1.4, 0.0, length_m=1.0, width_m=1.0, name="near box"))  # fmt: skip
+    objects = (
+        Shape("rectangle", 5.0, 0.0, length_m=1.0, width_m=1.0, name="far box"),
+        Shape("circle", 0.0, 1.5, radius_m=0.6, name="near post"),
+        Shape("rectangle", -1.4, 0.0, length_m=1.0, width_m=1.0, name="near box"),
+    )
     assert obstacle_hits(body, objects).tolist() == [[False, True, True]]

@@ -252,14 +252,18 @@ def test_drive_equals_the_single_env_rollout_for_both_modes():
 def test_drive_reports_how_and_when_each_episode_ended():
     scenario = resolve_scenario("route1")
     sim = BatchSimulator(scenario.route, default_robot(), 3, scenario.floor)
-    sim.reset(np.arange(3), [
-        StartPose(progress_m=5.0, heading_offset_rad=1.2),  # full speed away from the line
-        StartPose(progress_m=5.0, lateral_offset_m=0.8),  # beside the line, never sees it
-        StartPose(progress_m=5.0),  # spins on the spot
-    ])  # fmt: skip
+    sim.reset(
+        np.arange(3),
+        [
+            StartPose(progress_m=5.0, heading_offset_rad=1.2),  # full speed away from the line
+            StartPose(progress_m=5.0, lateral_offset_m=0.8),  # beside the line, never sees it
+            StartPose(progress_m=5.0),  # spins on the spot
+        ],
+    )
     duties = np.array([[1.0, 1.0], [0.5, 0.5], [0.5, -0.5]])
-    run = drive(sim, lambda reading: duties, max_steps=[1000, 1000, 300],
-                record=("lateral_error_m", "line_lost_steps", "steps"))  # fmt: skip
+    run = drive(
+        sim, lambda reading: duties, max_steps=[1000, 1000, 300], record=("lateral_error_m", "line_lost_steps", "steps")
+    )
     assert run.cause.tolist() == ["off_route", "line_lost", "time_limit"]
     lateral = np.abs(run.recorded["lateral_error_m"])
     assert lateral[0] > sim.episode.off_route_lateral_m

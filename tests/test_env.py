@@ -18,9 +18,22 @@ from linefollow_agents.rollout import rollout
 from linefollow_env import PAPER_ROUTES
 
 INFO_KEYS = {
-    "x", "y", "theta", "v_left", "v_right", "omega", "lateral_error", "heading_error", "progress",
-    "distance", "reading", "line_lost", "pwm_left", "pwm_right", "route_length",
-}  # fmt: skip
+    "x",
+    "y",
+    "theta",
+    "v_left",
+    "v_right",
+    "omega",
+    "lateral_error",
+    "heading_error",
+    "progress",
+    "distance",
+    "reading",
+    "line_lost",
+    "pwm_left",
+    "pwm_right",
+    "route_length",
+}
 ENV_ID = "linefollow_env:LineFollow-v0"
 
 
@@ -146,9 +159,13 @@ def test_terminal_info_has_is_success(make_env):
 
 @pytest.mark.parametrize(
     ("mode", "action", "left", "right"),
-    [("manoeuvre5", 0, 0.2, 1.0), ("manoeuvre5", 10, 1.0, 0.2), ("manoeuvre3", 0, 0.28, 0.92),
-     ("manoeuvre3", 4, 0.68, 0.52)],
-)  # fmt: skip
+    [
+        ("manoeuvre5", 0, 0.2, 1.0),
+        ("manoeuvre5", 10, 1.0, 0.2),
+        ("manoeuvre3", 0, 0.28, 0.92),
+        ("manoeuvre3", 4, 0.68, 0.52),
+    ],
+)
 def test_discrete_actions_reach_their_wheel_speeds_and_turn_rate(make_env, reference_robot, mode, action, left, right):
     """Level -N (action 0) turns left: steady omega = r K (u_r - u_l) / d > 0 (counter-clockwise)."""
     robot = reference_robot

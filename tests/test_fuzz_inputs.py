@@ -84,8 +84,11 @@ def check_step(env, action, valid: bool, check_message) -> None:
 def pwm_is_valid(action) -> bool:
     """The documented PWM action: two real numbers in [-1, 1] as a list, tuple or (2,) array of real dtype."""
     if type(action) is np.ndarray:
-        return (action.shape == (2,) and action.dtype.kind in "iuf"
-                and bool(np.all(np.abs(action.astype(np.float64)) <= 1.0)))  # fmt: skip
+        return (
+            action.shape == (2,)
+            and action.dtype.kind in "iuf"
+            and bool(np.all(np.abs(action.astype(np.float64)) <= 1.0))
+        )
     if type(action) in (list, tuple) and len(action) == 2:
         return all(is_real(v) and -1.0 <= v <= 1.0 for v in action)
     return False
@@ -126,10 +129,14 @@ def discrete_is_valid(action, n: int) -> bool:
 
 
 discrete_actions = mostly(
-    st.one_of(st.integers(-2, 12), st.integers(-2, 12).map(np.int16), st.integers(0, 12).map(np.uint8),
-              st.integers(-2, 12).map(np.array)),
+    st.one_of(
+        st.integers(-2, 12),
+        st.integers(-2, 12).map(np.int16),
+        st.integers(0, 12).map(np.uint8),
+        st.integers(-2, 12).map(np.array),
+    ),
     st.one_of(arrays(hnp.array_shapes(min_dims=0, max_dims=1, min_side=0, max_side=2)), masked(()), anything),
-)  # fmt: skip
+)
 
 
 @settings(max_examples=fuzz_examples(2.0))
@@ -165,11 +172,14 @@ def options_are_valid(options) -> bool:
 
 option_values = st.one_of(st.floats(-1.5, 1.5), st.floats(-4.0, 4.0), st.floats(-5.0, 65.0), numbers, junk)
 option_keys = st.one_of(st.sampled_from(sorted(OPTION_RANGES)), st.text(max_size=3), st.integers(0, 3))
-in_range = st.fixed_dictionaries({}, optional={
-    "progress": st.floats(0.0, ROUTE_LENGTH_M, exclude_max=True),
-    "lateral_offset": st.floats(-OFF_ROUTE_M, OFF_ROUTE_M),
-    "heading_offset": st.floats(-math.pi, math.pi),
-})  # fmt: skip
+in_range = st.fixed_dictionaries(
+    {},
+    optional={
+        "progress": st.floats(0.0, ROUTE_LENGTH_M, exclude_max=True),
+        "lateral_offset": st.floats(-OFF_ROUTE_M, OFF_ROUTE_M),
+        "heading_offset": st.floats(-math.pi, math.pi),
+    },
+)
 reset_options = mostly(
     st.one_of(st.none(), in_range),
     st.one_of(
@@ -219,17 +229,24 @@ def batch_is_valid(actions, action_mode: str) -> bool:
     if type(actions) is not np.ndarray:
         return False
     if action_mode == "pwm":
-        return (actions.shape == (NUM_ENVS, 2) and actions.dtype.kind in "iuf"
-                and bool(np.all(np.abs(actions.astype(np.float64)) <= 1.0)))  # fmt: skip
+        return (
+            actions.shape == (NUM_ENVS, 2)
+            and actions.dtype.kind in "iuf"
+            and bool(np.all(np.abs(actions.astype(np.float64)) <= 1.0))
+        )
     return actions.shape == (NUM_ENVS,) and actions.dtype.kind in "iu" and bool(np.all((actions >= 0) & (actions < 11)))
 
 
 valid_batches = {
-    "manoeuvre5": st.one_of(hnp.arrays(hnp.integer_dtypes(), NUM_ENVS, elements=st.integers(0, 10)),
-                            st.lists(st.integers(0, 10), min_size=NUM_ENVS, max_size=NUM_ENVS)),
-    "pwm": st.one_of(hnp.arrays(hnp.floating_dtypes(), (NUM_ENVS, 2), elements=st.floats(-1.0, 1.0, width=16)),
-                     hnp.arrays(np.int16, (NUM_ENVS, 2), elements=st.integers(-1, 1))),
-}  # fmt: skip
+    "manoeuvre5": st.one_of(
+        hnp.arrays(hnp.integer_dtypes(), NUM_ENVS, elements=st.integers(0, 10)),
+        st.lists(st.integers(0, 10), min_size=NUM_ENVS, max_size=NUM_ENVS),
+    ),
+    "pwm": st.one_of(
+        hnp.arrays(hnp.floating_dtypes(), (NUM_ENVS, 2), elements=st.floats(-1.0, 1.0, width=16)),
+        hnp.arrays(np.int16, (NUM_ENVS, 2), elements=st.integers(-1, 1)),
+    ),
+}
 hostile_batches = st.one_of(
     arrays(hnp.array_shapes(min_dims=0, max_dims=3, min_side=0, max_side=5)),
     arrays(st.sampled_from([(NUM_ENVS,), (NUM_ENVS, 2), (NUM_ENVS - 1,), (NUM_ENVS + 1, 2), (0,)])),

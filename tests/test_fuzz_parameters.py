@@ -52,8 +52,9 @@ def tuple_field(defaults: tuple[float, ...], ordered: bool = False) -> st.Search
     if ordered:
         plausible = plausible.map(lambda v: tuple(sorted(v)))
     n = len(defaults)
-    hostile = st.one_of(st.tuples(*[values] * n), st.lists(values, max_size=n + 1),
-                        st.lists(values, max_size=n + 1).map(tuple), values)  # fmt: skip
+    hostile = st.one_of(
+        st.tuples(*[values] * n), st.lists(values, max_size=n + 1), st.lists(values, max_size=n + 1).map(tuple), values
+    )
     return mostly(plausible, hostile)
 
 
@@ -88,8 +89,9 @@ table_kwargs = kwargs_of(
 robot_kwargs = kwargs_of(RobotParams)
 episode_kwargs = kwargs_of(EpisodeParams, progress_cap=st.one_of(st.just(math.inf), field(1.0)))
 randomize_kwargs = kwargs_of(DomainRandomization)
-duties = st.lists(st.tuples(st.sampled_from([-1.0, 0.0, 0.5, 1.0]), st.sampled_from([-1.0, 0.0, 0.5, 1.0])),
-                  min_size=1, max_size=4)  # fmt: skip
+duties = st.lists(
+    st.tuples(st.sampled_from([-1.0, 0.0, 0.5, 1.0]), st.sampled_from([-1.0, 0.0, 0.5, 1.0])), min_size=1, max_size=4
+)
 
 
 @cache

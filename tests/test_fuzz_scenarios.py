@@ -44,11 +44,42 @@ SOURCE = "fuzz.xml"
 STEPS = 30
 
 #: Values a careless or hostile user might put in any attribute.
-HOSTILE = st.sampled_from([
-    "nan", "NaN", "inf", "-inf", "1e309", "-1e309", "1e300", "-1e300", "1.7976931348623157e308", "5e-324",
-    "-5e-324", "1e-300", "0", "-0", "-1", "", " ", "9" * 400, "0x10", "1_0", "1,5", "\uff11\uff12", "1e",
-    "true", "yes", "none", "2**1024", "1" + "0" * 30, "-" + "9" * 40, "0.1 0.2", "1e-7", "360.0000001",
-])  # fmt: skip
+HOSTILE = st.sampled_from(
+    [
+        "nan",
+        "NaN",
+        "inf",
+        "-inf",
+        "1e309",
+        "-1e309",
+        "1e300",
+        "-1e300",
+        "1.7976931348623157e308",
+        "5e-324",
+        "-5e-324",
+        "1e-300",
+        "0",
+        "-0",
+        "-1",
+        "",
+        " ",
+        "9" * 400,
+        "0x10",
+        "1_0",
+        "1,5",
+        "\uff11\uff12",
+        "1e",
+        "true",
+        "yes",
+        "none",
+        "2**1024",
+        "1" + "0" * 30,
+        "-" + "9" * 40,
+        "0.1 0.2",
+        "1e-7",
+        "360.0000001",
+    ]
+)
 NAMES = st.text(alphabet="abcdefghijklmnopqrstuvwxyz_", min_size=1, max_size=8)
 
 
@@ -89,8 +120,11 @@ def _number(spec: AttributeSpec) -> st.SearchStrategy[float]:
     p_lo, p_hi = max(p_lo, lo), min(p_hi, hi)
     if spec.minimum is not None and spec.minimum >= 0:
         p_lo = max(p_lo, spec.minimum, 0.05 * min(p_hi, 10.0))
-    plausible = st.floats(p_lo, p_hi, exclude_min=spec.min_open and p_lo == lo,
-                          exclude_max=spec.max_open and p_hi == hi) if p_lo < p_hi else full  # fmt: skip
+    plausible = (
+        st.floats(p_lo, p_hi, exclude_min=spec.min_open and p_lo == lo, exclude_max=spec.max_open and p_hi == hi)
+        if p_lo < p_hi
+        else full
+    )
     return mostly(plausible, st.one_of(full, *(st.just(v) for v in ends)), parts=4)
 
 
@@ -134,8 +168,9 @@ def attribute_value(spec: AttributeSpec) -> st.SearchStrategy[str]:
         hi = int(spec.maximum if spec.maximum is not None else 100)
         return st.one_of(st.integers(lo, min(hi, lo + 100)), st.just(hi)).map(str)
     if spec.kind == "numbers":
-        values = st.lists(st.floats(0.01, 0.5).map(lambda v: round(v, 4)), min_size=spec.size, max_size=spec.size,
-                          unique=True)
+        values = st.lists(
+            st.floats(0.01, 0.5).map(lambda v: round(v, 4)), min_size=spec.size, max_size=spec.size, unique=True
+        )
         return values.map(lambda v: " ".join(number_text(x) for x in sorted(v)))
     return _number(spec).map(number_text)
 
@@ -279,9 +314,14 @@ SHIPPED = {name: example_path(name).read_bytes() for name in ("route2", "route4"
 
 
 @settings(max_examples=fuzz_examples(1.0))
-@given(st.sampled_from(sorted(SHIPPED)), st.lists(st.tuples(st.sampled_from(["flip", "cut", "insert"]),
-                                                            st.floats(0, 1), st.binary(min_size=1, max_size=4)),
-                                                  min_size=1, max_size=3))  # fmt: skip
+@given(
+    st.sampled_from(sorted(SHIPPED)),
+    st.lists(
+        st.tuples(st.sampled_from(["flip", "cut", "insert"]), st.floats(0, 1), st.binary(min_size=1, max_size=4)),
+        min_size=1,
+        max_size=3,
+    ),
+)
 def test_byte_mutated_shipped_files_load_or_are_refused_cleanly(name, edits):
     data = bytearray(SHIPPED[name])
     for kind, where, blob in edits:
@@ -325,4 +365,3 @@ def _loads(text: str) -> bool:
     except ScenarioError:
         return False
     return True
-

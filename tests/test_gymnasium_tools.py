@@ -42,8 +42,14 @@ class SubEnv(gym.Env):
     seen as a single env; the other envs get their own random actions every step."""
 
     def __init__(self, env_id: str, index: int, **kwargs: Any) -> None:
-        self.venv = gym.make_vec(env_id, num_envs=len(ROUTES), vectorization_mode="vector_entry_point",
-                                 route=ROUTES, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)  # fmt: skip
+        self.venv = gym.make_vec(
+            env_id,
+            num_envs=len(ROUTES),
+            vectorization_mode="vector_entry_point",
+            route=ROUTES,
+            autoreset_mode=AutoresetMode.SAME_STEP,
+            **kwargs,
+        )
         self.index = index
         self.action_space = self.venv.single_action_space
         self.observation_space = self.venv.single_observation_space
@@ -89,12 +95,15 @@ class SubEnv(gym.Env):
         return obs, float(rewards[i]), bool(terminated[i]), bool(truncated[i]), info
 
 
-@pytest.mark.parametrize(("env_id", "observation_mode"), [
-    ("LineFollowPWM-v0", "reading"),
-    ("LineFollowManoeuvre5-v0", "reading+speeds"),
-    ("LineFollowManoeuvre3-v0", "index"),
-    ("LineFollowPWM-v0", "reading_float"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    ("env_id", "observation_mode"),
+    [
+        ("LineFollowPWM-v0", "reading"),
+        ("LineFollowManoeuvre5-v0", "reading+speeds"),
+        ("LineFollowManoeuvre3-v0", "index"),
+        ("LineFollowPWM-v0", "reading_float"),
+    ],
+)
 def test_check_environments_match_single_env_and_vector_sub_env(env_id, observation_mode):
     kwargs = {"observation_mode": observation_mode, "randomize": RANDOMIZE}
     single = NanAsNone(gym.make(env_id, route=ROUTES[1], **kwargs))
@@ -122,10 +131,20 @@ def test_benchmark_reports_gymnasium_performance_figures():
         assert value["benchmark_step_per_s"] > 0 and value["benchmark_init_per_s"] > 0
         ratio = value["benchmark_step_per_s"] / figures["CartPole-v1"]["benchmark_step_per_s"]
         assert value["benchmark_step_ratio"] == pytest.approx(ratio)
-    text = format_results({"single": {}, "reset_ms": {}, "vector": {}, "bytes_per_robot_16384": 1.0,
-                           "route_length": {"50m": {"robot_steps_per_s": {"median": 1.0}}, "cost_ratio": 1.0,
-                                            "10km": {"route_length_m": 1e4, "robot_steps_per_s": {"median": 1.0}}},
-                           "gymnasium_performance": {"seconds": 0.05, **figures}})  # fmt: skip
+    text = format_results(
+        {
+            "single": {},
+            "reset_ms": {},
+            "vector": {},
+            "bytes_per_robot_16384": 1.0,
+            "route_length": {
+                "50m": {"robot_steps_per_s": {"median": 1.0}},
+                "cost_ratio": 1.0,
+                "10km": {"route_length_m": 1e4, "robot_steps_per_s": {"median": 1.0}},
+            },
+            "gymnasium_performance": {"seconds": 0.05, **figures},
+        }
+    )
     assert "benchmark_step" in text and "benchmark_init" in text and "LineFollowPWM-v0" in text
 
 
@@ -134,8 +153,12 @@ def test_episode_and_route_config_take_dicts_from_config_files():
     from linefollow_env import EpisodeParams, RouteGeneratorConfig
     from linefollow_env.parameters import ParameterError
 
-    env = gym.make("LineFollow-v0", route="random", episode={"lateral_weight": 200.0, "progress_cap": 1.0},
-                   route_config={"corner_probability": 0.4, "corner_angle_deg": [45.0, 90.0]})  # fmt: skip
+    env = gym.make(
+        "LineFollow-v0",
+        route="random",
+        episode={"lateral_weight": 200.0, "progress_cap": 1.0},
+        route_config={"corner_probability": 0.4, "corner_angle_deg": [45.0, 90.0]},
+    )
     assert env.unwrapped.sim.episode == EpisodeParams(lateral_weight=200.0, progress_cap=1.0)
     assert env.unwrapped.route_config == RouteGeneratorConfig(corner_probability=0.4, corner_angle_deg=(45.0, 90.0))
     with pytest.raises(ParameterError, match=r"unknown episode key\(s\) 'lateral_weigth'"):

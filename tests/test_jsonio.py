@@ -13,12 +13,31 @@ from linefollow_env.jsonio import dumps, loads_strict, to_jsonable, write_json
 
 
 def test_non_finite_numbers_become_null_and_numpy_values_plain():
-    value = {"nan": float("nan"), "inf": np.float32("inf"), "neg": -math.inf, "ok": np.float64(0.25),
-             "n": np.int64(3), "flag": np.bool_(True), "array": np.array([1.0, np.nan]), "tuple": (1, 2),
-             "path": Path("a/b"), 7: None}  # fmt: skip
+    value = {
+        "nan": float("nan"),
+        "inf": np.float32("inf"),
+        "neg": -math.inf,
+        "ok": np.float64(0.25),
+        "n": np.int64(3),
+        "flag": np.bool_(True),
+        "array": np.array([1.0, np.nan]),
+        "tuple": (1, 2),
+        "path": Path("a/b"),
+        7: None,
+    }
     text = dumps(value)
-    assert loads_strict(text) == {"nan": None, "inf": None, "neg": None, "ok": 0.25, "n": 3, "flag": True,
-                                  "array": [1.0, None], "tuple": [1, 2], "path": "a/b", "7": None}  # fmt: skip
+    assert loads_strict(text) == {
+        "nan": None,
+        "inf": None,
+        "neg": None,
+        "ok": 0.25,
+        "n": 3,
+        "flag": True,
+        "array": [1.0, None],
+        "tuple": [1, 2],
+        "path": "a/b",
+        "7": None,
+    }
     assert "NaN" not in text and "Infinity" not in text
 
 
@@ -43,8 +62,7 @@ def test_evaluate_json_is_strict_even_with_non_finite_metrics(tmp_path, capsys):
 
     # A start 0.9 m beside the line, which no sensor sees: the robot never finds it, so the metric
     # time_to_complete_s has no value (Python's json would print NaN).
-    lost = Scenario("lost", Route([Straight(5.0)], (0.0, 0.0), 0.0, name="lost"),
-                    StartPose(lateral_offset_m=0.9))  # fmt: skip
+    lost = Scenario("lost", Route([Straight(5.0)], (0.0, 0.0), 0.0, name="lost"), StartPose(lateral_offset_m=0.9))
     path = save_scenario(lost, tmp_path / "lost.xml")
     assert main(["evaluate", "--policy", "manoeuvre5", "--route", str(path), "--json"]) == 1  # not completed
     text = capsys.readouterr().out

@@ -52,8 +52,7 @@ def imported_modules(tree: ast.AST) -> list[tuple[int, str]]:
 def upward_imports(source: str, path: str = "<source>") -> list[str]:
     """``path:line module`` of each forbidden import in ``source``."""
     tree = ast.parse(source, filename=path)
-    return [f"{path}:{line} {module}" for line, module in imported_modules(tree)
-            if module.split(".")[0] in FORBIDDEN]  # fmt: skip
+    return [f"{path}:{line} {module}" for line, module in imported_modules(tree) if module.split(".")[0] in FORBIDDEN]
 
 
 def test_the_core_has_files_to_check():
@@ -85,8 +84,9 @@ class Plot:
 
 
 def test_the_core_imports_nothing_above_it():
-    offences = [entry for path in core_files()
-                for entry in upward_imports(path.read_text(), str(path.relative_to(CORE.parent)))]  # fmt: skip
+    offences = [
+        entry for path in core_files() for entry in upward_imports(path.read_text(), str(path.relative_to(CORE.parent)))
+    ]
     assert offences == []
 
 

@@ -154,8 +154,17 @@ def test_step_reward_terms_by_hand():
 def test_progress_cap_caps_only_the_progress_term():
     """Cap 1: twice cruise earns 1, half cruise still 0.5."""
     no = np.zeros(2, dtype=bool)
-    reward = metrics.step_reward(np.array([0.024, 0.006]), np.zeros(2), np.zeros(2), no, no,
-                                 EpisodeParams(progress_cap=1.0), 0.6, DT, np.full((2, 2), 0.6))
+    reward = metrics.step_reward(
+        np.array([0.024, 0.006]),
+        np.zeros(2),
+        np.zeros(2),
+        no,
+        no,
+        EpisodeParams(progress_cap=1.0),
+        0.6,
+        DT,
+        np.full((2, 2), 0.6),
+    )
     np.testing.assert_allclose(reward, [1.0, 0.5], rtol=0, atol=1e-12)
 
 
@@ -252,8 +261,9 @@ def test_running_totals_and_metrics_of_three_steps_by_hand():
     ]
     for speed, lateral, heading, reading, wheels, changed in steps:
         errors = (np.array([lateral]), np.array([heading]))
-        metrics.accumulate_step(totals, np.array([speed]), DT, *errors, np.array([reading]), np.array([wheels]),
-                                np.array([changed]))
+        metrics.accumulate_step(
+            totals, np.array([speed]), DT, *errors, np.array([reading]), np.array([wheels]), np.array([changed])
+        )
     assert totals["line_lost_steps"][0] == 2
     totals["completed"][0] = 1
     inputs = {**totals, "progress_m": np.array([7.5]), "route_length_m": np.array([7.5])}

@@ -50,8 +50,9 @@ def test_readme_links_the_docs():
 
 
 def test_generator_script_runs_without_a_runpy_warning():
-    result = subprocess.run([sys.executable, "-m", "linefollow_env.generator", "2"], capture_output=True, text=True,
-                            timeout=300, cwd=ROOT)  # fmt: skip
+    result = subprocess.run(
+        [sys.executable, "-m", "linefollow_env.generator", "2"], capture_output=True, text=True, timeout=300, cwd=ROOT
+    )
     assert result.returncode == 0, result.stderr
     assert "RuntimeWarning" not in result.stderr and "found in sys.modules" not in result.stderr
     assert result.stdout.startswith("2/2 completed")

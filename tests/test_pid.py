@@ -40,8 +40,18 @@ def duties(gains: PIDGains, readings: list[str]) -> np.ndarray:
 def test_centroid_of_hand_chosen_readings():
     """Sensor 0 is the leftmost; e = 0.1 m x (mean lit index - 3.5), right positive."""
     table = centroid_table(ROBOT)
-    expected = {"00011000": 0.0, "00010000": -0.05, "00001000": 0.05, "10000000": -0.35, "00000001": 0.35,
-                "00000011": 0.30, "11000000": -0.30, "10000001": 0.0, "00111000": -0.05, "01110000": -0.15}  # fmt: skip
+    expected = {
+        "00011000": 0.0,
+        "00010000": -0.05,
+        "00001000": 0.05,
+        "10000000": -0.35,
+        "00000001": 0.35,
+        "00000011": 0.30,
+        "11000000": -0.30,
+        "10000001": 0.0,
+        "00111000": -0.05,
+        "01110000": -0.15,
+    }
     for bits, e in expected.items():
         assert table[reading(bits)] == pytest.approx(e, abs=1e-12), bits
     assert math.isnan(table[0])
@@ -76,8 +86,7 @@ def test_integral_and_its_limit_by_hand():
 def test_lost_line_turns_toward_the_side_last_seen():
     """kp = 1: the lost error is half a pitch beyond the edge sensor, 0.4 m, on the last side seen.
     Before any sighting it drives straight; a centred reading keeps the side it had."""
-    out = duties(PIDGains(kp=1.0), ["00000000", "00000011", "00000000", "00011000", "00000000", "11000000",
-                                    "00000000"])  # fmt: skip
+    out = duties(PIDGains(kp=1.0), ["00000000", "00000011", "00000000", "00011000", "00000000", "11000000", "00000000"])
     u = out[:, 0] - 0.6
     np.testing.assert_allclose(u, [0.0, 0.3, 0.4, 0.0, 0.4, -0.3, -0.4], rtol=0, atol=1e-12)
     np.testing.assert_allclose(out[:, 1] - 0.6, -u, rtol=0, atol=1e-12)
@@ -105,8 +114,9 @@ def test_per_robot_gains_in_one_batch_equal_separate_controllers():
     assert batch.last_side[0] == 0.0 and batch.integral[0] == 0.0
 
 
-@pytest.mark.parametrize(("field", "value"), [("kp", -1.0), ("kd", math.nan), ("ki", math.inf),
-                                              ("lost_error_m", 0.0), ("base_duty", 1.5)])  # fmt: skip
+@pytest.mark.parametrize(
+    ("field", "value"), [("kp", -1.0), ("kd", math.nan), ("ki", math.inf), ("lost_error_m", 0.0), ("base_duty", 1.5)]
+)
 def test_bad_gains_are_refused(field, value):
     with pytest.raises(ValueError, match=field):
         PIDGains(**{"kp": 1.0, field: value})
@@ -128,8 +138,7 @@ def test_the_pid_drives_the_batch_simulator_as_the_vector_env_evaluates():
     expected = evaluate_batch(PIDPolicy(gains, robot), ["route3"], robot)[0]
     assert run.cause[0] == "completed" and expected["completed"]
     assert run.recorded["steps"][0] == expected["steps"]
-    assert run.recorded["sum_lateral_sq"][0] / expected["steps"] == pytest.approx(expected["lateral_mse_m2"],
-                                                                                  rel=1e-12)  # fmt: skip
+    assert run.recorded["sum_lateral_sq"][0] / expected["steps"] == pytest.approx(expected["lateral_mse_m2"], rel=1e-12)
 
 
 def test_tuning_picks_the_feasible_candidate_of_least_lateral_ratio():
@@ -143,8 +152,10 @@ def test_tuning_picks_the_feasible_candidate_of_least_lateral_ratio():
     result = tune_pid(seeds, grid, comfort_limit=1.45, heading_limit=math.inf)
     routes = [f"random:{s}" for s in seeds]
     reference = evaluate_batch(HandCodedPolicy(5), routes)
-    alone = [score(PIDGains(kp=kp, kd=0.05), evaluate_batch(PIDPolicy(PIDGains(kp=kp, kd=0.05)), routes), reference)
-             for kp in grid["kp"]]  # fmt: skip
+    alone = [
+        score(PIDGains(kp=kp, kd=0.05), evaluate_batch(PIDPolicy(PIDGains(kp=kp, kd=0.05)), routes), reference)
+        for kp in grid["kp"]
+    ]
     feasible = [s for s in alone if s["completed"] == 2 and s["comfort_ratio"] <= 1.45]
     assert 1 < len(feasible) < len(alone), alone  # the constraint bites, and there is a choice
     assert result["gains"] == min(feasible, key=lambda s: s["lateral_ratio"])["gains"]
@@ -162,8 +173,14 @@ def test_the_shipped_gains_reproduce_their_recorded_metrics():
     assert [r["route"] for r in rows] == list(PAPER_ROUTES)
     for now, recorded in zip(rows, record["paper_routes"], strict=True):
         assert now["completed"] and recorded["completed"]
-        for key in ("lateral_rmse_m", "heading_mse_rad2", "rms_wheel_speed_difference_m_s", "mean_speed_m_s",
-                    "time_s", "lateral_rmse_ratio_to_manoeuvre5"):  # fmt: skip
+        for key in (
+            "lateral_rmse_m",
+            "heading_mse_rad2",
+            "rms_wheel_speed_difference_m_s",
+            "mean_speed_m_s",
+            "time_s",
+            "lateral_rmse_ratio_to_manoeuvre5",
+        ):
             assert now[key] == pytest.approx(recorded[key], rel=1e-9), (now["route"], key)
     assert record["heldout"]["completed"] == record["heldout"]["n"] == 100
 

@@ -37,9 +37,17 @@ def local_ray():
 
 
 def _sweep(rates, name, cpus=1):
-    return parse_sweep({"name": name, "recipe": "dqn_manoeuvre5", "timesteps": TIMESTEPS, "heldout": 2,
-                        "vary": {"algo_kwargs.learning_rate": rates, "algo_kwargs.learning_starts": [1000]},
-                        "resources": {"cpus": cpus}}, source=name)  # fmt: skip
+    return parse_sweep(
+        {
+            "name": name,
+            "recipe": "dqn_manoeuvre5",
+            "timesteps": TIMESTEPS,
+            "heldout": 2,
+            "vary": {"algo_kwargs.learning_rate": rates, "algo_kwargs.learning_starts": [1000]},
+            "resources": {"cpus": cpus},
+        },
+        source=name,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -55,8 +63,11 @@ def test_sweep_runs_every_trial_and_reports_the_projects_evaluation(sweep_with_a
     assert [r["algo_kwargs.learning_rate"] for r in outcome.rows] == sorted([*GOOD_RATES, BAD_RATE])
     assert [r["algo_kwargs.learning_rate"] for r in ok] == GOOD_RATES
     # The trial's numbers are those of the same training and evaluation in this process.
-    config = trial_config(_sweep(GOOD_RATES, "x").recipe_config, {"algo_kwargs.learning_rate": GOOD_RATES[0],
-                          "algo_kwargs.learning_starts": 1000}, TIMESTEPS)  # fmt: skip
+    config = trial_config(
+        _sweep(GOOD_RATES, "x").recipe_config,
+        {"algo_kwargs.learning_rate": GOOD_RATES[0], "algo_kwargs.learning_starts": 1000},
+        TIMESTEPS,
+    )
     result = train(config, tmp_path, progress=False, threads=1)
     metrics, _ = trial_metrics(load_policy(result.model_path, trust=True), 2)
     for key, value in metrics.items():

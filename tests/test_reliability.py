@@ -42,8 +42,7 @@ def assert_same_state(before, sim):
 @pytest.mark.parametrize("actions", [np.array([5, 5]), np.full(5, 5), np.array([], dtype=np.int64), np.full((4, 1), 5)])
 def test_vector_env_rejects_a_batch_of_the_wrong_length_before_stepping(backend, actions):
     pytest.importorskip("numba") if backend == "numba" else None
-    envs = gym.make_vec("LineFollowManoeuvre5-v0", num_envs=4, vectorization_mode="vector_entry_point",
-                        backend=backend)  # fmt: skip
+    envs = gym.make_vec("LineFollowManoeuvre5-v0", num_envs=4, vectorization_mode="vector_entry_point", backend=backend)
     envs.reset(seed=0)
     sim = envs.unwrapped.sim
     before = state_of(sim)
@@ -153,8 +152,21 @@ def test_pwm_env_takes_real_numbers_of_any_numeric_type(make_env, action):
     np.testing.assert_array_equal(env.sim.duty[0], np.asarray(action, dtype=np.float64))
 
 
-@pytest.mark.parametrize("action", [True, np.bool_(True), 5.0, np.float64(5.0), "5", np.array([5]), None, 5 + 0j,
-                                    np.ma.masked_array(5, mask=False), 10**400])  # fmt: skip
+@pytest.mark.parametrize(
+    "action",
+    [
+        True,
+        np.bool_(True),
+        5.0,
+        np.float64(5.0),
+        "5",
+        np.array([5]),
+        None,
+        5 + 0j,
+        np.ma.masked_array(5, mask=False),
+        10**400,
+    ],
+)
 def test_discrete_env_rejects_bools_floats_and_containers(make_env, action):
     env = make_env(action_mode="manoeuvre5")
     env.reset(seed=0)
@@ -269,9 +281,12 @@ def test_the_top_wheel_speed_bounds_radius_and_motor_together():
 def test_the_smallest_accepted_track_width_stays_finite(make_env):
     # track_width_m=5e-324 gave -inf/NaN on the first step; the smallest accepted (2 cm) with the
     # fastest wheels spins fast but stays finite.
-    robot = RobotParams(track_width_m=0.02, wheel_radius_m=0.1, motor=MotorParams(gain_rad_s_per_duty=100.0),
-                        manoeuvres=ManoeuvreTable(cruise_duty=0.01, deltas_3=(0.5, 0.8, 0.99),
-                                                  deltas_5=(0.1, 0.2, 0.3, 0.5, 0.99)))  # fmt: skip
+    robot = RobotParams(
+        track_width_m=0.02,
+        wheel_radius_m=0.1,
+        motor=MotorParams(gain_rad_s_per_duty=100.0),
+        manoeuvres=ManoeuvreTable(cruise_duty=0.01, deltas_3=(0.5, 0.8, 0.99), deltas_5=(0.1, 0.2, 0.3, 0.5, 0.99)),
+    )
     env = make_env(action_mode="pwm", robot=robot)
     env.reset(seed=0)
     for _ in range(50):

@@ -56,10 +56,16 @@ def test_the_job_writes_tables_claims_report_figures_and_logs(job):
     report = (out / "report.md").read_text()
     assert "Table I" in report and "Table II" in report and "![fig8_heading]" in report
     figures = sorted(p.name for p in (out / "figures").glob("*.png"))
-    assert figures == sorted([
-        "fig7a_manoeuvre_profiles.png", "fig7b_route3_omega.png", "fig8_heading.png", "fig9_lateral.png",
-        "fig10_wheel_speed_difference.png", "trajectories.png",
-    ])
+    assert figures == sorted(
+        [
+            "fig7a_manoeuvre_profiles.png",
+            "fig7b_route3_omega.png",
+            "fig8_heading.png",
+            "fig9_lateral.png",
+            "fig10_wheel_speed_difference.png",
+            "trajectories.png",
+        ]
+    )
     assert all((out / "figures" / name).stat().st_size > 10_000 for name in figures)
     assert len(list((out / "logs").glob("*.csv"))) == 8
     assert "Table I" in printed and "Claims of the paper" in printed

@@ -97,16 +97,40 @@ def test_features_wrapper_is_the_feature_observation():
 
 
 @pytest.mark.filterwarnings(r"ignore:`n_steps=\d+` is ignored")  # loading an n-step DQN (as evaluate.py does)
-@pytest.mark.parametrize(("algo", "env_id", "extra"), [
-    ("ppo", "LineFollowPWM-v0", []),
-    ("dqn", "LineFollowManoeuvre5-v0", ["-params", "learning_starts:1000"]),  # so that it also trains
-])  # fmt: skip
+@pytest.mark.parametrize(
+    ("algo", "env_id", "extra"),
+    [
+        ("ppo", "LineFollowPWM-v0", []),
+        ("dqn", "LineFollowManoeuvre5-v0", ["-params", "learning_starts:1000"]),  # so that it also trains
+    ],
+)
 def test_the_documented_rl_zoo3_command_trains(tmp_path, algo, env_id, extra):
     """README: python -m rl_zoo3.train --algo ppo --env LineFollowPWM-v0 --gym-packages linefollow_env
     --conf-file agents/hyperparams/rl_zoo3/ppo.yml (a few thousand steps here)."""
-    command = [sys.executable, "-m", "rl_zoo3.train", "--algo", algo, "--env", env_id, "--gym-packages",
-               "linefollow_env", "--conf-file", str(ZOO_DIR / f"{algo}.yml"), "-n", "4096", "--seed", "0",
-               "--num-threads", "1", "--eval-freq", "-1", "-f", str(tmp_path), *extra]  # fmt: skip
+    command = [
+        sys.executable,
+        "-m",
+        "rl_zoo3.train",
+        "--algo",
+        algo,
+        "--env",
+        env_id,
+        "--gym-packages",
+        "linefollow_env",
+        "--conf-file",
+        str(ZOO_DIR / f"{algo}.yml"),
+        "-n",
+        "4096",
+        "--seed",
+        "0",
+        "--num-threads",
+        "1",
+        "--eval-freq",
+        "-1",
+        "-f",
+        str(tmp_path),
+        *extra,
+    ]
     run = subprocess.run(command, capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-3000:]
     run_dir = tmp_path / algo / f"{env_id}_1"

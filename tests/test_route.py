@@ -63,8 +63,11 @@ def test_route2_length_is_72_36(paper_routes):
         ("route1", (0.0, 60.0), 90.0),
         # Winding: each right-left pair of 15 deg arcs (R = 50) shifts x by 2 R (1 - cos 15 deg) and
         # y by 2 R sin 15 deg, heading back at 90 deg; two pairs between the 10 m straights.
-        ("route2", (4.0 * 50.0 * (1.0 - math.cos(math.radians(15.0))),
-                    20.0 + 4.0 * 50.0 * math.sin(math.radians(15.0))), 90.0),
+        (
+            "route2",
+            (4.0 * 50.0 * (1.0 - math.cos(math.radians(15.0))), 20.0 + 4.0 * 50.0 * math.sin(math.radians(15.0))),
+            90.0,
+        ),
         # The right-hand curve: centre (50, 10); end at 120 deg: (25, 10 + 25 sqrt 3); 10 m at 30 deg.
         ("route2_gentle", (25.0 + 5.0 * math.sqrt(3.0), 10.0 + 25.0 * math.sqrt(3.0) + 5.0), 30.0),
         ("route3", (-5.0, 95.0), 180.0),

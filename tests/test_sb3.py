@@ -35,8 +35,7 @@ def test_adapter_equals_dummy_vec_env(action_mode, monitor):
     """Step for step a DummyVecEnv of single envs; with ``monitor`` (the default) also its VecMonitor's
     episode statistics (all but the wall-clock ``t``)."""
     routes = ["route1", "route3", "route4"]
-    ours = LineFollowSB3VecEnv(3, full_info=True, monitor=monitor, route=routes, action_mode=action_mode,
-                               episode=SHORT)  # fmt: skip
+    ours = LineFollowSB3VecEnv(3, full_info=True, monitor=monitor, route=routes, action_mode=action_mode, episode=SHORT)
     ref = DummyVecEnv([lambda r=r: LineFollowEnv(route=r, action_mode=action_mode, episode=SHORT) for r in routes])
     if monitor:
         ref = VecMonitor(ref)
@@ -108,8 +107,9 @@ def test_evaluate_policy_reads_true_returns_without_a_warning():
     model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        rewards, lengths = evaluate_policy(model, env, n_eval_episodes=2, deterministic=True,
-                                           return_episode_rewards=True)  # fmt: skip
+        rewards, lengths = evaluate_policy(
+            model, env, n_eval_episodes=2, deterministic=True, return_episode_rewards=True
+        )
     # The same deterministic policy, one single env per route, returns summed by hand.
     expected = []
     for route in ("route1", "route3"):

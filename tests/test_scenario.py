@@ -101,18 +101,24 @@ EXTERNAL_ENTITY = """<?xml version="1.0"?>
 MALFORMED = {
     "unknown_element": (document(ROUTE_OK + '<spiral turns="3"/>'), ["spiral"]),
     "unknown_top_element": (document(extra="<weather/>"), ["weather"]),
-    "unknown_attribute": (document('<start x_m="0" y_m="0" heading_deg="0"/><straight length_m="5" colour="red"/>'),
-                          ["colour", "straight"]),
+    "unknown_attribute": (
+        document('<start x_m="0" y_m="0" heading_deg="0"/><straight length_m="5" colour="red"/>'),
+        ["colour", "straight"],
+    ),
     "unknown_start_attribute": (document(robot='<robot><start progress_m="0" speed="3"/></robot>'), ["speed"]),
     "missing_attribute": (document('<start x_m="0" y_m="0" heading_deg="0"/><straight/>'), ["length_m", "missing"]),
     "missing_heading": (document('<start x_m="0" y_m="0"/><straight length_m="5"/>'), ["heading_deg"]),
     "missing_direction": (document(ROUTE_OK + '<arc radius_m="5" angle_deg="30"/>'), ["direction"]),
-    "not_a_number": (document('<start x_m="0" y_m="0" heading_deg="0"/><straight length_m="ten"/>'),
-                     ["length_m", "ten"]),
+    "not_a_number": (
+        document('<start x_m="0" y_m="0" heading_deg="0"/><straight length_m="ten"/>'),
+        ["length_m", "ten"],
+    ),
     "nan": (document('<start x_m="0" y_m="0" heading_deg="0"/><straight length_m="nan"/>'), ["length_m", "nan"]),
     "infinite": (document('<start x_m="0" y_m="inf" heading_deg="0"/><straight length_m="5"/>'), ["y_m", "inf"]),
-    "negative_length": (document('<start x_m="0" y_m="0" heading_deg="0"/><straight length_m="-5"/>'),
-                        ["length_m", "-5"]),
+    "negative_length": (
+        document('<start x_m="0" y_m="0" heading_deg="0"/><straight length_m="-5"/>'),
+        ["length_m", "-5"],
+    ),
     "zero_radius_arc": (document(ROUTE_OK + '<arc radius_m="0" angle_deg="30" direction="left"/>'), ["radius_m"]),
     "zero_angle": (document(ROUTE_OK + '<corner angle_deg="0" direction="left"/>'), ["angle_deg"]),
     "over_full_turn": (document(ROUTE_OK + '<arc radius_m="5" angle_deg="400" direction="left"/>'), ["angle_deg"]),
@@ -126,7 +132,7 @@ MALFORMED = {
     "not_well_formed": (document().replace("</route>", ""), ["well-formed"]),
     "billion_laughs": (BILLION_LAUGHS, ["DTD"]),
     "external_entity": (EXTERNAL_ENTITY, ["DTD"]),
-}  # fmt: skip
+}
 
 
 @pytest.mark.parametrize("case", sorted(MALFORMED))
@@ -194,10 +200,20 @@ def _old_paper_scenario(name: str) -> Scenario:
     pieces, offset = {
         "route1": ([Straight(60.0)], 35.0),
         "route2": ([Straight(10.0), Arc(50.0, -rad(60.0)), Straight(10.0)], 0.0),
-        "route3": ([Straight(20.0), Arc(0.0, -rad(90.0)), Straight(15.0), Arc(0.0, rad(90.0)), Straight(75.0),
-                    Arc(0.0, rad(90.0)), Straight(20.0)], -50.0),
+        "route3": (
+            [
+                Straight(20.0),
+                Arc(0.0, -rad(90.0)),
+                Straight(15.0),
+                Arc(0.0, rad(90.0)),
+                Straight(75.0),
+                Arc(0.0, rad(90.0)),
+                Straight(20.0),
+            ],
+            -50.0,
+        ),
         "route4": ([Straight(20.0), Arc(10.0, -rad(360.0)), Straight(30.0)], -45.0),
-    }[name]  # fmt: skip
+    }[name]
     route = Route(pieces, (0.0, 0.0), rad(90.0), line_width_m=0.15, name=name, window_m=3.0)
     return Scenario(name, route, StartPose(0.0, 0.0, rad(offset), "sensors"), Floor(0.85, 0.15))
 
@@ -237,8 +253,11 @@ def test_paper_files_give_bit_identical_trajectories(name):
 def test_route2_is_the_winding_road_of_the_same_length_and_curvature():
     winding = load_scenario(paper_route_path("route2")).route
     gentle = load_scenario(example_path("route2_gentle")).route
-    assert winding.pieces == (Straight(10.0), *(Arc(50.0, s * math.radians(15.0)) for s in (-1, 1, -1, 1)),
-                              Straight(10.0))
+    assert winding.pieces == (
+        Straight(10.0),
+        *(Arc(50.0, s * math.radians(15.0)) for s in (-1, 1, -1, 1)),
+        Straight(10.0),
+    )
     assert winding.total_length_m == pytest.approx(gentle.total_length_m, abs=1e-9)
     assert winding.start_xy_m == gentle.start_xy_m and winding.start_heading_rad == gentle.start_heading_rad
 

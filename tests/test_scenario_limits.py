@@ -124,8 +124,10 @@ def test_a_long_route_of_short_pieces_is_refused_on_its_total_length():
 def test_tiny_time_step_is_refused_at_gym_make(tmp_path):
     # Was an OverflowError at gym.make (and a cast of inf to int64).
     path = tmp_path / "dt.xml"
-    path.write_text(HEAD.format(name="dt") + '<simulation time_step_s="1e-300"/>'
-                    f'<route>{START}<straight length_m="10"/></route></scenario>\n')  # fmt: skip
+    path.write_text(
+        HEAD.format(name="dt") + '<simulation time_step_s="1e-300"/>'
+        f'<route>{START}<straight length_m="10"/></route></scenario>\n'
+    )
     with pytest.raises(ScenarioError, match=r"time_step_s='1e-300' is out of range.*0\.0001") as info:
         gym.make("LineFollow-v0", route=str(path))
     assert info.value.field == "time_step_s"
@@ -133,8 +135,10 @@ def test_tiny_time_step_is_refused_at_gym_make(tmp_path):
 
 def test_the_shortest_time_step_steps_finitely(tmp_path):
     path = tmp_path / "dt.xml"
-    path.write_text(HEAD.format(name="dt") + f'<simulation time_step_s="{MIN_TIME_STEP_S!r}"/>'
-                    f'<route>{START}<straight length_m="10"/></route></scenario>\n')  # fmt: skip
+    path.write_text(
+        HEAD.format(name="dt") + f'<simulation time_step_s="{MIN_TIME_STEP_S!r}"/>'
+        f'<route>{START}<straight length_m="10"/></route></scenario>\n'
+    )
     env = gym.make("LineFollowPWM-v0", route=str(path))
     env.reset(seed=0)
     for _ in range(50):
@@ -229,8 +233,12 @@ def test_obstacles_and_patches_are_limited(where, limit):
     brightness = ' brightness="0.4"' if where == "ground" else ""
     shapes = "".join(f'<circle x_m="{k}" y_m="9" radius_m="0.1"{brightness}/>' for k in range(limit + 1))
     element = f"<{where}>{shapes}</{where}>"
-    text = scenario("shapes", '<straight length_m="10"/>', before=element if where == "ground" else "",
-                    after=element if where == "objects" else "")  # fmt: skip
+    text = scenario(
+        "shapes",
+        '<straight length_m="10"/>',
+        before=element if where == "ground" else "",
+        after=element if where == "objects" else "",
+    )
     error = refused(text)
     assert error.field == "rectangle" and f"at most {limit}" in str(error) and str(limit + 1) in str(error)
 

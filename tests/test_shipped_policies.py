@@ -50,9 +50,16 @@ def shipped_rows():
     return {(r["policy"], r["route"]): r for r in evaluate_shipped_on_paper_routes()}
 
 
-@pytest.mark.parametrize(("name", "route"), [
-    pytest.param(n, r, marks=pytest.mark.xfail(reason=KNOWN_FAILURES[n, r], strict=True))
-    if (n, r) in KNOWN_FAILURES else (n, r) for n in SHIPPED_POLICIES for r in PAPER_ROUTES])  # fmt: skip
+@pytest.mark.parametrize(
+    ("name", "route"),
+    [
+        pytest.param(n, r, marks=pytest.mark.xfail(reason=KNOWN_FAILURES[n, r], strict=True))
+        if (n, r) in KNOWN_FAILURES
+        else (n, r)
+        for n in SHIPPED_POLICIES
+        for r in PAPER_ROUTES
+    ],
+)
 def test_shipped_policies_complete_the_four_paper_routes(shipped_rows, name, route):
     row = shipped_rows[name, route]
     assert row["completed"], row
@@ -65,8 +72,13 @@ def test_shipped_policies_complete_the_four_paper_routes(shipped_rows, name, rou
     # ... and each number is the one recorded in the metadata when the policy was shipped.
     meta = json.loads((POLICIES_DIR / f"{name}.json").read_text())
     recorded = next(r for r in meta["paper_routes"] if r["route"] == route)
-    for key in ("lateral_rmse_m", "heading_mse_rad2", "max_abs_lateral_m", "time_s",
-                "lateral_rmse_ratio_to_manoeuvre5"):  # fmt: skip
+    for key in (
+        "lateral_rmse_m",
+        "heading_mse_rad2",
+        "max_abs_lateral_m",
+        "time_s",
+        "lateral_rmse_ratio_to_manoeuvre5",
+    ):
         assert row[key] == pytest.approx(recorded[key], rel=1e-6), key
 
 

@@ -21,8 +21,9 @@ from linefollow_env.scenario import resolve_scenario
         (30.0, 0.25, 0.5, 1.01, 3051),  # 60 s + 1.01 s
     ],
 )
-def test_time_limit_is_factor_times_cruise_time_plus_margin_in_whole_steps(length_m, speed_m_s, factor, margin_s,
-                                                                          steps):  # fmt: skip
+def test_time_limit_is_factor_times_cruise_time_plus_margin_in_whole_steps(
+    length_m, speed_m_s, factor, margin_s, steps
+):
     episode = EpisodeParams(time_limit_factor=factor, time_limit_margin_s=margin_s)
     assert time_limit_steps(length_m, speed_m_s, episode, 0.02) == steps
 

@@ -25,8 +25,9 @@ def test_sensors_pivot_keeps_the_array_centre_where_the_aligned_robot_has_it():
     x, y, theta = start_pose_on_route(NORTH, StartPose(2.0, 0.1, 0.2, "sensors"), robot)
     # The aligned robot's array centre is d ahead (+y) of (-0.1, 2); turned by 0.2 rad about it,
     # the axle is d behind it along the new heading pi/2 + 0.2: cos = -sin 0.2, sin = cos 0.2.
-    assert (x, y, theta) == pytest.approx((-0.1 + d * math.sin(0.2), 2.0 + d - d * math.cos(0.2), math.pi / 2 + 0.2),
-                                          abs=1e-12)  # fmt: skip
+    assert (x, y, theta) == pytest.approx(
+        (-0.1 + d * math.sin(0.2), 2.0 + d - d * math.cos(0.2), math.pi / 2 + 0.2), abs=1e-12
+    )
     assert (x + d * math.cos(theta), y + d * math.sin(theta)) == pytest.approx((-0.1, 2.0 + d), abs=1e-12)
 
 
@@ -39,8 +40,9 @@ def test_on_a_left_circle_a_left_offset_moves_towards_the_centre():
     assert pose == pytest.approx((4.5 * c, 5.0 - 4.5 * c, math.pi / 4), abs=1e-9)
 
 
-@pytest.mark.parametrize(("kwargs", "named"), [({"pivot": "wheel"}, "pivot='wheel'"),
-                                                ({"progress_m": math.nan}, "progress_m=nan")])  # fmt: skip
+@pytest.mark.parametrize(
+    ("kwargs", "named"), [({"pivot": "wheel"}, "pivot='wheel'"), ({"progress_m": math.nan}, "progress_m=nan")]
+)
 def test_a_bad_start_is_rejected_naming_the_value(kwargs, named):
     with pytest.raises(ValueError, match=named):
         StartPose(**kwargs)

@@ -50,8 +50,14 @@ def test_grid_is_every_combination_in_file_order_and_trial_configs_apply_every_s
         "episode.lateral_weight": 30.0,
     }
     recipe = load_config("ppo_pwm")
-    params = {"seed": 7, "episode.lateral_weight": 12.5, "algo_kwargs.learning_rate": 1e-4,
-              "observation.stack": 2, "randomize.motor_gain_spread": 0.1, "routes.corner_probability": 0.1}  # fmt: skip
+    params = {
+        "seed": 7,
+        "episode.lateral_weight": 12.5,
+        "algo_kwargs.learning_rate": 1e-4,
+        "observation.stack": 2,
+        "randomize.motor_gain_spread": 0.1,
+        "routes.corner_probability": 0.1,
+    }
     config = trial_config(recipe, params, timesteps=1234)
     assert config.seed == 7 and config.total_timesteps == 1234
     assert config.episode_params.lateral_weight == 12.5 and config.episode_params.heading_weight == 1.0  # recipe's kept
@@ -180,8 +186,10 @@ def test_the_main_job_and_the_core_never_import_ray():
     import subprocess
     import sys
 
-    code = ("import sys, linefollow_env, linefollow_experiments.reproduce, linefollow_agents.evaluate, "
-            "linefollow_agents.train; print(sorted(m for m in sys.modules if m.split('.')[0] == 'ray'))")  # fmt: skip
+    code = (
+        "import sys, linefollow_env, linefollow_experiments.reproduce, linefollow_agents.evaluate, "
+        "linefollow_agents.train; print(sorted(m for m in sys.modules if m.split('.')[0] == 'ray'))"
+    )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert result.stdout.strip() == "[]", result.stdout
 
@@ -194,9 +202,17 @@ def test_random_search_space_is_seeded_and_within_bounds():
 
     from linefollow_agents.sweep import param_space
 
-    data = {"recipe": "ppo_pwm", "search": "random", "samples": 4, "seed": 3,
-            "vary": {"algo_kwargs.learning_rate": {"loguniform": [1e-4, 1e-3]}, "seed": {"randint": [0, 100]},
-                     "episode.lateral_weight": [50.0, 200.0]}}  # fmt: skip
+    data = {
+        "recipe": "ppo_pwm",
+        "search": "random",
+        "samples": 4,
+        "seed": 3,
+        "vary": {
+            "algo_kwargs.learning_rate": {"loguniform": [1e-4, 1e-3]},
+            "seed": {"randint": [0, 100]},
+            "episode.lateral_weight": [50.0, 200.0],
+        },
+    }
     sweep = parse_sweep(data)
     assert sweep.n_trials == 4
 

@@ -39,12 +39,19 @@ policy_kwargs = { net_arch = [8, 8] }
 def tiny_config(algo: str = "ppo") -> TrainConfig:
     if algo == "ppo":
         kwargs = {"n_steps": 64, "batch_size": 128, "n_epochs": 1, "policy_kwargs": {"net_arch": [8, 8]}}
-        return TrainConfig(name="tiny_ppo", algo="ppo", action_mode="pwm", total_timesteps=256, n_envs=4,
-                           algo_kwargs=kwargs)  # fmt: skip
-    kwargs = {"learning_starts": 100, "buffer_size": 2000, "batch_size": 32, "train_freq": 3,
-              "policy_kwargs": {"net_arch": [8, 8]}}  # fmt: skip
-    return TrainConfig(name="tiny_dqn", algo="dqn", action_mode="manoeuvre5", total_timesteps=256, n_envs=4,
-                       algo_kwargs=kwargs)  # fmt: skip
+        return TrainConfig(
+            name="tiny_ppo", algo="ppo", action_mode="pwm", total_timesteps=256, n_envs=4, algo_kwargs=kwargs
+        )
+    kwargs = {
+        "learning_starts": 100,
+        "buffer_size": 2000,
+        "batch_size": 32,
+        "train_freq": 3,
+        "policy_kwargs": {"net_arch": [8, 8]},
+    }
+    return TrainConfig(
+        name="tiny_dqn", algo="dqn", action_mode="manoeuvre5", total_timesteps=256, n_envs=4, algo_kwargs=kwargs
+    )
 
 
 # ---------------------------------------------------------------------- evaluation
@@ -109,8 +116,19 @@ def test_checkpoints_carry_metadata_and_evaluate(tmp_path, capsys):
 def test_the_cli_records_its_full_command_line(tmp_path, capsys):
     recipe = tmp_path / "tiny.toml"
     recipe.write_text(TINY_TOML)
-    argv = [str(recipe), "--out", str(tmp_path / "out"), "--timesteps", "200", "--seed", "3", "--no-progress",
-            "--no-eval", "--checkpoint-every", "256"]  # fmt: skip
+    argv = [
+        str(recipe),
+        "--out",
+        str(tmp_path / "out"),
+        "--timesteps",
+        "200",
+        "--seed",
+        "3",
+        "--no-progress",
+        "--no-eval",
+        "--checkpoint-every",
+        "256",
+    ]
     assert train_cli.main(argv) == 0
     meta = json.loads((tmp_path / "out" / "tiny.json").read_text())
     assert meta["training"]["command"] == shlex.join(["linefollow", "train", *argv])

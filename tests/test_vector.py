@@ -49,9 +49,7 @@ def random_actions(rng, action_mode, n):
 def test_vector_env_equals_sync_vector_env(autoreset_mode, action_mode, observation_mode):
     kwargs = {"action_mode": action_mode, "observation_mode": observation_mode, "episode": SHORT}
     vec = LineFollowVectorEnv(len(ROUTES), route=ROUTES, autoreset_mode=autoreset_mode, **kwargs)
-    sync = SyncVectorEnv(
-        [lambda r=r: LineFollowEnv(route=r, **kwargs) for r in ROUTES], autoreset_mode=autoreset_mode
-    )
+    sync = SyncVectorEnv([lambda r=r: LineFollowEnv(route=r, **kwargs) for r in ROUTES], autoreset_mode=autoreset_mode)
     for a, b in zip(vec.reset(seed=11), sync.reset(seed=11), strict=True):
         assert_same(a, b, "reset")
     rng = np.random.default_rng(0)
@@ -150,8 +148,9 @@ def test_random_routes_per_env_equal_sync_vector_env(autoreset_mode):
     rng = np.random.default_rng(2)
     for step in range(300):
         actions = rng.integers(0, 11, size=3)
-        for name, a, b in zip(("obs", "reward", "terminated", "truncated", "info"), vec.step(actions),
-                              sync.step(actions), strict=True):
+        for name, a, b in zip(
+            ("obs", "reward", "terminated", "truncated", "info"), vec.step(actions), sync.step(actions), strict=True
+        ):
             assert_same(a, b, f"step {step} {name}")
     assert set(vec.sim.route_length_m.tolist()) != lengths, "autoreset draws new routes"
 

@@ -130,16 +130,26 @@ class RouteGeneratorConfig:
         inconsistent field (with its value and the accepted range). ``derived=False``: check only
         the fields given (``None`` ones are derived later), not their consistency."""
         length = Range(0.0, GENERATOR_MAX_LENGTH_M, "m", low_open=True)
-        for name, bound in (("total_length_m", length), ("straight_length_m", length), ("arc_radius_m", length),
-                            ("arc_angle_deg", Range(0.0, 360.0, "deg", low_open=True)),
-                            ("corner_angle_deg", Range(0.0, 90.0, "deg", low_open=True))):  # fmt: skip
+        for name, bound in (
+            ("total_length_m", length),
+            ("straight_length_m", length),
+            ("arc_radius_m", length),
+            ("arc_angle_deg", Range(0.0, 360.0, "deg", low_open=True)),
+            ("corner_angle_deg", Range(0.0, 90.0, "deg", low_open=True)),
+        ):
             value = getattr(self, name)
             if value is None and not derived:
                 continue
-            if not (isinstance(value, tuple) and len(value) == 2 and all(bound.contains(v) for v in value)
-                    and value[0] <= value[1]):  # fmt: skip
-                raise ParameterError(f"route_config.{name}={shown(value)} is invalid: expected (low, high) with "
-                                     f"low <= high, each {bound}")  # fmt: skip
+            if not (
+                isinstance(value, tuple)
+                and len(value) == 2
+                and all(bound.contains(v) for v in value)
+                and value[0] <= value[1]
+            ):
+                raise ParameterError(
+                    f"route_config.{name}={shown(value)} is invalid: expected (low, high) with "
+                    f"low <= high, each {bound}"
+                )
         for name in ("corner_straight_m", "lead_in_m", "clearance_m", "line_width_m"):
             bound = Range(0.0, 10.0, "m", low_open=True) if name == "line_width_m" else length
             if getattr(self, name) is not None or derived:
@@ -150,8 +160,9 @@ class RouteGeneratorConfig:
             Range(0.0, 1.0, "(brightness)").check(f"route_config.{name}", getattr(self, name))
         xy = self.start_xy_m
         if not (isinstance(xy, tuple) and len(xy) == 2 and all(GENERATOR_START_XY.contains(v) for v in xy)):
-            raise ParameterError(f"route_config.start_xy_m={shown(xy)} is invalid: expected (x, y), each "
-                                 f"{GENERATOR_START_XY}")  # fmt: skip
+            raise ParameterError(
+                f"route_config.start_xy_m={shown(xy)} is invalid: expected (x, y), each {GENERATOR_START_XY}"
+            )
         if self.start_heading_deg is not None:
             Range(-360.0, 360.0, "deg (or None: drawn)").check("route_config.start_heading_deg", self.start_heading_deg)
         Range(1, GENERATOR_MAX_ATTEMPTS, integer=True).check("route_config.max_attempts", self.max_attempts)
@@ -160,14 +171,20 @@ class RouteGeneratorConfig:
         assert self.lead_in_m is not None and self.corner_straight_m is not None and self.clearance_m is not None
         assert self.total_length_m is not None and self.straight_length_m is not None and self.arc_radius_m is not None
         if self.lead_in_m + self.straight_length_m[0] > self.total_length_m[0]:
-            raise ParameterError(f"route_config.total_length_m={self.total_length_m!r} is too short for "
-                                 f"lead_in_m={self.lead_in_m}: expected a low >= lead-in + shortest straight")
+            raise ParameterError(
+                f"route_config.total_length_m={self.total_length_m!r} is too short for "
+                f"lead_in_m={self.lead_in_m}: expected a low >= lead-in + shortest straight"
+            )
         if self.total_length_m[1] - self.straight_length_m[0] < self.total_length_m[0]:
-            raise ParameterError(f"route_config.total_length_m={self.total_length_m!r} is too narrow: expected high - "
-                                 f"low >= the shortest straight {self.straight_length_m[0]}")  # fmt: skip
+            raise ParameterError(
+                f"route_config.total_length_m={self.total_length_m!r} is too narrow: expected high - "
+                f"low >= the shortest straight {self.straight_length_m[0]}"
+            )
         if self.lead_in_m > self.straight_length_m[1]:
-            raise ParameterError(f"route_config.lead_in_m={self.lead_in_m} is invalid: expected <= the longest "
-                                 f"straight {self.straight_length_m[1]}")  # fmt: skip
+            raise ParameterError(
+                f"route_config.lead_in_m={self.lead_in_m} is invalid: expected <= the longest "
+                f"straight {self.straight_length_m[1]}"
+            )
         if self.corner_straight_m > self.straight_length_m[1]:
             raise ParameterError(
                 f"route_config.corner_straight_m={self.corner_straight_m} is invalid: expected <= the longest "
@@ -331,8 +348,15 @@ def random_route(
         if route_self_contacts(route, c.line_width_m + CLEARANCE_MARGIN_M):  # pragma: no cover - belt and braces
             continue
         floor = Floor(c.line_brightness, c.ground_brightness)
-        return Scenario(name, route, StartPose(), floor, "<random_route>", (ScenarioRobot(name="robot0"),),
-                        route_spec=tuple(b.pieces))  # fmt: skip
+        return Scenario(
+            name,
+            route,
+            StartPose(),
+            floor,
+            "<random_route>",
+            (ScenarioRobot(name="robot0"),),
+            route_spec=tuple(b.pieces),
+        )
 
 
 def _next_piece(rng: np.random.Generator, c: RouteGeneratorConfig, b: _Builder, target: float) -> PieceSpec:
@@ -407,11 +431,22 @@ def completion_study(
     cause, where = run.cause, run.recorded["progress_m"]
     failures = []
     for i in np.flatnonzero(cause != "completed"):
-        failures.append({"seed": seed + int(i), "cause": cause[i], "progress_m": float(where[i]),
-                         "piece": _piece_at(scenarios[i], float(where[i]))})  # fmt: skip
+        failures.append(
+            {
+                "seed": seed + int(i),
+                "cause": cause[i],
+                "progress_m": float(where[i]),
+                "piece": _piece_at(scenarios[i], float(where[i])),
+            }
+        )
     completed = int(np.sum(cause == "completed"))
-    return {"n": n, "completed": completed, "rate": completed / n, "causes": Counter(cause.tolist()),
-            "failures": failures}  # fmt: skip
+    return {
+        "n": n,
+        "completed": completed,
+        "rate": completed / n,
+        "causes": Counter(cause.tolist()),
+        "failures": failures,
+    }
 
 
 def _piece_at(scenario: Scenario, s: float) -> str:
@@ -425,8 +460,11 @@ def _piece_at(scenario: Scenario, s: float) -> str:
             previous = f"corner {piece.angle_deg:g} deg {piece.direction}"
             continue
         if length <= s <= length + extent:
-            what = (f"straight {piece.length_m:g} m" if piece.tag == "straight"
-                    else f"arc R={piece.radius_m:g} m {piece.angle_deg:g} deg {piece.direction}")  # fmt: skip
+            what = (
+                f"straight {piece.length_m:g} m"
+                if piece.tag == "straight"
+                else f"arc R={piece.radius_m:g} m {piece.angle_deg:g} deg {piece.direction}"
+            )
             return f"{what} (at {s - length:.1f} m into it{'; after ' + previous if previous else ''})"
         previous = ""
         length += extent

@@ -19,8 +19,10 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError:
         n = 0
     if n < 1:
-        print(f"python -m linefollow_env.generator: N={argv[0]!r} is invalid: expected a positive integer (routes)",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"python -m linefollow_env.generator: N={argv[0]!r} is invalid: expected a positive integer (routes)",
+            file=sys.stderr,
+        )
         return 2
     start = time.perf_counter()
     study = completion_study(n)

@@ -34,7 +34,6 @@ files by name). The floor and ground are :mod:`linefollow_env.floor`'s, shapes, 
 collisions :mod:`linefollow_env.collisions`', the start :mod:`linefollow_env.start`'s.
 """
 
-
 from ..collisions import Collisions, Footprint, Shape, obstacle_hits
 from ..floor import Ground, GroundNoise
 from .lookup import PAPER_ROUTES, example_path, paper_route_path, resolve_scenario

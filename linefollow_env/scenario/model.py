@@ -162,8 +162,16 @@ class Scenario:
         """What equality compares."""
         r = self.route
         route_key = (r.name, r.pieces, r.start_xy_m, r.start_heading_rad, r.line_width_m, r.window_m)
-        return (self.name, route_key, self.floor, self.robots, self.ground, self.objects, self.collisions,
-                self.time_step_s)  # fmt: skip
+        return (
+            self.name,
+            route_key,
+            self.floor,
+            self.robots,
+            self.ground,
+            self.objects,
+            self.collisions,
+            self.time_step_s,
+        )
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Scenario):
@@ -217,15 +225,17 @@ def route_from_spec(
         elif spec.tag in ("arc", "corner"):
             angle = _signed(spec.angle_deg, spec.direction)
             if angle == 0.0:  # e.g. 5e-324 deg: positive in degrees, zero in radians
-                raise PieceSpecError(index, f"angle_deg={spec.angle_deg!r} is no turn at all in radians: expected a "
-                                     "larger angle")  # fmt: skip
+                raise PieceSpecError(
+                    index, f"angle_deg={spec.angle_deg!r} is no turn at all in radians: expected a larger angle"
+                )
             pieces.append(Arc(spec.radius_m if spec.tag == "arc" else 0.0, angle))
         else:  # polyline
             for px, py in spec.points:
                 length = math.hypot(px - x, py - y)
                 if length < 1e-6:
-                    raise PieceSpecError(index, f"polyline point ({px}, {py}) repeats the previous point: expected a "
-                                         "new point")
+                    raise PieceSpecError(
+                        index, f"polyline point ({px}, {py}) repeats the previous point: expected a new point"
+                    )
                 direction = math.atan2(py - y, px - x)
                 turn = (direction - heading + math.pi) % (2 * math.pi) - math.pi
                 if abs(turn) > 1e-12:
@@ -252,5 +262,11 @@ def route_from_spec(
         length = sum(p.length_m if isinstance(p, Straight) else p.radius_m * abs(p.angle_rad) for p in pieces)
         if length > max_length_m:
             raise RouteTooLongError(length, max_length_m)
-    return Route(pieces, start_xy_m, math.radians(start_heading_deg), line_width_m=line_width_m, name=name,
-                 window_m=ROUTE_WINDOW_M)  # fmt: skip
+    return Route(
+        pieces,
+        start_xy_m,
+        math.radians(start_heading_deg),
+        line_width_m=line_width_m,
+        name=name,
+        window_m=ROUTE_WINDOW_M,
+    )

@@ -120,12 +120,23 @@ class _LineTreeBuilder:
         # Limits checked here, element by element, so a hostile file stops before its tree is built.
         self.count += 1
         if len(self.stack) >= MAX_NESTING_DEPTH:
-            raise ScenarioError(f"<{tag}> is nested {len(self.stack) + 1} elements deep: expected at most "
-                                f"{MAX_NESTING_DEPTH} (the nesting depth limit)", self.source, line, tag,
-                                "nesting depth")  # fmt: skip
+            raise ScenarioError(
+                f"<{tag}> is nested {len(self.stack) + 1} elements deep: expected at most "
+                f"{MAX_NESTING_DEPTH} (the nesting depth limit)",
+                self.source,
+                line,
+                tag,
+                "nesting depth",
+            )
         if self.count > MAX_ELEMENTS:
-            raise ScenarioError(f"<{tag}> is element number {self.count}: expected at most {MAX_ELEMENTS} elements "
-                                "in a file (the element limit)", self.source, line, tag, "elements")  # fmt: skip
+            raise ScenarioError(
+                f"<{tag}> is element number {self.count}: expected at most {MAX_ELEMENTS} elements "
+                "in a file (the element limit)",
+                self.source,
+                line,
+                tag,
+                "elements",
+            )
         node = Node(tag, dict(attrib), line)
         if self.stack:
             node.path = f"{self.stack[-1].path}/{tag}"
@@ -151,13 +162,15 @@ def parse_xml(data: bytes | str, source: str = "<memory>") -> Node:
     if isinstance(data, str):
         data = data.encode("utf-8")
     if len(data) > MAX_FILE_BYTES:
-        raise ScenarioError(f"file size {len(data)} bytes is larger than the {MAX_FILE_BYTES}-byte limit", source,
-                            field="file size")  # fmt: skip
+        raise ScenarioError(
+            f"file size {len(data)} bytes is larger than the {MAX_FILE_BYTES}-byte limit", source, field="file size"
+        )
     declared = _DECLARED_ENCODING.match(data[:200])
     if declared is not None and declared.group(1).decode("ascii", "replace").lower() not in ENCODINGS:
         shown = declared.group(1).decode("ascii", "replace")
-        raise ScenarioError(f"encoding={shown!r} is not supported: expected UTF-8 (or ASCII, ISO-8859-1)", source, 1,
-                            "xml", "encoding")  # fmt: skip
+        raise ScenarioError(
+            f"encoding={shown!r} is not supported: expected UTF-8 (or ASCII, ISO-8859-1)", source, 1, "xml", "encoding"
+        )
     builder = _LineTreeBuilder(source)
     parser = DefusedXMLParser(target=builder, forbid_dtd=True, forbid_entities=True, forbid_external=True)
     builder.parser = parser
@@ -170,7 +183,9 @@ def parse_xml(data: bytes | str, source: str = "<memory>") -> Node:
         line = getattr(parser.parser, "CurrentLineNumber", None)
         raise ScenarioError(
             f"forbidden XML construct: {type(exc).__name__} (no DTD, entities or external references allowed)",
-            source, line, field="DTD",
+            source,
+            line,
+            field="DTD",
         ) from None
     except ET.ParseError as exc:
         line = exc.position[0] if getattr(exc, "position", None) else None
@@ -196,8 +211,11 @@ class _Reader:
         if spec is None or spec.since > self.version:
             raise self.error(node, "is not a known element here", node.tag)  # parent reports it better; fallback
         if node.text.strip():
-            raise self.error(node, f"contains text {node.text.strip()[:40]!r}: expected values in attributes only "
-                             "and no text", "text")
+            raise self.error(
+                node,
+                f"contains text {node.text.strip()[:40]!r}: expected values in attributes only and no text",
+                "text",
+            )
         known = {a.name: a for a in spec.attributes if a.since <= self.version}
         for name in node.attrib:
             if name not in known:
@@ -214,7 +232,10 @@ class _Reader:
                 hint = " (it needs format_version 2)" if later and self.version < 2 else ""
                 raise ScenarioError(
                     f"<{node.tag}> has unknown element <{child.tag}>{hint}; allowed: {sorted(allowed)}",
-                    self.source, child.line, child.tag, child.tag,
+                    self.source,
+                    child.line,
+                    child.tag,
+                    child.tag,
                 )
             counts[child.tag] = counts.get(child.tag, 0) + 1
         for tag, (lo, hi) in allowed.items():
@@ -227,8 +248,9 @@ class _Reader:
             n = sum(counts.get(tag, 0) for tag in tags)
             if n > most:
                 shown = " and ".join(f"<{tag}>" for tag in tags)
-                raise self.error(node, f"has {n} {shown} elements: expected at most {most} together (a size limit)",
-                                 tags[0])  # fmt: skip
+                raise self.error(
+                    node, f"has {n} {shown} elements: expected at most {most} together (a size limit)", tags[0]
+                )
         for child in node.children:
             self.check(child)
 
@@ -307,16 +329,25 @@ def _parse_route(reader: _Reader, node: Node, name: str) -> tuple[Route, tuple[P
         raise reader.error(node, "has no pieces: expected a <straight>, <arc> or <polyline>", "straight")
     parts = len(pieces) + sum(len(child.children) for child in pieces if child.tag == "polyline")
     if parts > MAX_ROUTE_PARTS:
-        raise reader.error(node, f"has {parts} pieces and polyline points: expected at most {MAX_ROUTE_PARTS} "
-                           "(the route parts limit)", "route")  # fmt: skip
+        raise reader.error(
+            node,
+            f"has {parts} pieces and polyline points: expected at most {MAX_ROUTE_PARTS} (the route parts limit)",
+            "route",
+        )
     specs: list[PieceSpec] = []
     for child in pieces:
         v = reader.value
         if child.tag == "straight":
             specs.append(PieceSpec("straight", length_m=v(child, "length_m")))
         elif child.tag == "arc":
-            specs.append(PieceSpec("arc", radius_m=v(child, "radius_m"), angle_deg=v(child, "angle_deg"),
-                                   direction=v(child, "direction")))  # fmt: skip
+            specs.append(
+                PieceSpec(
+                    "arc",
+                    radius_m=v(child, "radius_m"),
+                    angle_deg=v(child, "angle_deg"),
+                    direction=v(child, "direction"),
+                )
+            )
         elif child.tag == "corner":
             specs.append(PieceSpec("corner", angle_deg=v(child, "angle_deg"), direction=v(child, "direction")))
         else:
@@ -331,8 +362,11 @@ def _parse_route(reader: _Reader, node: Node, name: str) -> tuple[Route, tuple[P
         culprit = pieces[exc.index]
         raise reader.error(culprit, f"makes an invalid route: {exc}", culprit.tag) from None
     except RouteTooLongError as exc:
-        raise reader.error(node, f"is {exc.length_m!r} m long: expected at most {MAX_ROUTE_LENGTH_M:g} m "
-                           "(the route length limit)", "route") from None  # fmt: skip
+        raise reader.error(
+            node,
+            f"is {exc.length_m!r} m long: expected at most {MAX_ROUTE_LENGTH_M:g} m (the route length limit)",
+            "route",
+        ) from None
     except RouteError as exc:
         raise reader.error(node, f"is invalid: {exc}", "route") from None
     return route, tuple(specs), pieces
@@ -369,8 +403,9 @@ def _node_at(ranges: list[tuple[float, float, Node]], s: float) -> Node:
     return ranges[-1][2]
 
 
-def _check_route_geometry(reader: _Reader, route: Route, specs: tuple[PieceSpec, ...], nodes: list[Node],
-                          route_node: Node) -> None:  # fmt: skip
+def _check_route_geometry(
+    reader: _Reader, route: Route, specs: tuple[PieceSpec, ...], nodes: list[Node], route_node: Node
+) -> None:
     clearance = route.line_width_m + CLEARANCE_MARGIN_M
     contacts = route_self_contacts(route, clearance, enough=1)
     if not contacts:
@@ -384,12 +419,16 @@ def _check_route_geometry(reader: _Reader, route: Route, specs: tuple[PieceSpec,
         f"{first.line}), near ({contact.xy_m[0]:.2f}, {contact.xy_m[1]:.2f}); expected parts more than "
         f"{4 * clearance:g} m apart along the route to stay >= line_width_m + {CLEARANCE_MARGIN_M:g} = "
         f"{clearance:g} m apart (only tangential rejoins at piece joints, like Route-4's circle, may touch)",
-        reader.source, second.line, second.tag, "route",
+        reader.source,
+        second.line,
+        second.tag,
+        "route",
     )
 
 
-def _parse_robot(reader: _Reader, node: Node, index: int, route: Route, floor: Floor,
-                 base: RobotParams) -> ScenarioRobot:  # fmt: skip
+def _parse_robot(
+    reader: _Reader, node: Node, index: int, route: Route, floor: Floor, base: RobotParams
+) -> ScenarioRobot:
     name = reader.value(node, "name", f"robot{index}")
     properties: dict[tuple[str, str], Any] = {}
     element_of: dict[tuple[str, str], Node] = {}
@@ -420,21 +459,27 @@ def _parse_robot(reader: _Reader, node: Node, index: int, route: Route, floor: F
             reader.value(fp, "rear_m", default.rear_m),
         )
         if footprint.rear_m >= footprint.length_m:
-            raise reader.error(fp, f"rear_m={footprint.rear_m} is invalid: expected < length_m={footprint.length_m}",
-                               "rear_m")  # fmt: skip
+            raise reader.error(
+                fp, f"rear_m={footprint.rear_m} is invalid: expected < length_m={footprint.length_m}", "rear_m"
+            )
     # The floor must be readable by this robot's sensors.
     sensors_node = _child(node, "sensors") or node
     try:
         check_floor(floor, params.sensors)
     except ValueError as exc:
-        raise reader.error(sensors_node, f"polarity of robot {name!r} cannot see this route's line: {exc}; expected "
-                           "a polarity and threshold that separate line and ground", "polarity") from None
+        raise reader.error(
+            sensors_node,
+            f"polarity of robot {name!r} cannot see this route's line: {exc}; expected "
+            "a polarity and threshold that separate line and ground",
+            "polarity",
+        ) from None
     start, pose = _parse_start(reader, node, name, route, params)
     return ScenarioRobot(name, params, start, pose, tuple(properties.items()), footprint)
 
 
-def _parse_start(reader: _Reader, robot_node: Node, name: str, route: Route,
-                 params: RobotParams) -> tuple[StartPose, AbsolutePose | None]:  # fmt: skip
+def _parse_start(
+    reader: _Reader, robot_node: Node, name: str, route: Route, params: RobotParams
+) -> tuple[StartPose, AbsolutePose | None]:
     node = _child(robot_node, "start")
     if node is None:
         return StartPose(), None
@@ -442,39 +487,59 @@ def _parse_start(reader: _Reader, robot_node: Node, name: str, route: Route,
     absolute = [a for a in ("x_m", "y_m", "heading_deg") if a in node.attrib]
     relative = [a for a in ("progress_m", "lateral_offset_m", "heading_offset_deg", "pivot") if a in node.attrib]
     if absolute and relative:
-        raise reader.error(node, f"mixes an absolute pose {absolute} with a route-relative one {relative}: expected "
-                           "one form",
-                           absolute[0])  # fmt: skip
+        raise reader.error(
+            node,
+            f"mixes an absolute pose {absolute} with a route-relative one {relative}: expected one form",
+            absolute[0],
+        )
     pose = None
     if absolute:
         missing = sorted({"x_m", "y_m", "heading_deg"} - set(absolute))
         if missing:
-            raise reader.error(node, f"absolute start is missing {missing}: expected x_m, y_m and heading_deg",
-                               missing[0])
-        pose = AbsolutePose(reader.value(node, "x_m"), reader.value(node, "y_m"),
-                            math.radians(reader.value(node, "heading_deg")))  # fmt: skip
+            raise reader.error(
+                node, f"absolute start is missing {missing}: expected x_m, y_m and heading_deg", missing[0]
+            )
+        pose = AbsolutePose(
+            reader.value(node, "x_m"), reader.value(node, "y_m"), math.radians(reader.value(node, "heading_deg"))
+        )
         projection = route.project_global([pose.x_m, pose.y_m])
         progress = float(projection.progress_m)
         lateral = float(projection.lateral_m)
         if progress >= route.total_length_m:
-            raise reader.error(node, f"(x_m, y_m) = ({pose.x_m}, {pose.y_m}) projects onto the route's end: expected "
-                               f"a point beside the route before its end ({route.total_length_m:g} m)",
-                               "x_m")  # fmt: skip
+            raise reader.error(
+                node,
+                f"(x_m, y_m) = ({pose.x_m}, {pose.y_m}) projects onto the route's end: expected "
+                f"a point beside the route before its end ({route.total_length_m:g} m)",
+                "x_m",
+            )
         if abs(lateral) > bound:
-            raise reader.error(node, f"(x_m, y_m) = ({pose.x_m}, {pose.y_m}) is {abs(lateral):.3f} m off the route: "
-                               f"expected within the off-route bound {bound:g} m", "x_m")  # fmt: skip
+            raise reader.error(
+                node,
+                f"(x_m, y_m) = ({pose.x_m}, {pose.y_m}) is {abs(lateral):.3f} m off the route: "
+                f"expected within the off-route bound {bound:g} m",
+                "x_m",
+            )
         heading = (pose.heading_rad - float(projection.tangent_rad) + math.pi) % (2 * math.pi) - math.pi
         return StartPose(progress, lateral, heading, "axle"), pose
     progress = reader.value(node, "progress_m", 0.0)
     if not progress < route.total_length_m:
-        raise reader.error(node, f"progress_m={progress:g} is off the route: expected [0, {route.total_length_m:g}) m",
-                           "progress_m")  # fmt: skip
+        raise reader.error(
+            node, f"progress_m={progress:g} is off the route: expected [0, {route.total_length_m:g}) m", "progress_m"
+        )
     lateral = reader.value(node, "lateral_offset_m", 0.0)
     if abs(lateral) > bound:
-        raise reader.error(node, f"lateral_offset_m={lateral:g} is off the route: expected |offset| <= {bound:g} m "
-                           "(the env's off-route bound)", "lateral_offset_m")  # fmt: skip
-    start = StartPose(progress, lateral, math.radians(reader.value(node, "heading_offset_deg", 0.0)),
-                      reader.value(node, "pivot", "sensors"))  # fmt: skip
+        raise reader.error(
+            node,
+            f"lateral_offset_m={lateral:g} is off the route: expected |offset| <= {bound:g} m "
+            "(the env's off-route bound)",
+            "lateral_offset_m",
+        )
+    start = StartPose(
+        progress,
+        lateral,
+        math.radians(reader.value(node, "heading_offset_deg", 0.0)),
+        reader.value(node, "pivot", "sensors"),
+    )
     return start, None
 
 
@@ -484,8 +549,16 @@ def _parse_shape(reader: _Reader, node: Node, index: int, obstacle: bool) -> Sha
     value = 0.0 if obstacle else v(node, "brightness")
     if node.tag == "circle":
         return Shape("circle", v(node, "x_m"), v(node, "y_m"), radius_m=v(node, "radius_m"), name=name, value=value)
-    return Shape("rectangle", v(node, "x_m"), v(node, "y_m"), length_m=v(node, "length_m"), width_m=v(node, "width_m"),
-                 heading_rad=math.radians(v(node, "heading_deg", 0.0)), name=name, value=value)  # fmt: skip
+    return Shape(
+        "rectangle",
+        v(node, "x_m"),
+        v(node, "y_m"),
+        length_m=v(node, "length_m"),
+        width_m=v(node, "width_m"),
+        heading_rad=math.radians(v(node, "heading_deg", 0.0)),
+        name=name,
+        value=value,
+    )
 
 
 def parse_scenario(data: bytes | str, source: str = "<memory>", robot: RobotParams | None = None) -> Scenario:
@@ -495,13 +568,17 @@ def parse_scenario(data: bytes | str, source: str = "<memory>", robot: RobotPara
     """
     root = parse_xml(data, source)
     if root.tag != "scenario":
-        raise ScenarioError(f"the root element must be <scenario>, not <{root.tag}>", source, root.line, root.tag,
-                            "scenario")  # fmt: skip
+        raise ScenarioError(
+            f"the root element must be <scenario>, not <{root.tag}>", source, root.line, root.tag, "scenario"
+        )
     version_text = root.attrib.get("format_version")
     if version_text not in READABLE_VERSIONS:
         raise ScenarioError(
             f"<scenario format_version={version_text!r}> is invalid: expected one of {list(READABLE_VERSIONS)}",
-            source, root.line, "scenario", "format_version",
+            source,
+            root.line,
+            "scenario",
+            "format_version",
         )
     reader = _Reader(source, int(version_text))
     reader.check(root)
@@ -511,35 +588,46 @@ def parse_scenario(data: bytes | str, source: str = "<memory>", robot: RobotPara
     route, specs, piece_nodes = _parse_route(reader, route_node, name)
     _check_route_geometry(reader, route, specs, piece_nodes, route_node)
     ground_node = _child(root, "ground")
-    ground_brightness = GROUND_BRIGHTNESS if ground_node is None else reader.value(ground_node, "brightness",
-                                                                                   GROUND_BRIGHTNESS)
+    ground_brightness = (
+        GROUND_BRIGHTNESS if ground_node is None else reader.value(ground_node, "brightness", GROUND_BRIGHTNESS)
+    )
     noise = None
     patches: list[Shape] = []
     if ground_node is not None:
         noise_node = _child(ground_node, "noise")
         if noise_node is not None:
-            noise = GroundNoise(reader.value(noise_node, "amplitude"), reader.value(noise_node, "cell_m", 0.5),
-                                reader.value(noise_node, "seed", 0))  # fmt: skip
+            noise = GroundNoise(
+                reader.value(noise_node, "amplitude"),
+                reader.value(noise_node, "cell_m", 0.5),
+                reader.value(noise_node, "seed", 0),
+            )
         patches = [_parse_shape(reader, c, i, False) for i, c in enumerate(ground_node.children) if c.tag != "noise"]
     floor = Floor(reader.value(route_node, "line_brightness", LINE_BRIGHTNESS), ground_brightness)
     if floor.line_brightness == floor.ground_brightness:
-        raise reader.error(route_node, f"line_brightness={floor.line_brightness} equals the ground's: the line "
-                           "cannot be seen; expected a brightness on the other side of the sensors' threshold",
-                           "line_brightness")  # fmt: skip
+        raise reader.error(
+            route_node,
+            f"line_brightness={floor.line_brightness} equals the ground's: the line "
+            "cannot be seen; expected a brightness on the other side of the sensors' threshold",
+            "line_brightness",
+        )
     base = robot or default_robot()
     robot_nodes = list(_children(root, "robot"))
     robots = tuple(_parse_robot(reader, n, i, route, floor, base) for i, n in enumerate(robot_nodes))
     names = [r.name for r in robots]
     for i, r in enumerate(robots):
         if names.index(r.name) != i:
-            raise reader.error(robot_nodes[i], f"name={r.name!r} is already used by another robot: expected a unique "
-                               "name", "name")  # fmt: skip
+            raise reader.error(
+                robot_nodes[i], f"name={r.name!r} is already used by another robot: expected a unique name", "name"
+            )
     if not robots:  # one default robot at the route's start: its sensors must see the line too
         try:
             check_floor(floor, base.sensors)
         except ValueError as exc:
-            raise reader.error(route_node, f"line_brightness={floor.line_brightness} cannot be seen by the default "
-                               f"robot: {exc}", "line_brightness") from None  # fmt: skip
+            raise reader.error(
+                route_node,
+                f"line_brightness={floor.line_brightness} cannot be seen by the default robot: {exc}",
+                "line_brightness",
+            ) from None
         robots = (ScenarioRobot(params=base),)
     for r in robots:
         width = route.line_width_m
@@ -548,7 +636,10 @@ def parse_scenario(data: bytes | str, source: str = "<memory>", robot: RobotPara
             raise ScenarioError(
                 f"<route> line_width_m={width:g} is narrower than robot {r.name!r}'s sensor pitch {pitch:g} m: "
                 f"the line would fall between sensors; expected line_width_m >= {pitch:g}",
-                source, route_node.line, "route", "line_width_m",
+                source,
+                route_node.line,
+                "route",
+                "line_width_m",
             )
         if width >= 2 * pitch:
             warnings.warn(
@@ -557,31 +648,48 @@ def parse_scenario(data: bytes | str, source: str = "<memory>", robot: RobotPara
                 stacklevel=3,
             )
     objects_node = _child(root, "objects")
-    objects = () if objects_node is None else tuple(
-        _parse_shape(reader, c, i, True) for i, c in enumerate(objects_node.children)
+    objects = (
+        ()
+        if objects_node is None
+        else tuple(_parse_shape(reader, c, i, True) for i, c in enumerate(objects_node.children))
     )
     collisions_node = _child(root, "collisions")
-    collisions = Collisions() if collisions_node is None else Collisions(
-        reader.value(collisions_node, "robots", False), reader.value(collisions_node, "objects", False)
+    collisions = (
+        Collisions()
+        if collisions_node is None
+        else Collisions(reader.value(collisions_node, "robots", False), reader.value(collisions_node, "objects", False))
     )
     simulation = _child(root, "simulation")
     time_step = TIME_STEP_S if simulation is None else reader.value(simulation, "time_step_s", TIME_STEP_S)
     for r, robot_node in zip(robots, robot_nodes, strict=False):  # the array is read once per step at most
         period = r.params.timing.sensor_period_s
         if period is not None and period < time_step:
-            raise reader.error(_child(robot_node, "timing") or robot_node, f"sensor_period_s={period:g} of robot "
-                               f"{r.name!r} is invalid: expected at least the time step {time_step:g} s",
-                               "sensor_period_s")  # fmt: skip
+            raise reader.error(
+                _child(robot_node, "timing") or robot_node,
+                f"sensor_period_s={period:g} of robot "
+                f"{r.name!r} is invalid: expected at least the time step {time_step:g} s",
+                "sensor_period_s",
+            )
     scenario = Scenario(
-        name, route, robots[0].start, floor, source, robots,
-        Ground(ground_brightness, noise, tuple(patches)), objects, collisions, time_step, specs,
+        name,
+        route,
+        robots[0].start,
+        floor,
+        source,
+        robots,
+        Ground(ground_brightness, noise, tuple(patches)),
+        objects,
+        collisions,
+        time_step,
+        specs,
     )
     _check_start_overlaps(reader, scenario, robot_nodes, objects_node)
     return scenario
 
 
-def _check_start_overlaps(reader: _Reader, scenario: Scenario, robot_nodes: list[Node],
-                          objects_node: Node | None) -> None:  # fmt: skip
+def _check_start_overlaps(
+    reader: _Reader, scenario: Scenario, robot_nodes: list[Node], objects_node: Node | None
+) -> None:
     """With collisions on, no robot may start touching an obstacle or another robot."""
     if not (scenario.collisions.objects or scenario.collisions.robots) or not robot_nodes:
         return
@@ -592,16 +700,23 @@ def _check_start_overlaps(reader: _Reader, scenario: Scenario, robot_nodes: list
             obstacle = scenario.objects[j]
             node = robot_nodes[i]
             line = objects_node.children[j].line if objects_node is not None else "?"
-            raise reader.error(_child(node, "start") or node, f"of robot {scenario.robots[i].name!r} starts touching "
-                               f"obstacle {obstacle.name!r} (line {line}): expected a start clear of every obstacle",
-                               "start")  # fmt: skip
+            raise reader.error(
+                _child(node, "start") or node,
+                f"of robot {scenario.robots[i].name!r} starts touching "
+                f"obstacle {obstacle.name!r} (line {line}): expected a start clear of every obstacle",
+                "start",
+            )
     if scenario.collisions.robots:
         overlap = rectangles_overlap(rects, rects)
         np.fill_diagonal(overlap, False)
         for i, j in zip(*np.nonzero(np.triu(overlap)), strict=True):
             node = robot_nodes[j]
-            raise reader.error(_child(node, "start") or node, f"of robot {scenario.robots[j].name!r} starts touching "
-                               f"robot {scenario.robots[i].name!r}: expected starts that do not overlap", "start")
+            raise reader.error(
+                _child(node, "start") or node,
+                f"of robot {scenario.robots[j].name!r} starts touching "
+                f"robot {scenario.robots[i].name!r}: expected starts that do not overlap",
+                "start",
+            )
 
 
 def start_rectangle(scenario: Scenario, index: int) -> np.ndarray:
@@ -619,8 +734,9 @@ def _read_bounded(path: Path) -> bytes:
         raise ScenarioError(f"cannot read scenario file ({exc.strerror})", str(path)) from None
     if len(data) > MAX_FILE_BYTES:
         size = path.stat().st_size if path.is_file() else len(data)
-        raise ScenarioError(f"file size {size} bytes is larger than the {MAX_FILE_BYTES}-byte limit", str(path),
-                            field="file size")
+        raise ScenarioError(
+            f"file size {size} bytes is larger than the {MAX_FILE_BYTES}-byte limit", str(path), field="file size"
+        )
     return data
 
 
@@ -628,5 +744,3 @@ def load_scenario(path: str | Path, robot: RobotParams | None = None) -> Scenari
     """Load and validate a scenario XML file (format 1 or 2); any fault is a :class:`ScenarioError`."""
     path = Path(path)
     return parse_scenario(_read_bounded(path), str(path), robot)
-
-

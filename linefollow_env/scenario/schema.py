@@ -15,6 +15,7 @@ from ..parameters import GROUND_BRIGHTNESS, LINE_BRIGHTNESS, LINE_WIDTH_M, MAX_L
 FORMAT_VERSION = "2"
 READABLE_VERSIONS = ("1", "2")
 
+
 def number_text(value: float | None) -> str:
     """Shortest text that reads back as the same float (``60`` rather than ``60.0``)."""
     if value is None:
@@ -77,29 +78,55 @@ def _n(value: float) -> str:
 #: are also in the element tables below; exceeding any limit is a ScenarioError naming it.
 LIMITS: tuple[Limit, ...] = (
     Limit("file size", f"{_n(MAX_FILE_BYTES)} bytes", "the whole file", "before parsing (at most this much is read)"),
-    Limit("nesting depth", f"{MAX_NESTING_DEPTH} elements", "elements inside elements (a valid file needs 4)",
-          "while parsing, at the first element too deep"),
+    Limit(
+        "nesting depth",
+        f"{MAX_NESTING_DEPTH} elements",
+        "elements inside elements (a valid file needs 4)",
+        "while parsing, at the first element too deep",
+    ),
     Limit("elements", _n(MAX_ELEMENTS), "elements in the file", "while parsing, at the first element too many"),
     Limit("route parts", _n(MAX_ROUTE_PARTS), "route pieces plus polyline points", "before the route is built"),
-    Limit("route length", f"{_n(MAX_ROUTE_LENGTH_M)} m", "the route's total length (also each straight's)",
-          "before the self-contact check samples it"),
+    Limit(
+        "route length",
+        f"{_n(MAX_ROUTE_LENGTH_M)} m",
+        "the route's total length (also each straight's)",
+        "before the self-contact check samples it",
+    ),
     Limit("robots", _n(MAX_ROBOTS), "`<robot>` elements", "before any robot is built"),
     Limit("obstacles", _n(MAX_OBJECTS), "`<rectangle>` and `<circle>` in `<objects>`", "before any is built"),
-    Limit("ground patches", _n(MAX_GROUND_PATCHES), "`<rectangle>` and `<circle>` in `<ground>`",
-          "before any is built"),
+    Limit(
+        "ground patches", _n(MAX_GROUND_PATCHES), "`<rectangle>` and `<circle>` in `<ground>`", "before any is built"
+    ),
     Limit("coordinates", f"±{_n(MAX_COORDINATE_M)} m", "every `x_m`, `y_m`", "when the value is read"),
     Limit("arc radius", f"{_n(MAX_RADIUS_M)} m", "`<arc radius_m>`", "when the value is read"),
-    Limit("sizes", f"{_n(MAX_SIZE_M)} m", "lengths, widths, radii of obstacles, patches, footprints; noise cells",
-          "when the value is read"),
+    Limit(
+        "sizes",
+        f"{_n(MAX_SIZE_M)} m",
+        "lengths, widths, radii of obstacles, patches, footprints; noise cells",
+        "when the value is read",
+    ),
     Limit("line width", f"{_n(MAX_LINE_WIDTH_M)} m", "`<route line_width_m>`", "when the value is read"),
-    Limit("headings", f"±{_n(MAX_HEADING_DEG)} deg", "every `heading_deg`, `heading_offset_deg`",
-          "when the value is read"),
-    Limit("time step", f"{_n(MIN_TIME_STEP_S)} .. {_n(MAX_TIME_STEP_S)} s", "`<simulation time_step_s>`",
-          "when the value is read"),
-    Limit("noise", f"cell >= {_n(MIN_NOISE_CELL_M)} m, seed <= {_n(MAX_NOISE_SEED)}", "`<noise cell_m, seed>`",
-          "when the value is read"),
-    Limit("robot properties", "their parameter ranges", "`<robot>`, `<motor>`, `<sensors>`, `<manoeuvres>`",
-          "by RobotParams (linefollow_env.parameters) when the robot is built"),
+    Limit(
+        "headings", f"±{_n(MAX_HEADING_DEG)} deg", "every `heading_deg`, `heading_offset_deg`", "when the value is read"
+    ),
+    Limit(
+        "time step",
+        f"{_n(MIN_TIME_STEP_S)} .. {_n(MAX_TIME_STEP_S)} s",
+        "`<simulation time_step_s>`",
+        "when the value is read",
+    ),
+    Limit(
+        "noise",
+        f"cell >= {_n(MIN_NOISE_CELL_M)} m, seed <= {_n(MAX_NOISE_SEED)}",
+        "`<noise cell_m, seed>`",
+        "when the value is read",
+    ),
+    Limit(
+        "robot properties",
+        "their parameter ranges",
+        "`<robot>`, `<motor>`, `<sensors>`, `<manoeuvres>`",
+        "by RobotParams (linefollow_env.parameters) when the robot is built",
+    ),
 )
 
 
@@ -179,8 +206,10 @@ _HEADING = {"minimum": -MAX_HEADING_DEG, "maximum": MAX_HEADING_DEG}
 
 
 def _xy(what: str) -> tuple[AttributeSpec, AttributeSpec]:
-    return (_num("x_m", "m", f"x of {what}", required=True, **_COORDINATE),
-            _num("y_m", "m", f"y of {what}", required=True, **_COORDINATE))  # fmt: skip
+    return (
+        _num("x_m", "m", f"x of {what}", required=True, **_COORDINATE),
+        _num("y_m", "m", f"y of {what}", required=True, **_COORDINATE),
+    )
 
 
 _BRIGHT = {"minimum": 0.0, "maximum": 1.0}
@@ -195,23 +224,43 @@ SCHEMA: dict[str, ElementSpec] = {
             "scenario",
             "The root: one scene.",
             (
-                AttributeSpec("format_version", "choice", "-", "format of the file", required=True,
-                              choices=READABLE_VERSIONS),
+                AttributeSpec(
+                    "format_version", "choice", "-", "format of the file", required=True, choices=READABLE_VERSIONS
+                ),
                 AttributeSpec("name", "text", "-", "the scenario's name", default="the file's stem"),
             ),
-            (("simulation", 0, 1), ("ground", 0, 1), ("route", 1, 1), ("robot", 0, MAX_ROBOTS), ("objects", 0, 1),
-             ("collisions", 0, 1)),
+            (
+                ("simulation", 0, 1),
+                ("ground", 0, 1),
+                ("route", 1, 1),
+                ("robot", 0, MAX_ROBOTS),
+                ("objects", 0, 1),
+                ("collisions", 0, 1),
+            ),
         ),
         ElementSpec(
-            "scenario/simulation", "How the scene is advanced.",
-            (_num("time_step_s", "s", "the simulation step (the paper: 20 ms)", default=number_text(TIME_STEP_S),
-                  minimum=MIN_TIME_STEP_S, maximum=MAX_TIME_STEP_S),),
+            "scenario/simulation",
+            "How the scene is advanced.",
+            (
+                _num(
+                    "time_step_s",
+                    "s",
+                    "the simulation step (the paper: 20 ms)",
+                    default=number_text(TIME_STEP_S),
+                    minimum=MIN_TIME_STEP_S,
+                    maximum=MAX_TIME_STEP_S,
+                ),
+            ),
             since=2,
         ),
         ElementSpec(
-            "scenario/ground", "The floor around the line; optionally textured (noise, patches).",
-            (_num("brightness", "brightness", "0 black .. 1 white", default=number_text(GROUND_BRIGHTNESS),
-                  **_BRIGHT),),
+            "scenario/ground",
+            "The floor around the line; optionally textured (noise, patches).",
+            (
+                _num(
+                    "brightness", "brightness", "0 black .. 1 white", default=number_text(GROUND_BRIGHTNESS), **_BRIGHT
+                ),
+            ),
             (("noise", 0, 1), ("rectangle", 0, None), ("circle", 0, None)),
             group_limit=(("rectangle", "circle"), MAX_GROUND_PATCHES),
         ),
@@ -219,180 +268,380 @@ SCHEMA: dict[str, ElementSpec] = {
             "scenario/ground/noise",
             "Static brightness noise of the ground: value noise on a square grid, fixed in space.",
             (
-                _num("amplitude", "brightness", "largest deviation from the ground brightness", required=True,
-                     **_BRIGHT),
-                _num("cell_m", "m", "grid spacing of the noise", default="0.5", minimum=MIN_NOISE_CELL_M,
-                     maximum=MAX_SIZE_M),
-                AttributeSpec("seed", "integer", "-", "seed of the noise pattern", default="0", minimum=0,
-                              maximum=MAX_NOISE_SEED),
+                _num(
+                    "amplitude", "brightness", "largest deviation from the ground brightness", required=True, **_BRIGHT
+                ),
+                _num(
+                    "cell_m",
+                    "m",
+                    "grid spacing of the noise",
+                    default="0.5",
+                    minimum=MIN_NOISE_CELL_M,
+                    maximum=MAX_SIZE_M,
+                ),
+                AttributeSpec(
+                    "seed", "integer", "-", "seed of the noise pattern", default="0", minimum=0, maximum=MAX_NOISE_SEED
+                ),
             ),
             since=2,
         ),
         ElementSpec(
-            "scenario/ground/rectangle", "A rectangular patch of other brightness (painted over the ground).",
-            (*_xy("the centre"),
-             _num("length_m", "m", "extent along the heading", required=True, **_SIZE),
-             _num("width_m", "m", "extent across the heading", required=True, **_SIZE),
-             _num("heading_deg", "deg", "direction of the length, CCW from +x", default="0", **_HEADING),
-             _num("brightness", "brightness", "the patch's brightness", required=True, **_BRIGHT)),
+            "scenario/ground/rectangle",
+            "A rectangular patch of other brightness (painted over the ground).",
+            (
+                *_xy("the centre"),
+                _num("length_m", "m", "extent along the heading", required=True, **_SIZE),
+                _num("width_m", "m", "extent across the heading", required=True, **_SIZE),
+                _num("heading_deg", "deg", "direction of the length, CCW from +x", default="0", **_HEADING),
+                _num("brightness", "brightness", "the patch's brightness", required=True, **_BRIGHT),
+            ),
             since=2,
         ),
         ElementSpec(
-            "scenario/ground/circle", "A circular patch of other brightness.",
-            (*_xy("the centre"), _num("radius_m", "m", "radius", required=True, **_SIZE),
-             _num("brightness", "brightness", "the patch's brightness", required=True, **_BRIGHT)),
+            "scenario/ground/circle",
+            "A circular patch of other brightness.",
+            (
+                *_xy("the centre"),
+                _num("radius_m", "m", "radius", required=True, **_SIZE),
+                _num("brightness", "brightness", "the patch's brightness", required=True, **_BRIGHT),
+            ),
             since=2,
         ),
         ElementSpec(
             "scenario/route",
             f"The line: a start pose, then pieces in order (at least one straight, arc or polyline; at most "
             f"{_n(MAX_ROUTE_PARTS)} pieces and polyline points together, at most {_n(MAX_ROUTE_LENGTH_M)} m long).",
-            (_num("line_width_m", "m", "width of the line", default=number_text(LINE_WIDTH_M), minimum=0.0,
-                  min_open=True, maximum=MAX_LINE_WIDTH_M),
-             _num("line_brightness", "brightness", "the line's brightness", default=number_text(LINE_BRIGHTNESS),
-                  **_BRIGHT)),
+            (
+                _num(
+                    "line_width_m",
+                    "m",
+                    "width of the line",
+                    default=number_text(LINE_WIDTH_M),
+                    minimum=0.0,
+                    min_open=True,
+                    maximum=MAX_LINE_WIDTH_M,
+                ),
+                _num(
+                    "line_brightness",
+                    "brightness",
+                    "the line's brightness",
+                    default=number_text(LINE_BRIGHTNESS),
+                    **_BRIGHT,
+                ),
+            ),
             (("start", 1, 1), ("straight", 0, None), ("arc", 0, None), ("corner", 0, None), ("polyline", 0, None)),
         ),
         ElementSpec(
-            "scenario/route/start", "Where the line begins (first child of <route>).",
-            (*_xy("the line's first point"),
-             _num("heading_deg", "deg", "direction of the line there, CCW from +x", required=True, **_HEADING)),
+            "scenario/route/start",
+            "Where the line begins (first child of <route>).",
+            (
+                *_xy("the line's first point"),
+                _num("heading_deg", "deg", "direction of the line there, CCW from +x", required=True, **_HEADING),
+            ),
         ),
         ElementSpec(
-            "scenario/route/straight", "A straight piece along the current heading.",
-            (_num("length_m", "m", "its length", required=True, minimum=0.0, min_open=True,
-                  maximum=MAX_ROUTE_LENGTH_M),),
+            "scenario/route/straight",
+            "A straight piece along the current heading.",
+            (
+                _num(
+                    "length_m", "m", "its length", required=True, minimum=0.0, min_open=True, maximum=MAX_ROUTE_LENGTH_M
+                ),
+            ),
         ),
         ElementSpec(
-            "scenario/route/arc", "A circular piece.",
-            (_num("radius_m", "m", "its radius (use <corner> for a sharp turn)", required=True, minimum=0.0,
-                  min_open=True, maximum=MAX_RADIUS_M),
-             _num("angle_deg", "deg", "how far it turns", required=True, minimum=0.0, maximum=360.0, min_open=True),
-             AttributeSpec("direction", "choice", "-", "which way it turns", required=True,
-                           choices=("left", "right"))),
+            "scenario/route/arc",
+            "A circular piece.",
+            (
+                _num(
+                    "radius_m",
+                    "m",
+                    "its radius (use <corner> for a sharp turn)",
+                    required=True,
+                    minimum=0.0,
+                    min_open=True,
+                    maximum=MAX_RADIUS_M,
+                ),
+                _num("angle_deg", "deg", "how far it turns", required=True, minimum=0.0, maximum=360.0, min_open=True),
+                AttributeSpec(
+                    "direction", "choice", "-", "which way it turns", required=True, choices=("left", "right")
+                ),
+            ),
         ),
         ElementSpec(
-            "scenario/route/corner", "A sharp turn: the heading changes at a point.",
-            (_num("angle_deg", "deg", "how far it turns", required=True, minimum=0.0, maximum=180.0, min_open=True,
-                  max_open=True),
-             AttributeSpec("direction", "choice", "-", "which way it turns", required=True,
-                           choices=("left", "right"))),
+            "scenario/route/corner",
+            "A sharp turn: the heading changes at a point.",
+            (
+                _num(
+                    "angle_deg",
+                    "deg",
+                    "how far it turns",
+                    required=True,
+                    minimum=0.0,
+                    maximum=180.0,
+                    min_open=True,
+                    max_open=True,
+                ),
+                AttributeSpec(
+                    "direction", "choice", "-", "which way it turns", required=True, choices=("left", "right")
+                ),
+            ),
         ),
         ElementSpec(
             "scenario/route/polyline",
             "Straight lines from the current end through each <point> in turn, with a sharp corner at every "
             "vertex (and at its start, if its first line leaves at another heading).",
-            (), (("point", 1, None),), since=2,
+            (),
+            (("point", 1, None),),
+            since=2,
         ),
-        ElementSpec("scenario/route/polyline/point", "A vertex of the polyline, in world coordinates.",
-                    _xy("the vertex"), since=2),
+        ElementSpec(
+            "scenario/route/polyline/point",
+            "A vertex of the polyline, in world coordinates.",
+            _xy("the vertex"),
+            since=2,
+        ),
         ElementSpec(
             "scenario/robot",
             "A robot: its properties (any left out take the calibrated default) and its start.",
-            (AttributeSpec("name", "text", "-", "the robot's name", default="robot<i> (i from 0)", since=2),
-             _num("track_width_m", "m", "distance between the wheels", default=_ROBOT_DOC, since=2, **_POSITIVE),
-             _num("wheel_radius_m", "m", "wheel radius", default=_ROBOT_DOC, since=2, **_POSITIVE)),
-            (("motor", 0, 1), ("sensors", 0, 1), ("manoeuvres", 0, 1), ("timing", 0, 1), ("footprint", 0, 1),
-             ("start", 0, 1)),
+            (
+                AttributeSpec("name", "text", "-", "the robot's name", default="robot<i> (i from 0)", since=2),
+                _num("track_width_m", "m", "distance between the wheels", default=_ROBOT_DOC, since=2, **_POSITIVE),
+                _num("wheel_radius_m", "m", "wheel radius", default=_ROBOT_DOC, since=2, **_POSITIVE),
+            ),
+            (
+                ("motor", 0, 1),
+                ("sensors", 0, 1),
+                ("manoeuvres", 0, 1),
+                ("timing", 0, 1),
+                ("footprint", 0, 1),
+                ("start", 0, 1),
+            ),
         ),
         ElementSpec(
             "scenario/robot/motor",
             "Each wheel's third-order motor: K / ((tau_m s + 1)(tau_d s + 1)(tau_e s + 1)).",
-            (_num("gain_rad_s_per_duty", "rad/s per duty", "K", default=_ROBOT_DOC, **_POSITIVE),
-             _num("tau_m_s", "s", "mechanical time constant", default=_ROBOT_DOC, **_POSITIVE),
-             _num("tau_d_s", "s", "drive-train time constant", default=_ROBOT_DOC, **_POSITIVE),
-             _num("tau_e_s", "s", "electrical time constant", default=_ROBOT_DOC, **_POSITIVE),
-             _num("gain_left_scale", "ratio", "left wheel's K factor", default=_ROBOT_DOC, **_POSITIVE),
-             _num("gain_right_scale", "ratio", "right wheel's K factor", default=_ROBOT_DOC, **_POSITIVE),
-             _num("dead_band_duty", "duty", "|duty| below which no torque", default=_ROBOT_DOC, minimum=0.0,
-                  maximum=1.0, max_open=True),
-             _num("saturation_duty", "duty", "largest effective |duty|", default="none", minimum=0.0, maximum=1.0,
-                  min_open=True)),
+            (
+                _num("gain_rad_s_per_duty", "rad/s per duty", "K", default=_ROBOT_DOC, **_POSITIVE),
+                _num("tau_m_s", "s", "mechanical time constant", default=_ROBOT_DOC, **_POSITIVE),
+                _num("tau_d_s", "s", "drive-train time constant", default=_ROBOT_DOC, **_POSITIVE),
+                _num("tau_e_s", "s", "electrical time constant", default=_ROBOT_DOC, **_POSITIVE),
+                _num("gain_left_scale", "ratio", "left wheel's K factor", default=_ROBOT_DOC, **_POSITIVE),
+                _num("gain_right_scale", "ratio", "right wheel's K factor", default=_ROBOT_DOC, **_POSITIVE),
+                _num(
+                    "dead_band_duty",
+                    "duty",
+                    "|duty| below which no torque",
+                    default=_ROBOT_DOC,
+                    minimum=0.0,
+                    maximum=1.0,
+                    max_open=True,
+                ),
+                _num(
+                    "saturation_duty",
+                    "duty",
+                    "largest effective |duty|",
+                    default="none",
+                    minimum=0.0,
+                    maximum=1.0,
+                    min_open=True,
+                ),
+            ),
             since=2,
         ),
         ElementSpec(
-            "scenario/robot/sensors", "The downward IR array (sensor 0 leftmost).",
-            (AttributeSpec("count", "integer", "-", "number of sensors (the reading is 8 bits)", default=_ROBOT_DOC,
-                           minimum=8, maximum=8),
-             _num("pitch_m", "m", "distance between neighbouring sensors", default=_ROBOT_DOC, **_POSITIVE),
-             _num("offset_m", "m", "the row's distance ahead of the axle", default=_ROBOT_DOC),
-             _num("threshold", "brightness", "line/ground decision level", default=_ROBOT_DOC, minimum=0.0,
-                  maximum=1.0, min_open=True, max_open=True),
-             _num("noise_std", "brightness", "Gaussian noise per sample", default=_ROBOT_DOC, **_BRIGHT),
-             AttributeSpec("polarity", "choice", "-", "which side of the threshold the line is on",
-                           default=_ROBOT_DOC, choices=("bright", "dark"))),
+            "scenario/robot/sensors",
+            "The downward IR array (sensor 0 leftmost).",
+            (
+                AttributeSpec(
+                    "count",
+                    "integer",
+                    "-",
+                    "number of sensors (the reading is 8 bits)",
+                    default=_ROBOT_DOC,
+                    minimum=8,
+                    maximum=8,
+                ),
+                _num("pitch_m", "m", "distance between neighbouring sensors", default=_ROBOT_DOC, **_POSITIVE),
+                _num("offset_m", "m", "the row's distance ahead of the axle", default=_ROBOT_DOC),
+                _num(
+                    "threshold",
+                    "brightness",
+                    "line/ground decision level",
+                    default=_ROBOT_DOC,
+                    minimum=0.0,
+                    maximum=1.0,
+                    min_open=True,
+                    max_open=True,
+                ),
+                _num("noise_std", "brightness", "Gaussian noise per sample", default=_ROBOT_DOC, **_BRIGHT),
+                AttributeSpec(
+                    "polarity",
+                    "choice",
+                    "-",
+                    "which side of the threshold the line is on",
+                    default=_ROBOT_DOC,
+                    choices=("bright", "dark"),
+                ),
+            ),
             since=2,
         ),
         ElementSpec(
-            "scenario/robot/manoeuvres", "The hand-coded steering table (level k: cruise -/+ delta_k).",
-            (_num("cruise_duty", "duty", "both wheels' duty driving straight", default=_ROBOT_DOC, minimum=0.0,
-                  maximum=1.0, min_open=True, max_open=True),
-             AttributeSpec("deltas_3_duty", "numbers", "duty", "3-manoeuvre mode's differences, growing",
-                           default=_ROBOT_DOC, minimum=0.0, maximum=1.0, min_open=True, size=3),
-             AttributeSpec("deltas_5_duty", "numbers", "duty", "5-manoeuvre mode's differences, growing",
-                           default=_ROBOT_DOC, minimum=0.0, maximum=1.0, min_open=True, size=5)),
+            "scenario/robot/manoeuvres",
+            "The hand-coded steering table (level k: cruise -/+ delta_k).",
+            (
+                _num(
+                    "cruise_duty",
+                    "duty",
+                    "both wheels' duty driving straight",
+                    default=_ROBOT_DOC,
+                    minimum=0.0,
+                    maximum=1.0,
+                    min_open=True,
+                    max_open=True,
+                ),
+                AttributeSpec(
+                    "deltas_3_duty",
+                    "numbers",
+                    "duty",
+                    "3-manoeuvre mode's differences, growing",
+                    default=_ROBOT_DOC,
+                    minimum=0.0,
+                    maximum=1.0,
+                    min_open=True,
+                    size=3,
+                ),
+                AttributeSpec(
+                    "deltas_5_duty",
+                    "numbers",
+                    "duty",
+                    "5-manoeuvre mode's differences, growing",
+                    default=_ROBOT_DOC,
+                    minimum=0.0,
+                    maximum=1.0,
+                    min_open=True,
+                    size=5,
+                ),
+            ),
             since=2,
         ),
         ElementSpec(
             "scenario/robot/timing",
             "When the robot senses and acts (the defaults: the paper's robot, every step, no delay).",
-            (AttributeSpec("sensor_latency_steps", "integer", "steps", "the reading reaches the controller k control "
-                           "steps after it was sampled", default="0", minimum=0, maximum=MAX_LATENCY_STEPS),
-             AttributeSpec("actuator_latency_steps", "integer", "steps", "a command reaches the motors k control "
-                           "steps after it was given", default="0", minimum=0, maximum=MAX_LATENCY_STEPS),
-             _num("sensor_period_s", "s", "the array's sampling period (at least the time step; the reading is "
-                  "held in between)", default="the time step", **_POSITIVE)),
+            (
+                AttributeSpec(
+                    "sensor_latency_steps",
+                    "integer",
+                    "steps",
+                    "the reading reaches the controller k control steps after it was sampled",
+                    default="0",
+                    minimum=0,
+                    maximum=MAX_LATENCY_STEPS,
+                ),
+                AttributeSpec(
+                    "actuator_latency_steps",
+                    "integer",
+                    "steps",
+                    "a command reaches the motors k control steps after it was given",
+                    default="0",
+                    minimum=0,
+                    maximum=MAX_LATENCY_STEPS,
+                ),
+                _num(
+                    "sensor_period_s",
+                    "s",
+                    "the array's sampling period (at least the time step; the reading is held in between)",
+                    default="the time step",
+                    **_POSITIVE,
+                ),
+            ),
             since=2,
         ),
         ElementSpec(
             "scenario/robot/footprint",
             "The body's rectangle for collisions, in the robot's frame (x forward from the axle midpoint).",
-            (_num("length_m", "m", "extent along the heading", default="offset + 2 wheel radii", **_SIZE),
-             _num("width_m", "m", "extent across", default="max(track, array span) + 0.05", **_SIZE),
-             _num("rear_m", "m", "how far the body reaches behind the axle", default="wheel radius",
-                  minimum=0.0, maximum=MAX_SIZE_M)),
+            (
+                _num("length_m", "m", "extent along the heading", default="offset + 2 wheel radii", **_SIZE),
+                _num("width_m", "m", "extent across", default="max(track, array span) + 0.05", **_SIZE),
+                _num(
+                    "rear_m",
+                    "m",
+                    "how far the body reaches behind the axle",
+                    default="wheel radius",
+                    minimum=0.0,
+                    maximum=MAX_SIZE_M,
+                ),
+            ),
             since=2,
         ),
         ElementSpec(
             "scenario/robot/start",
             "Where the robot starts: on the route (progress/offsets) or at an absolute pose (x_m, y_m, "
             "heading_deg, all three; projected onto the route, pivot 'axle'). Not both.",
-            (_num("progress_m", "m", "arc length along the route", default="0", minimum=0.0,
-                  maximum=MAX_ROUTE_LENGTH_M),
-             _num("lateral_offset_m", "m", "left of the route (within the off-route bound)", default="0"),
-             _num("heading_offset_deg", "deg", "CCW from the route's tangent", default="0", **_HEADING),
-             AttributeSpec("pivot", "choice", "-", "what the heading offset turns about", default="sensors",
-                           choices=("axle", "sensors")),
-             _num("x_m", "m", "absolute pose: x of the axle midpoint", since=2, **_COORDINATE),
-             _num("y_m", "m", "absolute pose: y of the axle midpoint", since=2, **_COORDINATE),
-             _num("heading_deg", "deg", "absolute pose: heading, CCW from +x", since=2, **_HEADING)),
+            (
+                _num(
+                    "progress_m",
+                    "m",
+                    "arc length along the route",
+                    default="0",
+                    minimum=0.0,
+                    maximum=MAX_ROUTE_LENGTH_M,
+                ),
+                _num("lateral_offset_m", "m", "left of the route (within the off-route bound)", default="0"),
+                _num("heading_offset_deg", "deg", "CCW from the route's tangent", default="0", **_HEADING),
+                AttributeSpec(
+                    "pivot",
+                    "choice",
+                    "-",
+                    "what the heading offset turns about",
+                    default="sensors",
+                    choices=("axle", "sensors"),
+                ),
+                _num("x_m", "m", "absolute pose: x of the axle midpoint", since=2, **_COORDINATE),
+                _num("y_m", "m", "absolute pose: y of the axle midpoint", since=2, **_COORDINATE),
+                _num("heading_deg", "deg", "absolute pose: heading, CCW from +x", since=2, **_HEADING),
+            ),
         ),
-        ElementSpec("scenario/objects", "Obstacles standing in the scene.",
-                    (), (("rectangle", 0, None), ("circle", 0, None)), since=2,
-                    group_limit=(("rectangle", "circle"), MAX_OBJECTS)),
         ElementSpec(
-            "scenario/objects/rectangle", "A rectangular obstacle.",
-            (AttributeSpec("name", "text", "-", "its name", default="rectangle<i>"), *_xy("the centre"),
-             _num("length_m", "m", "extent along the heading", required=True, **_SIZE),
-             _num("width_m", "m", "extent across the heading", required=True, **_SIZE),
-             _num("heading_deg", "deg", "direction of the length, CCW from +x", default="0", **_HEADING)),
+            "scenario/objects",
+            "Obstacles standing in the scene.",
+            (),
+            (("rectangle", 0, None), ("circle", 0, None)),
+            since=2,
+            group_limit=(("rectangle", "circle"), MAX_OBJECTS),
+        ),
+        ElementSpec(
+            "scenario/objects/rectangle",
+            "A rectangular obstacle.",
+            (
+                AttributeSpec("name", "text", "-", "its name", default="rectangle<i>"),
+                *_xy("the centre"),
+                _num("length_m", "m", "extent along the heading", required=True, **_SIZE),
+                _num("width_m", "m", "extent across the heading", required=True, **_SIZE),
+                _num("heading_deg", "deg", "direction of the length, CCW from +x", default="0", **_HEADING),
+            ),
             since=2,
         ),
         ElementSpec(
-            "scenario/objects/circle", "A circular obstacle (a post, a cone).",
-            (AttributeSpec("name", "text", "-", "its name", default="circle<i>"), *_xy("the centre"),
-             _num("radius_m", "m", "radius", required=True, **_SIZE)),
+            "scenario/objects/circle",
+            "A circular obstacle (a post, a cone).",
+            (
+                AttributeSpec("name", "text", "-", "its name", default="circle<i>"),
+                *_xy("the centre"),
+                _num("radius_m", "m", "radius", required=True, **_SIZE),
+            ),
             since=2,
         ),
         ElementSpec(
             "scenario/collisions",
             "Which contacts end a robot's episode (robots never see each other's lines either way).",
-            (AttributeSpec("robots", "boolean", "-", "robot against robot", default="false"),
-             AttributeSpec("objects", "boolean", "-", "robot against obstacle", default="false")),
+            (
+                AttributeSpec("robots", "boolean", "-", "robot against robot", default="false"),
+                AttributeSpec("objects", "boolean", "-", "robot against obstacle", default="false"),
+            ),
             since=2,
         ),
     )
-}  # fmt: skip
+}
 
 
 def schema_markdown() -> str:
@@ -404,9 +653,7 @@ def schema_markdown() -> str:
         lines.append(f"### `<{spec.tag}>` — `{spec.path}`{since}\n")
         lines.append(spec.doc + "\n")
         if spec.children:
-            kids = ", ".join(
-                f"`<{tag}>` {lo}..{'n' if hi is None else hi}" for tag, lo, hi in spec.children
-            )
+            kids = ", ".join(f"`<{tag}>` {lo}..{'n' if hi is None else hi}" for tag, lo, hi in spec.children)
             group = ""
             if spec.group_limit is not None:
                 tags, most = spec.group_limit
@@ -424,8 +671,6 @@ def schema_markdown() -> str:
         else:
             lines.append("No attributes.\n")
     return "\n".join(lines)
-
-
 
 
 def limits_markdown() -> str:

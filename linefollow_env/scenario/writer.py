@@ -59,7 +59,7 @@ def scenario_to_xml(scenario: Scenario) -> str:
     """The format-2 XML text of a scenario."""
     s = scenario
     r = s.route
-    lines = ['<?xml version="1.0" encoding="utf-8"?>', f"<scenario{_attrs([('name', s.name)])} format_version=\"2\">"]
+    lines = ['<?xml version="1.0" encoding="utf-8"?>', f'<scenario{_attrs([("name", s.name)])} format_version="2">']
     lines.append(f"  <simulation{_attrs([('time_step_s', s.time_step_s)])}/>")
     ground = s.ground or Ground(s.floor.ground_brightness)
     head = f"  <ground{_attrs([('brightness', ground.brightness)])}"
@@ -108,8 +108,12 @@ def scenario_to_xml(scenario: Scenario) -> str:
         else:
             st = robot.start
             offset = float(_degrees_text(st.heading_offset_rad))
-            pairs = [("progress_m", st.progress_m), ("lateral_offset_m", st.lateral_offset_m),
-                     ("heading_offset_deg", offset), ("pivot", st.pivot)]  # fmt: skip
+            pairs = [
+                ("progress_m", st.progress_m),
+                ("lateral_offset_m", st.lateral_offset_m),
+                ("heading_offset_deg", offset),
+                ("pivot", st.pivot),
+            ]
         lines.append(f"    <start{_attrs(pairs)}/>")
         lines.append("  </robot>")
     if s.objects:
@@ -128,8 +132,11 @@ def _shape_xml(shape: Shape, obstacle: bool) -> str:
     if shape.kind == "circle":
         pairs.append(("radius_m", shape.radius_m))
     else:
-        pairs += [("length_m", shape.length_m), ("width_m", shape.width_m),
-                  ("heading_deg", float(_degrees_text(shape.heading_rad)))]  # fmt: skip
+        pairs += [
+            ("length_m", shape.length_m),
+            ("width_m", shape.width_m),
+            ("heading_deg", float(_degrees_text(shape.heading_rad))),
+        ]
     if not obstacle:
         pairs.append(("brightness", shape.value))
     return f"<{shape.kind}{_attrs(pairs)}/>"
@@ -140,5 +147,3 @@ def save_scenario(scenario: Scenario, path: str | Path) -> Path:
     path = Path(path)
     path.write_text(scenario_to_xml(scenario), encoding="utf-8")
     return path
-
-
