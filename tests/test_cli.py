@@ -167,6 +167,8 @@ def _help_of(argv: list[str], capsys, monkeypatch) -> tuple[str, list]:
 
 @pytest.mark.parametrize("command", [None, "reproduce", *cli.FORWARDED])
 def test_help_is_plain_text_with_defaults(command, capsys, monkeypatch):
+    # No wrapping: argparse breaks long defaults (paths) at hyphens, which would depend on the checkout's folder.
+    monkeypatch.setenv("COLUMNS", "10000")
     text, parsers = _help_of([command, "--help"] if command else ["--help"], capsys, monkeypatch)
     assert not SPHINX_MARKUP.search(text), SPHINX_MARKUP.search(text)
     assert len(parsers) == 1
