@@ -244,7 +244,7 @@ def card_text(policy: LearnedPolicy, results: dict[str, Any], with_model: bool) 
             "from linefollow_agents.observations import FeatureObservation",
             *(["from linefollow_agents.zoo import ActionRepeat"] if policy.action_repeat > 1 else []),
             "",
-            f"policy = {loader}   # checks the SHA-256 in its metadata JSON, then unpickles",
+            f"policy = {loader}  # checks the SHA-256 in its metadata JSON, then unpickles",
             f'env = gym.make("{env_id}", route="route3", observation_mode="{policy.observation_mode}")',
             f"env = FeatureObservation({wrap}, policy.config)",
             "obs, info = env.reset(seed=0)",

@@ -49,14 +49,12 @@ from .model import (
 from .reader import (
     CLEARANCE_MARGIN_M,
     MAX_FILE_BYTES,
-    Node,
-    ScenarioError,
     _Reader,
     load_scenario,
     parse_scenario,
-    parse_xml,
     start_rectangle,
 )
+from .safe_xml import Node, ScenarioError, parse_xml
 from .schema import (
     FORMAT_VERSION,
     LIMITS,
