@@ -229,8 +229,8 @@ def card_text(policy: LearnedPolicy, results: dict[str, Any], with_model: bool) 
             "|---|---|---|---|",
             *rows,
             "",
-            f"All {len(results['routes']) * results['n_eval_episodes']} episodes: return {results['mean_reward']:.2f} ± "
-            f"{results['std_reward']:.2f}.",
+            f"All {len(results['routes']) * results['n_eval_episodes']} episodes: "
+            f"return {results['mean_reward']:.2f} ± {results['std_reward']:.2f}.",
             "",
             f"Replay: `replay.mp4`, {REPLAY_ROUTE}'s first sharp corner (progress {REPLAY_START_PROGRESS_M:g} m to "
             f"{REPLAY_END_PROGRESS_M:g} m, starting on the line), recorded with `gymnasium.wrappers.RecordVideo`.",
@@ -244,7 +244,7 @@ def card_text(policy: LearnedPolicy, results: dict[str, Any], with_model: bool) 
             "from linefollow_agents.observations import FeatureObservation",
             *(["from linefollow_agents.zoo import ActionRepeat"] if policy.action_repeat > 1 else []),
             "",
-            f"policy = {loader}   # checks the SHA-256 in its metadata JSON, then unpickles",
+            f"policy = {loader}  # checks the SHA-256 in its metadata JSON, then unpickles",
             f'env = gym.make("{env_id}", route="route3", observation_mode="{policy.observation_mode}")',
             f"env = FeatureObservation({wrap}, policy.config)",
             "obs, info = env.reset(seed=0)",

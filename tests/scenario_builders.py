@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from linefollow_env.scenario.schema import (
+from linefollow_env.scenario.limits import (
     MAX_COORDINATE_M,
     MAX_GROUND_PATCHES,
     MAX_HEADING_DEG,

@@ -36,6 +36,7 @@ collisions :mod:`linefollow_env.collisions`', the start :mod:`linefollow_env.sta
 
 from ..collisions import Collisions, Footprint, Shape, obstacle_hits
 from ..floor import Ground, GroundNoise
+from .limits import LIMITS, Limit, limits_markdown
 from .lookup import COMPETITION_ROUTES, PAPER_ROUTES, example_path, paper_route_path, resolve_scenario
 from .model import (
     ROBOT_FIELDS,
@@ -49,23 +50,18 @@ from .model import (
 from .reader import (
     CLEARANCE_MARGIN_M,
     MAX_FILE_BYTES,
-    Node,
-    ScenarioError,
     _Reader,
     load_scenario,
     parse_scenario,
-    parse_xml,
     start_rectangle,
 )
+from .safe_xml import Node, ScenarioError, parse_xml
 from .schema import (
     FORMAT_VERSION,
-    LIMITS,
     READABLE_VERSIONS,
     SCHEMA,
     AttributeSpec,
     ElementSpec,
-    Limit,
-    limits_markdown,
     schema_markdown,
 )
 from .writer import save_scenario, scenario_to_xml

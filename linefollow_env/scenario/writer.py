@@ -13,8 +13,8 @@ from xml.sax.saxutils import quoteattr
 from ..collisions import Shape
 from ..floor import Ground
 from ..route import Route, Straight
+from .limits import number_text
 from .model import PieceSpec, Scenario
-from .schema import number_text
 
 
 def _degrees_text(angle_rad: float) -> str:
