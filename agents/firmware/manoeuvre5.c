@@ -6,9 +6,11 @@
  * The line's position is c = (mean index of the lit sensors) - 3.5, in sensor pitches, sensor 0
  * the leftmost (the reading's bit 7). On the half-sensor grid |c| = 0, 0.5, ..., 3.5 (one sensor
  * or two neighbours lit) the mode's table gives 0, 1, 1, 2, 3, 4, 4, 5; those readings are the
- * switch's cases. Any other reading (three or more sensors at a corner, or separated ones) takes
- * the level of the nearest grid point, ties to the milder level, computed in integers; 00000000
- * (line lost) repeats the last command. The simulator's Python 5-mode
+ * switch's cases. A reading with two or more separate runs of lit sensors (a crossing or a
+ * junction, e.g. 01100110) goes straight through, as competition rules require at crossings. Any
+ * other reading (three or more neighbouring sensors, at a corner or square on a crossing line)
+ * takes the level of the nearest grid point, ties to the milder level, computed in integers;
+ * 00000000 (line lost) repeats the last command. The simulator's Python 5-mode
  * (linefollow_agents.manoeuvre) is the same rule: a test runs both on the paper's four routes.
  *
  * Build and run: linefollow sil agents/firmware/manoeuvre5.c --route route1
@@ -26,8 +28,18 @@ static manoeuvre5_state the_state;
 /* Level of |c| on the half-sensor grid, index 2|c| = 0..7. */
 static const int32_t GRID_LEVEL[8] = {0, 1, 1, 2, 3, 4, 4, 5};
 
-/* Readings off the grid: the nearest grid point of |c|, ties to the milder level. */
+/* Separate runs of lit sensors: the run starts, bits lit whose left neighbour is dark. */
+static int32_t separate_runs(uint8_t reading) {
+    uint8_t starts = (uint8_t)(reading & ~(reading >> 1));
+    int32_t runs = 0;
+    for (; starts; starts &= (uint8_t)(starts - 1)) ++runs;
+    return runs;
+}
+
+/* Readings off the grid: straight through a crossing, else the nearest grid point of |c|, ties
+ * to the milder level. */
 static int32_t level_of_any_reading(uint8_t reading) {
+    if (separate_runs(reading) >= 2) return 0;
     int32_t lit = 0, index_sum = 0;
     for (int32_t sensor = 0; sensor < 8; ++sensor) {
         if (reading & (0x80u >> sensor)) {
