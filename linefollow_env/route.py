@@ -79,8 +79,9 @@ def _finite(value: float) -> bool:
 
 ARRAY_FIELDS = ("kind", "line", "s0", "length", "px", "py", "h0", "tx", "ty", "cx", "cy", "radius", "turn", "phi0")
 INT_FIELDS = ("kind", "line")
-#: Sample spacing (m) of the search for far parts near each segment.
-NEAR_SPACING_M = 0.1
+#: Sample spacing (m) of the search for far parts near each segment (rows are padded by it, so
+#: a coarser spacing only widens them; 0.1 m cost 4x the time and memory on a dense file).
+NEAR_SPACING_M = 0.2
 
 
 class SegmentTable:

@@ -55,7 +55,11 @@ def test_generator_script_runs_without_a_runpy_warning():
     )
     assert result.returncode == 0, result.stderr
     assert "RuntimeWarning" not in result.stderr and "found in sys.modules" not in result.stderr
-    assert result.stdout.startswith("2/2 completed")
+    # One line per (preset, mode) with its completion, each followed by its end causes.
+    heads = [line.split() for line in result.stdout.splitlines() if not line.startswith("  causes:")]
+    assert [(h[0], h[1], h[2]) for h in heads] == [
+        (preset, f"{mode}-manoeuvre:", "2/2") for preset in ("paper", "competition") for mode in (3, 5)
+    ]
     from linefollow_env import RouteGeneratorConfig, random_route  # the package's names stay where they were
 
     assert callable(random_route) and RouteGeneratorConfig().__class__.__name__ == "RouteGeneratorConfig"

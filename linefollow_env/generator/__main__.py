@@ -7,32 +7,35 @@ A ``__main__`` module of its own, so running it does not re-execute the generato
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 
 from . import PRESETS, RouteGeneratorConfig, completion_study
 
 
-def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+def _routes(text: str) -> int:
     try:
-        n = int(argv[0]) if argv else 1000
+        n = int(text)
     except ValueError:
         n = 0
     if n < 1:
-        print(
-            f"python -m linefollow_env.generator: N={argv[0]!r} is invalid: expected a positive integer (routes)",
-            file=sys.stderr,
-        )
-        return 2
-    presets = argv[1:] or list(PRESETS)
+        raise argparse.ArgumentTypeError(f"N={text!r} is invalid: expected a positive integer (routes)")
+    return n
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m linefollow_env.generator",
+        description="Completion study of the hand-coded 3- and 5-manoeuvre modes on generated routes, per preset.",
+    )
+    parser.add_argument("n", nargs="?", type=_routes, default=1000, metavar="N", help="routes per preset: seeds 0..N-1")
+    parser.add_argument("presets", nargs="*", metavar="PRESET", help=f"any of {list(PRESETS)} (default: all)")
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    n, presets = args.n, args.presets or list(PRESETS)
     unknown = [p for p in presets if p not in PRESETS]
     if unknown:
-        print(
-            f"python -m linefollow_env.generator: preset {unknown[0]!r} is invalid: expected one of {list(PRESETS)}",
-            file=sys.stderr,
-        )
-        return 2
+        parser.error(f"preset {unknown[0]!r} is invalid: expected one of {list(PRESETS)}")
     for preset in presets:
         config = RouteGeneratorConfig.coerce(preset)
         for levels in (3, 5):
