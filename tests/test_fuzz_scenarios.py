@@ -38,7 +38,7 @@ from hypothesis import strategies as st
 
 from linefollow_env import LineFollowEnv, Scene, default_robot
 from linefollow_env.scenario import ROBOT_FIELDS, SCHEMA, AttributeSpec, ScenarioError, example_path, parse_scenario
-from linefollow_env.scenario.schema import number_text
+from linefollow_env.scenario.limits import number_text
 
 SOURCE = "fuzz.xml"
 STEPS = 30

@@ -38,7 +38,7 @@ from linefollow_env.scenario import (
     save_scenario,
 )
 from linefollow_env.scenario import reader as reader_module
-from linefollow_env.scenario.schema import (
+from linefollow_env.scenario.limits import (
     MAX_COORDINATE_M,
     MAX_ELEMENTS,
     MAX_GROUND_PATCHES,

@@ -36,7 +36,8 @@ collisions :mod:`linefollow_env.collisions`', the start :mod:`linefollow_env.sta
 
 from ..collisions import Collisions, Footprint, Shape, obstacle_hits
 from ..floor import Ground, GroundNoise
-from .lookup import PAPER_ROUTES, example_path, paper_route_path, resolve_scenario
+from .limits import LIMITS, Limit, limits_markdown
+from .lookup import COMPETITION_ROUTES, PAPER_ROUTES, example_path, paper_route_path, resolve_scenario
 from .model import (
     ROBOT_FIELDS,
     AbsolutePose,
@@ -57,19 +58,17 @@ from .reader import (
 from .safe_xml import Node, ScenarioError, parse_xml
 from .schema import (
     FORMAT_VERSION,
-    LIMITS,
     READABLE_VERSIONS,
     SCHEMA,
     AttributeSpec,
     ElementSpec,
-    Limit,
-    limits_markdown,
     schema_markdown,
 )
 from .writer import save_scenario, scenario_to_xml
 
 __all__ = [
     "CLEARANCE_MARGIN_M",
+    "COMPETITION_ROUTES",
     "FORMAT_VERSION",
     "LIMITS",
     "MAX_FILE_BYTES",

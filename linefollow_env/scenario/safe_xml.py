@@ -15,7 +15,7 @@ from typing import Any
 from defusedxml import DefusedXmlException
 from defusedxml.ElementTree import DefusedXMLParser
 
-from .schema import MAX_ELEMENTS, MAX_FILE_BYTES, MAX_NESTING_DEPTH
+from .limits import MAX_ELEMENTS, MAX_FILE_BYTES, MAX_NESTING_DEPTH
 
 ENCODINGS = ("utf-8", "utf8", "us-ascii", "ascii", "iso-8859-1", "latin-1", "latin1")
 _DECLARED_ENCODING = re.compile(rb"""^\s*<\?xml[^>]*?\bencoding\s*=\s*["']([^"']*)["']""")
