@@ -1,4 +1,5 @@
-"""The comparison table: every controller beside the 5-manoeuvre mode on the paper's four routes.
+"""The comparison table: every controller beside the 5-manoeuvre mode on the paper's four routes
+and the shipped competition tracks (crossings, gaps, acute corners, tight arcs).
 
 One row per (controller, route): the paper's two hand-coded modes, the tuned PID
 (:mod:`linefollow_agents.pid`) and each shipped learned policy, with lateral RMSE, heading mean
@@ -17,11 +18,13 @@ from typing import Any
 from linefollow_env.parameters import RobotParams
 
 from .evaluate import (
+    COMPARISON_ROUTES,
+    POLICIES_DIR,
     SHIPPED_POLICIES,
     HandCodedPolicy,
-    evaluate_shipped_on_paper_routes,
+    load_policy,
     manoeuvre5_baseline,
-    paper_route_rows,
+    route_rows,
 )
 from .pid import PID_FILE, PIDPolicy, load_pid
 
@@ -42,20 +45,30 @@ COLUMNS: tuple[tuple[str, Callable[[dict[str, Any]], str]], ...] = (
 
 
 def baseline_rows(
-    robot: RobotParams | None = None, baseline: dict[str, dict[str, Any]] | None = None, pid: bool = True
+    robot: RobotParams | None = None,
+    baseline: dict[str, dict[str, Any]] | None = None,
+    pid: bool = True,
+    routes: Sequence[str] = COMPARISON_ROUTES,
 ) -> list[dict[str, Any]]:
     """Rows of the 3-mode, the 5-mode and (when ``pid`` and shipped) the tuned PID."""
-    baseline = baseline or manoeuvre5_baseline(robot)
+    baseline = baseline or manoeuvre5_baseline(robot, routes)
     policies: list[Any] = [HandCodedPolicy(3), HandCodedPolicy(5)]
     if pid and PID_FILE.is_file():
         policies.append(PIDPolicy(load_pid(), robot))
-    return [row for policy in policies for row in paper_route_rows(policy, baseline, robot)]
+    return [row for policy in policies for row in route_rows(policy, routes, baseline, robot)]
 
 
-def comparison_rows(names: Sequence[str] = SHIPPED_POLICIES, robot: RobotParams | None = None) -> list[dict[str, Any]]:
-    """The baselines' rows, then each shipped learned policy's (our own files only, hash-checked)."""
-    baseline = manoeuvre5_baseline(robot)
-    return baseline_rows(robot, baseline) + evaluate_shipped_on_paper_routes(names, robot)
+def comparison_rows(
+    names: Sequence[str] = SHIPPED_POLICIES, robot: RobotParams | None = None, routes: Sequence[str] = COMPARISON_ROUTES
+) -> list[dict[str, Any]]:
+    """The baselines' rows, then each shipped learned policy's (our own files only, hash-checked),
+    on ``routes`` (the paper's four and the competition tracks)."""
+    baseline = manoeuvre5_baseline(robot, routes)
+    rows = baseline_rows(robot, baseline, routes=routes)
+    for name in names:
+        policy = load_policy(POLICIES_DIR / f"{name}.zip", shipped_only=True)
+        rows.extend(route_rows(policy, routes, baseline, robot))
+    return rows
 
 
 def format_comparison(rows: Sequence[dict[str, Any]]) -> str:
@@ -70,8 +83,9 @@ def format_comparison(rows: Sequence[dict[str, Any]]) -> str:
         )
 
     title = (
-        "Every controller on the paper's routes beside the 5-manoeuvre mode (x 5-mode: ratio to its value on "
-        "the route; speed: route progress / time). Learned policies: trained on generated routes only."
+        "Every controller on the paper's routes and the competition tracks beside the 5-manoeuvre mode "
+        "(x 5-mode: ratio to its value on the route, over the part it drove where it did not complete; speed: "
+        "route progress / time). Learned policies and the PID's gains: from generated routes only."
     )
     return "\n".join([title, line(headers), *(line(c) for c in cells)])
 

@@ -35,7 +35,7 @@ import numpy as np
 from linefollow_env.action_modes import ACTION_MODES
 from linefollow_env.controller import batch_actions, level_table
 from linefollow_env.parameters import EpisodeParams, RobotParams, default_robot
-from linefollow_env.scenario import PAPER_ROUTES, Scenario, resolve_scenario
+from linefollow_env.scenario import COMPETITION_ROUTES, PAPER_ROUTES, Scenario, resolve_scenario
 from linefollow_env.vector import LineFollowVectorEnv
 
 from .observations import FeatureBuilder, ObservationConfig
@@ -417,21 +417,32 @@ RATIO_KEYS = {
 }
 
 
-def manoeuvre5_baseline(robot: RobotParams | None = None) -> dict[str, dict[str, Any]]:
-    """The 5-manoeuvre mode's metrics on each paper route (route name -> metrics)."""
-    return {r["route"]: r for r in evaluate_routes(HandCodedPolicy(5), PAPER_ROUTES, robot)}
+#: The comparison's routes: the paper's four, then the shipped competition tracks.
+COMPARISON_ROUTES: tuple[str, ...] = (*PAPER_ROUTES, *COMPETITION_ROUTES)
 
 
-def paper_route_rows(
-    policy: Any, baseline: dict[str, dict[str, Any]] | None = None, robot: RobotParams | None = None
+def manoeuvre5_baseline(
+    robot: RobotParams | None = None, routes: Sequence[str] = PAPER_ROUTES
+) -> dict[str, dict[str, Any]]:
+    """The 5-manoeuvre mode's metrics on each of ``routes`` (route name -> metrics)."""
+    return {r["route"]: r for r in evaluate_routes(HandCodedPolicy(5), list(routes), robot)}
+
+
+def route_rows(
+    policy: Any,
+    routes: Sequence[str] = PAPER_ROUTES,
+    baseline: dict[str, dict[str, Any]] | None = None,
+    robot: RobotParams | None = None,
 ) -> list[dict[str, Any]]:
-    """Rows on the four paper routes, with the 5-manoeuvre mode's metrics and the ratios to them
+    """Rows on ``routes``, with the 5-manoeuvre mode's metrics and the ratios to them
     (``lateral_rmse_ratio_to_manoeuvre5``, ``heading_mse_...``, ``rms_wheel_speed_difference_...``,
-    ``mean_speed_...``). ``policy``: any batch policy of :func:`evaluate_batch` (learned, hand-coded, PID)."""
-    if baseline is None:
-        baseline = manoeuvre5_baseline(robot)
+    ``mean_speed_...``; on a route the 5-mode does not complete, its metrics are those of the
+    part it drove). ``policy``: any batch policy of :func:`evaluate_batch` (learned, hand-coded, PID)."""
+    routes = list(routes)
+    if baseline is None or any(route not in baseline for route in routes):
+        baseline = {**(baseline or {}), **manoeuvre5_baseline(robot, routes)}
     rows = []
-    for row in evaluate_routes(policy, PAPER_ROUTES, robot):
+    for row in evaluate_routes(policy, routes, robot):
         out = {
             "policy": row["policy"],
             "action_mode": policy.action_mode,
@@ -439,6 +450,7 @@ def paper_route_rows(
             **{k: row[k] for k in ROW_METRICS if k in row},
         }
         hand_coded = baseline[row["route"]]
+        out["manoeuvre5_completed"] = bool(hand_coded["completed"])
         out.update({f"manoeuvre5_{k}": hand_coded[k] for k in BASELINE_METRICS})
         for key, label in RATIO_KEYS.items():
             out[f"{label}_ratio_to_manoeuvre5"] = row[key] / hand_coded[key]
@@ -446,10 +458,18 @@ def paper_route_rows(
     return rows
 
 
-def evaluate_shipped_on_paper_routes(
-    names: Sequence[str] = SHIPPED_POLICIES, robot: RobotParams | None = None
+def paper_route_rows(
+    policy: Any, baseline: dict[str, dict[str, Any]] | None = None, robot: RobotParams | None = None
 ) -> list[dict[str, Any]]:
-    """The main job's table: each shipped policy on Route-1..4, one row per (policy, route).
+    """:func:`route_rows` on the four paper routes."""
+    return route_rows(policy, PAPER_ROUTES, baseline, robot)
+
+
+def evaluate_shipped_on_paper_routes(
+    names: Sequence[str] = SHIPPED_POLICIES, robot: RobotParams | None = None, routes: Sequence[str] = PAPER_ROUTES
+) -> list[dict[str, Any]]:
+    """The main job's table: each shipped policy on ``routes`` (default Route-1..4), one row per
+    (policy, route).
 
     Loads only this package's own files (inside ``policies/`` with a matching SHA-256). Rows:
     ``policy, action_mode, route, lateral_rmse_m, lateral_mse_m2, heading_mse_rad2,
@@ -457,11 +477,11 @@ def evaluate_shipped_on_paper_routes(
     the 5-manoeuvre mode's ``manoeuvre5_<key>`` for each key of :data:`BASELINE_METRICS`, and
     ``lateral_rmse_ratio_to_manoeuvre5``.
     """
-    baseline = manoeuvre5_baseline(robot)
+    baseline = manoeuvre5_baseline(robot, routes)
     rows: list[dict[str, Any]] = []
     for name in names:
         policy = load_policy(POLICIES_DIR / f"{name}.zip", shipped_only=True)
-        rows.extend(paper_route_rows(policy, baseline, robot))
+        rows.extend(route_rows(policy, routes, baseline, robot))
     return rows
 
 

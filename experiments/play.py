@@ -65,10 +65,11 @@ def main(argv: list[str] | None = None) -> int:
     import pygame
 
     import linefollow_env  # noqa: F401  (registers the ids)
-    from linefollow_env.scenario import PAPER_ROUTES, resolve_scenario
+    from linefollow_env.scenario import COMPETITION_ROUTES, PAPER_ROUTES, resolve_scenario
 
-    if args.route not in PAPER_ROUTES and not Path(args.route).exists():
-        raise CliError(f"--route {args.route!r}: no such file; give {', '.join(PAPER_ROUTES)} or a scenario XML path")
+    named = (*PAPER_ROUTES, *COMPETITION_ROUTES)
+    if args.route not in named and not Path(args.route).exists():
+        raise CliError(f"--route {args.route!r}: no such file; give {', '.join(named)} or a scenario XML path")
     resolve_scenario(args.route)  # a bad file is reported before a window opens
 
     env = gym.make(

@@ -62,9 +62,10 @@ def write_report(
 
         lines += [
             "The 3- and 5-manoeuvre modes, the tuned PID (`agents/policies/pid.json`) and the shipped learned "
-            "policies (trained on procedurally generated routes only, never on these four); x 5-mode = the "
-            "value over the 5-manoeuvre mode's on the same route; speed = route progress / time (time-averaged "
-            "errors compare only at equal speed).",
+            "policies (trained on procedurally generated routes only, never on these), on the paper's four "
+            "routes and the shipped competition tracks; x 5-mode = the value over the 5-manoeuvre mode's on the "
+            "same route (over the part it drove where it did not complete); speed = route progress / time "
+            "(time-averaged errors compare only at equal speed).",
             "",
             markdown_comparison(learned),
             "",

@@ -321,8 +321,9 @@ def write_results(
 
 
 def learned_policy_rows(robot: RobotParams, enabled: bool = True) -> tuple[list[dict[str, Any]], str]:
-    """The comparison on Route-1..4: the 3- and 5-mode, the tuned PID and the shipped PPO and DQN
-    policies (our own files only, SHA-256 checked), each with its ratios to the 5-mode and its speed."""
+    """The comparison on Route-1..4 and the competition tracks: the 3- and 5-mode, the tuned PID and
+    the shipped PPO and DQN policies (our own files only, SHA-256 checked), each with its ratios to
+    the 5-mode and its speed."""
     if not enabled:
         return [], "Learned policies: not evaluated (--no-learned)."
     try:

@@ -17,6 +17,7 @@ import numpy as np
 from linefollow_env.collisions import rectangle_corners
 from linefollow_env.scenario import (
     CLEARANCE_MARGIN_M,
+    COMPETITION_ROUTES,
     PAPER_ROUTES,
     Scenario,
     ScenarioError,
@@ -37,10 +38,11 @@ ROBOT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown
 
 
 def _resolve(spec: str) -> Scenario:
-    """A path, a paper route's name, or any shipped example's stem (``two_robots``)."""
+    """A path, a paper route's or competition track's name, or any shipped example's stem (``two_robots``)."""
     path = Path(spec)
-    if path.suffix == ".xml" or path.exists() or spec in PAPER_ROUTES:
-        return resolve_scenario(path if spec not in PAPER_ROUTES else spec)
+    named = (*PAPER_ROUTES, *COMPETITION_ROUTES)
+    if path.suffix == ".xml" or path.exists() or spec in named:
+        return resolve_scenario(path if spec not in named else spec)
     from .cli import CliError
 
     try:
@@ -48,7 +50,7 @@ def _resolve(spec: str) -> Scenario:
     except ScenarioError:
         raise CliError(
             f"{spec!r} is neither a file nor a shipped scenario: give a scenario XML path, "
-            f"a paper route ({', '.join(PAPER_ROUTES)}) or a shipped example's name"
+            f"a paper route or competition track ({', '.join(named)}) or a shipped example's name"
         ) from None
 
 
