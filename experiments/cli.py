@@ -243,6 +243,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("train", help="train PPO or DQN on generated routes (needs the [train] extra)")
     sub.add_parser("evaluate", help="evaluate a policy (learned or hand-coded) on a route; --json prints metrics")
     sub.add_parser("tune-pid", help="grid-search the PID baseline's gains on generated routes")
+    sub.add_parser("learn-table", help="learn the memory lookup-table controller on generated routes; exports C")
     sub.add_parser("sweep", help="seed studies and sweeps of training runs on Ray Tune (needs the [sweep] extra)")
     sub.add_parser("identify", help="identify the wheel motors from a log of duty and speed; writes a robot file")
     sub.add_parser("sil", help="run a C controller in the simulator (firmware in the loop); evaluate's metrics")
@@ -259,6 +260,7 @@ FORWARDED = {
     "train": "train_command",
     "evaluate": "evaluate_command",
     "tune-pid": "tune_pid_command",
+    "learn-table": "learn_table_command",
     "sweep": "sweep_command",
     "identify": "identify",
     "sil": "sil",
