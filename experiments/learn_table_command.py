@@ -5,6 +5,8 @@ Examples::
     linefollow learn-table --force                          # redo the shipped agents/policies/table_memory.json
     linefollow learn-table --seed 3 --out runs/seed3.json   # another search seed
     linefollow learn-table --comfort-weight 1 --comfort-limit inf --out runs/w1.json
+    linefollow learn-table --summarise runs/w*.json --out agents/policies/table_sweep.json --force
+    linefollow learn-table --compare --out agents/policies/table_comparison.json --force
 
 The search (:func:`linefollow_agents.table_search.learn_table`): the cross-entropy method over
 the table's parameters (:class:`~linefollow_agents.table_policy.TableParams`), every
@@ -76,7 +78,31 @@ def build_parser() -> Parser:
         help="no search: summarise these result files (a seed table or a comfort-weight sweep) into --out, "
         "beside the shipped table's summary",
     )
+    parser.add_argument(
+        "--compare",
+        action="store_true",
+        help="no search: the shipped table beside the 3-mode, the 5-mode and the PID on the paper and "
+        "competition routes and 2 x 200 held-out routes, into --out; prints the tables",
+    )
     return parser
+
+
+def compare_file(out: Path, argv: list[str]) -> int:
+    """``--compare``: :func:`~linefollow_agents.table_search.comparison` of the shipped table, written and printed."""
+    from linefollow_agents.compare import markdown_comparison
+    from linefollow_agents.table_policy import TABLE_FILE, TablePolicy, load_table
+    from linefollow_agents.table_search import comparison
+
+    result = comparison(TablePolicy(load_table(TABLE_FILE), name=TABLE_FILE.stem))
+    result["command"] = "linefollow learn-table " + " ".join(argv)
+    write_json(out, result, indent=1)
+    print(markdown_comparison(result["rows"]))
+    print()
+    print("| controller | held-out paper preset (200) | held-out competition preset (200) |")
+    print("|---|---:|---:|")
+    for name, held in result["heldout"].items():
+        print(f"| {name} | {held['paper']['completion_rate']:.1%} | {held['competition']['completion_rate']:.1%} |")
+    return 0
 
 
 def summarise_files(paths: list[str], out: Path, argv: list[str]) -> int:
@@ -133,6 +159,8 @@ def main(argv: list[str] | None = None) -> int:
         raise CliError(f"{out} exists: give --force to overwrite it (or --out FILE)")
     if args.summarise:
         return summarise_files(args.summarise, out, argv)
+    if args.compare:
+        return compare_file(out, argv)
     name = out.stem if out.stem.isidentifier() else "table_memory"
     bar = _bar(args.generations, not args.no_progress)
 
