@@ -44,7 +44,6 @@ def pareto_figure(out_dir: str | Path, sweep_file: str | Path = SWEEP_FILE, robo
     for ax, route in zip(axes.flat, PAPER_ROUTES, strict=True):
         five = next(r for r in baselines if r["route"] == route and r["policy"] == "manoeuvre5")
         x5, y5 = five["rms_wheel_speed_difference_m_s"], five["lateral_rmse_m"]
-        ax.axvspan(0, x5, ymin=0, ymax=1, color="none")
         ax.fill_between([0, x5], 0, LATERAL_BAR * y5, color="tab:blue", alpha=0.08, label="dominance box")
         for row in baselines:
             if row["route"] != route:

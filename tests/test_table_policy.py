@@ -228,6 +228,10 @@ SHIPPED = json.loads(TABLE_FILE.read_text()) if TABLE_FILE.is_file() else None
 
 @pytest.mark.skipif(SHIPPED is None, reason="no shipped table")
 def test_shipped_table_re_evaluates_to_its_record_and_keeps_the_bars_it_claims() -> None:
+    """The shipped table's rows on the paper routes are what its file records, and the bars it
+    meets there hold: every route completed at the 5-mode's speed (+-5 %) and heading mean square
+    at most the 5-mode's on every route. (Lateral <= 0.7x and comfort <= 1x do not hold on every
+    route; agents/policies/README.md reports by how much.)"""
     from linefollow_agents.table_search import route_rows
 
     assert SHIPPED is not None
@@ -235,12 +239,42 @@ def test_shipped_table_re_evaluates_to_its_record_and_keeps_the_bars_it_claims()
     rows = route_rows(TablePolicy(table, name=SHIPPED["name"]), PAPER_ROUTES)
     assert json.loads(dumps(rows)) == SHIPPED["paper_routes"]
     for row in rows:
-        assert row["completed"]
-        assert abs(row["mean_speed_ratio_to_manoeuvre5"] - 1.0) <= 0.05
-    for bar, key in CLAIMED_BARS:
-        assert all(r[key] <= bar for r in rows if r["route"] in CLAIMED_ROUTES[key]), key
+        assert row["completed"], row["route"]
+        assert abs(row["mean_speed_ratio_to_manoeuvre5"] - 1.0) <= 0.05, row["route"]
+        assert row["heading_mse_ratio_to_manoeuvre5"] <= 1.0, row["route"]
 
 
-#: The bars the shipped table meets (filled in from its evaluation; only bars that hold).
-CLAIMED_BARS: tuple[tuple[float, str], ...] = ()
-CLAIMED_ROUTES: dict[str, tuple[str, ...]] = {}
+@pytest.mark.skipif(SHIPPED is None, reason="no shipped table")
+def test_shipped_table_completes_95_percent_of_the_held_out_paper_preset_routes() -> None:
+    """The 200 held-out paper-preset routes (seeds 1_000_000 .. 1_000_199, never trained on): >= 95 %
+    completed, as recorded. (The competition preset's 200: recorded, below the bar, as the 5-mode's.)"""
+    from linefollow_agents.evaluate import heldout_summary
+    from linefollow_agents.table_search import HELDOUT_SEEDS, heldout_routes
+
+    assert SHIPPED is not None
+    rows = evaluate_batch(TablePolicy(load_table(TABLE_FILE)), heldout_routes("paper"))
+    summary = heldout_summary(SHIPPED["name"], HELDOUT_SEEDS, rows)
+    assert summary["completion_rate"] >= 0.95
+    assert summary["completed"] == SHIPPED["heldout"]["paper"]["completed"]
+
+
+@pytest.mark.skipif(SHIPPED is None, reason="no shipped table")
+def test_shipped_c_files_are_the_export_of_the_shipped_table(tmp_path: Path) -> None:
+    assert SHIPPED is not None
+    header, source = export_table(load_table(TABLE_FILE), tmp_path, SHIPPED["name"], source=TABLE_FILE.name)
+    for made, name in ((header, SHIPPED["export"]["c_header"]), (source, SHIPPED["export"]["c_source"])):
+        assert made.read_text() == (TABLE_FILE.parent / name).read_text(), name
+
+
+@pytest.mark.skipif(SHIPPED is None, reason="no shipped table")
+def test_pareto_figure_draws_the_family_beside_the_baselines(tmp_path: Path) -> None:
+    pytest.importorskip("matplotlib")
+    from linefollow_agents.table_search import summarise
+    from linefollow_experiments.table_figures import pareto_figure
+
+    assert SHIPPED is not None
+    member = summarise(SHIPPED)
+    sweep = tmp_path / "sweep.json"
+    sweep.write_text(json.dumps({"members": [member, {**member, "comfort_weight": 2.0}], "shipped": member}))
+    path = pareto_figure(tmp_path / "figures", sweep)
+    assert path.name == "pareto.png" and path.read_bytes().startswith(b"\x89PNG")
