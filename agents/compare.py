@@ -27,6 +27,7 @@ from .evaluate import (
     route_rows,
 )
 from .pid import PID_FILE, PIDPolicy, load_pid
+from .table_policy import TABLE_FILE, TablePolicy, load_table
 
 #: (header, cell) of each column; a cell formats one row.
 COLUMNS: tuple[tuple[str, Callable[[dict[str, Any]], str]], ...] = (
@@ -61,10 +62,13 @@ def baseline_rows(
 def comparison_rows(
     names: Sequence[str] = SHIPPED_POLICIES, robot: RobotParams | None = None, routes: Sequence[str] = COMPARISON_ROUTES
 ) -> list[dict[str, Any]]:
-    """The baselines' rows, then each shipped learned policy's (our own files only, hash-checked),
-    on ``routes`` (the paper's four and the competition tracks)."""
+    """The baselines' rows, then the shipped memory table's (the deployable controller,
+    ``policies/table_memory.json``) and each shipped learned policy's (our own files only,
+    hash-checked), on ``routes`` (the paper's four and the competition tracks)."""
     baseline = manoeuvre5_baseline(robot, routes)
     rows = baseline_rows(robot, baseline, routes=routes)
+    if TABLE_FILE.is_file():
+        rows.extend(route_rows(TablePolicy(load_table(TABLE_FILE, robot)), routes, baseline, robot))
     for name in names:
         policy = load_policy(POLICIES_DIR / f"{name}.zip", shipped_only=True)
         rows.extend(route_rows(policy, routes, baseline, robot))

@@ -24,6 +24,7 @@ nothing (whoever wrote the file wrote its metadata), so it is never taken as tru
 from __future__ import annotations
 
 import json
+import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -453,7 +454,7 @@ def route_rows(
         out["manoeuvre5_completed"] = bool(hand_coded["completed"])
         out.update({f"manoeuvre5_{k}": hand_coded[k] for k in BASELINE_METRICS})
         for key, label in RATIO_KEYS.items():
-            out[f"{label}_ratio_to_manoeuvre5"] = row[key] / hand_coded[key]
+            out[f"{label}_ratio_to_manoeuvre5"] = row[key] / hand_coded[key] if hand_coded[key] else math.nan
         rows.append(out)
     return rows
 

@@ -331,21 +331,10 @@ def learn_table(
 
 
 def route_rows(policy: Any, routes: Sequence[str], robot: RobotParams | None = None) -> list[dict[str, Any]]:
-    """Rows of ``policy`` on named routes beside the 5-mode: the table columns and the ratios to it."""
-    from .evaluate import BASELINE_METRICS, RATIO_KEYS, ROW_METRICS
+    """Rows of ``policy`` on named routes beside the 5-mode (:func:`linefollow_agents.evaluate.route_rows`)."""
+    from .evaluate import route_rows as evaluate_route_rows
 
-    mine = evaluate_batch(policy, list(routes), robot)
-    theirs = evaluate_batch(HandCodedPolicy(5), list(routes), robot)
-    rows = []
-    for route, row, ref in zip(routes, mine, theirs, strict=True):
-        out = {"policy": policy.name, "action_mode": policy.action_mode, "route": route}
-        out.update({k: row[k] for k in ROW_METRICS if k in row})
-        out.update({f"manoeuvre5_{k}": ref[k] for k in BASELINE_METRICS})
-        out["manoeuvre5_completed"] = ref["completed"]
-        for key, label in RATIO_KEYS.items():
-            out[f"{label}_ratio_to_manoeuvre5"] = row[key] / ref[key] if ref[key] else math.nan
-        rows.append(out)
-    return rows
+    return evaluate_route_rows(policy, routes, None, robot)
 
 
 def heldout_completion(policy: Any, robot: RobotParams | None = None) -> dict[str, Any]:

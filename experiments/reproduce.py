@@ -369,6 +369,10 @@ def reproduce(
     learned, learned_text = learned_policy_rows(robot, learned)
     if learned:
         write_json(out_dir / "learned_policies.json", learned)
+        if figures:  # the trade-off figure: the baselines beside the shipped comfort sweep of learned tables
+            from .table_figures import pareto_figure
+
+            figure_paths.append(pareto_figure(out_dir / "figures", robot=robot))
     from .report import write_report
 
     elapsed = time.perf_counter() - started

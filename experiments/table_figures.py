@@ -37,7 +37,7 @@ def pareto_figure(out_dir: str | Path, sweep_file: str | Path = SWEEP_FILE, robo
     from linefollow_env.scenario import PAPER_ROUTES
 
     sweep = json.loads(Path(sweep_file).read_text())
-    baselines = baseline_rows(robot)
+    baselines = baseline_rows(robot, routes=PAPER_ROUTES)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     fig, axes = plt.subplots(2, 2, figsize=(10, 8), layout="constrained")
