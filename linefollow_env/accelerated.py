@@ -12,6 +12,7 @@ and is used whenever numba is absent or ``backend="numpy"`` is asked for. The st
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -19,9 +20,13 @@ from . import state as st
 from .angles import atan2_scalar as _atan2
 
 try:
-    from numba import njit, prange
+    from numba import get_num_threads, njit, prange
 except ImportError:  # pragma: no cover - exercised where numba is not installed
     njit, prange = None, range
+
+    def get_num_threads() -> int:
+        return 1
+
 
 AVAILABLE = njit is not None
 TWO_PI = 2.0 * math.pi
@@ -85,6 +90,102 @@ def _make_nearest(painted_only):
 _nearest = _make_nearest(False)
 _nearest_painted = _make_nearest(True)
 
+#: Absolute slack (m) of the sensors' cheap in/out filters below. A filter decides only where the
+#: squared-distance estimate is farther than this from the half line width; in between, the exact
+#: distance of ``nearest`` decides. Rounding moves the estimate by ~1e-13 m at most (coordinates up
+#: to ~1e4 m, radii up to ~1e3 m), so 1e-9 m leaves every reading exactly as the exact search's.
+SEES_SLACK_M = 1e-9
+
+
+def _make_sees_line(painted_only):
+    """Whether a point is within ``half_width`` of segments lo..hi (restricted as in ``nearest``):
+    exactly ``nearest(...)[0] <= half_width``, cheaper. The minimum over segments is within the
+    half width iff some segment's distance is, so the search stops at the first such segment; a
+    straight's squared distance decides where it is clearly in or out (no ``hypot``), and an arc is
+    looked at (``atan2``, ``hypot``) only inside its radial band |rho - r| <= half width, outside
+    which every distance to it, ends included, exceeds the half width."""
+
+    def sees_line(x, y, lo, hi, s_from, s_to, seg_f, seg_i, half_width):
+        outer = half_width + SEES_SLACK_M
+        inner = half_width - SEES_SLACK_M
+        outer_sq = outer * outer
+        inner_sq = inner * inner if inner > 0.0 else -1.0
+        for j in range(lo, hi + 1):
+            start, size = seg_f[j, st.S0], seg_f[j, st.LENGTH]
+            if not (s_to >= start and s_from <= start + size):
+                continue
+            flags = seg_i[j, st.LINE]
+            if painted_only and (flags & st.PAINTED) == 0:
+                continue
+            tau_lo = min(max(s_from - start, 0.0), size)
+            tau_hi = min(max(s_to - start, 0.0), size)
+            if seg_i[j, st.KIND] == 1:
+                r = seg_f[j, st.RADIUS]
+                rx, ry = x - seg_f[j, st.CX], y - seg_f[j, st.CY]
+                rho_sq = rx * rx + ry * ry
+                band_out = r + outer
+                band_in = r - outer
+                if rho_sq > band_out * band_out or (band_in > 0.0 and rho_sq < band_in * band_in):
+                    continue
+                turn, phi0 = seg_f[j, st.TURN], seg_f[j, st.PHI0]
+                along = ((turn * (_atan2(ry, rx) - phi0)) % TWO_PI) * r
+                if painted_only and along > size:
+                    nearer_end = along - size < TWO_PI * r - along
+                    if (flags & (st.BUTT_END if nearer_end else st.BUTT_START)) != 0:
+                        continue
+                if tau_lo <= along <= tau_hi:
+                    distance = abs(math.hypot(rx, ry) - r)
+                else:
+                    lo_angle = phi0 + turn * tau_lo / r
+                    hi_angle = phi0 + turn * tau_hi / r
+                    d_lo = math.hypot(rx - r * math.cos(lo_angle), ry - r * math.sin(lo_angle))
+                    d_hi = math.hypot(rx - r * math.cos(hi_angle), ry - r * math.sin(hi_angle))
+                    distance = min(d_lo, d_hi)
+            else:
+                ax, ay, tx, ty = seg_f[j, st.PX], seg_f[j, st.PY], seg_f[j, st.TX], seg_f[j, st.TY]
+                raw = (x - ax) * tx + (y - ay) * ty
+                cut_start = raw < 0.0 and (flags & st.BUTT_START) != 0
+                if painted_only and (cut_start or (raw > size and (flags & st.BUTT_END) != 0)):
+                    continue
+                tau = min(max(raw, tau_lo), tau_hi)
+                dx, dy = x - ax - tau * tx, y - ay - tau * ty
+                distance_sq = dx * dx + dy * dy
+                if distance_sq > outer_sq:
+                    continue
+                if distance_sq < inner_sq:
+                    return True
+                distance = math.hypot(dx, dy)
+            if distance <= half_width:
+                return True
+        return False
+
+    return sees_line
+
+
+_sees_line = _make_sees_line(False)
+_sees_line_painted = _make_sees_line(True)
+
+
+def _within_reach(x, y, j, s_from, s_to, seg_f, seg_i, reach):
+    """Whether point (x, y) may be within ``reach`` of segment j's part in [s_from, s_to] (False:
+    certainly farther, or no such part). A straight: the exact clamped projection's squared
+    distance; an arc: its radial band, as every point of the arc is at least |rho - r| away."""
+    start, size = seg_f[j, st.S0], seg_f[j, st.LENGTH]
+    if not (s_to >= start and s_from <= start + size):
+        return False
+    if seg_i[j, st.KIND] == 1:
+        r = seg_f[j, st.RADIUS]
+        rx, ry = x - seg_f[j, st.CX], y - seg_f[j, st.CY]
+        rho_sq = rx * rx + ry * ry
+        band_out, band_in = r + reach, r - reach
+        return not (rho_sq > band_out * band_out or (band_in > 0.0 and rho_sq < band_in * band_in))
+    tau_lo = min(max(s_from - start, 0.0), size)
+    tau_hi = min(max(s_to - start, 0.0), size)
+    ax, ay, tx, ty = seg_f[j, st.PX], seg_f[j, st.PY], seg_f[j, st.TX], seg_f[j, st.TY]
+    tau = min(max((x - ax) * tx + (y - ay) * ty, tau_lo), tau_hi)
+    dx, dy = x - ax - tau * tx, y - ay - tau * ty
+    return dx * dx + dy * dy <= reach * reach
+
 
 # What the kernel's short names hold (kept short: the formulas below read as the numpy path's):
 #   st              the state module: column indices (st.X, st.SUM_LATERAL_SQ, ...), segment columns
@@ -102,6 +203,176 @@ _nearest_painted = _make_nearest(True)
 #   i robot, w wheel (0 left, 1 right), k sensor; u, drive: the wheel's clipped duty and its motor input;
 #   z1..z3 / n1..n3: the motor state before / after the step; j, tau: nearest segment and arc length along it;
 #   lo, hi: the window of segments searched; done / off / ended: completed / off route / terminated.
+def _observe_robot(i, noise_row, bits, fs, ints, seg_f, seg_i, near_f, near_i, sensor_lateral, noise, p):
+    """Project robot ``i``'s axle and sensors near its progress and read the floor (the numpy
+    path's ``BatchSimulator._observe``); ``noise[noise_row]`` is its brightness noise. Returns
+    the progress before the projection."""
+    count = sensor_lateral.shape[0]
+    gapped = p[st.P_HAS_GAPS] > 0.0  # any route of the bank with gaps: the sensors need the painted search
+    x, y, theta = fs[i, st.X], fs[i, st.Y], fs[i, st.THETA]
+    previous_progress = fs[i, st.PROGRESS]
+    s_from, s_to = previous_progress - p[st.P_WINDOW], previous_progress + p[st.P_WINDOW]
+    hint = ints[i, st.SEGMENT]
+    lo, hi = seg_i[hint, st.WINDOW_LO], seg_i[hint, st.WINDOW_HI]
+    best_distance, tau, j = _nearest(x, y, lo, hi, s_from, s_to, seg_f, seg_i)
+    is_arc = seg_i[j, st.KIND] == 1
+    r = seg_f[j, st.RADIUS] if is_arc else 1.0
+    bend = seg_f[j, st.TURN] * tau / r if is_arc else 0.0
+    tangent = seg_f[j, st.H0] + bend
+    if is_arc:
+        angle = seg_f[j, st.PHI0] + bend
+        qx, qy = seg_f[j, st.CX] + r * math.cos(angle), seg_f[j, st.CY] + r * math.sin(angle)
+    else:
+        qx, qy = seg_f[j, st.PX] + tau * seg_f[j, st.TX], seg_f[j, st.PY] + tau * seg_f[j, st.TY]
+    cross = math.cos(tangent) * (y - qy) - math.sin(tangent) * (x - qx)
+    lateral = best_distance if cross >= 0.0 else -best_distance
+    ints[i, st.SEGMENT] = j
+    fs[i, st.PROGRESS] = seg_f[j, st.S0] + tau
+    fs[i, st.LATERAL] = lateral
+    fs[i, st.HEADING] = ((theta - tangent + math.pi) % TWO_PI) - math.pi
+    cos_t, sin_t = math.cos(theta), math.sin(theta)
+    half_width = 0.5 * fs[i, st.LINE_WIDTH]
+    offset = p[st.P_SENSOR_OFFSET]
+    # The array's centre and the radius of a circle about it holding every sensor: a segment
+    # farther than half a line width plus that radius from the centre is out of every sensor's
+    # reach, and is passed over for all of them at once (most of the window, most of the time).
+    array_x, array_y = x + offset * cos_t, y + offset * sin_t
+    array_radius = 0.0
+    for k in range(count):
+        array_radius = max(array_radius, abs(sensor_lateral[k]))
+    reach = half_width + array_radius + SEES_SLACK_M
+    hits = 0  # bit k: sensor k is over the painted line
+    everyone = (1 << count) - 1
+    for j in range(lo, hi + 1):
+        if hits == everyone:
+            break
+        if not _within_reach(array_x, array_y, j, s_from, s_to, seg_f, seg_i, reach):
+            continue
+        for k in range(count):
+            if (hits >> k) & 1:
+                continue
+            sx = x + offset * cos_t - sensor_lateral[k] * sin_t
+            sy = y + offset * sin_t + sensor_lateral[k] * cos_t
+            if gapped:
+                on_line = _sees_line_painted(sx, sy, j, j, s_from, s_to, seg_f, seg_i, half_width)
+            else:
+                on_line = _sees_line(sx, sy, j, j, s_from, s_to, seg_f, seg_i, half_width)
+            if on_line:
+                hits |= 1 << k
+    for row in range(seg_i[hint, st.NEAR_LO], seg_i[hint, st.NEAR_HI]):  # far parts: a crossing's other pass
+        other = near_i[row]
+        s_lo, s_hi = near_f[row, st.NEAR_S_FROM], near_f[row, st.NEAR_S_TO]
+        if hits == everyone or not _within_reach(array_x, array_y, other, s_lo, s_hi, seg_f, seg_i, reach):
+            continue
+        for k in range(count):
+            if (hits >> k) & 1:
+                continue
+            sx = x + offset * cos_t - sensor_lateral[k] * sin_t
+            sy = y + offset * sin_t + sensor_lateral[k] * cos_t
+            if _sees_line_painted(sx, sy, other, other, s_lo, s_hi, seg_f, seg_i, half_width):
+                hits |= 1 << k
+    line, ground = fs[i, st.LINE_BRIGHTNESS], fs[i, st.GROUND_BRIGHTNESS]
+    threshold, bright_line = fs[i, st.THRESHOLD], p[st.P_BRIGHT_LINE] > 0.0
+    value = 0
+    for k in range(count):
+        brightness = (line if (hits >> k) & 1 else ground) + noise[noise_row, k]
+        seen = brightness > threshold if bright_line else brightness < threshold
+        bits[i, k] = seen
+        value = value * 2 + (1 if seen else 0)
+    ints[i, st.READING] = value
+    return previous_progress
+
+
+def _step_robot(
+    i,
+    duty,
+    motor_state,
+    bits,
+    fs,
+    ints,
+    seg_f,
+    seg_i,
+    near_f,
+    near_i,
+    transition,
+    input_gain,
+    wheel_gains,
+    sensor_lateral,
+    noise,
+    p,
+    out_f,
+    out_b,
+):
+    """One step of robot ``i``: motors, eq. (7), the observation, metrics, end flags, reward."""
+    dt = p[st.P_DT]
+    changed = duty[i, 0] != fs[i, st.DUTY_LEFT] or duty[i, 1] != fs[i, st.DUTY_RIGHT]
+    fs[i, st.DUTY_LEFT] = duty[i, 0]
+    fs[i, st.DUTY_RIGHT] = duty[i, 1]
+    for w in range(2):
+        u = duty[i, w]
+        if p[st.P_SATURATION] > 0.0:
+            u = min(max(u, -p[st.P_SATURATION]), p[st.P_SATURATION])
+        if p[st.P_DEAD_BAND] > 0.0 and abs(u) < p[st.P_DEAD_BAND]:
+            u = 0.0
+        drive = u * wheel_gains[w] * fs[i, st.GAIN_LEFT + w]
+        z1, z2, z3 = motor_state[i, w, 0], motor_state[i, w, 1], motor_state[i, w, 2]
+        n1 = transition[0, 0] * z1 + transition[0, 1] * z2 + transition[0, 2] * z3 + input_gain[0] * drive
+        n2 = transition[1, 0] * z1 + transition[1, 1] * z2 + transition[1, 2] * z3 + input_gain[1] * drive
+        n3 = transition[2, 0] * z1 + transition[2, 1] * z2 + transition[2, 2] * z3 + input_gain[2] * drive
+        motor_state[i, w, 0], motor_state[i, w, 1], motor_state[i, w, 2] = n1, n2, n3
+        fs[i, st.V_LEFT + w] = n3 * p[st.P_WHEEL_RADIUS]
+    v_left, v_right = fs[i, st.V_LEFT], fs[i, st.V_RIGHT]
+    v = 0.5 * (v_left + v_right)
+    omega = (v_right - v_left) / p[st.P_TRACK_WIDTH]
+    mid = fs[i, st.THETA] + 0.5 * dt * omega
+    fs[i, st.X] += dt * v * math.cos(mid)
+    fs[i, st.Y] += dt * v * math.sin(mid)
+    fs[i, st.THETA] += dt * omega
+    fs[i, st.DISTANCE] += abs(v) * dt
+    out_f[OUT_OMEGA, i] = omega
+
+    # Project the axle and read the floor near the robot's progress.
+    previous_progress = _observe_robot(i, i, bits, fs, ints, seg_f, seg_i, near_f, near_i, sensor_lateral, noise, p)
+    lateral, heading, value = fs[i, st.LATERAL], fs[i, st.HEADING], ints[i, st.READING]
+    ints[i, st.STEPS] += 1
+
+    # Metrics, episode end, reward: the compiled per-robot twin of metrics.accumulate_step,
+    # metrics.episode_end and metrics.step_reward (numba cannot call those batched numpy
+    # functions on one robot's scalars), operation for operation; tests/test_backends.py holds
+    # the twins to the same trajectories, rewards, flags and episode metrics.
+    lost = value == 0
+    ints[i, st.LINE_LOST_STEPS] = ints[i, st.LINE_LOST_STEPS] + 1 if lost else 0
+    abs_lateral = abs(lateral)
+    fs[i, st.SUM_LATERAL_SQ] += lateral**2
+    fs[i, st.SUM_HEADING_SQ] += heading**2
+    fs[i, st.MAX_ABS_LATERAL] = max(fs[i, st.MAX_ABS_LATERAL], abs_lateral)
+    ints[i, st.WITHIN_LATERAL] += abs_lateral <= p[st.P_LATERAL_TOLERANCE]
+    ints[i, st.WITHIN_HEADING] += abs(heading) <= p[st.P_HEADING_TOLERANCE]
+    ints[i, st.LINE_LOST_TOTAL] += lost
+    difference = fs[i, st.V_RIGHT] - fs[i, st.V_LEFT]
+    fs[i, st.SUM_SPEED_DIFFERENCE_SQ] += difference**2
+    ints[i, st.CHANGES] += changed
+    done = fs[i, st.PROGRESS] >= fs[i, st.ROUTE_LENGTH] - p[st.P_END_TOLERANCE]
+    off = abs_lateral > p[st.P_OFF_ROUTE] or ints[i, st.LINE_LOST_STEPS] > p[st.P_LOST_LIMIT]
+    if done:
+        ints[i, st.COMPLETED] = 1
+    ended = done or off
+    out_b[OUT_TERMINATED, i] = ended
+    out_b[OUT_TRUNCATED, i] = (not ended) and ints[i, st.STEPS] >= ints[i, st.MAX_STEPS]
+    out_b[OUT_OFF_ROUTE, i] = off and not done
+    out_b[OUT_COMPLETED, i] = done
+    progress_step = min((fs[i, st.PROGRESS] - previous_progress) / (p[st.P_CRUISE] * dt), p[st.P_PROGRESS_CAP])
+    out_f[OUT_REWARD, i] = (
+        p[st.P_W_PROGRESS] * progress_step
+        - p[st.P_W_LATERAL] * min(abs_lateral / p[st.P_OFF_ROUTE], 1.0) ** 2
+        - p[st.P_W_HEADING] * 0.5 * (1.0 - math.cos(heading))
+        + p[st.P_W_COMPLETION] * done
+        - p[st.P_W_OFF_ROUTE] * (off and not done)
+        - p[st.P_W_SPEED_TRACKING] * abs(v - p[st.P_CRUISE]) / p[st.P_CRUISE]
+        - p[st.P_W_COMFORT] * (difference / p[st.P_CRUISE]) ** 2
+    )
+
+
 def _step(
     duty,
     motor_state,
@@ -121,128 +392,103 @@ def _step(
     out_f,
     out_b,
 ):
-    n = fs.shape[0]
-    count = sensor_lateral.shape[0]
-    dt = p[st.P_DT]
-    gapped = p[st.P_HAS_GAPS] > 0.0  # any route of the bank with gaps: the sensors need the painted search
-    for i in prange(n):  # robots are independent: the parallel build splits them over the cores
-        changed = duty[i, 0] != fs[i, st.DUTY_LEFT] or duty[i, 1] != fs[i, st.DUTY_RIGHT]
-        fs[i, st.DUTY_LEFT] = duty[i, 0]
-        fs[i, st.DUTY_RIGHT] = duty[i, 1]
-        for w in range(2):
-            u = duty[i, w]
-            if p[st.P_SATURATION] > 0.0:
-                u = min(max(u, -p[st.P_SATURATION]), p[st.P_SATURATION])
-            if p[st.P_DEAD_BAND] > 0.0 and abs(u) < p[st.P_DEAD_BAND]:
-                u = 0.0
-            drive = u * wheel_gains[w] * fs[i, st.GAIN_LEFT + w]
-            z1, z2, z3 = motor_state[i, w, 0], motor_state[i, w, 1], motor_state[i, w, 2]
-            n1 = transition[0, 0] * z1 + transition[0, 1] * z2 + transition[0, 2] * z3 + input_gain[0] * drive
-            n2 = transition[1, 0] * z1 + transition[1, 1] * z2 + transition[1, 2] * z3 + input_gain[1] * drive
-            n3 = transition[2, 0] * z1 + transition[2, 1] * z2 + transition[2, 2] * z3 + input_gain[2] * drive
-            motor_state[i, w, 0], motor_state[i, w, 1], motor_state[i, w, 2] = n1, n2, n3
-            fs[i, st.V_LEFT + w] = n3 * p[st.P_WHEEL_RADIUS]
-        v_left, v_right = fs[i, st.V_LEFT], fs[i, st.V_RIGHT]
-        v = 0.5 * (v_left + v_right)
-        omega = (v_right - v_left) / p[st.P_TRACK_WIDTH]
-        mid = fs[i, st.THETA] + 0.5 * dt * omega
-        fs[i, st.X] += dt * v * math.cos(mid)
-        fs[i, st.Y] += dt * v * math.sin(mid)
-        fs[i, st.THETA] += dt * omega
-        fs[i, st.DISTANCE] += abs(v) * dt
-        out_f[OUT_OMEGA, i] = omega
-
-        # Project the axle and read the floor near the robot's progress.
-        x, y, theta = fs[i, st.X], fs[i, st.Y], fs[i, st.THETA]
-        previous_progress = fs[i, st.PROGRESS]
-        s_from, s_to = previous_progress - p[st.P_WINDOW], previous_progress + p[st.P_WINDOW]
-        hint = ints[i, st.SEGMENT]
-        lo, hi = seg_i[hint, st.WINDOW_LO], seg_i[hint, st.WINDOW_HI]
-        best_distance, tau, j = _nearest(x, y, lo, hi, s_from, s_to, seg_f, seg_i)
-        is_arc = seg_i[j, st.KIND] == 1
-        r = seg_f[j, st.RADIUS] if is_arc else 1.0
-        bend = seg_f[j, st.TURN] * tau / r if is_arc else 0.0
-        tangent = seg_f[j, st.H0] + bend
-        if is_arc:
-            angle = seg_f[j, st.PHI0] + bend
-            qx, qy = seg_f[j, st.CX] + r * math.cos(angle), seg_f[j, st.CY] + r * math.sin(angle)
-        else:
-            qx, qy = seg_f[j, st.PX] + tau * seg_f[j, st.TX], seg_f[j, st.PY] + tau * seg_f[j, st.TY]
-        cross = math.cos(tangent) * (y - qy) - math.sin(tangent) * (x - qx)
-        lateral = best_distance if cross >= 0.0 else -best_distance
-        ints[i, st.SEGMENT] = j
-        fs[i, st.PROGRESS] = seg_f[j, st.S0] + tau
-        fs[i, st.LATERAL] = lateral
-        heading = ((theta - tangent + math.pi) % TWO_PI) - math.pi
-        fs[i, st.HEADING] = heading
-        cos_t, sin_t = math.cos(theta), math.sin(theta)
-        value = 0
-        half_width = 0.5 * fs[i, st.LINE_WIDTH]
-        for k in range(count):
-            sx = x + p[st.P_SENSOR_OFFSET] * cos_t - sensor_lateral[k] * sin_t
-            sy = y + p[st.P_SENSOR_OFFSET] * sin_t + sensor_lateral[k] * cos_t
-            if gapped:
-                d, _, _ = _nearest_painted(sx, sy, lo, hi, s_from, s_to, seg_f, seg_i)
-            else:
-                d, _, _ = _nearest(sx, sy, lo, hi, s_from, s_to, seg_f, seg_i)
-            for row in range(seg_i[hint, st.NEAR_LO], seg_i[hint, st.NEAR_HI]):  # far parts: a crossing's other pass
-                other = near_i[row]
-                s_lo, s_hi = near_f[row, st.NEAR_S_FROM], near_f[row, st.NEAR_S_TO]
-                far, _, _ = _nearest_painted(sx, sy, other, other, s_lo, s_hi, seg_f, seg_i)
-                d = min(d, far)
-            brightness = fs[i, st.LINE_BRIGHTNESS] if d <= half_width else fs[i, st.GROUND_BRIGHTNESS]
-            brightness = brightness + noise[i, k]
-            seen = brightness > fs[i, st.THRESHOLD] if p[st.P_BRIGHT_LINE] > 0.0 else brightness < fs[i, st.THRESHOLD]
-            bits[i, k] = seen
-            value = value * 2 + (1 if seen else 0)
-        ints[i, st.READING] = value
-        ints[i, st.STEPS] += 1
-
-        # Metrics, episode end, reward: the compiled per-robot twin of metrics.accumulate_step,
-        # metrics.episode_end and metrics.step_reward (numba cannot call those batched numpy
-        # functions on one robot's scalars), operation for operation; tests/test_backends.py holds
-        # the twins to the same trajectories, rewards, flags and episode metrics.
-        lost = value == 0
-        ints[i, st.LINE_LOST_STEPS] = ints[i, st.LINE_LOST_STEPS] + 1 if lost else 0
-        abs_lateral = abs(lateral)
-        fs[i, st.SUM_LATERAL_SQ] += lateral**2
-        fs[i, st.SUM_HEADING_SQ] += heading**2
-        fs[i, st.MAX_ABS_LATERAL] = max(fs[i, st.MAX_ABS_LATERAL], abs_lateral)
-        ints[i, st.WITHIN_LATERAL] += abs_lateral <= p[st.P_LATERAL_TOLERANCE]
-        ints[i, st.WITHIN_HEADING] += abs(heading) <= p[st.P_HEADING_TOLERANCE]
-        ints[i, st.LINE_LOST_TOTAL] += lost
-        difference = fs[i, st.V_RIGHT] - fs[i, st.V_LEFT]
-        fs[i, st.SUM_SPEED_DIFFERENCE_SQ] += difference**2
-        ints[i, st.CHANGES] += changed
-        done = fs[i, st.PROGRESS] >= fs[i, st.ROUTE_LENGTH] - p[st.P_END_TOLERANCE]
-        off = abs_lateral > p[st.P_OFF_ROUTE] or ints[i, st.LINE_LOST_STEPS] > p[st.P_LOST_LIMIT]
-        if done:
-            ints[i, st.COMPLETED] = 1
-        ended = done or off
-        out_b[OUT_TERMINATED, i] = ended
-        out_b[OUT_TRUNCATED, i] = (not ended) and ints[i, st.STEPS] >= ints[i, st.MAX_STEPS]
-        out_b[OUT_OFF_ROUTE, i] = off and not done
-        out_b[OUT_COMPLETED, i] = done
-        progress_step = min((fs[i, st.PROGRESS] - previous_progress) / (p[st.P_CRUISE] * dt), p[st.P_PROGRESS_CAP])
-        out_f[OUT_REWARD, i] = (
-            p[st.P_W_PROGRESS] * progress_step
-            - p[st.P_W_LATERAL] * min(abs_lateral / p[st.P_OFF_ROUTE], 1.0) ** 2
-            - p[st.P_W_HEADING] * 0.5 * (1.0 - math.cos(heading))
-            + p[st.P_W_COMPLETION] * done
-            - p[st.P_W_OFF_ROUTE] * (off and not done)
-            - p[st.P_W_SPEED_TRACKING] * abs(v - p[st.P_CRUISE]) / p[st.P_CRUISE]
-            - p[st.P_W_COMFORT] * (difference / p[st.P_CRUISE]) ** 2
+    """One step of every robot (the serial and the parallel build compile this loop)."""
+    for i in prange(fs.shape[0]):  # robots are independent: the parallel build splits them over the cores
+        _step_robot(
+            i,
+            duty,
+            motor_state,
+            bits,
+            fs,
+            ints,
+            seg_f,
+            seg_i,
+            near_f,
+            near_i,
+            transition,
+            input_gain,
+            wheel_gains,
+            sensor_lateral,
+            noise,
+            p,
+            out_f,
+            out_b,
         )
 
 
-#: From this many robots on, the kernel runs its loop on all cores (threads cost ~10 us a call).
+def _observe(indices, bits, fs, ints, seg_f, seg_i, near_f, near_i, sensor_lateral, noise, p):
+    """Observe robots ``indices`` (a reset's placement): ``noise[row]`` is robot ``indices[row]``'s."""
+    for row in range(indices.shape[0]):
+        _observe_robot(indices[row], row, bits, fs, ints, seg_f, seg_i, near_f, near_i, sensor_lateral, noise, p)
+
+
+#: From this many robots on, the kernel may run its loop on all cores (threads cost ~10 us a call).
 PARALLEL_MIN_ROBOTS = 1024
+#: Calls between two trial runs of the kernel build not in use, so that the choice follows the load.
+THREAD_PROBE_EVERY = 32
+#: Weight of a new timing in a build's running mean time per call.
+THREAD_TIMING_WEIGHT = 0.25
+#: ``ThreadChoice.policy`` values: "auto" (the faster build lately), "parallel" (always on all
+#: numba threads), "serial" (always one thread); the benchmark sets them to show thread scaling.
+THREAD_POLICIES = ("auto", "parallel", "serial")
+
+
+class ThreadChoice:
+    """Runs a step on all numba threads or on one, whichever has lately been faster.
+
+    A parallel region ends when its slowest thread does: on a machine whose other cores are busy
+    with other jobs the worker threads wait to be scheduled, and two threads ran ~10x slower than
+    one (measured on the 2-core machine while two other jobs ran); on an idle machine they run
+    ~1.8x faster. Results never depend on the choice (every robot's step is the same operations
+    on its own rows); only the time does. Each build's time per call is a running mean; the one
+    not in use is tried every :data:`THREAD_PROBE_EVERY` calls.
+    """
+
+    policy = "auto"
+
+    def __init__(self) -> None:
+        self.seconds = [0.0, 0.0]  # running mean time per call: serial, parallel (0: not yet timed)
+        self.runs = [0, 0]  # a build's first run is not timed (it loads or compiles the build)
+        self.calls = 0
+
+    def run(self, arguments: tuple) -> None:
+        if self.policy not in THREAD_POLICIES:
+            raise ValueError(f"ThreadChoice.policy={self.policy!r} is invalid: expected one of {list(THREAD_POLICIES)}")
+        if self.policy == "serial" or get_num_threads() < 2:
+            step_kernel(*arguments)
+            return
+        if self.policy == "parallel":
+            step_kernel_parallel(*arguments)
+            return
+        self.calls += 1
+        untimed = [k for k in (0, 1) if self.seconds[k] == 0.0]
+        if untimed:
+            use = untimed[0]
+        else:
+            use = 0 if self.seconds[0] <= self.seconds[1] else 1
+            if self.calls % THREAD_PROBE_EVERY == 0:
+                use = 1 - use
+        start = time.perf_counter()
+        (step_kernel_parallel if use else step_kernel)(*arguments)
+        elapsed = time.perf_counter() - start
+        self.runs[use] += 1
+        if self.runs[use] == 1:
+            return
+        mean = self.seconds[use]
+        self.seconds[use] = elapsed if mean == 0.0 else mean + THREAD_TIMING_WEIGHT * (elapsed - mean)
+
 
 if AVAILABLE:
     _atan2 = njit(cache=True)(_atan2)
     _nearest = njit(cache=True)(_nearest)
     _nearest_painted = njit(cache=True)(_nearest_painted)
+    _sees_line = njit(cache=True, inline="always")(_sees_line)
+    _sees_line_painted = njit(cache=True, inline="always")(_sees_line_painted)
+    _within_reach = njit(cache=True, inline="always")(_within_reach)
+    _observe_robot = njit(cache=True, inline="always")(_observe_robot)
+    _step_robot = njit(cache=True, inline="always")(_step_robot)
     step_kernel = njit(cache=True)(_step)
     step_kernel_parallel = njit(cache=True, parallel=True)(_step)
+    observe_kernel = njit(cache=True)(_observe)
 else:  # pragma: no cover
-    step_kernel = step_kernel_parallel = None
+    step_kernel = step_kernel_parallel = observe_kernel = None

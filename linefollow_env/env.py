@@ -8,10 +8,11 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
+from . import state
 from .action_modes import ActionDecoder
 from .collisions import Footprint, obstacle_hits
 from .generator import RouteGeneratorConfig, random_route
-from .infos import single_info
+from .infos import INFO_KEYS, single_info
 from .observation_modes import ObservationBuilder
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, coerce_params
 from .randomization import DomainRandomization
@@ -234,11 +235,11 @@ class LineFollowEnv(gym.Env):
 
     def step(self, action: Any):
         result = self.sim.step(self._actions.decode_one(action))
-        self._omega = float(result["omega"][0])
+        self._omega = omega = result["omega"].item()
         terminated = bool(result["terminated"][0])
         truncated = bool(result["truncated"][0])
-        info = single_info(self.sim, self._omega)
-        reward = float(result["reward"][0])
+        info = self._step_info(omega)
+        reward = result["reward"].item()
         if self._obstacles:
             touching = obstacle_hits(self._body.rectangle(self.sim.pose[0]), self._obstacles)[0]
             info["collision"] = bool(touching.any())
@@ -254,6 +255,14 @@ class LineFollowEnv(gym.Env):
             if self.render_mode == "human":
                 self.render()
         return self._observations.single(self.sim), reward, terminated, truncated, info
+
+    def _step_info(self, omega: float) -> dict[str, Any]:
+        """:func:`~linefollow_env.infos.single_info`'s values, read from one row of the packed state."""
+        row = self.sim.float_state[0].tolist()
+        reading = int(self.sim.int_state[0, state.READING])
+        values = dict(zip(_INFO_FLOAT_KEYS, (row[column] for column in _INFO_FLOAT_COLUMNS), strict=True))
+        values.update(omega=omega, reading=reading, line_lost=reading == 0)
+        return {key: values[key] for key in INFO_KEYS}
 
     def episode_end_info(self) -> dict[str, Any]:
         """The end-of-episode infos, ``is_success`` and ``episode_metrics``, of the episode so far.
@@ -281,3 +290,34 @@ class LineFollowEnv(gym.Env):
         state = self.__dict__.copy()
         state["_renderer"] = None
         return state
+
+
+#: Infos that are columns of the simulator's float state, and those columns (as the vector env's).
+_INFO_FLOAT_KEYS = (
+    "x",
+    "y",
+    "theta",
+    "v_left",
+    "v_right",
+    "lateral_error",
+    "heading_error",
+    "progress",
+    "distance",
+    "pwm_left",
+    "pwm_right",
+    "route_length",
+)
+_INFO_FLOAT_COLUMNS = (
+    state.X,
+    state.Y,
+    state.THETA,
+    state.V_LEFT,
+    state.V_RIGHT,
+    state.LATERAL,
+    state.HEADING,
+    state.PROGRESS,
+    state.DISTANCE,
+    state.DUTY_LEFT,
+    state.DUTY_RIGHT,
+    state.ROUTE_LENGTH,
+)

@@ -38,6 +38,29 @@ from .start import StartPose, start_pose_on_route
 from .timing import DelayLine
 
 BACKENDS = ("auto", "numpy", "numba")
+#: Start placements a simulator remembers (one per route slot and start; randomised starts are new each time).
+PLACEMENT_CACHE_SIZE = 256
+#: The running totals' columns in the packed state (zeroed at reset in one assignment per table).
+_TOTAL_COLUMNS = {
+    "distance_m": state.DISTANCE,
+    "sum_lateral_sq": state.SUM_LATERAL_SQ,
+    "sum_heading_sq": state.SUM_HEADING_SQ,
+    "max_abs_lateral_m": state.MAX_ABS_LATERAL,
+    "sum_speed_difference_sq": state.SUM_SPEED_DIFFERENCE_SQ,
+}
+_TOTAL_INT_COLUMNS = {
+    "steps": state.STEPS,
+    "line_lost_steps": state.LINE_LOST_STEPS,
+    "steps_within_lateral": state.WITHIN_LATERAL,
+    "steps_within_heading": state.WITHIN_HEADING,
+    "steps_line_lost": state.LINE_LOST_TOTAL,
+    "manoeuvre_changes": state.CHANGES,
+    "completed": state.COMPLETED,
+}
+if set(_TOTAL_COLUMNS) | set(_TOTAL_INT_COLUMNS) != set(metrics.RUNNING_TOTALS):  # pragma: no cover
+    raise ImportError("simulator._TOTAL_COLUMNS is out of step with metrics.RUNNING_TOTALS")
+_FLOAT_TOTALS = np.array(sorted(_TOTAL_COLUMNS.values()))
+_INT_TOTALS = np.array(sorted(_TOTAL_INT_COLUMNS.values()))
 
 
 def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
@@ -113,6 +136,8 @@ class BatchSimulator:
         #: Whether any robot drives on textured ground (which only the numpy path reads).
         self.textured = self._textured_robots > 0
         self._kernel_buffers: tuple[np.ndarray, ...] | None = None
+        self._placements: dict[tuple[int, StartPose], tuple[np.ndarray, float, int]] = {}
+        self._threads = accelerated.ThreadChoice()
         #: Sensor/actuator latency and sampling (timing.py); None for the paper's timing, which
         #: then costs nothing and steps exactly as it always has.
         self.delays = DelayLine(n, robot.sensors.count, self.dt_s, robot.timing) if robot.timing.active else None
@@ -265,6 +290,7 @@ class BatchSimulator:
             self.bank = RouteBank(self.bank.routes, capacity, near_capacity)
             self.segment[:] = self.robot_slot * capacity + local
         self.bank.assign(int(self.robot_slot[index]), route)
+        self._placements.clear()
         was_textured = self.grounds[index] is not None
         self.grounds[index] = ground if ground is not None and ground.textured else None
         self._textured_robots += (self.grounds[index] is not None) - was_textured
@@ -278,6 +304,20 @@ class BatchSimulator:
     def start_pose(self, start: StartPose, route: Route | None = None) -> np.ndarray:
         """Axle-midpoint pose (x, y, theta) of a start specification on ``route`` (default: robot 0's)."""
         return np.array(start_pose_on_route(route or self.route, start, self.robot))
+
+    def _placement(self, slot: int, start: StartPose) -> tuple[np.ndarray, float, int]:
+        """Pose, progress and segment of ``start`` on route slot ``slot``, computed once per
+        (slot, start) until the slot's route or the bank's layout changes (``set_route``)."""
+        key = (slot, start)
+        placed = self._placements.get(key)
+        if placed is None:
+            route = self.bank.routes[slot]
+            progress = min(max(start.progress_m, 0.0), route.total_length_m)
+            segment = self.bank.base(slot) + int(route.segment_at(progress))
+            placed = self._placements[key] = (self.start_pose(start, route), progress, segment)
+            if len(self._placements) > PLACEMENT_CACHE_SIZE:  # randomised starts: keep the cache small
+                self._placements.pop(next(iter(self._placements)))
+        return placed
 
     def reset(
         self,
@@ -296,26 +336,27 @@ class BatchSimulator:
             raise ValueError(f"got {len(starts)} starts for {len(indices)} robots")
         duty = self.robot.manoeuvres.cruise_duty if initial_duty is None else initial_duty
         duty = np.broadcast_to(np.asarray(duty, dtype=float).reshape(-1, 1), (len(indices), 2))
-        keys = list(zip(self.robot_slot[indices].tolist(), starts, strict=True))
-        placed: dict[tuple[int, StartPose], tuple[np.ndarray, float, int]] = {}
-        for slot, robot_start in dict.fromkeys(keys):  # robots on one route from one start: place once
-            route = self.bank.routes[slot]
-            progress = min(max(robot_start.progress_m, 0.0), route.total_length_m)
-            segment = self.bank.base(slot) + int(route.segment_at(progress))
-            placed[slot, robot_start] = (self.start_pose(robot_start, route), progress, segment)
+        slots = self.robot_slot[indices].tolist()
+        keys = list(zip(slots, starts, strict=True)) if len(starts) > 1 else [(slots[0], starts[0])]
+        if len(starts) > 1 and (self.shared_route or len(set(slots)) == 1) and all(s is starts[0] for s in starts):
+            keys = keys[:1]  # one route, one start object: one placement for all (the common reset)
+        placed = {key: self._placement(*key) for key in dict.fromkeys(keys)}
         if len(placed) == 1:
             pose, progress, segment = next(iter(placed.values()))
             self.pose[indices], self.progress_m[indices], self.segment[indices] = pose, progress, segment
         else:
-            for index, key in zip(indices, keys, strict=True):
+            for index, key in zip(indices, zip(slots, starts, strict=True), strict=True):
                 self.pose[index], self.progress_m[index], self.segment[index] = placed[key]
         self.start_xy[indices] = self.pose[indices, :2]
         self.duty[indices] = duty
         self.motor_state[indices] = self.motor.steady_state(duty, self.wheel_gain_scale[indices])
         self.wheel_speed_m_s[indices] = wheel_speeds_rad_s(self.motor_state[indices]) * self.robot.wheel_radius_m
-        for total in self.totals.values():
-            total[indices] = 0
-        self._observe(indices)
+        self.float_state[np.ix_(indices, _FLOAT_TOTALS)] = 0.0
+        self.int_state[np.ix_(indices, _INT_TOTALS)] = 0
+        if self.backend == "numba" and not self.textured:
+            self._observe_numba(indices)
+        else:
+            self._observe(indices)
         if self.delays is not None:
             self.delays.reset(indices, self.reading[indices], self.bits[indices], duty)
 
@@ -412,8 +453,9 @@ class BatchSimulator:
             "omega": omega,
         }
 
-    def _step_numba(self, duty: np.ndarray) -> dict[str, np.ndarray]:
-        n, robot, motor, ep = self.num_robots, self.robot, self.motor, self.episode
+    def _kernel_arguments(self) -> tuple[np.ndarray, ...]:
+        """The kernel's constant inputs: the packed parameters and the sensors' lateral positions."""
+        robot, motor, ep = self.robot, self.motor, self.episode
         if self._kernel_buffers is None:
             values = {
                 "dead_band": motor.dead_band,
@@ -443,17 +485,51 @@ class BatchSimulator:
             self._kernel_buffers = (
                 np.array([float(values[name]) for name in state.PARAMS]),
                 np.asarray(robot.sensors.lateral_positions_m, dtype=float),
-                np.zeros((n, robot.sensors.count)),
-                np.zeros((2, n)),
-                np.zeros((4, n), dtype=bool),
+                np.zeros((self.num_robots, robot.sensors.count)),
             )
-        params, sensor_lateral, noise, out_f, out_b = self._kernel_buffers
-        if self.noise_std.any():
-            noise = self.rng.standard_normal(noise.shape) * self.noise_std[:, None]
-        seg_f, seg_i, near_f, near_i = self.bank.packed()
+        params = self._kernel_buffers[0]
         params[state.P_HAS_GAPS] = 1.0 if self.bank.has_gaps else 0.0
-        kernel = accelerated.step_kernel_parallel if n >= accelerated.PARALLEL_MIN_ROBOTS else accelerated.step_kernel
-        kernel(
+        return self._kernel_buffers
+
+    def _noise(self, indices: np.ndarray | None, zeros: np.ndarray) -> np.ndarray:
+        """Brightness noise of robots ``indices`` (all: None), drawn as the numpy path draws it."""
+        if self.num_robots == 1:  # a scalar test: the single env's step is a few microseconds
+            if self.float_state[0, state.NOISE_STD] == 0.0:
+                return zeros
+        elif not (self.noise_std if indices is None else self.noise_std[indices]).any():
+            return zeros
+        std = self.noise_std if indices is None else self.noise_std[indices]
+        rows = self.num_robots if indices is None else len(indices)
+        return self.rng.standard_normal((rows, self.robot.sensors.count)) * std[:, None]
+
+    def _observe_numba(self, indices: np.ndarray) -> None:
+        """:meth:`_observe` of robots ``indices`` in the kernel (a reset's placement)."""
+        params, sensor_lateral, zeros = self._kernel_arguments()
+        noise = self._noise(indices, zeros)
+        seg_f, seg_i, near_f, near_i = self.bank.packed()
+        accelerated.observe_kernel(
+            indices,
+            self.bits,
+            self.float_state,
+            self.int_state,
+            seg_f,
+            seg_i,
+            near_f,
+            near_i,
+            sensor_lateral,
+            noise,
+            params,
+        )
+
+    def _step_numba(self, duty: np.ndarray) -> dict[str, np.ndarray]:
+        n, motor = self.num_robots, self.motor
+        params, sensor_lateral, zeros = self._kernel_arguments()
+        noise = self._noise(None, zeros)
+        seg_f, seg_i, near_f, near_i = self.bank.packed()
+        # Fresh outputs every step (the caller keeps them; allocating is cheaper than copying).
+        out_f = np.empty((2, n))
+        out_b = np.empty((4, n), dtype=bool)
+        arguments = (
             duty,
             self.motor_state,
             self.bits,
@@ -472,15 +548,17 @@ class BatchSimulator:
             out_f,
             out_b,
         )
-        # Fresh arrays for the caller: the buffers are overwritten by the next step.
-        flags = out_b.copy()
+        if n >= accelerated.PARALLEL_MIN_ROBOTS:
+            self._threads.run(arguments)
+        else:
+            accelerated.step_kernel(*arguments)
         return {
-            "reward": out_f[accelerated.OUT_REWARD].copy(),
-            "omega": out_f[accelerated.OUT_OMEGA].copy(),
-            "terminated": flags[accelerated.OUT_TERMINATED],
-            "truncated": flags[accelerated.OUT_TRUNCATED],
-            "off_route": flags[accelerated.OUT_OFF_ROUTE],
-            "completed": flags[accelerated.OUT_COMPLETED],
+            "reward": out_f[accelerated.OUT_REWARD],
+            "omega": out_f[accelerated.OUT_OMEGA],
+            "terminated": out_b[accelerated.OUT_TERMINATED],
+            "truncated": out_b[accelerated.OUT_TRUNCATED],
+            "off_route": out_b[accelerated.OUT_OFF_ROUTE],
+            "completed": out_b[accelerated.OUT_COMPLETED],
         }
 
     # ------------------------------------------------------------------ metrics

@@ -11,9 +11,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from . import state
 from .action_modes import ActionDecoder
 from .generator import RouteGeneratorConfig, random_route
-from .infos import info_arrays
+from .infos import INFO_KEYS, info_arrays
 from .observation_modes import ObservationBuilder
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, coerce_params
 from .randomization import DomainRandomization
@@ -137,6 +138,13 @@ class LineFollowVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------ resets
     def _reset_envs(self, indices: np.ndarray, options: dict[str, Any] | None = None) -> None:
+        randomized = self.randomize is not None and self.randomize.enabled
+        if not (self.random_routes or randomized or options):  # the scenarios' own starts: no per-env work
+            shared = len(self.scenarios) == 1
+            self.sim.reset(indices, self.scenarios[0].start if shared else [self.scenarios[i].start for i in indices])
+            self._omega[indices] = 0.0
+            self._autoreset[indices] = False
+            return
         starts = []
         for i in indices:
             if self.random_routes:  # drawn first, as the single env draws its route first
@@ -191,50 +199,79 @@ class LineFollowVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------ step
     def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        duties = self._actions.decode_batch(actions, self.num_envs)
+        duties = self._decode(actions)
         sim = self.sim
         pending = np.flatnonzero(self._autoreset)  # NEXT_STEP: reset instead of stepping these
         result = sim.step(duties)
         self._omega[:] = result["omega"]
-        rewards = result["reward"].astype(np.float64)
-        terminated = result["terminated"].copy()
-        truncated = result["truncated"].copy()
+        # The step's outputs are fresh arrays (the simulator never reuses them): returned as they are.
+        rewards, terminated, truncated = result["reward"], result["terminated"], result["truncated"]
+        # The env's own episode end (not the time limit) reports is_success, as the single env does.
+        ended_by_env = terminated | truncated
         if self.max_episode_steps is not None:
             # As gymnasium's TimeLimit wrapper does for the single env.
             truncated |= sim.steps >= self.max_episode_steps
-        done = np.flatnonzero(terminated | truncated)
-        # The env's own episode end (not the time limit) reports is_success, as the single env does.
-        ended_by_env = result["terminated"] | result["truncated"]
         infos: dict[str, Any] = {}
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            done = np.setdiff1d(done, pending)
+            over = terminated | truncated
+            if pending.size:
+                over[pending] = False
+            done = np.flatnonzero(over)
             if pending.size:
                 self._reset_envs(pending)
                 rewards[pending] = 0.0
                 terminated[pending] = False
                 truncated[pending] = False
-            infos = info_arrays(sim, self._omega)
+            infos = self._step_infos()
             ended = done[ended_by_env[done]]
             if ended.size:
                 infos.update(self._episode_ends(result, ended))
             observations = self._observations.batch(sim)
             self._autoreset = terminated | truncated
         else:
+            done = np.flatnonzero(terminated | truncated)
             if done.size:
                 final_obs = self._observations.batch(sim)
                 finals = np.full(self.num_envs, None, dtype=object)
                 for i in done:
                     finals[i] = _take(final_obs, i)
-                final_info = _masked(info_arrays(sim, self._omega), done, self.num_envs)
+                final_info = _masked(self._step_infos(), done, self.num_envs)
                 ended = done[ended_by_env[done]]
                 if ended.size:
                     final_info.update(self._episode_ends(result, ended))
                 mask = _mask(done, self.num_envs)
                 infos = {"final_obs": finals, "_final_obs": mask, "final_info": final_info, "_final_info": mask.copy()}
                 self._reset_envs(done)
-            infos.update(info_arrays(sim, self._omega))
+            infos.update(self._step_infos())
             observations = self._observations.batch(sim)
-        return observations, rewards, terminated, truncated, _with_masks(infos, None, self.num_envs)
+        infos.update(zip(_INFO_MASK_KEYS, np.ones((len(INFO_KEYS), self.num_envs), dtype=bool), strict=True))
+        return observations, rewards, terminated, truncated, infos
+
+    def _decode(self, actions: Any) -> np.ndarray:
+        """Duties of a batch of actions: a valid batch of discrete indices by one table look-up
+        (its range checked by two reductions); anything else through the decoder's full checks."""
+        decoder = self._actions
+        if (
+            decoder.levels
+            and type(actions) is np.ndarray
+            and actions.shape == (self.num_envs,)
+            and actions.dtype.kind in "iu"
+            and actions.min() >= 0
+            and actions.max() < decoder.space.n
+        ):
+            return decoder.duties.take(actions, axis=0)
+        return decoder.decode_batch(actions, self.num_envs)
+
+    def _step_infos(self) -> dict[str, np.ndarray]:
+        """The per-step infos of every env: the values of :func:`~linefollow_env.infos.info_arrays`,
+        the float ones gathered from the packed state in one copy."""
+        sim = self.sim
+        block = sim.float_state.T.take(_INFO_FLOAT_COLUMNS, axis=0)
+        infos: dict[str, np.ndarray] = dict(zip(_INFO_FLOAT_KEYS, block, strict=True))
+        infos["omega"] = self._omega.copy()
+        infos["reading"] = sim.reading.copy()
+        infos["line_lost"] = infos["reading"] == 0
+        return {key: infos[key] for key in INFO_KEYS}
 
     def _episode_ends(self, result: dict[str, np.ndarray], ended: np.ndarray) -> dict[str, Any]:
         """``is_success`` and ``episode_metrics`` of the envs ``ended``, as Gymnasium's info
@@ -276,6 +313,40 @@ class LineFollowVectorEnv(VectorEnv):
         if index not in self._env_rngs:
             self._env_rngs[index] = seeding.np_random(self._env_seeds[index])[0]
         return self._env_rngs[index]
+
+
+#: Infos that are columns of the simulator's float state, and those columns.
+_INFO_FLOAT_KEYS = (
+    "x",
+    "y",
+    "theta",
+    "v_left",
+    "v_right",
+    "lateral_error",
+    "heading_error",
+    "progress",
+    "distance",
+    "pwm_left",
+    "pwm_right",
+    "route_length",
+)
+_INFO_FLOAT_COLUMNS = np.array(
+    [
+        state.X,
+        state.Y,
+        state.THETA,
+        state.V_LEFT,
+        state.V_RIGHT,
+        state.LATERAL,
+        state.HEADING,
+        state.PROGRESS,
+        state.DISTANCE,
+        state.DUTY_LEFT,
+        state.DUTY_RIGHT,
+        state.ROUTE_LENGTH,
+    ]
+)
+_INFO_MASK_KEYS = tuple(f"_{key}" for key in INFO_KEYS)
 
 
 def _take(observations: Any, index: int) -> Any:
