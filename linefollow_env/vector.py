@@ -11,7 +11,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from . import state
+from . import accelerated, state
 from .action_modes import ActionDecoder
 from .generator import RouteGeneratorConfig, random_route
 from .infos import INFO_KEYS, info_arrays
@@ -266,7 +266,7 @@ class LineFollowVectorEnv(VectorEnv):
         """The per-step infos of every env: the values of :func:`~linefollow_env.infos.info_arrays`,
         the float ones gathered from the packed state in one copy."""
         sim = self.sim
-        block = sim.float_state.T.take(_INFO_FLOAT_COLUMNS, axis=0)
+        block = accelerated.gather_columns(sim.float_state, _INFO_FLOAT_COLUMNS)
         infos: dict[str, np.ndarray] = dict(zip(_INFO_FLOAT_KEYS, block, strict=True))
         infos["omega"] = self._omega.copy()
         infos["reading"] = sim.reading.copy()
@@ -368,11 +368,13 @@ def _masked(
 
     ``arrays`` hold one value per env (``rows_given=False``) or one per index (``True``)."""
     out: dict[str, np.ndarray] = {}
-    for key, values in arrays.items():
+    masks = np.zeros((len(arrays), num_envs), dtype=bool)  # one block: a row per key
+    masks[:, indices] = True
+    for (key, values), mask in zip(arrays.items(), masks, strict=True):
         full = np.zeros(num_envs, dtype=values.dtype)
         full[indices] = values if rows_given else values[indices]
         out[key] = full
-        out[f"_{key}"] = _mask(indices, num_envs)
+        out[f"_{key}"] = mask
     return out
 
 
