@@ -4,7 +4,11 @@ Prints a table of medians (with the spread over repetitions) and ratios, and wri
 
 * single-env ``step`` rate through ``gym.make`` for each action mode vs ``CartPole-v1``;
 * ``reset`` time on each paper route;
-* the native vector env's robot-steps/s at N = 1 .. 16384 vs ``CartPoleVectorEnv``;
+* the native vector env's robot-steps/s at N = 1 .. 16384 vs ``CartPoleVectorEnv``, with one
+  constant action and with random valid actions (a new batch each step, from a seeded generator;
+  robots leave the route and the env's autoresets are counted in the time, as CartPole's are);
+* thread scaling at N = 4096 and 16384 (random actions): the kernel on one numba thread, on all
+  of them, and the automatic choice between the two that the env makes (``ThreadChoice``);
 * per-step cost on a ~10 km route vs a 50 m route (N = 1024);
 * SB3 PPO training throughput (fps) through our adapter vs ``DummyVecEnv`` of single envs
   (skipped without the ``[train]`` extra);
@@ -34,7 +38,7 @@ from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 from gymnasium.utils.performance import benchmark_init, benchmark_step
 
 import linefollow_env  # noqa: F401  (registers the ids)
-from linefollow_env import LineFollowVectorEnv
+from linefollow_env import LineFollowVectorEnv, accelerated
 from linefollow_env.jsonio import write_json
 from linefollow_env.route import Arc, Route, Straight
 from linefollow_env.scenario import Scenario
@@ -45,9 +49,16 @@ SINGLE_IDS = ("LineFollowManoeuvre3-v0", "LineFollowManoeuvre5-v0", "LineFollowP
 GYM_SECONDS = 2.0
 GYM_SECONDS_QUICK = 0.5
 ROBOT_STEPS_PER_REPEAT = 200_000
+#: At most this many env steps per repetition (N = 1 would otherwise take 200 000 steps).
+MAX_STEPS_PER_REPEAT = 20_000
+#: Distinct random action batches cycled through (sampled once, so sampling is not timed).
+RANDOM_BATCHES = 16
+#: Sizes at which the thread scaling is measured.
+THREAD_SIZES = (4096, 16384)
 TARGETS = {
-    "single_step_ratio": 0.5,
-    "vector_4096_ratio": 0.6,
+    "single_step_ratio": 0.7,
+    "vector_4096_ratio": 0.5,
+    "vector_16384_rate": 12e6,
     "reset_ms": 1.0,
     "long_route_cost_ratio": 1.2,
     "bytes_per_robot": 1024,
@@ -79,18 +90,35 @@ def single_step_rate(make: Callable[[], gym.Env], steps: int) -> Callable[[], fl
     return run
 
 
-def vector_rate(env: Any, n: int) -> Callable[[], float]:
+def vector_rate(env: Any, n: int, random_actions: bool = False) -> Callable[[], float]:
+    """Robot-steps/s of ``env.step``: one constant action batch, or ``RANDOM_BATCHES`` random valid
+    batches in turn (robots leave the route; the env's autoresets happen inside the timed steps)."""
     env.reset(seed=0)
-    actions = np.asarray(env.action_space.sample())
-    steps = max(5, ROBOT_STEPS_PER_REPEAT // n)
+    env.action_space.seed(0)
+    batches = [np.asarray(env.action_space.sample()) for _ in range(RANDOM_BATCHES if random_actions else 1)]
+    steps = max(5, min(MAX_STEPS_PER_REPEAT, ROBOT_STEPS_PER_REPEAT // n))
 
     def run() -> float:
         start = time.perf_counter()
-        for _ in range(steps):
-            env.step(actions)
+        for k in range(steps):
+            env.step(batches[k % len(batches)])
         return n * steps / (time.perf_counter() - start)
 
     return run
+
+
+def thread_scaling(n: int, repeats: int) -> dict[str, Any]:
+    """Random-action robot-steps/s at ``n`` with the kernel on one thread, on all numba threads,
+    and with the env's automatic choice (numba's thread count: ``threads``)."""
+    out: dict[str, Any] = {"threads": accelerated.get_num_threads()}
+    try:
+        for policy in ("serial", "parallel", "auto"):
+            accelerated.ThreadChoice.policy = policy
+            out[policy] = measure(vector_rate(LineFollowVectorEnv(n, route="route3"), n, True), repeats)
+    finally:
+        accelerated.ThreadChoice.policy = "auto"
+    out["parallel_speedup"] = out["parallel"]["median"] / out["serial"]["median"]
+    return out
 
 
 def long_route(length_m: float) -> Scenario:
@@ -193,9 +221,20 @@ def run_benchmark(repeats: int = 5, quick: bool = False, gym_seconds: float | No
 
     results["vector"] = {}
     for n in sizes:
-        ours = measure(vector_rate(LineFollowVectorEnv(n, route="route3"), n), repeats)
-        theirs = measure(vector_rate(CartPoleVectorEnv(n), n), repeats)
-        results["vector"][n] = {"ours": ours, "CartPoleVectorEnv": theirs, "ratio": ours["median"] / theirs["median"]}
+        env, cartpole_env = LineFollowVectorEnv(n, route="route3"), CartPoleVectorEnv(n)
+        ours = measure(vector_rate(env, n, True), repeats)
+        theirs = measure(vector_rate(cartpole_env, n, True), repeats)
+        ours_constant = measure(vector_rate(env, n), repeats)
+        theirs_constant = measure(vector_rate(cartpole_env, n), repeats)
+        results["vector"][n] = {
+            "ours": ours,
+            "CartPoleVectorEnv": theirs,
+            "ratio": ours["median"] / theirs["median"],
+            "ours_constant": ours_constant,
+            "CartPoleVectorEnv_constant": theirs_constant,
+            "ratio_constant": ours_constant["median"] / theirs_constant["median"],
+        }
+    results["threads"] = {n: thread_scaling(n, repeats) for n in THREAD_SIZES if n in sizes}
 
     long, short = long_route(10_000.0), long_route(50.0)
     cost = {}
@@ -230,6 +269,8 @@ def target_checks(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
         check("reset_ms", f"reset {route} ms", value["median"], False)
     if 4096 in results["vector"]:
         check("vector_4096_ratio", "vector N=4096 ratio", results["vector"][4096]["ratio"], True)
+    if 16384 in results["vector"]:
+        check("vector_16384_rate", "vector N=16384 robot-steps/s", results["vector"][16384]["ours"]["median"], True)
     check("long_route_cost_ratio", "route length cost ratio", results["route_length"]["cost_ratio"], False)
     check("bytes_per_robot", "memory bytes per robot", results["bytes_per_robot_16384"], False)
     return checks
@@ -251,12 +292,26 @@ def format_results(results: dict[str, Any]) -> str:
     lines.append("reset, ms per call:")
     for route, value in results["reset_ms"].items():
         lines.append(f"  {route:<26}{spread(value, '{:.3f}'):>34}   {_verdict(checks[f'reset {route} ms'])}")
-    lines.append("vector env, robot-steps/s, ours vs CartPoleVectorEnv:")
+    lines.append("vector env, robot-steps/s, ours vs CartPoleVectorEnv, random valid actions (resets counted):")
     for n, value in results["vector"].items():
         verdict = f"   {_verdict(checks['vector N=4096 ratio'])}" if n == 4096 else ""
+        if n == 16384 and "vector N=16384 robot-steps/s" in checks:
+            verdict = f"   {_verdict(checks['vector N=16384 robot-steps/s'])}"
         lines.append(
             f"  N={n:<6} ours {spread(value['ours']):>32}   CartPole {spread(value['CartPoleVectorEnv']):>34}"
             f"   ratio {value['ratio']:.3f}{verdict}"
+        )
+    if any("ours_constant" in value for value in results["vector"].values()):
+        lines.append("vector env, robot-steps/s, one constant action:")
+        for n, value in results["vector"].items():
+            lines.append(
+                f"  N={n:<6} ours {spread(value['ours_constant']):>32}   CartPole "
+                f"{spread(value['CartPoleVectorEnv_constant']):>34}   ratio {value['ratio_constant']:.3f}"
+            )
+    for n, value in results.get("threads", {}).items():
+        lines.append(
+            f"threads, N={n}, random actions: 1 thread {spread(value['serial'])}, {value['threads']} threads "
+            f"{spread(value['parallel'])} ({value['parallel_speedup']:.2f}x), automatic {spread(value['auto'])}"
         )
     cost = results["route_length"]
     lines.append(

@@ -422,23 +422,6 @@ def _observe(indices, bits, fs, ints, seg_f, seg_i, near_f, near_i, sensor_later
         _observe_robot(indices[row], row, bits, fs, ints, seg_f, seg_i, near_f, near_i, sensor_lateral, noise, p)
 
 
-def _gather_columns(table, columns, out):
-    """``out[c] = table[:, columns[c]]`` for every c: columns of a row-major table as rows (the
-    vector env's infos from the packed state; numpy's strided gather is ~5x slower)."""
-    for i in range(table.shape[0]):
-        for c in range(columns.shape[0]):
-            out[c, i] = table[i, columns[c]]
-
-
-def gather_columns(table: np.ndarray, columns: np.ndarray) -> np.ndarray:
-    """Columns ``columns`` of ``table`` (N, K) as a new (len(columns), N) array."""
-    if not AVAILABLE:  # pragma: no cover - exercised where numba is not installed
-        return table.T[columns]
-    out = np.empty((len(columns), table.shape[0]), dtype=table.dtype)
-    _gather_columns_kernel(table, columns, out)
-    return out
-
-
 #: From this many robots on, the kernel may run its loop on all cores (threads cost ~10 us a call).
 PARALLEL_MIN_ROBOTS = 1024
 #: Calls between two trial runs of the kernel build not in use, so that the choice follows the load.
@@ -507,6 +490,5 @@ if AVAILABLE:
     step_kernel = njit(cache=True)(_step)
     step_kernel_parallel = njit(cache=True, parallel=True)(_step)
     observe_kernel = njit(cache=True)(_observe)
-    _gather_columns_kernel = njit(cache=True)(_gather_columns)
 else:  # pragma: no cover
-    step_kernel = step_kernel_parallel = observe_kernel = _gather_columns_kernel = None
+    step_kernel = step_kernel_parallel = observe_kernel = None

@@ -11,7 +11,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from . import accelerated, state
+from . import state
 from .action_modes import ActionDecoder
 from .generator import RouteGeneratorConfig, random_route
 from .infos import INFO_KEYS, info_arrays
@@ -266,7 +266,7 @@ class LineFollowVectorEnv(VectorEnv):
         """The per-step infos of every env: the values of :func:`~linefollow_env.infos.info_arrays`,
         the float ones gathered from the packed state in one copy."""
         sim = self.sim
-        block = accelerated.gather_columns(sim.float_state, _INFO_FLOAT_COLUMNS)
+        block = sim.float_state.T[_INFO_FLOAT_COLUMNS]  # a new (12, N) array: rows of columns
         infos: dict[str, np.ndarray] = dict(zip(_INFO_FLOAT_KEYS, block, strict=True))
         infos["omega"] = self._omega.copy()
         infos["reading"] = sim.reading.copy()

@@ -198,11 +198,14 @@ def test_benchmark_says_met_or_not_met_beside_each_target():
     results = {
         "single": {
             "CartPole-v1": spread(100.0),
-            "LineFollowPWM-v0": {**spread(60.0), "ratio": 0.6},
+            "LineFollowPWM-v0": {**spread(80.0), "ratio": 0.8},
             "LineFollowManoeuvre5-v0": {**spread(40.0), "ratio": 0.4},
         },
         "reset_ms": {"route1": spread(0.5), "route2": spread(1.5)},
-        "vector": {4096: {"ours": spread(1.0), "CartPoleVectorEnv": spread(2.0), "ratio": 0.5}},
+        "vector": {
+            4096: {"ours": spread(1.0), "CartPoleVectorEnv": spread(2.0), "ratio": 0.5},
+            16384: {"ours": spread(11e6), "CartPoleVectorEnv": spread(20e6), "ratio": 0.55},
+        },
         "route_length": {
             "50m": {"robot_steps_per_s": spread(10.0)},
             "10km": {"route_length_m": 10_000.0, "robot_steps_per_s": spread(9.0)},
@@ -211,20 +214,23 @@ def test_benchmark_says_met_or_not_met_beside_each_target():
         "bytes_per_robot_16384": 2000.0,
         "sb3": None,
     }
-    assert (TARGETS["single_step_ratio"], TARGETS["reset_ms"], TARGETS["vector_4096_ratio"]) == (0.5, 1.0, 0.6)
+    assert (TARGETS["single_step_ratio"], TARGETS["reset_ms"], TARGETS["vector_4096_ratio"]) == (0.7, 1.0, 0.5)
+    assert TARGETS["vector_16384_rate"] == 12e6
     checks = target_checks(results)
     assert {name: c["met"] for name, c in checks.items()} == {
         "single LineFollowPWM-v0 ratio": True,
         "single LineFollowManoeuvre5-v0 ratio": False,
         "reset route1 ms": True,
         "reset route2 ms": False,
-        "vector N=4096 ratio": False,
+        "vector N=4096 ratio": True,
+        "vector N=16384 robot-steps/s": False,
         "route length cost ratio": True,
         "memory bytes per robot": False,
     }
     text = format_results(results)
     lines = text.splitlines()
-    assert any("LineFollowPWM-v0" in line and "target >= 0.5: met)" in line for line in lines)
+    assert any("LineFollowPWM-v0" in line and "target >= 0.7: met)" in line for line in lines)
+    assert any("N=16384" in line and "target >= 1.2e+07: NOT met" in line for line in lines)
     assert any("LineFollowManoeuvre5-v0" in line and "NOT met" in line for line in lines)
     assert any("route2" in line and "target <= 1: NOT met" in line for line in lines)
     assert any("memory per robot" in line and "NOT met" in line for line in lines)
