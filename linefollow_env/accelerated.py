@@ -392,8 +392,55 @@ def _step(
     out_f,
     out_b,
 ):
-    """One step of every robot (the serial and the parallel build compile this loop)."""
-    for i in prange(fs.shape[0]):  # robots are independent: the parallel build splits them over the cores
+    """One step of every robot, on one thread."""
+    for i in range(fs.shape[0]):
+        _step_robot(
+            i,
+            duty,
+            motor_state,
+            bits,
+            fs,
+            ints,
+            seg_f,
+            seg_i,
+            near_f,
+            near_i,
+            transition,
+            input_gain,
+            wheel_gains,
+            sensor_lateral,
+            noise,
+            p,
+            out_f,
+            out_b,
+        )
+
+
+def _step_parallel(
+    duty,
+    motor_state,
+    bits,
+    fs,
+    ints,
+    seg_f,
+    seg_i,
+    near_f,
+    near_i,
+    transition,
+    input_gain,
+    wheel_gains,
+    sensor_lateral,
+    noise,
+    p,
+    out_f,
+    out_b,
+):
+    """One step of every robot, split over numba's threads (robots are independent). A function of
+    its own, not ``_step`` compiled twice: numba's on-disk cache keys a function's builds by name
+    and argument types, not by ``parallel=``, so the two builds of one function overwrote each
+    other and a process could load the parallel code as the serial one (a single robot's step then
+    waited for the thread pool: ~10x slower on a busy machine)."""
+    for i in prange(fs.shape[0]):
         _step_robot(
             i,
             duty,
@@ -424,8 +471,10 @@ def _observe(indices, bits, fs, ints, seg_f, seg_i, near_f, near_i, sensor_later
 
 #: From this many robots on, the kernel may run its loop on all cores (threads cost ~10 us a call).
 PARALLEL_MIN_ROBOTS = 1024
-#: Calls between two trial runs of the kernel build not in use, so that the choice follows the load.
+#: Calls between two trial runs of the kernel build not in use, so that the choice follows the load;
+#: each trial that confirms the choice doubles the interval, up to THREAD_PROBE_MAX calls.
 THREAD_PROBE_EVERY = 32
+THREAD_PROBE_MAX = 1024
 #: Weight of a new timing in a build's running mean time per call.
 THREAD_TIMING_WEIGHT = 0.25
 #: ``ThreadChoice.policy`` values: "auto" (the faster build lately), "parallel" (always on all
@@ -441,7 +490,8 @@ class ThreadChoice:
     one (measured on the 2-core machine while two other jobs ran); on an idle machine they run
     ~1.8x faster. Results never depend on the choice (every robot's step is the same operations
     on its own rows); only the time does. Each build's time per call is a running mean; the one
-    not in use is tried every :data:`THREAD_PROBE_EVERY` calls.
+    not in use is tried after :data:`THREAD_PROBE_EVERY` calls, then ever more rarely while it
+    stays the slower (a trial of the slow build costs up to ~10 serial steps on a busy machine).
     """
 
     policy = "auto"
@@ -450,6 +500,7 @@ class ThreadChoice:
         self.seconds = [0.0, 0.0]  # running mean time per call: serial, parallel (0: not yet timed)
         self.runs = [0, 0]  # a build's first run is not timed (it loads or compiles the build)
         self.calls = 0
+        self.interval = THREAD_PROBE_EVERY  # calls until the next trial of the build not in use
 
     def run(self, arguments: tuple) -> None:
         if self.policy not in THREAD_POLICIES:
@@ -466,7 +517,8 @@ class ThreadChoice:
             use = untimed[0]
         else:
             use = 0 if self.seconds[0] <= self.seconds[1] else 1
-            if self.calls % THREAD_PROBE_EVERY == 0:
+            if self.calls >= self.interval:  # a trial of the other build
+                self.calls = 0
                 use = 1 - use
         start = time.perf_counter()
         (step_kernel_parallel if use else step_kernel)(*arguments)
@@ -476,6 +528,9 @@ class ThreadChoice:
             return
         mean = self.seconds[use]
         self.seconds[use] = elapsed if mean == 0.0 else mean + THREAD_TIMING_WEIGHT * (elapsed - mean)
+        if self.calls == 0 and not untimed:  # after a trial: back off while the choice stands
+            chosen = 0 if self.seconds[0] <= self.seconds[1] else 1
+            self.interval = THREAD_PROBE_EVERY if chosen == use else min(2 * self.interval, THREAD_PROBE_MAX)
 
 
 if AVAILABLE:
@@ -488,7 +543,7 @@ if AVAILABLE:
     _observe_robot = njit(cache=True, inline="always")(_observe_robot)
     _step_robot = njit(cache=True, inline="always")(_step_robot)
     step_kernel = njit(cache=True)(_step)
-    step_kernel_parallel = njit(cache=True, parallel=True)(_step)
+    step_kernel_parallel = njit(cache=True, parallel=True)(_step_parallel)
     observe_kernel = njit(cache=True)(_observe)
 else:  # pragma: no cover
     step_kernel = step_kernel_parallel = observe_kernel = None
