@@ -494,5 +494,5 @@ GAP_CROSSING_CLEARANCE_M = CROSSING_STRAIGHT_M
 #: this are what a crossing shows the array (tangential rejoins like Route-4's stay one tape).
 NEAR_LINE_RADIUS_M = 1.5
 #: Far-part sample pairs per sample beyond which a route is refused as lying on itself: one
-#: parallel pass within the radius gives ~16 (0.2 m samples); a track never has 8 everywhere.
-NEAR_MAX_PAIRS_PER_SAMPLE = 128
+#: parallel pass within the radius gives ~16 (0.2 m samples); a track never has 16 everywhere.
+NEAR_MAX_PAIRS_PER_SAMPLE = 256

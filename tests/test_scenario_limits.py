@@ -6,8 +6,9 @@ loads within a second of CPU time and 200 MB.
 
 The resource bounds are not benchmarks: they are ten to a hundred times what these loads take
 (tens of milliseconds, tens of MB), so they only catch a blow-up (the files below took 10-40 s
-and 1-6 GB before the limits), never a slow machine. CPU time (``time.process_time``) is used,
-not wall time, so that other processes on the machine do not count; memory is tracemalloc's
+and 1-6 GB before the limits), never a slow machine. The loading thread's CPU time
+(``time.thread_time``) is used, not wall time, so that other processes on the machine (and other
+threads of the test process: numba's, Ray's) do not count; memory is tracemalloc's
 peak, which includes numpy's arrays.
 """
 
@@ -69,9 +70,9 @@ def cost(load: Callable[[], Any]) -> tuple[Any, float, float]:
             except ScenarioError as exc:
                 return exc
 
-    start = time.process_time()
+    start = time.thread_time()
     result = run()
-    seconds = time.process_time() - start
+    seconds = time.thread_time() - start
     tracemalloc.start()
     try:
         run()
