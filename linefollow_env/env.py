@@ -12,7 +12,7 @@ from . import state
 from .action_modes import ActionDecoder
 from .collisions import Footprint, obstacle_hits
 from .generator import RouteGeneratorConfig, random_route
-from .infos import INFO_KEYS, single_info
+from .infos import INFO_FLOAT_COLUMNS, INFO_FLOAT_KEYS, INFO_KEYS, single_info
 from .observation_modes import ObservationBuilder
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, coerce_params
 from .randomization import DomainRandomization
@@ -260,7 +260,7 @@ class LineFollowEnv(gym.Env):
         """:func:`~linefollow_env.infos.single_info`'s values, read from one row of the packed state."""
         row = self.sim.float_state[0].tolist()
         reading = int(self.sim.int_state[0, state.READING])
-        values = dict(zip(_INFO_FLOAT_KEYS, (row[column] for column in _INFO_FLOAT_COLUMNS), strict=True))
+        values = dict(zip(INFO_FLOAT_KEYS, (row[column] for column in INFO_FLOAT_COLUMNS), strict=True))
         values.update(omega=omega, reading=reading, line_lost=reading == 0)
         return {key: values[key] for key in INFO_KEYS}
 
@@ -290,34 +290,3 @@ class LineFollowEnv(gym.Env):
         state = self.__dict__.copy()
         state["_renderer"] = None
         return state
-
-
-#: Infos that are columns of the simulator's float state, and those columns (as the vector env's).
-_INFO_FLOAT_KEYS = (
-    "x",
-    "y",
-    "theta",
-    "v_left",
-    "v_right",
-    "lateral_error",
-    "heading_error",
-    "progress",
-    "distance",
-    "pwm_left",
-    "pwm_right",
-    "route_length",
-)
-_INFO_FLOAT_COLUMNS = (
-    state.X,
-    state.Y,
-    state.THETA,
-    state.V_LEFT,
-    state.V_RIGHT,
-    state.LATERAL,
-    state.HEADING,
-    state.PROGRESS,
-    state.DISTANCE,
-    state.DUTY_LEFT,
-    state.DUTY_RIGHT,
-    state.ROUTE_LENGTH,
-)

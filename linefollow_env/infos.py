@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from . import state
 from .simulator import BatchSimulator
 
 #: Per-step info keys (all floats but ``reading`` (int) and ``line_lost`` (bool)).
@@ -72,3 +73,36 @@ def single_info(sim: BatchSimulator, omega: float) -> dict[str, Any]:
         "pwm_right": pwm_right,
         "route_length": float(sim.route_length_m[0]),
     }
+
+
+#: Infos that are columns of the simulator's float state, and those columns (both envs' step infos).
+INFO_FLOAT_KEYS = (
+    "x",
+    "y",
+    "theta",
+    "v_left",
+    "v_right",
+    "lateral_error",
+    "heading_error",
+    "progress",
+    "distance",
+    "pwm_left",
+    "pwm_right",
+    "route_length",
+)
+INFO_FLOAT_COLUMNS = np.array(
+    [
+        state.X,
+        state.Y,
+        state.THETA,
+        state.V_LEFT,
+        state.V_RIGHT,
+        state.LATERAL,
+        state.HEADING,
+        state.PROGRESS,
+        state.DISTANCE,
+        state.DUTY_LEFT,
+        state.DUTY_RIGHT,
+        state.ROUTE_LENGTH,
+    ]
+)

@@ -11,10 +11,9 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from . import state
 from .action_modes import ActionDecoder
 from .generator import RouteGeneratorConfig, random_route
-from .infos import INFO_KEYS, info_arrays
+from .infos import INFO_FLOAT_COLUMNS, INFO_FLOAT_KEYS, INFO_KEYS, info_arrays
 from .observation_modes import ObservationBuilder
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, coerce_params
 from .randomization import DomainRandomization
@@ -266,8 +265,8 @@ class LineFollowVectorEnv(VectorEnv):
         """The per-step infos of every env: the values of :func:`~linefollow_env.infos.info_arrays`,
         the float ones gathered from the packed state in one copy."""
         sim = self.sim
-        block = sim.float_state.T[_INFO_FLOAT_COLUMNS]  # a new (12, N) array: rows of columns
-        infos: dict[str, np.ndarray] = dict(zip(_INFO_FLOAT_KEYS, block, strict=True))
+        block = sim.float_state.T[INFO_FLOAT_COLUMNS]  # a new (12, N) array: rows of columns
+        infos: dict[str, np.ndarray] = dict(zip(INFO_FLOAT_KEYS, block, strict=True))
         infos["omega"] = self._omega.copy()
         infos["reading"] = sim.reading.copy()
         infos["line_lost"] = infos["reading"] == 0
@@ -315,37 +314,6 @@ class LineFollowVectorEnv(VectorEnv):
         return self._env_rngs[index]
 
 
-#: Infos that are columns of the simulator's float state, and those columns.
-_INFO_FLOAT_KEYS = (
-    "x",
-    "y",
-    "theta",
-    "v_left",
-    "v_right",
-    "lateral_error",
-    "heading_error",
-    "progress",
-    "distance",
-    "pwm_left",
-    "pwm_right",
-    "route_length",
-)
-_INFO_FLOAT_COLUMNS = np.array(
-    [
-        state.X,
-        state.Y,
-        state.THETA,
-        state.V_LEFT,
-        state.V_RIGHT,
-        state.LATERAL,
-        state.HEADING,
-        state.PROGRESS,
-        state.DISTANCE,
-        state.DUTY_LEFT,
-        state.DUTY_RIGHT,
-        state.ROUTE_LENGTH,
-    ]
-)
 _INFO_MASK_KEYS = tuple(f"_{key}" for key in INFO_KEYS)
 
 
