@@ -59,8 +59,9 @@ MEMORY_BOUND_B = 200e6
 
 
 def cost(load: Callable[[], Any]) -> tuple[Any, float, float]:
-    """``load()``'s result (or the ScenarioError it raised), its CPU seconds and traced peak bytes
-    (two runs: tracemalloc slows Python down, so the time is taken without it)."""
+    """``load()``'s result (or the ScenarioError it raised), its CPU seconds (the best of up to three
+    runs) and traced peak bytes (a run of its own: tracemalloc slows Python down, so the time is
+    taken without it)."""
 
     def run() -> Any:
         with warnings.catch_warnings():
@@ -70,9 +71,15 @@ def cost(load: Callable[[], Any]) -> tuple[Any, float, float]:
             except ScenarioError as exc:
                 return exc
 
-    start = time.thread_time()
-    result = run()
-    seconds = time.thread_time() - start
+    # The best of up to three runs: a blow-up is slow every time, while a run that shares the
+    # process with a long test session can be slowed by what came before it (caches, the GC).
+    seconds = math.inf
+    for _ in range(3):
+        start = time.thread_time()
+        result = run()
+        seconds = min(seconds, time.thread_time() - start)
+        if seconds < CPU_BOUND_S:
+            break
     tracemalloc.start()
     try:
         run()
