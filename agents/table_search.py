@@ -43,8 +43,15 @@ from linefollow_env.generator import RouteGeneratorConfig, random_route
 from linefollow_env.parameters import EpisodeParams, RobotParams, default_robot
 from linefollow_env.scenario import Scenario
 
-from .evaluate import HandCodedPolicy, evaluate_batch
-from .pid import pooled
+from .evaluate import (
+    COMPARISON_ROUTES,
+    HandCodedPolicy,
+    evaluate_batch,
+    heldout_summary,
+    manoeuvre5_baseline,
+    route_rows,
+)
+from .pid import PIDPolicy, load_pid, pooled
 from .table_policy import LEVELS_PER_SIDE, TARGET_GRID, CommandTable, TableParams, TablePolicy
 
 #: First route seed of the search (search seed s uses TRAINING_SEED_START + 1000 s + i).
@@ -330,17 +337,8 @@ def learn_table(
     }
 
 
-def route_rows(policy: Any, routes: Sequence[str], robot: RobotParams | None = None) -> list[dict[str, Any]]:
-    """Rows of ``policy`` on named routes beside the 5-mode (:func:`linefollow_agents.evaluate.route_rows`)."""
-    from .evaluate import route_rows as evaluate_route_rows
-
-    return evaluate_route_rows(policy, routes, None, robot)
-
-
 def heldout_completion(policy: Any, robot: RobotParams | None = None) -> dict[str, Any]:
     """Completion (and the 5-mode's) on the 200 held-out routes of each preset (:data:`HELDOUT_SEEDS`)."""
-    from .evaluate import heldout_summary
-
     out = {}
     for preset in ("paper", "competition"):
         routes = heldout_routes(preset, HELDOUT_SEEDS, robot)
@@ -352,14 +350,11 @@ def heldout_completion(policy: Any, robot: RobotParams | None = None) -> dict[st
 
 def comparison(table_policy: Any, robot: RobotParams | None = None, heldout: bool = True) -> dict[str, Any]:
     """The 3-mode, the 5-mode, the tuned PID and ``table_policy`` on the paper and competition
-    routes (rows as :func:`route_rows`, ratios to the 5-mode) and their held-out completion."""
-    from linefollow_env.scenario import COMPETITION_ROUTES, PAPER_ROUTES
-
-    from .pid import PIDPolicy, load_pid
-
+    routes (rows of :func:`linefollow_agents.evaluate.route_rows`, ratios to the 5-mode) and their
+    held-out completion."""
     policies = [HandCodedPolicy(3), HandCodedPolicy(5), PIDPolicy(load_pid(), robot), table_policy]
-    routes = [*PAPER_ROUTES, *COMPETITION_ROUTES]
-    rows = [row for policy in policies for row in route_rows(policy, routes, robot)]
+    baseline = manoeuvre5_baseline(robot, COMPARISON_ROUTES)
+    rows = [row for policy in policies for row in route_rows(policy, COMPARISON_ROUTES, baseline, robot)]
     held = {p.name: heldout_completion(p, robot) for p in policies} if heldout else {}
     return {"rows": rows, "heldout": held}
 
@@ -443,7 +438,6 @@ __all__ = [
     "heldout_routes",
     "learn_table",
     "make_route",
-    "route_rows",
     "score",
     "summarise",
     "training_routes",

@@ -148,9 +148,10 @@ def main(argv: list[str] | None = None) -> int:
     """Search, evaluate, write the file and its C; print a summary. Returns 0 (bad input: CliError)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
+    from linefollow_agents.evaluate import route_rows
     from linefollow_agents.table_export import export_table
     from linefollow_agents.table_policy import CommandTable, TableParams, TablePolicy, table_record
-    from linefollow_agents.table_search import heldout_completion, learn_table, route_rows
+    from linefollow_agents.table_search import heldout_completion, learn_table
     from linefollow_env.scenario import COMPETITION_ROUTES, PAPER_ROUTES
 
     writable_dir(Path(args.out).parent)

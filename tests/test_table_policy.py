@@ -232,7 +232,7 @@ def test_shipped_table_re_evaluates_to_its_record_and_keeps_the_bars_it_claims()
     meets there hold: every route completed at the 5-mode's speed (+-5 %) and heading mean square
     at most the 5-mode's on every route. (Lateral <= 0.7x and comfort <= 1x do not hold on every
     route; agents/policies/README.md reports by how much.)"""
-    from linefollow_agents.table_search import route_rows
+    from linefollow_agents.evaluate import route_rows
 
     assert SHIPPED is not None
     table = load_table(TABLE_FILE)
