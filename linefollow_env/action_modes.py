@@ -92,6 +92,16 @@ class ActionDecoder:
         one row per robot): a shorter or longer batch, bools, complex numbers, strings, objects or
         a masked array raise ``ValueError`` naming the batch; nothing is truncated or converted.
         """
+        if (  # the common case first: a valid batch of indices, one table look-up (range by two reductions)
+            self.levels
+            and type(actions) is np.ndarray
+            and actions.shape == (num_envs,)
+            and actions.size
+            and actions.dtype.kind in "iu"
+            and actions.min() >= 0
+            and actions.max() < self.space.n
+        ):
+            return self.duties.take(actions, axis=0)
         if isinstance(actions, np.ma.MaskedArray):
             raise ValueError(f"actions {shown(actions)} are invalid: a masked array (expected a plain array)")
         try:

@@ -30,24 +30,14 @@ INFO_KEYS = (
 
 
 def info_arrays(sim: BatchSimulator, omega: np.ndarray) -> dict[str, np.ndarray]:
-    """The per-step info of every robot, as arrays of shape (N,)."""
-    return {
-        "x": sim.pose[:, 0].copy(),
-        "y": sim.pose[:, 1].copy(),
-        "theta": sim.pose[:, 2].copy(),
-        "v_left": sim.wheel_speed_m_s[:, 0].copy(),
-        "v_right": sim.wheel_speed_m_s[:, 1].copy(),
-        "omega": np.asarray(omega, dtype=np.float64).copy(),
-        "lateral_error": sim.lateral_error_m.copy(),
-        "heading_error": sim.heading_error_rad.copy(),
-        "progress": sim.progress_m.copy(),
-        "distance": sim.distance_m.copy(),
-        "reading": sim.reading.copy(),
-        "line_lost": sim.reading == 0,
-        "pwm_left": sim.duty[:, 0].copy(),
-        "pwm_right": sim.duty[:, 1].copy(),
-        "route_length": sim.route_length_m.copy(),
-    }
+    """The per-step info of every robot, as arrays of shape (N,): the float ones gathered from the
+    packed state (:data:`INFO_FLOAT_COLUMNS`) in one copy."""
+    block = sim.float_state.T[INFO_FLOAT_COLUMNS]  # a new (12, N) array: rows of columns
+    infos: dict[str, np.ndarray] = dict(zip(INFO_FLOAT_KEYS, block, strict=True))
+    infos["omega"] = np.asarray(omega, dtype=np.float64).copy()
+    infos["reading"] = sim.reading.copy()
+    infos["line_lost"] = infos["reading"] == 0
+    return {key: infos[key] for key in INFO_KEYS}
 
 
 def single_info(sim: BatchSimulator, omega: float) -> dict[str, Any]:

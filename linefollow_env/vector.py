@@ -13,7 +13,7 @@ from gymnasium.vector.utils import batch_space
 
 from .action_modes import ActionDecoder
 from .generator import RouteGeneratorConfig, random_route
-from .infos import INFO_FLOAT_COLUMNS, INFO_FLOAT_KEYS, INFO_KEYS, info_arrays
+from .infos import INFO_KEYS, info_arrays
 from .observation_modes import ObservationBuilder
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, coerce_params
 from .randomization import DomainRandomization
@@ -198,7 +198,7 @@ class LineFollowVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------ step
     def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        duties = self._decode(actions)
+        duties = self._actions.decode_batch(actions, self.num_envs)
         sim = self.sim
         pending = np.flatnonzero(self._autoreset)  # NEXT_STEP: reset instead of stepping these
         result = sim.step(duties)
@@ -221,7 +221,7 @@ class LineFollowVectorEnv(VectorEnv):
                 rewards[pending] = 0.0
                 terminated[pending] = False
                 truncated[pending] = False
-            infos = self._step_infos()
+            infos = info_arrays(self.sim, self._omega)
             ended = done[ended_by_env[done]]
             if ended.size:
                 infos.update(self._episode_ends(result, ended))
@@ -234,43 +234,17 @@ class LineFollowVectorEnv(VectorEnv):
                 finals = np.full(self.num_envs, None, dtype=object)
                 for i in done:
                     finals[i] = _take(final_obs, i)
-                final_info = _masked(self._step_infos(), done, self.num_envs)
+                final_info = _masked(info_arrays(self.sim, self._omega), done, self.num_envs)
                 ended = done[ended_by_env[done]]
                 if ended.size:
                     final_info.update(self._episode_ends(result, ended))
                 mask = _mask(done, self.num_envs)
                 infos = {"final_obs": finals, "_final_obs": mask, "final_info": final_info, "_final_info": mask.copy()}
                 self._reset_envs(done)
-            infos.update(self._step_infos())
+            infos.update(info_arrays(self.sim, self._omega))
             observations = self._observations.batch(sim)
         infos.update(zip(_INFO_MASK_KEYS, np.ones((len(INFO_KEYS), self.num_envs), dtype=bool), strict=True))
         return observations, rewards, terminated, truncated, infos
-
-    def _decode(self, actions: Any) -> np.ndarray:
-        """Duties of a batch of actions: a valid batch of discrete indices by one table look-up
-        (its range checked by two reductions); anything else through the decoder's full checks."""
-        decoder = self._actions
-        if (
-            decoder.levels
-            and type(actions) is np.ndarray
-            and actions.shape == (self.num_envs,)
-            and actions.dtype.kind in "iu"
-            and actions.min() >= 0
-            and actions.max() < decoder.space.n
-        ):
-            return decoder.duties.take(actions, axis=0)
-        return decoder.decode_batch(actions, self.num_envs)
-
-    def _step_infos(self) -> dict[str, np.ndarray]:
-        """The per-step infos of every env: the values of :func:`~linefollow_env.infos.info_arrays`,
-        the float ones gathered from the packed state in one copy."""
-        sim = self.sim
-        block = sim.float_state.T[INFO_FLOAT_COLUMNS]  # a new (12, N) array: rows of columns
-        infos: dict[str, np.ndarray] = dict(zip(INFO_FLOAT_KEYS, block, strict=True))
-        infos["omega"] = self._omega.copy()
-        infos["reading"] = sim.reading.copy()
-        infos["line_lost"] = infos["reading"] == 0
-        return {key: infos[key] for key in INFO_KEYS}
 
     def _episode_ends(self, result: dict[str, np.ndarray], ended: np.ndarray) -> dict[str, Any]:
         """``is_success`` and ``episode_metrics`` of the envs ``ended``, as Gymnasium's info
