@@ -337,8 +337,8 @@ class BatchSimulator:
         duty = self.robot.manoeuvres.cruise_duty if initial_duty is None else initial_duty
         duty = np.broadcast_to(np.asarray(duty, dtype=float).reshape(-1, 1), (len(indices), 2))
         slots = self.robot_slot[indices].tolist()
-        keys = list(zip(slots, starts, strict=True)) if len(starts) > 1 else [(slots[0], starts[0])]
-        if len(starts) > 1 and (self.shared_route or len(set(slots)) == 1) and all(s is starts[0] for s in starts):
+        keys = list(zip(slots, starts, strict=True))
+        if (self.shared_route or len(set(slots)) == 1) and all(s is starts[0] for s in starts):
             keys = keys[:1]  # one route, one start object: one placement for all (the common reset)
         placed = {key: self._placement(*key) for key in dict.fromkeys(keys)}
         if len(placed) == 1:
