@@ -18,12 +18,11 @@ write ``LF_DUTY_Q15`` to the PWM compare registers scaled to their range instead
 from __future__ import annotations
 
 import ctypes
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
 
+from .firmware.host import compile_controller
 from .table_policy import DUTY_SCALE, NUM_COMMANDS, STRAIGHT, CommandTable
 
 
@@ -113,19 +112,9 @@ def export_table(table: CommandTable, out_dir: str | Path, name: str, source: st
 
 
 def compile_table(source: str | Path, out_dir: str | Path) -> Path:
-    """Compile the exported C (``<name>.c`` beside its header) into a shared library with the system's ``cc``."""
-    compiler = shutil.which("cc")
-    if compiler is None:
-        raise RuntimeError("no C compiler: `cc` is not on PATH")
-    source = Path(source)
-    if not source.is_file():
-        raise FileNotFoundError(f"no such C file {source}")
-    library = Path(out_dir) / f"{source.stem}.so"
-    command = [compiler, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC", "-o", str(library)]
-    done = subprocess.run([*command, str(source)], capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        raise RuntimeError(f"{source}: compiling failed: {done.stderr.strip()}")
-    return library
+    """Compile the exported C (``<name>.c`` beside its header) into a shared library with the
+    system's ``cc``, warnings as errors (firmware's :func:`compile_controller`)."""
+    return compile_controller(source, out_dir, warnings_as_errors=True)
 
 
 class LfState(ctypes.Structure):

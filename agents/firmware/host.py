@@ -70,15 +70,19 @@ class ControllerError(RuntimeError):
         self.reason = message
 
 
-def compile_controller(source: str | Path, out_dir: str | Path, compiler: str = "cc") -> Path:
-    """Compile ``source`` against the shipped header into ``out_dir/<stem>.so``; raises :class:`FirmwareError`."""
+def compile_controller(
+    source: str | Path, out_dir: str | Path, compiler: str = "cc", warnings_as_errors: bool = False
+) -> Path:
+    """Compile ``source`` against the shipped header into ``out_dir/<stem>.so``; raises :class:`FirmwareError`.
+    ``warnings_as_errors``: add ``-Werror`` (for C this project writes itself, e.g. an exported table)."""
     source = Path(source)
     if not source.is_file():
         raise FirmwareError(f"{source}: no such controller source file")
     if shutil.which(compiler) is None:
         raise FirmwareError(f"no C compiler {compiler!r} on PATH: firmware in the loop needs one")
     library = Path(out_dir) / f"{source.stem}.so"
-    command = [compiler, *CFLAGS, f"-I{FIRMWARE_DIR}", "-o", str(library), str(source), "-lm"]
+    flags = (*CFLAGS, "-Werror") if warnings_as_errors else CFLAGS
+    command = [compiler, *flags, f"-I{FIRMWARE_DIR}", "-o", str(library), str(source), "-lm"]
     result = subprocess.run(command, capture_output=True, text=True, check=False)
     if result.returncode != 0:
         errors = [line for line in result.stderr.splitlines() if "error" in line] or result.stderr.splitlines()
