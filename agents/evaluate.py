@@ -116,7 +116,7 @@ class LearnedPolicy:
         self._builder: FeatureBuilder | None = None
         self._features = np.zeros((0, 0), dtype=np.float32)
         # Discrete features (no encoder speeds, no PWM duties among them) repeat: remember their actions.
-        discrete = not self.config.wheel_speeds and not (self.config.last_action and self.action_mode == "pwm")
+        discrete = not self.config.wheel_speeds and not (self.config.last_action and not ACTION_MODES[self.action_mode])
         self._cache: dict[bytes, np.ndarray] | None = {} if discrete else None
 
     def begin(self, observation: Any) -> None:
@@ -127,7 +127,8 @@ class LearnedPolicy:
 
     def act(self) -> np.ndarray:
         if self._step % self.action_repeat == 0:
-            self._held = self.predict_features(self._features)
+            assert self._builder is not None
+            self._held = self._builder.executed(self.predict_features(self._features))
         return self._held
 
     def observe(self, actions: np.ndarray, observation: Any) -> None:
@@ -495,7 +496,7 @@ def record_evaluation(model_path: str | Path, shipped_only: bool = False, trust:
 
     policy = load_policy(model_path, shipped_only=shipped_only, trust=trust)
     sections: dict[str, Any] = {"paper_routes": paper_route_rows(policy), "heldout": evaluate_heldout(policy)}
-    if policy.config.reading_only and policy.action_mode != "pwm":
+    if policy.config.reading_only and ACTION_MODES[policy.action_mode]:
         from .export import export_policy
 
         header, table = export_policy(policy, policy.path.parent)

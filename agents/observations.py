@@ -15,10 +15,17 @@ option        what the policy gets (concatenated, in this order, as float32)    
               until the reading has changed): which side the line came from
 ``age``       steps since the reading last changed, ``min(age, age_max) / age_max``    1
               (a timer: how long the robot has been in this band of the line)
-``last_action``  the command sent last step: one-hot for the manoeuvre modes, the two  n or 2
-              duties for ``pwm`` (the cruise command at the start)
+``last_action``  the command sent last step: one-hot for the manoeuvre modes, the two  n, 2 or 1
+              duties for ``pwm``, the steering for ``steer`` (the cruise command at
+              the start)
 ``wheel_speeds``  the two wheel speeds from the encoders, divided by the cruise speed   2
 ============  =======================================================================  ==========
+
+One more option is no input but part of the policy: ``hold_when_lost`` (default false) makes a
+robot whose current reading is 0 repeat its last command instead of the network's output, the
+paper's controllers' lost-line rule (``linefollow_env.controller``); the network decides
+whenever a sensor sees the line. Training and evaluation apply it alike
+(:meth:`FeatureBuilder.executed`), and the last command among the features is the executed one.
 
 ``ObservationConfig()`` (``stack=1`` and nothing else) is the paper's reading alone: a policy
 of it is a pure function of 256 readings and :mod:`linefollow_agents.export` turns it into a
@@ -47,7 +54,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
-from linefollow_env.action_modes import ACTION_MODES
+from linefollow_env.action_modes import ACTION_MODES, CONTINUOUS_WIDTHS
 from linefollow_env.parameters import RobotParams, default_robot
 
 BITS = 8
@@ -63,6 +70,7 @@ class ObservationConfig:
     age_max: int = 100
     last_action: bool = False
     wheel_speeds: bool = False
+    hold_when_lost: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.stack, int) or self.stack < 1:
@@ -85,7 +93,7 @@ class ObservationConfig:
     @property
     def reading_only(self) -> bool:
         """True when the policy sees nothing but the current reading (exportable as a table)."""
-        return self == ObservationConfig(age_max=self.age_max)
+        return self == ObservationConfig(age_max=self.age_max, hold_when_lost=self.hold_when_lost)
 
     @property
     def env_observation_mode(self) -> str:
@@ -95,8 +103,7 @@ class ObservationConfig:
     def size(self, action_mode: str) -> int:
         n = BITS * self.stack + BITS * self.previous + int(self.age)
         if self.last_action:
-            levels = ACTION_MODES[action_mode]
-            n += 2 * levels + 1 if levels else 2
+            n += action_width(action_mode)
         return n + 2 * self.wheel_speeds
 
     def describe(self, action_mode: str) -> str:
@@ -111,10 +118,18 @@ class ObservationConfig:
         if self.age:
             parts.append(f"steps since the reading changed (min(age, {self.age_max}) / {self.age_max})")
         if self.last_action:
-            parts.append("the last command (" + ("one-hot" if ACTION_MODES[action_mode] else "two duties") + ")")
+            kind = "one-hot" if ACTION_MODES[action_mode] else "two duties" if action_mode == "pwm" else "steering"
+            parts.append(f"the last command ({kind})")
         if self.wheel_speeds:
             parts.append("both wheel encoder speeds / cruise speed")
-        return "; ".join(parts) + f": {self.size(action_mode)} floats"
+        held = "; reading 0: the last command is repeated" if self.hold_when_lost else ""
+        return "; ".join(parts) + f": {self.size(action_mode)} floats" + held
+
+
+def action_width(action_mode: str) -> int:
+    """Floats the last command takes among the features: a one-hot index, two duties, or a steering value."""
+    levels = ACTION_MODES[action_mode]
+    return 2 * levels + 1 if levels else CONTINUOUS_WIDTHS[action_mode]
 
 
 class FeatureBuilder:
@@ -142,8 +157,7 @@ class FeatureBuilder:
         self.history = np.zeros((n, config.stack, BITS), dtype=np.float32)
         self.previous = np.zeros((n, BITS), dtype=np.float32)
         self.age = np.zeros(n, dtype=np.int64)
-        width = 2 * self.levels + 1 if self.levels else 2
-        self.action = np.zeros((n, width), dtype=np.float32)
+        self.action = np.zeros((n, action_width(action_mode)), dtype=np.float32)
         self.speeds = np.zeros((n, 2), dtype=np.float32)
 
     @property
@@ -162,8 +176,8 @@ class FeatureBuilder:
         row = np.zeros(self.action.shape[1], dtype=np.float32)
         if self.levels:
             row[self.levels] = 1.0  # the robot starts driving straight at cruise
-        else:
-            row[:] = self.cruise_duty
+        elif self.action_mode == "pwm":
+            row[:] = self.cruise_duty  # ("steer": 0, straight)
         return row
 
     def reset(self, observation: Any, indices: np.ndarray | None = None) -> np.ndarray:
@@ -177,6 +191,19 @@ class FeatureBuilder:
         if speeds is not None:
             self.speeds[idx] = speeds[idx]
         return self.features()
+
+    def executed(self, actions: Any) -> Any:
+        """The actions the robots execute: ``actions``, except that with ``hold_when_lost`` a robot
+        whose current reading is 0 repeats its last command (a copy is changed, never ``actions``)."""
+        if not self.config.hold_when_lost:
+            return actions
+        lost = ~self.history[:, 0].any(axis=1)
+        if not lost.any():
+            return actions
+        out = np.array(actions, copy=True)
+        last = self.action.argmax(axis=1) if self.levels else self.action
+        out[lost] = last[lost].reshape(out[lost].shape)
+        return out
 
     def step(self, actions: Any, observation: Any) -> np.ndarray:
         """Advance every robot by one step: ``actions`` sent, then ``observation`` seen."""
@@ -193,7 +220,7 @@ class FeatureBuilder:
             self.action[:] = 0.0
             self.action[np.arange(self.num_envs), actions.reshape(-1).astype(np.int64)] = 1.0
         else:
-            self.action[:] = np.clip(actions.reshape(self.num_envs, 2), -1.0, 1.0)
+            self.action[:] = np.clip(actions.reshape(self.num_envs, self.action.shape[1]), -1.0, 1.0)
         if speeds is not None:
             self.speeds[:] = speeds
         return self.features()
@@ -236,8 +263,8 @@ class FeatureVecEnv(VecEnvWrapper):
         return self.builder.reset(self.venv.reset())
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions)
-        self.venv.step_async(actions)
+        self._actions = self.builder.executed(np.asarray(actions))
+        self.venv.step_async(self._actions)
 
     def step_wait(self) -> Any:
         observations, rewards, dones, infos = self.venv.step_wait()
@@ -288,6 +315,8 @@ class FeatureObservation(gym.ObservationWrapper):
         return self.builder.reset(_batch_of_one(observation))[0], info
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        if self.builder.config.hold_when_lost:
+            action = self.builder.executed(np.asarray(action)[None])[0]
         observation, reward, terminated, truncated, info = self.env.step(action)
         features = self.builder.step(np.asarray(action)[None], _batch_of_one(observation))[0]
         return features, reward, terminated, truncated, info

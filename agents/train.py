@@ -50,15 +50,18 @@ HYPERPARAMS_DIR = PACKAGE_DIR / "hyperparams"
 POLICIES_DIR = PACKAGE_DIR / "policies"
 ALGOS = ("ppo", "dqn")
 #: Which action modes each algorithm supports (DQN needs a discrete action space).
-ALGO_ACTION_MODES = {"ppo": ("pwm", "manoeuvre5", "manoeuvre3"), "dqn": ("manoeuvre5", "manoeuvre3")}
+ALGO_ACTION_MODES = {"ppo": ("pwm", "steer", "manoeuvre5", "manoeuvre3"), "dqn": ("manoeuvre5", "manoeuvre3")}
 #: Training route seeds lie in [0, HELDOUT_SEED_START); held-out evaluation uses HELDOUT_SEEDS.
 HELDOUT_SEED_START = 1_000_000
 HELDOUT_SEEDS = range(HELDOUT_SEED_START, HELDOUT_SEED_START + 100)
 #: Training-only reward terms on top of the env's (``[shaping]`` in a hyper-parameter file):
 #: ``lateral_abs_weight`` subtracts ``w |e_y| / 1 m`` per step. The env's lateral penalty is
 #: quadratic, so it hardly cares about the last centimetre; a linear term does, and the paper's
-#: score is the lateral RMS at that scale.
-SHAPING_TERMS = ("lateral_abs_weight",)
+#: score is the lateral RMS at that scale. ``steer_rate_weight`` subtracts
+#: ``w (change of the duty difference left - right in the step / cruise duty)^2``: a charge on
+#: dithering (what the comfort metric sees on a straight road) that a held turn pays only once,
+#: where the env's comfort term charges a sharp corner's whole, unavoidable turn.
+SHAPING_TERMS = ("lateral_abs_weight", "steer_rate_weight")
 
 
 @dataclass
@@ -203,10 +206,12 @@ class RandomRouteVecEnv(LineFollowSB3VecEnv):
         route_seed_start: int = 0,
         robot: RobotParams | None = None,
         lateral_abs_weight: float = 0.0,
+        steer_rate_weight: float = 0.0,
         **env_kwargs: Any,
     ) -> None:
         self.route_config = route_config
         self.lateral_abs_weight = float(lateral_abs_weight)
+        self.steer_rate_weight = float(steer_rate_weight)
         self.route_robot = robot or default_robot()
         self.next_route_seed = int(route_seed_start)
         first = [self._new_route() for _ in range(num_envs)]
@@ -222,10 +227,17 @@ class RandomRouteVecEnv(LineFollowSB3VecEnv):
         return generated_route(seed, self.route_config, self.route_robot)
 
     def step_wait(self) -> Any:
+        duty_before = self.venv.sim.duty.copy() if self.steer_rate_weight else None
         observations, rewards, dones, infos = super().step_wait()
+        # Envs that just ended were reset in this step: their state is the next start's; keep their reward.
+        shaped = np.zeros(self.num_envs)
         if self.lateral_abs_weight:
-            # Envs that just ended were reset in this step: their state is the next start's; keep their reward.
-            shaped = self.lateral_abs_weight * np.abs(self.venv.sim.lateral_error_m)
+            shaped += self.lateral_abs_weight * np.abs(self.venv.sim.lateral_error_m)
+        if duty_before is not None:
+            turn_before = duty_before[:, 0] - duty_before[:, 1]
+            turn_now = self.venv.sim.duty[:, 0] - self.venv.sim.duty[:, 1]
+            shaped += self.steer_rate_weight * ((turn_now - turn_before) / self.route_robot.manoeuvres.cruise_duty) ** 2
+        if self.lateral_abs_weight or duty_before is not None:
             rewards = np.where(dones, rewards, rewards - shaped.astype(np.float32)).astype(np.float32)
         done = np.flatnonzero(dones)
         if done.size:

@@ -59,7 +59,12 @@ REPLAY_START_PROGRESS_M = 12.0
 REPLAY_END_PROGRESS_M = 24.0
 #: A cap on the replay's length (if a policy stopped short of the end).
 REPLAY_MAX_S = 30.0
-ENV_IDS = {"pwm": "LineFollowPWM-v0", "manoeuvre5": "LineFollowManoeuvre5-v0", "manoeuvre3": "LineFollowManoeuvre3-v0"}
+ENV_IDS = {
+    "pwm": "LineFollowPWM-v0",
+    "steer": "LineFollowSteer-v0",
+    "manoeuvre5": "LineFollowManoeuvre5-v0",
+    "manoeuvre3": "LineFollowManoeuvre3-v0",
+}
 ALGO_NAMES = {"ppo": "PPO", "dqn": "DQN"}
 
 

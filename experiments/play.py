@@ -2,7 +2,8 @@
 
 Manoeuvre modes: the left/right arrows step the manoeuvre level one level left/right (hold to
 keep turning harder), down returns to straight. PWM mode: up/down raise/lower both duties by a
-small step (DUTY_STEP), left/right shift duty from one wheel to the other. r restarts, v toggles the
+small step (DUTY_STEP), left/right shift duty from one wheel to the other. Steer mode: left/right
+step the steering by STEER_STEP, down returns to straight (the speed is always cruise). r restarts, v toggles the
 top/driver view, Esc or closing the window quits. Needs the [render] extra (pygame-ce).
 """
 
@@ -15,6 +16,8 @@ import numpy as np
 
 #: PWM change per key press.
 DUTY_STEP = 0.05
+#: Steering change per key press (steer mode; full scale 1 is the 5-manoeuvre mode's hardest turn).
+STEER_STEP = 0.1
 KEYS = ("left", "right", "up", "down")
 
 
@@ -31,6 +34,9 @@ def next_action(action: Any, key: str, action_mode: str, levels: int, cruise_dut
             "right": (DUTY_STEP, -DUTY_STEP),
         }[key]
         return np.clip(np.array([left + change[0], right + change[1]], dtype=np.float32), -1.0, 1.0)
+    if action_mode == "steer":
+        steer = {"left": float(action[0]) - STEER_STEP, "right": float(action[0]) + STEER_STEP}.get(key, 0.0)
+        return np.array([steer if key != "up" else float(action[0])], dtype=np.float32).clip(-1.0, 1.0)
     level = int(action) - levels
     if key == "left":
         level = max(level - 1, -levels)
@@ -44,6 +50,8 @@ def next_action(action: Any, key: str, action_mode: str, levels: int, cruise_dut
 def initial_action(action_mode: str, levels: int, cruise_duty: float) -> Any:
     if action_mode == "pwm":
         return np.array([cruise_duty, cruise_duty], dtype=np.float32)
+    if action_mode == "steer":
+        return np.zeros(1, dtype=np.float32)
     return levels
 
 
@@ -55,8 +63,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--mode",
         default="manoeuvre5",
-        choices=["manoeuvre3", "manoeuvre5", "pwm"],
-        help="action mode: the paper's 3- or 5-manoeuvre commands, or the two duties",
+        choices=["manoeuvre3", "manoeuvre5", "pwm", "steer"],
+        help="action mode: the paper's 3- or 5-manoeuvre commands, the two duties, or steering at cruise",
     )
     parser.add_argument("--view", default="top", choices=["top", "driver"], help="the observer's or the driver's view")
     args = parser.parse_args(argv)

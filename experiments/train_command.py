@@ -47,7 +47,7 @@ def build_parser() -> Parser:
         "dqn_manoeuvre5, ...) or a .toml path; or give --algo and --action-mode",
     )
     parser.add_argument("--algo", choices=("ppo", "dqn"), help="with --action-mode: use <algo>_<action_mode>.toml")
-    parser.add_argument("--action-mode", choices=("pwm", "manoeuvre5", "manoeuvre3"))
+    parser.add_argument("--action-mode", choices=("pwm", "steer", "manoeuvre5", "manoeuvre3"))
     parser.add_argument("--out", default="runs", help="output folder (--ship: the policies folder instead)")
     parser.add_argument(
         "--ship",

@@ -67,6 +67,7 @@ REGISTERED_IDS = {
     "LineFollowManoeuvre3-v0": {"action_mode": "manoeuvre3"},
     "LineFollowManoeuvre5-v0": {"action_mode": "manoeuvre5"},
     "LineFollowPWM-v0": {"action_mode": "pwm"},
+    "LineFollowSteer-v0": {"action_mode": "steer"},
 }
 
 for _env_id, _kwargs in REGISTERED_IDS.items():

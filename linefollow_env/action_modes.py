@@ -15,8 +15,10 @@ from gymnasium import spaces
 from .controller import manoeuvre_duties
 from .parameters import RobotParams, is_real, shown
 
-#: Action mode -> number of manoeuvre levels per side (0: continuous PWM duties).
-ACTION_MODES = {"manoeuvre3": 3, "manoeuvre5": 5, "pwm": 0}
+#: Action mode -> number of manoeuvre levels per side (0: continuous, "pwm" duties or "steer").
+ACTION_MODES = {"manoeuvre3": 3, "manoeuvre5": 5, "pwm": 0, "steer": 0}
+#: Continuous action modes -> the width of one action (two duties; one steering value).
+CONTINUOUS_WIDTHS = {"pwm": 2, "steer": 1}
 #: numpy dtype kinds of real numbers (signed, unsigned integers and floats): PWM duties' dtypes.
 REAL_KINDS = "iuf"
 
@@ -29,13 +31,27 @@ class ActionDecoder:
             raise ValueError(f"action_mode={action_mode!r} is invalid: expected one of {list(ACTION_MODES)}")
         self.action_mode = action_mode
         self.levels = ACTION_MODES[action_mode]
+        self.cruise_duty = robot.manoeuvres.cruise_duty
+        #: "steer": the duty difference of a full-scale steering action, the 5-manoeuvre mode's hardest turn.
+        self.max_steer_duty = float(robot.manoeuvres.deltas(5)[-1])
+        self.width = CONTINUOUS_WIDTHS.get(action_mode, 1)
         if self.levels:
             self.duties = manoeuvre_duties(robot.manoeuvres, self.levels)
             # One (1, 2) row per action, so a single env's step needs no array building.
             self._rows = [self.duties[k : k + 1].copy() for k in range(len(self.duties))]
             self.space: spaces.Space = spaces.Discrete(2 * self.levels + 1)
         else:
-            self.space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+            self.space = spaces.Box(-1.0, 1.0, shape=(self.width,), dtype=np.float32)
+
+    def steer_duties(self, steer: np.ndarray) -> np.ndarray:
+        """Duties ``(N, 2)`` of steering values ``(N,)`` in [-1, 1]: cruise duty -+ the steering.
+
+        Positive steers right (clockwise) as a positive manoeuvre level does: the left wheel
+        speeds up and the right one slows down by as much, so the mean duty, and with it the
+        speed, stay the hand-coded modes' cruise whatever the policy does.
+        """
+        delta = steer * self.max_steer_duty
+        return np.stack([self.cruise_duty + delta, self.cruise_duty - delta], axis=-1)
 
     def decode_one(self, action: Any) -> np.ndarray:
         """Duties ``(1, 2)`` of a single env's action.
@@ -60,30 +76,50 @@ class ActionDecoder:
                     f"action {shown(action)} is outside Discrete({self.space.n}) of action_mode={self.action_mode!r}"
                 )
             return self._rows[index]
+        values = self._continuous_one(action)
+        if self.action_mode == "steer":
+            return self.steer_duties(np.array(values, dtype=np.float64))
+        return np.array([values], dtype=np.float64)
+
+    def _continuous_one(self, action: Any) -> list[Any]:
+        """The values of one continuous action, checked as plain numbers (a single step is too
+        short for array-wide checks)."""
+        width, what = self.width, self._what()
         if type(action) is np.ndarray:  # exactly an ndarray: a masked array's hidden values are not actions
-            if action.shape != (2,) or action.dtype.kind not in REAL_KINDS:
+            if action.shape == () and width == 1 and action.dtype.kind in REAL_KINDS:
+                action = action.reshape(1)
+            if action.shape != (width,) or action.dtype.kind not in REAL_KINDS:
                 raise ValueError(
-                    f"action {shown(action)} is invalid: expected (left, right) duties, a (2,) array of real numbers; "
+                    f"action {shown(action)} is invalid: expected {what}, a ({width},) array of real numbers; "
                     f"got shape {action.shape}, dtype {action.dtype}"
                 )
-            left, right = action.tolist()
-        elif isinstance(action, (list, tuple)) and len(action) == 2 and is_real(action[0]) and is_real(action[1]):
-            left, right = action
+            values = action.tolist()
+        elif isinstance(action, (list, tuple)) and len(action) == width and all(is_real(v) for v in action):
+            values = list(action)
+        elif width == 1 and is_real(action):
+            values = [action]
         else:
             got = f"a {type(action).__name__}"
             if isinstance(action, (list, tuple)):
-                got += f" of shape ({len(action)},)" if len(action) != 2 else " holding something else"
+                got += f" of shape ({len(action)},)" if len(action) != width else " holding something else"
             raise ValueError(
-                f"action {shown(action)} is invalid: expected (left, right) duties, a list, tuple or (2,) array of "
-                f"two real numbers in [-1, 1]; got {got}"
+                f"action {shown(action)} is invalid: expected {what}, a list, tuple or ({width},) array of "
+                f"{width} real number(s) in [-1, 1]; got {got}"
             )
-        # Plain-float checks: a single env's step is too short for array-wide ones. Compared before
-        # any float conversion, so a huge integer is out of range rather than an OverflowError.
-        if not (-1.0 <= left <= 1.0 and -1.0 <= right <= 1.0):
-            if not all(math.isfinite(float(v)) for v in (left, right) if isinstance(v, (float, np.floating))):
-                raise ValueError(f"action {shown(action)} (env 0) is invalid: duties must be finite (got NaN or inf)")
-            raise ValueError(f"action {shown(action)} (env 0) is outside the duty range [-1, 1] of action_mode='pwm'")
-        return np.array([[left, right]], dtype=np.float64)
+        # Compared before any float conversion, so a huge integer is out of range rather than an OverflowError.
+        if not all(-1.0 <= v <= 1.0 for v in values):
+            if not all(math.isfinite(float(v)) for v in values if isinstance(v, (float, np.floating))):
+                raise ValueError(f"action {shown(action)} (env 0) is invalid: {what} must be finite (got NaN or inf)")
+            raise ValueError(
+                f"action {shown(action)} (env 0) is outside the {self._range()} of action_mode={self.action_mode!r}"
+            )
+        return values
+
+    def _range(self) -> str:
+        return "duty range [-1, 1]" if self.action_mode == "pwm" else "steering range [-1, 1]"
+
+    def _what(self) -> str:
+        return "(left, right) duties" if self.action_mode == "pwm" else "a steering value"
 
     def decode_batch(self, actions: Any, num_envs: int) -> np.ndarray:
         """Duties ``(num_envs, 2)`` of a batch: ``num_envs`` indices, or ``(num_envs, 2)`` duties.
@@ -122,18 +158,23 @@ class ActionDecoder:
                     f"Discrete({self.space.n}) of action_mode={self.action_mode!r}"
                 )
             return self.duties[actions]
-        if actions.shape != (num_envs, 2) or actions.dtype.kind not in REAL_KINDS:
+        width, what = self.width, self._what()
+        if width == 1 and actions.shape == (num_envs,):  # a batch of scalars: Box((1,)) batches are (N, 1)
+            actions = actions.reshape(num_envs, 1)
+        if actions.shape != (num_envs, width) or actions.dtype.kind not in REAL_KINDS:
             raise ValueError(
-                f"actions {shown(actions)} are invalid: expected (left, right) duties of shape ({num_envs}, 2) and a "
+                f"actions {shown(actions)} are invalid: expected {what} of shape ({num_envs}, {width}) and a "
                 f"real dtype (integer or float); got shape {actions.shape}, dtype {actions.dtype}"
             )
-        duty = actions.astype(np.float64, copy=False)
-        finite = np.isfinite(duty)
+        values = actions.astype(np.float64, copy=False)
+        finite = np.isfinite(values)
         if not finite.all():
             env = int(np.flatnonzero(~finite.all(axis=1))[0])
-            raise ValueError(f"action {duty[env]!r} (env {env}) is invalid: duties must be finite (got NaN or inf)")
-        outside = np.abs(duty) > 1.0
+            raise ValueError(f"action {values[env]!r} (env {env}) is invalid: {what} must be finite (got NaN or inf)")
+        outside = np.abs(values) > 1.0
         if outside.any():
             env = int(np.flatnonzero(outside.any(axis=1))[0])
-            raise ValueError(f"action {duty[env]!r} (env {env}) is outside the duty range [-1, 1] of action_mode='pwm'")
-        return duty
+            raise ValueError(
+                f"action {values[env]!r} (env {env}) is outside the {self._range()} of action_mode={self.action_mode!r}"
+            )
+        return self.steer_duties(values[:, 0]) if self.action_mode == "steer" else values

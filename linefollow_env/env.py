@@ -44,6 +44,7 @@ class LineFollowEnv(gym.Env):
     | "manoeuvre3" | ``Discrete(7)``                | level k-3 of the 3-manoeuvre mode             |
     | "manoeuvre5" | ``Discrete(11)``               | level k-5 of the 5-manoeuvre mode             |
     | "pwm"        | ``Box(-1, 1, (2,), float32)``  | (left, right) wheel PWM duty                  |
+    | "steer"      | ``Box(-1, 1, (1,), float32)``  | steering at cruise: duties cruise +- s x d_max |
 
     A discrete index k is level ``k - N``: negative levels turn left (counter-clockwise),
     positive right (clockwise), ``N`` drives straight. Level j slows the inner wheel by the
@@ -53,6 +54,11 @@ class LineFollowEnv(gym.Env):
     numbers, objects that merely convert to float, or masked arrays. PWM: a list, tuple or (2,)
     array of real dtype; discrete: an integer (Python, numpy, or a 0-d integer array, as
     Gymnasium's ``Discrete.contains``, which also takes ``True``: this env does not), not a float.
+    "steer" is the continuous form of the manoeuvre modes, and holds a learned policy to their
+    speed by construction: steering s gives the left wheel ``cruise_duty + s * d_max`` and the
+    right one ``cruise_duty - s * d_max``, with ``d_max`` the 5-manoeuvre mode's hardest turn, so
+    the mean duty is always the cruise duty (s > 0 turns right, as a positive level). It takes a
+    real number, a one-element list or tuple, or a (1,) array.
     For a PWM policy whose outputs are unbounded (a Gaussian), wrap the env in
     ``gymnasium.wrappers.ClipAction`` to clip them into [-1, 1] instead (a NaN still raises);
     SB3 clips by itself before ``step``.
@@ -147,7 +153,8 @@ class LineFollowEnv(gym.Env):
     ## Version History
 
     * v0: initial release. Later added without a version bump, as the default rewards are
-      unchanged: ``EpisodeParams.progress_cap`` (off by default).
+      unchanged: ``EpisodeParams.progress_cap`` (off by default), the "steer" action mode
+      (``LineFollowSteer-v0``).
     """
 
     metadata: ClassVar[dict[str, Any]] = {

@@ -11,7 +11,7 @@ Parquet instead, with the same columns and that metadata in the schema's metadat
 with numbers as numbers.
 
 Columns: ``t`` (s), the action (``action``, the discrete index; PWM: ``action_left`` and
-``action_right``, the duties; empty in the reset row), ``reward``, then the step info's keys
+``action_right``, the duties; steer: ``steer``; empty in the reset row), ``reward``, then the step info's keys
 (``x, y, theta, ...``; ``reading`` an integer 0..255, ``line_lost`` a boolean).
 """
 
@@ -92,7 +92,8 @@ class TravelLog(gym.Wrapper):
 
     @property
     def action_columns(self) -> tuple[str, ...]:
-        return PWM_ACTION_COLUMNS if self.env.unwrapped.action_mode == "pwm" else ("action",)
+        mode = self.env.unwrapped.action_mode
+        return PWM_ACTION_COLUMNS if mode == "pwm" else ("steer",) if mode == "steer" else ("action",)
 
     @property
     def columns(self) -> tuple[str, ...]:

@@ -213,3 +213,26 @@ def test_untrusted_model_files_are_refused(tmp_path):
     result.model_path.write_bytes(data + b"\0")
     with pytest.raises(UntrustedModelError, match="SHA-256"):
         load_policy(result.model_path, trust=True)
+
+
+def test_steer_rate_shaping_charges_each_change_of_the_turn_once():
+    """The shaped reward is the env's minus w (change of duty difference / cruise duty)^2, from the actions alone."""
+    robot = default_robot()
+    cruise, hardest = robot.manoeuvres.cruise_duty, robot.manoeuvres.deltas(5)[-1]
+    plain = RandomRouteVecEnv(2, route_seed_start=3, action_mode="steer")
+    shaped = RandomRouteVecEnv(2, route_seed_start=3, action_mode="steer", steer_rate_weight=4.0)
+    plain.seed(0)
+    shaped.seed(0)
+    plain.reset()
+    shaped.reset()
+    steering = [(0.0, 0.0), (0.5, -0.2), (0.5, -0.2), (-0.5, 0.3), (0.0, 0.3)]
+    previous = np.zeros(2)
+    for step in steering:
+        actions = np.array(step, dtype=np.float32).reshape(2, 1)
+        r_plain = plain.step(actions)[1]
+        r_shaped = shaped.step(actions)[1]
+        now = np.asarray(step, dtype=np.float32).astype(np.float64)
+        expected = 4.0 * ((2 * hardest * (now - previous)) / cruise) ** 2
+        np.testing.assert_allclose(r_plain - r_shaped, expected, rtol=1e-5, atol=1e-6)
+        previous = now
+    assert (r_plain - r_shaped)[0] > 0.5  # the last step changed env 0's turn: it was charged

@@ -102,6 +102,7 @@ class SubEnv(gym.Env):
         ("LineFollowManoeuvre5-v0", "reading+speeds"),
         ("LineFollowManoeuvre3-v0", "index"),
         ("LineFollowPWM-v0", "reading_float"),
+        ("LineFollowSteer-v0", "reading+speeds"),
     ],
 )
 def test_check_environments_match_single_env_and_vector_sub_env(env_id, observation_mode):
