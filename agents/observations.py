@@ -21,11 +21,15 @@ option        what the policy gets (concatenated, in this order, as float32)    
 ``wheel_speeds``  the two wheel speeds from the encoders, divided by the cruise speed   2
 ============  =======================================================================  ==========
 
-One more option is no input but part of the policy: ``hold_when_lost`` (default false) makes a
-robot whose current reading is 0 repeat its last command instead of the network's output, the
-paper's controllers' lost-line rule (``linefollow_env.controller``); the network decides
-whenever a sensor sees the line. Training and evaluation apply it alike
-(:meth:`FeatureBuilder.executed`), and the last command among the features is the executed one.
+Two more options are no inputs but part of the policy, rules a line follower's firmware has
+around the network (both default false): ``hold_when_lost`` makes a robot whose current reading
+is 0 repeat its last command instead of the network's output, the paper's controllers' lost-line
+rule (``linefollow_env.controller``); ``snap_at_edge`` makes a robot whose line is seen by an
+outermost sensor alone turn as hard as it can toward it (the hardest level; steering -1 or +1;
+``pwm`` has no such command and keeps the network's output), as the 5-manoeuvre mode does. The
+network decides everywhere else, where precision and comfort are decided. Training and
+evaluation apply them alike (:meth:`FeatureBuilder.executed`), and the last command among the
+features is the executed one.
 
 ``ObservationConfig()`` (``stack=1`` and nothing else) is the paper's reading alone: a policy
 of it is a pure function of 256 readings and :mod:`linefollow_agents.export` turns it into a
@@ -71,6 +75,7 @@ class ObservationConfig:
     last_action: bool = False
     wheel_speeds: bool = False
     hold_when_lost: bool = False
+    snap_at_edge: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.stack, int) or self.stack < 1:
@@ -93,7 +98,8 @@ class ObservationConfig:
     @property
     def reading_only(self) -> bool:
         """True when the policy sees nothing but the current reading (exportable as a table)."""
-        return self == ObservationConfig(age_max=self.age_max, hold_when_lost=self.hold_when_lost)
+        rules = {"hold_when_lost": self.hold_when_lost, "snap_at_edge": self.snap_at_edge}
+        return self == ObservationConfig(age_max=self.age_max, **rules)
 
     @property
     def env_observation_mode(self) -> str:
@@ -122,8 +128,9 @@ class ObservationConfig:
             parts.append(f"the last command ({kind})")
         if self.wheel_speeds:
             parts.append("both wheel encoder speeds / cruise speed")
-        held = "; reading 0: the last command is repeated" if self.hold_when_lost else ""
-        return "; ".join(parts) + f": {self.size(action_mode)} floats" + held
+        rules = "; reading 0: the last command is repeated" if self.hold_when_lost else ""
+        rules += "; line at an outermost sensor alone: the hardest turn toward it" if self.snap_at_edge else ""
+        return "; ".join(parts) + f": {self.size(action_mode)} floats" + rules
 
 
 def action_width(action_mode: str) -> int:
@@ -193,16 +200,26 @@ class FeatureBuilder:
         return self.features()
 
     def executed(self, actions: Any) -> Any:
-        """The actions the robots execute: ``actions``, except that with ``hold_when_lost`` a robot
-        whose current reading is 0 repeats its last command (a copy is changed, never ``actions``)."""
-        if not self.config.hold_when_lost:
+        """The actions the robots execute: ``actions``, except where a rule of the config applies
+        (``hold_when_lost``, ``snap_at_edge``; a copy is changed, never ``actions``)."""
+        c = self.config
+        if not (c.hold_when_lost or c.snap_at_edge):
             return actions
-        lost = ~self.history[:, 0].any(axis=1)
-        if not lost.any():
+        reading = self.history[:, 0]
+        lost = ~reading.any(axis=1) if c.hold_when_lost else np.zeros(self.num_envs, dtype=bool)
+        # Sensor 0 is the leftmost: the line there alone means turn left (negative), the last one right.
+        snap = c.snap_at_edge and self.action_mode != "pwm"
+        alone = (reading.sum(axis=1) == 1) & snap
+        edge_left = alone & (reading[:, 0] == 1)
+        edge_right = alone & (reading[:, -1] == 1)
+        if not (lost.any() or edge_left.any() or edge_right.any()):
             return actions
         out = np.array(actions, copy=True)
         last = self.action.argmax(axis=1) if self.levels else self.action
         out[lost] = last[lost].reshape(out[lost].shape)
+        hardest = (0, 2 * self.levels) if self.levels else (-1.0, 1.0)
+        out[edge_left] = hardest[0]
+        out[edge_right] = hardest[1]
         return out
 
     def step(self, actions: Any, observation: Any) -> np.ndarray:

@@ -372,7 +372,8 @@ def reproduce(
         if figures:  # the trade-off figure: the baselines beside the shipped comfort sweep of learned tables
             from .table_figures import pareto_figure
 
-            figure_paths.append(pareto_figure(out_dir / "figures", robot=robot))
+            paper_rows = [r for r in learned if r["route"] in paper.ROUTES]
+            figure_paths.append(pareto_figure(out_dir / "figures", robot=robot, rows=paper_rows))
     from .report import write_report
 
     elapsed = time.perf_counter() - started

@@ -4,12 +4,14 @@
 points and the family of learned tables of the comfort-weight sweep
 (``agents/policies/table_sweep.json``, written by :func:`linefollow_agents.table_search.summarise`
 from ``linefollow learn-table --comfort-weight W`` runs) as a line, the shipped table as a star,
-and the dominance box (at most the 5-mode's comfort and 0.7 x its lateral RMSE) shaded.
+the shipped learned policies (PPO, DQN) as points when the comparison's rows are given, and the
+dominance box (at most the 5-mode's comfort and 0.7 x its lateral RMSE) shaded.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -24,10 +26,23 @@ BASELINE_STYLE = {
     "manoeuvre5": ("tab:blue", "o", "5-manoeuvre"),
     "pid": ("tab:green", "^", "PID"),
 }
+#: Markers of the shipped learned policies (any other name: grey).
+LEARNED_STYLE = {
+    "ppo_steer": ("tab:purple", "P", "ppo_steer (at cruise)"),
+    "ppo_pwm": ("tab:brown", "v", "ppo_pwm (1.4-1.6x speed)"),
+    "dqn_manoeuvre5": ("tab:olive", "X", "dqn_manoeuvre5"),
+}
 
 
-def pareto_figure(out_dir: str | Path, sweep_file: str | Path = SWEEP_FILE, robot: RobotParams | None = None) -> Path:
-    """``out_dir/pareto.png`` (see the module docstring); the baselines are evaluated afresh."""
+def pareto_figure(
+    out_dir: str | Path,
+    sweep_file: str | Path = SWEEP_FILE,
+    robot: RobotParams | None = None,
+    rows: Sequence[dict[str, Any]] | None = None,
+) -> Path:
+    """``out_dir/pareto.png`` (see the module docstring). ``rows``: the comparison's rows
+    (:func:`linefollow_agents.compare.comparison_rows`), whose baselines and shipped learned
+    policies are drawn; without them the baselines are evaluated afresh."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -37,7 +52,12 @@ def pareto_figure(out_dir: str | Path, sweep_file: str | Path = SWEEP_FILE, robo
     from linefollow_env.scenario import PAPER_ROUTES
 
     sweep = json.loads(Path(sweep_file).read_text())
-    baselines = baseline_rows(robot, routes=PAPER_ROUTES)
+    if rows is None:
+        rows = baseline_rows(robot, routes=PAPER_ROUTES)
+    baselines = [r for r in rows if r["policy"] in BASELINE_STYLE]
+    learned = [
+        r for r in rows if r["policy"] not in BASELINE_STYLE and r["policy"] != "table_memory" and r["completed"]
+    ]
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     fig, axes = plt.subplots(2, 2, figsize=(10, 8), layout="constrained")
@@ -62,6 +82,11 @@ def pareto_figure(out_dir: str | Path, sweep_file: str | Path = SWEEP_FILE, robo
             ax.annotate(
                 f"w={member['comfort_weight']:g}", (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points"
             )
+        for row in learned:
+            if row["route"] == route:
+                color, marker, label = LEARNED_STYLE.get(row["policy"], ("grey", "x", row["policy"]))
+                x, y = row["rms_wheel_speed_difference_m_s"], row["lateral_rmse_m"]
+                ax.plot(x, y, marker, color=color, ms=9, label=label)
         shipped = _route(sweep.get("shipped", {}), route)
         if shipped is not None:
             ax.plot(
@@ -78,7 +103,7 @@ def pareto_figure(out_dir: str | Path, sweep_file: str | Path = SWEEP_FILE, robo
         ax.grid(alpha=0.3)
     handles, labels = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=8)
-    fig.suptitle("Precision against comfort at the 5-mode's speed: paper modes, PID and learned memory tables")
+    fig.suptitle("Precision against comfort: paper modes, PID, learned memory tables and shipped policies")
     path = out / "pareto.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -156,3 +156,23 @@ def test_hold_when_lost_repeats_the_executed_command_only_while_the_reading_is_0
     assert not features[:8].any(), "the robot never lost the line"
     env.step(np.array([-1.0], dtype=np.float32))
     np.testing.assert_array_equal(env.unwrapped.sim.duty, hard_right)
+
+
+def test_snap_at_edge_turns_hardest_toward_an_outermost_sensor_as_the_5_mode_does():
+    from linefollow_agents.manoeuvre import ManoeuvreController
+    from linefollow_agents.observations import FeatureBuilder, ObservationConfig
+
+    rules = ObservationConfig(snap_at_edge=True)
+    readings = np.zeros((4, 8), dtype=np.int8)
+    readings[0, 0] = readings[1, 7] = 1  # the leftmost alone; the rightmost alone
+    readings[2, 6:] = 1  # two sensors at the edge: the network decides
+    for mode, network, expected in (
+        ("steer", np.full((4, 1), 0.25, dtype=np.float32), [-1.0, 1.0, 0.25, 0.25]),
+        ("manoeuvre5", np.full(4, 6), [0, 10, 6, 6]),
+        ("pwm", np.full((4, 2), 0.5, dtype=np.float32), [[0.5, 0.5]] * 4),
+    ):
+        builder = FeatureBuilder(rules, mode, 4)
+        builder.reset(readings)
+        assert np.asarray(builder.executed(network)).reshape(4, -1).squeeze().tolist() == expected
+    five = ManoeuvreController(5)
+    assert [five.act(readings[k]) for k in (0, 1)] == [0, 10]  # the hand-coded mode's hardest turns
