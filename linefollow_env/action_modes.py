@@ -59,8 +59,8 @@ class ActionDecoder:
         Discrete modes take a Python or numpy integer, or a 0-d integer array (as Gymnasium's
         ``Discrete.contains``), never a bool or a float (not even 5.0). PWM takes a list or tuple
         of two real numbers or a ``(2,)`` array of real dtype (integer or float: never bool,
-        complex, strings or objects, nor a masked array). Anything else raises ``ValueError``
-        naming the value.
+        complex, strings or objects, nor a masked array); steer the same with one number (also a
+        bare real number or a 0-d array). Anything else raises ``ValueError`` naming the value.
         """
         if self.levels:
             index = action
@@ -122,7 +122,8 @@ class ActionDecoder:
         return "(left, right) duties" if self.action_mode == "pwm" else "a steering value"
 
     def decode_batch(self, actions: Any, num_envs: int) -> np.ndarray:
-        """Duties ``(num_envs, 2)`` of a batch: ``num_envs`` indices, or ``(num_envs, 2)`` duties.
+        """Duties ``(num_envs, 2)`` of a batch: ``num_envs`` indices, ``(num_envs, 2)`` duties, or
+        ``(num_envs, 1)`` (or ``(num_envs,)``) steering values.
 
         The shape and dtype are checked before anything reads the batch (the compiled kernel reads
         one row per robot): a shorter or longer batch, bools, complex numbers, strings, objects or
