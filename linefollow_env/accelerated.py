@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 
 import numpy as np
 
@@ -533,6 +534,20 @@ class ThreadChoice:
             self.interval = THREAD_PROBE_EVERY if chosen == use else min(2 * self.interval, THREAD_PROBE_MAX)
 
 
+def _serial_build(function):  # pragma: no cover - needs numba
+    """``function`` compiled by numba's parallel pipeline without threads (see below)."""
+    from numba.core.errors import NumbaPerformanceWarning
+
+    # numba warns, when it compiles such a build, that it found nothing to run in parallel: that
+    # is the intent here, so that warning is silenced for this file's functions only.
+    warnings.filterwarnings(
+        "ignore",
+        message=r"(?s).*no transformation for parallel execution.*linefollow_env.accelerated\.py",
+        category=NumbaPerformanceWarning,
+    )
+    return njit(cache=True, parallel=True)(function)
+
+
 if AVAILABLE:
     _atan2 = njit(cache=True)(_atan2)
     _nearest = njit(cache=True)(_nearest)
@@ -542,8 +557,14 @@ if AVAILABLE:
     _within_reach = njit(cache=True, inline="always")(_within_reach)
     _observe_robot = njit(cache=True, inline="always")(_observe_robot)
     _step_robot = njit(cache=True, inline="always")(_step_robot)
-    step_kernel = njit(cache=True)(_step)
+    # The serial builds too go through numba's parallel pipeline (``parallel=True`` with a plain
+    # ``range``: no threads, no parfor): its passes (array analysis, the parfor pre-passes) leave
+    # code that ran the step ~2x faster than the default pipeline's on this machine (the parallel
+    # build on one thread was ~2x faster than the serial one for that reason alone), with the same
+    # operations (the tests hold every build to the numpy path). numba warns that it found nothing
+    # to parallelise: that is the intent here, so that one warning is silenced for these builds.
+    step_kernel = _serial_build(_step)
     step_kernel_parallel = njit(cache=True, parallel=True)(_step_parallel)
-    observe_kernel = njit(cache=True)(_observe)
+    observe_kernel = _serial_build(_observe)
 else:  # pragma: no cover
     step_kernel = step_kernel_parallel = observe_kernel = None
