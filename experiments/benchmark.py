@@ -114,11 +114,20 @@ def thread_scaling(n: int, repeats: int) -> dict[str, Any]:
     try:
         for policy in ("serial", "parallel", "auto"):
             accelerated.ThreadChoice.policy = policy
-            out[policy] = measure(vector_rate(LineFollowVectorEnv(n, route="route3"), n, True), repeats)
+            env = LineFollowVectorEnv(n, route="route3")
+            out[policy] = measure(vector_rate(env, n, True), repeats)
+            if policy == "auto":
+                out["auto_parallel_share"] = parallel_share(env)
     finally:
         accelerated.ThreadChoice.policy = "auto"
     out["parallel_speedup"] = out["parallel"]["median"] / out["serial"]["median"]
     return out
+
+
+def parallel_share(env: LineFollowVectorEnv) -> float:
+    """The share of ``env``'s kernel steps that ran on all numba threads (the rest: on one)."""
+    serial, parallel = env.sim.threads.calls_on
+    return parallel / max(1, serial + parallel)
 
 
 def long_route(length_m: float) -> Scenario:
@@ -223,11 +232,13 @@ def run_benchmark(repeats: int = 5, quick: bool = False, gym_seconds: float | No
     for n in sizes:
         env, cartpole_env = LineFollowVectorEnv(n, route="route3"), CartPoleVectorEnv(n)
         ours = measure(vector_rate(env, n, True), repeats)
+        share = parallel_share(env)
         theirs = measure(vector_rate(cartpole_env, n, True), repeats)
         ours_constant = measure(vector_rate(env, n), repeats)
         theirs_constant = measure(vector_rate(cartpole_env, n), repeats)
         results["vector"][n] = {
             "ours": ours,
+            "parallel_share": share,
             "CartPoleVectorEnv": theirs,
             "ratio": ours["median"] / theirs["median"],
             "ours_constant": ours_constant,
@@ -299,7 +310,7 @@ def format_results(results: dict[str, Any]) -> str:
             verdict = f"   {_verdict(checks['vector N=16384 robot-steps/s'])}"
         lines.append(
             f"  N={n:<6} ours {spread(value['ours']):>32}   CartPole {spread(value['CartPoleVectorEnv']):>34}"
-            f"   ratio {value['ratio']:.3f}{verdict}"
+            f"   ratio {value['ratio']:.3f}   2 threads in {value['parallel_share']:.0%} of steps{verdict}"
         )
     if any("ours_constant" in value for value in results["vector"].values()):
         lines.append("vector env, robot-steps/s, one constant action:")
@@ -311,7 +322,8 @@ def format_results(results: dict[str, Any]) -> str:
     for n, value in results.get("threads", {}).items():
         lines.append(
             f"threads, N={n}, random actions: 1 thread {spread(value['serial'])}, {value['threads']} threads "
-            f"{spread(value['parallel'])} ({value['parallel_speedup']:.2f}x), automatic {spread(value['auto'])}"
+            f"{spread(value['parallel'])} ({value['parallel_speedup']:.2f}x), automatic {spread(value['auto'])} "
+            f"(all threads in {value['auto_parallel_share']:.0%} of steps)"
         )
     cost = results["route_length"]
     lines.append(

@@ -464,10 +464,53 @@ def _step_parallel(
         )
 
 
-def _observe(indices, bits, fs, ints, seg_f, seg_i, near_f, near_i, sensor_lateral, noise, p):
-    """Observe robots ``indices`` (a reset's placement): ``noise[row]`` is robot ``indices[row]``'s."""
+def _reset(
+    indices,
+    place,
+    poses,
+    progresses,
+    segments,
+    duty,
+    motor_state,
+    bits,
+    fs,
+    ints,
+    seg_f,
+    seg_i,
+    near_f,
+    near_i,
+    wheel_gains,
+    float_totals,
+    int_totals,
+    sensor_lateral,
+    noise,
+    p,
+):
+    """Place robots ``indices`` and observe them (the numpy path's ``BatchSimulator.reset`` after its
+    placements): robot ``indices[row]`` starts at placement ``place[row]`` (pose ``poses[place]``,
+    progress, segment) with duty ``duty[row]`` held long enough for its motors to be at rest
+    (``DiscreteMotor.steady_state``: every state the drive), its running totals zeroed."""
     for row in range(indices.shape[0]):
-        _observe_robot(indices[row], row, bits, fs, ints, seg_f, seg_i, near_f, near_i, sensor_lateral, noise, p)
+        i, k = indices[row], place[row]
+        fs[i, st.X], fs[i, st.Y], fs[i, st.THETA] = poses[k, 0], poses[k, 1], poses[k, 2]
+        fs[i, st.PROGRESS] = progresses[k]
+        ints[i, st.SEGMENT] = segments[k]
+        fs[i, st.START_X], fs[i, st.START_Y] = poses[k, 0], poses[k, 1]
+        for w in range(2):
+            u = duty[row, w]
+            fs[i, st.DUTY_LEFT + w] = u
+            if p[st.P_SATURATION] > 0.0:
+                u = min(max(u, -p[st.P_SATURATION]), p[st.P_SATURATION])
+            if p[st.P_DEAD_BAND] > 0.0 and abs(u) < p[st.P_DEAD_BAND]:
+                u = 0.0
+            drive = u * wheel_gains[w] * fs[i, st.GAIN_LEFT + w]
+            motor_state[i, w, 0] = motor_state[i, w, 1] = motor_state[i, w, 2] = drive
+            fs[i, st.V_LEFT + w] = drive * p[st.P_WHEEL_RADIUS]
+        for column in float_totals:
+            fs[i, column] = 0.0
+        for column in int_totals:
+            ints[i, column] = 0
+        _observe_robot(i, row, bits, fs, ints, seg_f, seg_i, near_f, near_i, sensor_lateral, noise, p)
 
 
 #: From this many robots on, the kernel may run its loop on all cores (threads cost ~10 us a call).
@@ -476,11 +519,12 @@ PARALLEL_MIN_ROBOTS = 1024
 #: each trial that confirms the choice doubles the interval, up to THREAD_PROBE_MAX calls.
 THREAD_PROBE_EVERY = 32
 THREAD_PROBE_MAX = 1024
-#: Weight of a new timing in a build's running mean time per call.
+#: Weight of a new timing in the running mean time per call of the build in use.
 THREAD_TIMING_WEIGHT = 0.25
 #: ``ThreadChoice.policy`` values: "auto" (the faster build lately), "parallel" (always on all
 #: numba threads), "serial" (always one thread); the benchmark sets them to show thread scaling.
 THREAD_POLICIES = ("auto", "parallel", "serial")
+SERIAL, PARALLEL = 0, 1
 
 
 class ThreadChoice:
@@ -490,62 +534,83 @@ class ThreadChoice:
     with other jobs the worker threads wait to be scheduled, and two threads ran ~10x slower than
     one (measured on the 2-core machine while two other jobs ran); on an idle machine they run
     ~1.8x faster. Results never depend on the choice (every robot's step is the same operations
-    on its own rows); only the time does. Each build's time per call is a running mean; the one
-    not in use is tried after :data:`THREAD_PROBE_EVERY` calls, then ever more rarely while it
-    stays the slower (a trial of the slow build costs up to ~10 serial steps on a busy machine).
+    on its own rows); only the time does.
+
+    The build in use keeps a running mean of its time per call. The other one is tried once after
+    :data:`THREAD_PROBE_EVERY` calls, and that trial's time *replaces* its figure (a figure from
+    long ago says nothing of the load now: blended into a mean, one slow early timing kept the
+    parallel build out for thousands of calls after the load had gone); the faster figure then
+    decides. While trials confirm the choice they come ever more rarely (a trial of the slow build
+    costs up to ~10 serial steps on a busy machine), up to every :data:`THREAD_PROBE_MAX` calls.
+    ``calls_on`` counts the calls run on each build (the benchmark reports the share).
     """
 
     policy = "auto"
 
     def __init__(self) -> None:
-        self.seconds = [0.0, 0.0]  # running mean time per call: serial, parallel (0: not yet timed)
+        self.seconds = [0.0, 0.0]  # time per call: serial, parallel (0: not yet timed)
         self.runs = [0, 0]  # a build's first run is not timed (it loads or compiles the build)
-        self.calls = 0
+        self.calls_on = [0, 0]
+        self.use = SERIAL  # the build chosen
+        self.calls = 0  # calls since the last trial
         self.interval = THREAD_PROBE_EVERY  # calls until the next trial of the build not in use
 
     def run(self, arguments: tuple) -> None:
         if self.policy not in THREAD_POLICIES:
             raise ValueError(f"ThreadChoice.policy={self.policy!r} is invalid: expected one of {list(THREAD_POLICIES)}")
         if self.policy == "serial" or get_num_threads() < 2:
-            step_kernel(*arguments)
+            self._run(SERIAL, arguments)
             return
         if self.policy == "parallel":
-            step_kernel_parallel(*arguments)
+            self._run(PARALLEL, arguments)
             return
+        untimed = [k for k in (SERIAL, PARALLEL) if self.seconds[k] == 0.0]
         self.calls += 1
-        untimed = [k for k in (0, 1) if self.seconds[k] == 0.0]
-        if untimed:
-            use = untimed[0]
-        else:
-            use = 0 if self.seconds[0] <= self.seconds[1] else 1
-            if self.calls >= self.interval:  # a trial of the other build
-                self.calls = 0
-                use = 1 - use
-        start = time.perf_counter()
-        (step_kernel_parallel if use else step_kernel)(*arguments)
-        elapsed = time.perf_counter() - start
-        self.runs[use] += 1
-        if self.runs[use] == 1:
+        trial = not untimed and self.calls >= self.interval
+        build = untimed[0] if untimed else (1 - self.use if trial else self.use)
+        elapsed = self._run(build, arguments)
+        self.runs[build] += 1
+        if self.runs[build] == 1:
             return
-        mean = self.seconds[use]
-        self.seconds[use] = elapsed if mean == 0.0 else mean + THREAD_TIMING_WEIGHT * (elapsed - mean)
-        if self.calls == 0 and not untimed:  # after a trial: back off while the choice stands
-            chosen = 0 if self.seconds[0] <= self.seconds[1] else 1
-            self.interval = THREAD_PROBE_EVERY if chosen == use else min(2 * self.interval, THREAD_PROBE_MAX)
+        mean = self.seconds[build]
+        if mean == 0.0 or build != self.use:  # a first timing, or a trial: a fresh figure
+            self.seconds[build] = elapsed
+        else:
+            self.seconds[build] = mean + THREAD_TIMING_WEIGHT * (elapsed - mean)
+        if untimed and len(untimed) > 1:
+            return
+        faster = SERIAL if self.seconds[SERIAL] <= self.seconds[PARALLEL] else PARALLEL
+        if trial:
+            self.calls = 0
+            self.interval = THREAD_PROBE_EVERY if faster != self.use else min(2 * self.interval, THREAD_PROBE_MAX)
+        self.use = faster
+
+    def _run(self, build: int, arguments: tuple) -> float:
+        """Run ``build`` (SERIAL or PARALLEL) on ``arguments``: the seconds it took."""
+        start = time.perf_counter()
+        (step_kernel_parallel if build == PARALLEL else step_kernel)(*arguments)
+        self.calls_on[build] += 1
+        return time.perf_counter() - start
 
 
-def _serial_build(function):  # pragma: no cover - needs numba
-    """``function`` compiled by numba's parallel pipeline without threads (see below)."""
+def prepare(kernel, arguments: tuple) -> None:
+    """Compile (or load from numba's cache) ``kernel`` for ``arguments``' types, if not done yet.
+
+    The serial builds below go through numba's parallel pipeline without a parallel loop, and
+    numba warns, when it compiles such a build, that it found nothing to run in parallel: that is
+    the intent here, so that warning is silenced for this compilation only."""
+    if kernel.signatures:
+        return
+    from numba import typeof
     from numba.core.errors import NumbaPerformanceWarning
 
-    # numba warns, when it compiles such a build, that it found nothing to run in parallel: that
-    # is the intent here, so that warning is silenced for this file's functions only.
-    warnings.filterwarnings(
-        "ignore",
-        message=r"(?s).*no transformation for parallel execution.*linefollow_env.accelerated\.py",
-        category=NumbaPerformanceWarning,
-    )
-    return njit(cache=True, parallel=True)(function)
+    with warnings.catch_warnings():
+        warnings.filterwarnings(
+            "ignore",
+            message=r"\s*The keyword argument .parallel=True. was specified but no transformation",
+            category=NumbaPerformanceWarning,
+        )
+        kernel.compile(tuple(typeof(argument) for argument in arguments))
 
 
 if AVAILABLE:
@@ -559,12 +624,12 @@ if AVAILABLE:
     _step_robot = njit(cache=True, inline="always")(_step_robot)
     # The serial builds too go through numba's parallel pipeline (``parallel=True`` with a plain
     # ``range``: no threads, no parfor): its passes (array analysis, the parfor pre-passes) leave
-    # code that ran the step ~2x faster than the default pipeline's on this machine (the parallel
-    # build on one thread was ~2x faster than the serial one for that reason alone), with the same
-    # operations (the tests hold every build to the numpy path). numba warns that it found nothing
-    # to parallelise: that is the intent here, so that one warning is silenced for these builds.
-    step_kernel = _serial_build(_step)
+    # code that ran the step ~1.5x faster than the default pipeline's on this machine (213 -> 138 ns
+    # a robot-step; the parallel build on one thread was as much faster for that reason), with the same
+    # operations (the tests hold every build to the numpy path). Callers compile them through
+    # ``prepare`` (numba's warning that it found nothing to parallelise is the intent here).
+    step_kernel = njit(cache=True, parallel=True)(_step)
     step_kernel_parallel = njit(cache=True, parallel=True)(_step_parallel)
-    observe_kernel = _serial_build(_observe)
+    reset_kernel = njit(cache=True, parallel=True)(_reset)
 else:  # pragma: no cover
-    step_kernel = step_kernel_parallel = observe_kernel = None
+    step_kernel = step_kernel_parallel = reset_kernel = None

@@ -137,7 +137,9 @@ class BatchSimulator:
         self.textured = self._textured_robots > 0
         self._kernel_buffers: tuple[np.ndarray, ...] | None = None
         self._placements: dict[tuple[int, StartPose], tuple[np.ndarray, float, int]] = {}
-        self._threads = accelerated.ThreadChoice()
+        #: The kernel's choice of one or all numba threads (accelerated.ThreadChoice; N >= PARALLEL_MIN_ROBOTS).
+        self.threads = accelerated.ThreadChoice()
+        self._prepared: set[str] = set()  # the serial kernels compiled (or loaded) for this simulator
         #: Sensor/actuator latency and sampling (timing.py); None for the paper's timing, which
         #: then costs nothing and steps exactly as it always has.
         self.delays = DelayLine(n, robot.sensors.count, self.dt_s, robot.timing) if robot.timing.active else None
@@ -341,24 +343,72 @@ class BatchSimulator:
         if (self.shared_route or len(set(slots)) == 1) and all(s is starts[0] for s in starts):
             keys = keys[:1]  # one route, one start object: one placement for all (the common reset)
         placed = {key: self._placement(*key) for key in dict.fromkeys(keys)}
-        if len(placed) == 1:
-            pose, progress, segment = next(iter(placed.values()))
-            self.pose[indices], self.progress_m[indices], self.segment[indices] = pose, progress, segment
-        else:
-            for index, key in zip(indices, zip(slots, starts, strict=True), strict=True):
-                self.pose[index], self.progress_m[index], self.segment[index] = placed[key]
-        self.start_xy[indices] = self.pose[indices, :2]
-        self.duty[indices] = duty
-        self.motor_state[indices] = self.motor.steady_state(duty, self.wheel_gain_scale[indices])
-        self.wheel_speed_m_s[indices] = wheel_speeds_rad_s(self.motor_state[indices]) * self.robot.wheel_radius_m
-        self.float_state[np.ix_(indices, _FLOAT_TOTALS)] = 0.0
-        self.int_state[np.ix_(indices, _INT_TOTALS)] = 0
         if self.backend == "numba" and not self.textured:
-            self._observe_numba(indices)
+            self._reset_numba(indices, slots, starts, placed, duty)
         else:
+            if len(placed) == 1:
+                pose, progress, segment = next(iter(placed.values()))
+                self.pose[indices], self.progress_m[indices], self.segment[indices] = pose, progress, segment
+            else:
+                for index, key in zip(indices, zip(slots, starts, strict=True), strict=True):
+                    self.pose[index], self.progress_m[index], self.segment[index] = placed[key]
+            self.start_xy[indices] = self.pose[indices, :2]
+            self.duty[indices] = duty
+            self.motor_state[indices] = self.motor.steady_state(duty, self.wheel_gain_scale[indices])
+            speeds = wheel_speeds_rad_s(self.motor_state[indices])
+            self.wheel_speed_m_s[indices] = speeds * self.robot.wheel_radius_m
+            self.float_state[np.ix_(indices, _FLOAT_TOTALS)] = 0.0
+            self.int_state[np.ix_(indices, _INT_TOTALS)] = 0
             self._observe(indices)
         if self.delays is not None:
             self.delays.reset(indices, self.reading[indices], self.bits[indices], duty)
+
+    def _reset_numba(
+        self,
+        indices: np.ndarray,
+        slots: list[int],
+        starts: list[StartPose],
+        placed: dict[tuple[int, StartPose], tuple[np.ndarray, float, int]],
+        duty: np.ndarray,
+    ) -> None:
+        """:meth:`reset`'s placement, motors, totals and observation in one kernel call: robot
+        ``indices[row]`` takes the placement ``placed`` holds for its (slot, start)."""
+        params, sensor_lateral, zeros = self._kernel_arguments()
+        if len(placed) == 1:
+            place = np.zeros(len(indices), dtype=np.int64)
+        else:
+            order = {key: k for k, key in enumerate(placed)}
+            place = np.array([order[key] for key in zip(slots, starts, strict=True)], dtype=np.int64)
+        poses = np.array([pose for pose, _, _ in placed.values()], dtype=float).reshape(-1, 3)
+        progresses = np.array([progress for _, progress, _ in placed.values()], dtype=float)
+        segments = np.array([segment for _, _, segment in placed.values()], dtype=np.int64)
+        seg_f, seg_i, near_f, near_i = self.bank.packed()
+        arguments = (
+            indices,
+            place,
+            poses,
+            progresses,
+            segments,
+            np.ascontiguousarray(duty, dtype=float),
+            self.motor_state,
+            self.bits,
+            self.float_state,
+            self.int_state,
+            seg_f,
+            seg_i,
+            near_f,
+            near_i,
+            self.motor.wheel_gains_rad_s,
+            _FLOAT_TOTALS,
+            _INT_TOTALS,
+            sensor_lateral,
+            self._noise(indices, zeros),
+            params,
+        )
+        if "reset" not in self._prepared:
+            accelerated.prepare(accelerated.reset_kernel, arguments)
+            self._prepared.add("reset")
+        accelerated.reset_kernel(*arguments)
 
     # ------------------------------------------------------------------ step
     def _observe(self, indices: np.ndarray | slice) -> None:
@@ -502,25 +552,6 @@ class BatchSimulator:
         rows = self.num_robots if indices is None else len(indices)
         return self.rng.standard_normal((rows, self.robot.sensors.count)) * std[:, None]
 
-    def _observe_numba(self, indices: np.ndarray) -> None:
-        """:meth:`_observe` of robots ``indices`` in the kernel (a reset's placement)."""
-        params, sensor_lateral, zeros = self._kernel_arguments()
-        noise = self._noise(indices, zeros)
-        seg_f, seg_i, near_f, near_i = self.bank.packed()
-        accelerated.observe_kernel(
-            indices,
-            self.bits,
-            self.float_state,
-            self.int_state,
-            seg_f,
-            seg_i,
-            near_f,
-            near_i,
-            sensor_lateral,
-            noise,
-            params,
-        )
-
     def _step_numba(self, duty: np.ndarray) -> dict[str, np.ndarray]:
         n, motor = self.num_robots, self.motor
         params, sensor_lateral, zeros = self._kernel_arguments()
@@ -548,8 +579,11 @@ class BatchSimulator:
             out_f,
             out_b,
         )
+        if "step" not in self._prepared:
+            accelerated.prepare(accelerated.step_kernel, arguments)
+            self._prepared.add("step")
         if n >= accelerated.PARALLEL_MIN_ROBOTS:
-            self._threads.run(arguments)
+            self.threads.run(arguments)
         else:
             accelerated.step_kernel(*arguments)
         return {

@@ -164,3 +164,36 @@ def test_parallel_kernel_matches_numpy_path_for_many_robots():
     np.testing.assert_array_equal(sims["numba"].float_state, sims["numpy"].float_state)
     np.testing.assert_array_equal(sims["numba"].int_state, sims["numpy"].int_state)
     assert np.ptp(sims["numpy"].pose[:, 0]) > 0.01, "the robots must differ for the test to mean anything"
+
+
+@pytest.mark.parametrize("route", ["route3", "route4"])
+def test_resets_in_the_kernel_match_the_numpy_path_bit_for_bit(route):
+    # Random duties: robots leave the route often and are reset (some to a start of their own,
+    # as a randomised reset places them) between steps; every step's whole state is compared.
+    n, steps, hold = 48, 300, 25
+    robot = default_robot()
+    scenario = resolve_scenario(route)
+    shifted = dataclasses.replace(scenario.start, progress_m=scenario.start.progress_m + 0.3)
+    duties = np.repeat(np.random.default_rng(5).uniform(-1.0, 1.0, (steps // hold, n, 2)), hold, axis=0)
+    sims = {}
+    for backend in ("numpy", "numba"):
+        sim = BatchSimulator(scenario.route, robot, n, scenario.floor, backend=backend)
+        for i in range(n):
+            sim.set_variation(i, gain_scale=(1.0, 0.9 + 0.2 * i / n), noise_std=0.02 if i % 3 == 0 else 0.0)
+        sim.rng = np.random.default_rng(0)
+        sim.reset(np.arange(n), scenario.start, initial_duty=np.linspace(0.2, 0.6, n))
+        sims[backend] = sim
+    resets = 0
+    for k, duty in enumerate(duties):
+        states = []
+        for sim in sims.values():
+            out = sim.step(duty)
+            ended = np.flatnonzero(out["terminated"] | out["truncated"])
+            if ended.size:
+                starts = [shifted if (i + k) % 2 else scenario.start for i in ended]
+                sim.reset(ended, starts if k % 2 else scenario.start)
+            states.append((sim.float_state.copy(), sim.int_state.copy(), sim.motor_state.copy(), sim.bits.copy()))
+        resets += ended.size  # the numba sim's (the same as the numpy sim's: the states are equal)
+        for reference, fast in zip(*states, strict=True):
+            np.testing.assert_array_equal(fast, reference)
+    assert resets >= n // 2, "robots must leave the route and be reset for the test to mean anything"
