@@ -225,7 +225,10 @@ def _observe_robot(i, noise_row, bits, fs, ints, seg_f, seg_i, near_f, near_i, s
         qx, qy = seg_f[j, st.CX] + r * math.cos(angle), seg_f[j, st.CY] + r * math.sin(angle)
     else:
         qx, qy = seg_f[j, st.PX] + tau * seg_f[j, st.TX], seg_f[j, st.PY] + tau * seg_f[j, st.TY]
-    cross = math.cos(tangent) * (y - qy) - math.sin(tangent) * (x - qx)
+    if is_arc:
+        cross = math.cos(tangent) * (y - qy) - math.sin(tangent) * (x - qx)
+    else:  # a straight's tangent is its h0, whose cosine and sine the route holds (tx, ty = cos, sin h0)
+        cross = seg_f[j, st.TX] * (y - qy) - seg_f[j, st.TY] * (x - qx)
     lateral = best_distance if cross >= 0.0 else -best_distance
     ints[i, st.SEGMENT] = j
     fs[i, st.PROGRESS] = seg_f[j, st.S0] + tau

@@ -248,7 +248,10 @@ class SegmentTable:
         angle = self.phi0[segment] + bend
         qx = np.where(is_arc, self.cx[segment] + radius * np.cos(angle), self.px[segment] + tau * self.tx[segment])
         qy = np.where(is_arc, self.cy[segment] + radius * np.sin(angle), self.py[segment] + tau * self.ty[segment])
-        cross = np.cos(tangent) * (points_xy[..., 1] - qy) - np.sin(tangent) * (points_xy[..., 0] - qx)
+        # A straight's tangent is its h0, whose cosine and sine are tx, ty (the kernel reads them too).
+        cos_tangent = np.where(is_arc, np.cos(tangent), self.tx[segment])
+        sin_tangent = np.where(is_arc, np.sin(tangent), self.ty[segment])
+        cross = cos_tangent * (points_xy[..., 1] - qy) - sin_tangent * (points_xy[..., 0] - qx)
         lateral = np.where(cross >= 0.0, best_distance, -best_distance)
         return Projection(best_distance, lateral, self.s0[segment] + tau, tangent, segment)
 
