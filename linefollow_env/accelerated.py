@@ -516,6 +516,61 @@ def _reset(
         _observe_robot(i, row, bits, fs, ints, seg_f, seg_i, near_f, near_i, sensor_lateral, noise, p)
 
 
+#: The episode metrics ``_episode_metrics`` writes, by output: float rows, int rows, and the bool.
+METRIC_FLOATS = (
+    "time_s",
+    "time_to_complete_s",
+    "progress_m",
+    "route_length_m",
+    "distance_m",
+    "lateral_mse_m2",
+    "lateral_rmse_m",
+    "heading_mse_rad2",
+    "heading_rmse_rad",
+    "max_abs_lateral_m",
+    "share_within_0_2m",
+    "share_within_1_5deg",
+    "line_lost_s",
+    "rms_wheel_speed_difference_m_s",
+)
+METRIC_INTS = ("steps", "manoeuvre_changes")
+
+
+def _episode_metrics(indices, fs, ints, dt, floats, counts, completed):
+    """The compiled twin of ``metrics.episode_metrics_from_totals`` for robots ``indices``, written
+    into their columns of ``floats`` (rows: METRIC_FLOATS), ``counts`` (METRIC_INTS) and
+    ``completed``, operation for operation (an int count is divided or scaled as a float64, as
+    numpy does; tests/test_backends.py holds the twins equal)."""
+    for row in range(indices.shape[0]):
+        i = indices[row]
+        raw_steps = ints[i, st.STEPS]
+        steps = float(max(raw_steps, 1))
+        time_s = float(raw_steps) * dt
+        done = ints[i, st.COMPLETED] != 0
+        lateral_mse = fs[i, st.SUM_LATERAL_SQ] / steps
+        heading_mse = fs[i, st.SUM_HEADING_SQ] / steps
+        values = (
+            time_s,
+            time_s if done else np.nan,
+            fs[i, st.PROGRESS],
+            fs[i, st.ROUTE_LENGTH],
+            fs[i, st.DISTANCE],
+            lateral_mse,
+            math.sqrt(lateral_mse),
+            heading_mse,
+            math.sqrt(heading_mse),
+            fs[i, st.MAX_ABS_LATERAL],
+            float(ints[i, st.WITHIN_LATERAL]) / steps,
+            float(ints[i, st.WITHIN_HEADING]) / steps,
+            float(ints[i, st.LINE_LOST_TOTAL]) * dt,
+            math.sqrt(fs[i, st.SUM_SPEED_DIFFERENCE_SQ] / steps),
+        )
+        for k in range(len(values)):
+            floats[k, i] = values[k]
+        counts[0, i], counts[1, i] = raw_steps, ints[i, st.CHANGES]
+        completed[i] = done
+
+
 #: From this many robots on, the kernel may run its loop on all cores (threads cost ~10 us a call).
 PARALLEL_MIN_ROBOTS = 1024
 #: Calls between two trial runs of the kernel build not in use, so that the choice follows the load;
@@ -634,5 +689,6 @@ if AVAILABLE:
     step_kernel = njit(cache=True, parallel=True)(_step)
     step_kernel_parallel = njit(cache=True, parallel=True)(_step_parallel)
     reset_kernel = njit(cache=True, parallel=True)(_reset)
+    metrics_kernel = njit(cache=True, parallel=True)(_episode_metrics)
 else:  # pragma: no cover
-    step_kernel = step_kernel_parallel = reset_kernel = None
+    step_kernel = step_kernel_parallel = reset_kernel = metrics_kernel = None

@@ -602,6 +602,30 @@ class BatchSimulator:
         state_at_end = {name: getattr(self, name)[indices] for name in metrics.METRIC_INPUTS}
         return metrics.episode_metrics_from_totals(state_at_end, self.dt_s)
 
+    def episode_metrics_spread(self, indices: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`episode_metrics_batch` of robots ``indices`` as arrays over all N robots (the
+        metrics at ``indices``, zeros elsewhere): the layout of a vector env's end-of-episode info.
+        The kernel computes them in one call (its twin of the numpy formulas)."""
+        indices = np.asarray(indices, dtype=np.int64)
+        n = self.num_robots
+        if self.backend != "numba":
+            spread = {}
+            for key, values in self.episode_metrics_batch(indices).items():
+                spread[key] = np.zeros(n, dtype=values.dtype)
+                spread[key][indices] = values
+            return spread
+        floats = np.zeros((len(accelerated.METRIC_FLOATS), n))
+        counts = np.zeros((len(accelerated.METRIC_INTS), n), dtype=np.int64)
+        completed = np.zeros(n, dtype=bool)
+        arguments = (indices, self.float_state, self.int_state, self.dt_s, floats, counts, completed)
+        if "metrics" not in self._prepared:
+            accelerated.prepare(accelerated.metrics_kernel, arguments)
+            self._prepared.add("metrics")
+        accelerated.metrics_kernel(*arguments)
+        rows = dict(zip(accelerated.METRIC_FLOATS, floats, strict=True))
+        rows.update(zip(accelerated.METRIC_INTS, counts, strict=True), completed=completed)
+        return {key: rows[key] for key in metrics.METRIC_KEYS}
+
     def episode_metrics(self, index: int) -> dict[str, float | int | bool]:
         """Metrics of robot ``index``'s episode so far (the paper's and a few more), as Python scalars."""
         return {key: value[0].item() for key, value in self.episode_metrics_batch(np.array([index])).items()}

@@ -252,7 +252,12 @@ class LineFollowVectorEnv(VectorEnv):
         n = self.num_envs
         success = np.zeros(n, dtype=bool)
         success[ended] = result["completed"][ended]
-        metrics = _masked(self.sim.episode_metrics_batch(ended), ended, n, rows_given=True)
+        spread = self.sim.episode_metrics_spread(ended)
+        masks = np.zeros((len(spread), n), dtype=bool)  # one block: a row per key
+        masks[:, ended] = True
+        metrics: dict[str, np.ndarray] = {}
+        for (key, values), key_mask in zip(spread.items(), masks, strict=True):
+            metrics[key], metrics[f"_{key}"] = values, key_mask
         mask = _mask(ended, n)
         return {"is_success": success, "_is_success": mask, "episode_metrics": metrics, "_episode_metrics": mask.copy()}
 
@@ -303,18 +308,14 @@ def _mask(indices: np.ndarray, num_envs: int) -> np.ndarray:
     return mask
 
 
-def _masked(
-    arrays: dict[str, np.ndarray], indices: np.ndarray, num_envs: int, rows_given: bool = False
-) -> dict[str, np.ndarray]:
-    """Arrays over all envs holding ``arrays``' values at ``indices`` (zeros elsewhere) with masks.
-
-    ``arrays`` hold one value per env (``rows_given=False``) or one per index (``True``)."""
+def _masked(arrays: dict[str, np.ndarray], indices: np.ndarray, num_envs: int) -> dict[str, np.ndarray]:
+    """Arrays over all envs holding ``arrays``' values (one per env) at ``indices`` (zeros elsewhere) with masks."""
     out: dict[str, np.ndarray] = {}
     masks = np.zeros((len(arrays), num_envs), dtype=bool)  # one block: a row per key
     masks[:, indices] = True
     for (key, values), mask in zip(arrays.items(), masks, strict=True):
         full = np.zeros(num_envs, dtype=values.dtype)
-        full[indices] = values if rows_given else values[indices]
+        full[indices] = values[indices]
         out[key] = full
         out[f"_{key}"] = mask
     return out

@@ -197,3 +197,28 @@ def test_resets_in_the_kernel_match_the_numpy_path_bit_for_bit(route):
         for reference, fast in zip(*states, strict=True):
             np.testing.assert_array_equal(fast, reference)
     assert resets >= n // 2, "robots must leave the route and be reset for the test to mean anything"
+
+
+def test_episode_metrics_kernel_matches_the_numpy_formulas_bit_for_bit():
+    # Robots part-way, off route, completed, and one with no step yet (the means divide by one).
+    n = 64
+    robot = default_robot()
+    scenario = resolve_scenario("route2")
+    sim = BatchSimulator(scenario.route, robot, n, scenario.floor, backend="numba")
+    sim.reset(np.arange(n), scenario.start)
+    duties = np.random.default_rng(2).uniform(-0.2, 1.0, (n, 2))
+    for _ in range(80):
+        sim.step(duties)
+    sim.completed[::5] = 1  # as if they had reached the end (the time to complete is then finite)
+    sim.reset(np.array([3]), scenario.start)  # no step taken since
+    indices = np.array([0, 1, 3, 5, 10, 17, 40, 63])
+    spread = sim.episode_metrics_spread(indices)
+    reference = sim.episode_metrics_batch(indices)  # metrics.episode_metrics_from_totals (numpy)
+    assert list(spread) == list(reference)
+    others = np.setdiff1d(np.arange(n), indices)
+    for key, values in reference.items():
+        assert spread[key].dtype == values.dtype, key
+        np.testing.assert_array_equal(spread[key][indices], values, err_msg=key)
+        assert not spread[key][others].any(), key
+    assert np.isnan(reference["time_to_complete_s"]).any() and np.isfinite(reference["time_to_complete_s"]).any()
+    assert reference["steps"][2] == 0 and np.ptp(reference["lateral_rmse_m"]) > 0
