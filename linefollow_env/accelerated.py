@@ -1,4 +1,4 @@
-"""Optional numba kernel of :meth:`BatchSimulator.step` (``pip install numba``; the ``[fast]`` extra).
+"""Optional numba kernels of :class:`BatchSimulator`'s step, reset and episode metrics (the ``[fast]`` extra).
 
 One compiled loop over the robots does what the numpy path does in ~150 array operations:
 motors, eq. (7), local projection of the axle and the eight sensors (the painted line of the
