@@ -38,7 +38,7 @@ from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 from gymnasium.utils.performance import benchmark_init, benchmark_step
 
 import linefollow_env  # noqa: F401  (registers the ids)
-from linefollow_env import LineFollowVectorEnv, accelerated
+from linefollow_env import LineFollowVectorEnv, accelerated, threads
 from linefollow_env.jsonio import write_json
 from linefollow_env.route import Arc, Route, Straight
 from linefollow_env.scenario import Scenario
@@ -113,13 +113,13 @@ def thread_scaling(n: int, repeats: int) -> dict[str, Any]:
     out: dict[str, Any] = {"threads": accelerated.get_num_threads()}
     try:
         for policy in ("serial", "parallel", "auto"):
-            accelerated.ThreadChoice.policy = policy
+            threads.ThreadChoice.policy = policy
             env = LineFollowVectorEnv(n, route="route3")
             out[policy] = measure(vector_rate(env, n, True), repeats)
             if policy == "auto":
                 out["auto_parallel_share"] = parallel_share(env)
     finally:
-        accelerated.ThreadChoice.policy = "auto"
+        threads.ThreadChoice.policy = "auto"
     out["parallel_speedup"] = out["parallel"]["median"] / out["serial"]["median"]
     return out
 

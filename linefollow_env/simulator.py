@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from . import accelerated, metrics, state
+from . import accelerated, metrics, state, threads
 from .floor import Floor, check_floor, floor_brightness
 from .kinematics import body_rates, integrate_pose
 from .metrics import END_TOLERANCE_M
@@ -137,8 +137,8 @@ class BatchSimulator:
         self.textured = self._textured_robots > 0
         self._kernel_buffers: tuple[np.ndarray, ...] | None = None
         self._placements: dict[tuple[int, StartPose], tuple[np.ndarray, float, int]] = {}
-        #: The kernel's choice of one or all numba threads (accelerated.ThreadChoice; N >= PARALLEL_MIN_ROBOTS).
-        self.threads = accelerated.ThreadChoice()
+        #: The kernel's choice of one or all numba threads (threads.ThreadChoice; N >= PARALLEL_MIN_ROBOTS).
+        self.threads = threads.ThreadChoice()
         self._prepared: set[str] = set()  # the serial kernels compiled (or loaded) for this simulator
         #: Sensor/actuator latency and sampling (timing.py); None for the paper's timing, which
         #: then costs nothing and steps exactly as it always has.
@@ -582,7 +582,7 @@ class BatchSimulator:
         if "step" not in self._prepared:
             accelerated.prepare(accelerated.step_kernel, arguments)
             self._prepared.add("step")
-        if n >= accelerated.PARALLEL_MIN_ROBOTS:
+        if n >= threads.PARALLEL_MIN_ROBOTS:
             self.threads.run(arguments)
         else:
             accelerated.step_kernel(*arguments)

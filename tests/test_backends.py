@@ -147,9 +147,9 @@ def test_unknown_backend_is_rejected():
 
 
 def test_parallel_kernel_matches_numpy_path_for_many_robots():
-    from linefollow_env import accelerated
+    from linefollow_env import threads
 
-    n = accelerated.PARALLEL_MIN_ROBOTS
+    n = threads.PARALLEL_MIN_ROBOTS
     robot = default_robot()
     scenario = resolve_scenario("route4")
     sims = {}

@@ -214,8 +214,8 @@ def test_benchmark_says_met_or_not_met_beside_each_target():
         },
         "reset_ms": {"route1": spread(0.5), "route2": spread(1.5)},
         "vector": {
-            4096: {"ours": spread(1.0), "CartPoleVectorEnv": spread(2.0), "ratio": 0.5},
-            16384: {"ours": spread(11e6), "CartPoleVectorEnv": spread(20e6), "ratio": 0.55},
+            4096: {"ours": spread(1.0), "CartPoleVectorEnv": spread(2.0), "ratio": 0.5, "parallel_share": 0.75},
+            16384: {"ours": spread(11e6), "CartPoleVectorEnv": spread(20e6), "ratio": 0.55, "parallel_share": 1.0},
         },
         "route_length": {
             "50m": {"robot_steps_per_s": spread(10.0)},
@@ -241,6 +241,7 @@ def test_benchmark_says_met_or_not_met_beside_each_target():
     text = format_results(results)
     lines = text.splitlines()
     assert any("LineFollowPWM-v0" in line and "target >= 0.7: met)" in line for line in lines)
+    assert any("N=4096" in line and "2 threads in 75% of steps" in line for line in lines)
     assert any("N=16384" in line and "target >= 1.2e+07: NOT met" in line for line in lines)
     assert any("LineFollowManoeuvre5-v0" in line and "NOT met" in line for line in lines)
     assert any("route2" in line and "target <= 1: NOT met" in line for line in lines)

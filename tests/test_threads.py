@@ -1,4 +1,4 @@
-"""The kernel's thread choice (accelerated.ThreadChoice): results independent of the build, and the
+"""The kernel's thread choice (threads.ThreadChoice): results independent of the build, and the
 choice following the load (with a fake clock: the builds' times are set, not measured)."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from linefollow_env import BatchSimulator, default_robot
 from linefollow_env.scenario import resolve_scenario
 
 pytest.importorskip("numba")
-from linefollow_env import accelerated
+from linefollow_env import accelerated, threads
 
 
 @pytest.fixture
@@ -20,16 +20,16 @@ def policy():
     """Set ThreadChoice.policy for one test and put "auto" back after it."""
 
     def set_policy(value):
-        accelerated.ThreadChoice.policy = value
+        threads.ThreadChoice.policy = value
 
     yield set_policy
-    accelerated.ThreadChoice.policy = "auto"
+    threads.ThreadChoice.policy = "auto"
 
 
 def test_serial_and_parallel_builds_give_the_same_state_bit_for_bit(policy):
     if accelerated.get_num_threads() < 2:
         pytest.skip("one numba thread: the parallel build would run serially")
-    n = accelerated.PARALLEL_MIN_ROBOTS
+    n = threads.PARALLEL_MIN_ROBOTS
     scenario = resolve_scenario("route3")
     duties = np.random.default_rng(3).uniform(-1.0, 1.0, (150, n, 2))  # robots leave the route: resets
     states = {}
@@ -44,7 +44,7 @@ def test_serial_and_parallel_builds_give_the_same_state_bit_for_bit(policy):
             if ended.size:
                 sim.reset(ended, scenario.start)
             flags.append(np.stack([out["reward"], out["omega"], out["terminated"]]))
-        assert sim.threads.calls_on[accelerated.PARALLEL if build == "parallel" else accelerated.SERIAL] == 150
+        assert sim.threads.calls_on[threads.PARALLEL if build == "parallel" else threads.SERIAL] == 150
         states[build] = (sim.float_state.copy(), sim.int_state.copy(), sim.motor_state.copy(), np.array(flags))
     for serial, parallel in zip(states["serial"], states["parallel"], strict=True):
         np.testing.assert_array_equal(serial, parallel)
@@ -56,11 +56,11 @@ class FakeBuilds:
 
     def __init__(self, monkeypatch):
         self.now = 0.0
-        self.cost = {accelerated.SERIAL: 1.0, accelerated.PARALLEL: 0.5}
-        monkeypatch.setattr(accelerated, "time", types.SimpleNamespace(perf_counter=lambda: self.now))
+        self.cost = {threads.SERIAL: 1.0, threads.PARALLEL: 0.5}
+        monkeypatch.setattr(threads, "time", types.SimpleNamespace(perf_counter=lambda: self.now))
         monkeypatch.setattr(accelerated, "get_num_threads", lambda: 2)
-        monkeypatch.setattr(accelerated, "step_kernel", lambda *a: self.spend(accelerated.SERIAL))
-        monkeypatch.setattr(accelerated, "step_kernel_parallel", lambda *a: self.spend(accelerated.PARALLEL))
+        monkeypatch.setattr(accelerated, "step_kernel", lambda *a: self.spend(threads.SERIAL))
+        monkeypatch.setattr(accelerated, "step_kernel_parallel", lambda *a: self.spend(threads.PARALLEL))
 
     def spend(self, build):
         self.now += self.cost[build]
@@ -75,41 +75,41 @@ class FakeBuilds:
 
 def test_thread_choice_takes_the_parallel_build_when_it_is_faster(monkeypatch):
     builds = FakeBuilds(monkeypatch)
-    choice = accelerated.ThreadChoice()
+    choice = threads.ThreadChoice()
     serial, _ = builds.run(choice, 1000)
-    assert serial <= 2 + 1000 // accelerated.THREAD_PROBE_MAX + 6  # two first runs, then rare trials
-    assert choice.use == accelerated.PARALLEL
+    assert serial <= 2 + 1000 // threads.THREAD_PROBE_MAX + 6  # two first runs, then rare trials
+    assert choice.use == threads.PARALLEL
 
 
 def test_thread_choice_comes_back_to_two_threads_soon_after_a_slow_start(monkeypatch):
     # The parallel build's first timings are slow (another job held the second core), then the
     # machine is idle: a single trial brings the choice back (an averaged figure once needed many).
     builds = FakeBuilds(monkeypatch)
-    choice = accelerated.ThreadChoice()
-    builds.cost[accelerated.PARALLEL] = 10.0
+    choice = threads.ThreadChoice()
+    builds.cost[threads.PARALLEL] = 10.0
     builds.run(choice, 300)  # serial chosen, trials ever rarer
-    assert choice.use == accelerated.SERIAL
-    builds.cost[accelerated.PARALLEL] = 0.5
+    assert choice.use == threads.SERIAL
+    builds.cost[threads.PARALLEL] = 0.5
     builds.run(choice, choice.interval + 1)  # up to the next trial
-    assert choice.use == accelerated.PARALLEL
+    assert choice.use == threads.PARALLEL
     _, parallel = builds.run(choice, 200)
-    assert parallel >= 200 - 200 // accelerated.THREAD_PROBE_EVERY - 1
+    assert parallel >= 200 - 200 // threads.THREAD_PROBE_EVERY - 1
 
 
 def test_thread_choice_leaves_the_parallel_build_when_the_load_comes(monkeypatch):
     builds = FakeBuilds(monkeypatch)
-    choice = accelerated.ThreadChoice()
+    choice = threads.ThreadChoice()
     builds.run(choice, 100)
-    assert choice.use == accelerated.PARALLEL
-    builds.cost[accelerated.PARALLEL] = 10.0  # another job takes the second core
+    assert choice.use == threads.PARALLEL
+    builds.cost[threads.PARALLEL] = 10.0  # another job takes the second core
     builds.run(choice, 2)
-    assert choice.use == accelerated.SERIAL
+    assert choice.use == threads.SERIAL
     # On the busy machine, the trials of the slow build stay rare: a few percent of the calls.
     _, parallel = builds.run(choice, 10_000)
-    assert parallel <= 10_000 // accelerated.THREAD_PROBE_MAX + 8
+    assert parallel <= 10_000 // threads.THREAD_PROBE_MAX + 8
 
 
 def test_thread_choice_rejects_an_unknown_policy(policy):
     policy("fastest")
     with pytest.raises(ValueError, match="policy='fastest' is invalid"):
-        accelerated.ThreadChoice().run(())
+        threads.ThreadChoice().run(())

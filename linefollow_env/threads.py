@@ -1,0 +1,90 @@
+"""Which build of the step kernel runs: the serial one or the parallel one on all numba threads.
+
+:class:`ThreadChoice` times both now and then and runs the one that has lately been faster (the
+kernels themselves live in ``accelerated.py``; results never depend on the choice).
+"""
+
+from __future__ import annotations
+
+import time
+
+from . import accelerated
+
+#: From this many robots on, the kernel may run its loop on all cores (threads cost ~10 us a call).
+PARALLEL_MIN_ROBOTS = 1024
+#: Calls between two trial runs of the kernel build not in use, so that the choice follows the load;
+#: each trial that confirms the choice doubles the interval, up to THREAD_PROBE_MAX calls.
+THREAD_PROBE_EVERY = 32
+THREAD_PROBE_MAX = 1024
+#: Weight of a new timing in the running mean time per call of the build in use.
+THREAD_TIMING_WEIGHT = 0.25
+#: ``ThreadChoice.policy`` values: "auto" (the faster build lately), "parallel" (always on all
+#: numba threads), "serial" (always one thread); the benchmark sets them to show thread scaling.
+THREAD_POLICIES = ("auto", "parallel", "serial")
+SERIAL, PARALLEL = 0, 1
+
+
+class ThreadChoice:
+    """Runs a step on all numba threads or on one, whichever has lately been faster.
+
+    A parallel region ends when its slowest thread does: on a machine whose other cores are busy
+    with other jobs the worker threads wait to be scheduled, and two threads ran ~10x slower than
+    one (measured on the 2-core machine while two other jobs ran); on an idle machine they run
+    ~1.8x faster. Results never depend on the choice (every robot's step is the same operations
+    on its own rows); only the time does.
+
+    The build in use keeps a running mean of its time per call. The other one is tried once after
+    :data:`THREAD_PROBE_EVERY` calls, and that trial's time *replaces* its figure (a figure from
+    long ago says nothing of the load now: blended into a mean, one slow early timing kept the
+    parallel build out for thousands of calls after the load had gone); the faster figure then
+    decides. While trials confirm the choice they come ever more rarely (a trial of the slow build
+    costs up to ~10 serial steps on a busy machine), up to every :data:`THREAD_PROBE_MAX` calls.
+    ``calls_on`` counts the calls run on each build (the benchmark reports the share).
+    """
+
+    policy = "auto"
+
+    def __init__(self) -> None:
+        self.seconds = [0.0, 0.0]  # time per call: serial, parallel (0: not yet timed)
+        self.runs = [0, 0]  # a build's first run is not timed (it loads or compiles the build)
+        self.calls_on = [0, 0]
+        self.use = SERIAL  # the build chosen
+        self.calls = 0  # calls since the last trial
+        self.interval = THREAD_PROBE_EVERY  # calls until the next trial of the build not in use
+
+    def run(self, arguments: tuple) -> None:
+        if self.policy not in THREAD_POLICIES:
+            raise ValueError(f"ThreadChoice.policy={self.policy!r} is invalid: expected one of {list(THREAD_POLICIES)}")
+        if self.policy == "serial" or accelerated.get_num_threads() < 2:
+            self._run(SERIAL, arguments)
+            return
+        if self.policy == "parallel":
+            self._run(PARALLEL, arguments)
+            return
+        untimed = [k for k in (SERIAL, PARALLEL) if self.seconds[k] == 0.0]
+        self.calls += 1
+        trial = not untimed and self.calls >= self.interval
+        build = untimed[0] if untimed else (1 - self.use if trial else self.use)
+        elapsed = self._run(build, arguments)
+        self.runs[build] += 1
+        if self.runs[build] == 1:
+            return
+        mean = self.seconds[build]
+        if mean == 0.0 or build != self.use:  # a first timing, or a trial: a fresh figure
+            self.seconds[build] = elapsed
+        else:
+            self.seconds[build] = mean + THREAD_TIMING_WEIGHT * (elapsed - mean)
+        if untimed and len(untimed) > 1:
+            return
+        faster = SERIAL if self.seconds[SERIAL] <= self.seconds[PARALLEL] else PARALLEL
+        if trial:
+            self.calls = 0
+            self.interval = THREAD_PROBE_EVERY if faster != self.use else min(2 * self.interval, THREAD_PROBE_MAX)
+        self.use = faster
+
+    def _run(self, build: int, arguments: tuple) -> float:
+        """Run ``build`` (SERIAL or PARALLEL) on ``arguments``: the seconds it took."""
+        start = time.perf_counter()
+        (accelerated.step_kernel_parallel if build == PARALLEL else accelerated.step_kernel)(*arguments)
+        self.calls_on[build] += 1
+        return time.perf_counter() - start
