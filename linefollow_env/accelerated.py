@@ -574,13 +574,11 @@ def _episode_metrics(indices, fs, ints, dt, floats, counts, completed):
 
 
 def prepare(kernel, arguments: tuple) -> None:
-    """Compile (or load from numba's cache) ``kernel`` for ``arguments``' types, if not done yet.
+    """Compile (or load from numba's cache) ``kernel`` for ``arguments``' types (a look-up if done).
 
     The serial builds below go through numba's parallel pipeline without a parallel loop, and
     numba warns, when it compiles such a build, that it found nothing to run in parallel: that is
     the intent here, so that warning is silenced for this compilation only."""
-    if kernel.signatures:
-        return
     from numba import typeof
     from numba.core.errors import NumbaPerformanceWarning
 

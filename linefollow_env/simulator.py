@@ -217,10 +217,12 @@ class BatchSimulator:
 
     def __getstate__(self) -> dict[str, object]:
         # Views would pickle as separate copies; keep the packed arrays and rebuild the views.
-        return {k: v for k, v in self.__dict__.items() if k not in self._VIEW_ATTRIBUTES}
+        # Nor which kernels were compiled: an unpickled simulator (maybe in another process) prepares its own.
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEW_ATTRIBUTES and k != "_prepared"}
 
     def __setstate__(self, saved: dict[str, object]) -> None:
         self.__dict__.update(saved)
+        self._prepared = set()
         self._bind_views()
 
     # ------------------------------------------------------------------ routes
