@@ -30,9 +30,8 @@ except ImportError:  # pragma: no cover - exercised where numba is not installed
 
 AVAILABLE = njit is not None
 TWO_PI = 2.0 * math.pi
-#: Rows of the kernel's float output: reward, omega, then the info columns (state.INFO_COLUMNS) from
-#: OUT_INFO on; bool output: terminated, truncated, off_route, completed.
-OUT_REWARD, OUT_OMEGA, OUT_INFO = 0, 1, 2
+#: Rows of the kernel's float output: reward, omega; bool output: terminated, truncated, off_route, completed.
+OUT_REWARD, OUT_OMEGA = 0, 1
 OUT_TERMINATED, OUT_TRUNCATED, OUT_OFF_ROUTE, OUT_COMPLETED = 0, 1, 2, 3
 
 
@@ -200,7 +199,7 @@ def _within_reach(x, y, j, s_from, s_to, seg_f, seg_i, reach):
 #                   (DiscreteMotor); wheel_gains: per-wheel duty gains (rad/s per duty)
 #   duty            (N, 2) duties of this step; bits (N, count): the sensor bits written back
 #   sensor_lateral  (count,) lateral positions of the sensors (m, left positive); noise (N, count) brightness noise
-#   out_f, out_b    outputs: rows OUT_REWARD, OUT_OMEGA, OUT_INFO.. (float) and OUT_TERMINATED .. (bool)
+#   out_f, out_b    outputs: rows OUT_REWARD, OUT_OMEGA (float) and OUT_TERMINATED .. OUT_COMPLETED (bool)
 #   i robot, w wheel (0 left, 1 right), k sensor; u, drive: the wheel's clipped duty and its motor input;
 #   z1..z3 / n1..n3: the motor state before / after the step; j, tau: nearest segment and arc length along it;
 #   lo, hi: the window of segments searched; done / off / ended: completed / off route / terminated.
@@ -375,8 +374,6 @@ def _step_robot(
         - p[st.P_W_SPEED_TRACKING] * abs(v - p[st.P_CRUISE]) / p[st.P_CRUISE]
         - p[st.P_W_COMFORT] * (difference / p[st.P_CRUISE]) ** 2
     )
-    for c in range(len(st.INFO_COLUMNS)):  # the step's infos, copied while the row is in cache
-        out_f[OUT_INFO + c, i] = fs[i, st.INFO_COLUMNS[c]]
 
 
 def _step(

@@ -29,25 +29,15 @@ INFO_KEYS = (
 )
 
 
-def info_arrays(sim: BatchSimulator, omega: np.ndarray, block: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    """The per-step info of every robot, as arrays of shape (N,): the float ones are the rows of
-    ``block`` (the kernel's copy of :data:`INFO_FLOAT_COLUMNS` made during the step, with the rows
-    of robots reset since brought up to date: :func:`refresh_info_block`), or else gathered from the
-    packed state in one copy."""
-    if block is None:
-        block = sim.float_state.T[INFO_FLOAT_COLUMNS]  # a new (12, N) array: rows of columns
+def info_arrays(sim: BatchSimulator, omega: np.ndarray) -> dict[str, np.ndarray]:
+    """The per-step info of every robot, as arrays of shape (N,): the float ones gathered from the
+    packed state (:data:`INFO_FLOAT_COLUMNS`) in one copy."""
+    block = sim.float_state.T[INFO_FLOAT_COLUMNS]  # a new (12, N) array: rows of columns
     infos: dict[str, np.ndarray] = dict(zip(INFO_FLOAT_KEYS, block, strict=True))
     infos["omega"] = np.asarray(omega, dtype=np.float64).copy()
     infos["reading"] = sim.reading.copy()
     infos["line_lost"] = infos["reading"] == 0
     return {key: infos[key] for key in INFO_KEYS}
-
-
-def refresh_info_block(sim: BatchSimulator, block: np.ndarray | None, indices: np.ndarray) -> None:
-    """Bring robots ``indices``' columns of a step's info block (None: no block) up to date with
-    the packed state (they were reset after the step)."""
-    if block is not None and indices.size:
-        block[:, indices] = sim.float_state[np.ix_(indices, INFO_FLOAT_COLUMNS)].T
 
 
 def single_info(sim: BatchSimulator, omega: float) -> dict[str, Any]:
@@ -90,4 +80,19 @@ INFO_FLOAT_KEYS = (
     "pwm_right",
     "route_length",
 )
-INFO_FLOAT_COLUMNS = np.array(state.INFO_COLUMNS)
+INFO_FLOAT_COLUMNS = np.array(
+    [
+        state.X,
+        state.Y,
+        state.THETA,
+        state.V_LEFT,
+        state.V_RIGHT,
+        state.LATERAL,
+        state.HEADING,
+        state.PROGRESS,
+        state.DISTANCE,
+        state.DUTY_LEFT,
+        state.DUTY_RIGHT,
+        state.ROUTE_LENGTH,
+    ]
+)

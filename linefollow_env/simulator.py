@@ -560,7 +560,7 @@ class BatchSimulator:
         noise = self._noise(None, zeros)
         seg_f, seg_i, near_f, near_i = self.bank.packed()
         # Fresh outputs every step (the caller keeps them; allocating is cheaper than copying).
-        out_f = np.empty((accelerated.OUT_INFO + len(state.INFO_COLUMNS), n))
+        out_f = np.empty((2, n))
         out_b = np.empty((4, n), dtype=bool)
         arguments = (
             duty,
@@ -591,7 +591,6 @@ class BatchSimulator:
         return {
             "reward": out_f[accelerated.OUT_REWARD],
             "omega": out_f[accelerated.OUT_OMEGA],
-            "info": out_f[accelerated.OUT_INFO :],  # the state's info columns after the step (state.INFO_COLUMNS)
             "terminated": out_b[accelerated.OUT_TERMINATED],
             "truncated": out_b[accelerated.OUT_TRUNCATED],
             "off_route": out_b[accelerated.OUT_OFF_ROUTE],

@@ -13,7 +13,7 @@ from gymnasium.vector.utils import batch_space
 
 from .action_modes import ActionDecoder
 from .generator import RouteGeneratorConfig, random_route
-from .infos import INFO_KEYS, info_arrays, refresh_info_block
+from .infos import INFO_KEYS, info_arrays
 from .observation_modes import ObservationBuilder
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, coerce_params
 from .randomization import DomainRandomization
@@ -202,7 +202,6 @@ class LineFollowVectorEnv(VectorEnv):
         sim = self.sim
         pending = np.flatnonzero(self._autoreset)  # NEXT_STEP: reset instead of stepping these
         result = sim.step(duties)
-        block = result.get("info")  # the kernel's copy of the info columns (None on the numpy path)
         self._omega[:] = result["omega"]
         # The step's outputs are fresh arrays (the simulator never reuses them): returned as they are.
         rewards, terminated, truncated = result["reward"], result["terminated"], result["truncated"]
@@ -222,8 +221,7 @@ class LineFollowVectorEnv(VectorEnv):
                 rewards[pending] = 0.0
                 terminated[pending] = False
                 truncated[pending] = False
-                refresh_info_block(sim, block, pending)
-            infos = info_arrays(self.sim, self._omega, block)
+            infos = info_arrays(self.sim, self._omega)
             ended = done[ended_by_env[done]]
             if ended.size:
                 infos.update(self._episode_ends(result, ended))
@@ -236,15 +234,14 @@ class LineFollowVectorEnv(VectorEnv):
                 finals = np.full(self.num_envs, None, dtype=object)
                 for i in done:
                     finals[i] = _take(final_obs, i)
-                final_info = _masked(info_arrays(self.sim, self._omega, block), done, self.num_envs)
+                final_info = _masked(info_arrays(self.sim, self._omega), done, self.num_envs)
                 ended = done[ended_by_env[done]]
                 if ended.size:
                     final_info.update(self._episode_ends(result, ended))
                 mask = _mask(done, self.num_envs)
                 infos = {"final_obs": finals, "_final_obs": mask, "final_info": final_info, "_final_info": mask.copy()}
                 self._reset_envs(done)
-                refresh_info_block(sim, block, done)
-            infos.update(info_arrays(self.sim, self._omega, block))
+            infos.update(info_arrays(self.sim, self._omega))
             observations = self._observations.batch(sim)
         infos.update(zip(_INFO_MASK_KEYS, np.ones((len(INFO_KEYS), self.num_envs), dtype=bool), strict=True))
         return observations, rewards, terminated, truncated, infos
