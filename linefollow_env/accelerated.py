@@ -1,4 +1,4 @@
-"""Optional numba kernel of :meth:`BatchSimulator.step` (``pip install numba``; the ``[fast]`` extra).
+"""Optional numba kernels of :class:`BatchSimulator`'s step, reset and episode metrics (the ``[fast]`` extra).
 
 One compiled loop over the robots does what the numpy path does in ~150 array operations:
 motors, eq. (7), local projection of the axle and the eight sensors (the painted line of the
@@ -12,7 +12,7 @@ and is used whenever numba is absent or ``backend="numpy"`` is asked for. The st
 from __future__ import annotations
 
 import math
-import time
+import warnings
 
 import numpy as np
 
@@ -224,7 +224,10 @@ def _observe_robot(i, noise_row, bits, fs, ints, seg_f, seg_i, near_f, near_i, s
         qx, qy = seg_f[j, st.CX] + r * math.cos(angle), seg_f[j, st.CY] + r * math.sin(angle)
     else:
         qx, qy = seg_f[j, st.PX] + tau * seg_f[j, st.TX], seg_f[j, st.PY] + tau * seg_f[j, st.TY]
-    cross = math.cos(tangent) * (y - qy) - math.sin(tangent) * (x - qx)
+    if is_arc:
+        cross = math.cos(tangent) * (y - qy) - math.sin(tangent) * (x - qx)
+    else:  # a straight's tangent is its h0, whose cosine and sine the route holds (tx, ty = cos, sin h0)
+        cross = seg_f[j, st.TX] * (y - qy) - seg_f[j, st.TY] * (x - qx)
     lateral = best_distance if cross >= 0.0 else -best_distance
     ints[i, st.SEGMENT] = j
     fs[i, st.PROGRESS] = seg_f[j, st.S0] + tau
@@ -463,74 +466,126 @@ def _step_parallel(
         )
 
 
-def _observe(indices, bits, fs, ints, seg_f, seg_i, near_f, near_i, sensor_lateral, noise, p):
-    """Observe robots ``indices`` (a reset's placement): ``noise[row]`` is robot ``indices[row]``'s."""
+def _reset(
+    indices,
+    place,
+    poses,
+    progresses,
+    segments,
+    duty,
+    motor_state,
+    bits,
+    fs,
+    ints,
+    seg_f,
+    seg_i,
+    near_f,
+    near_i,
+    wheel_gains,
+    float_totals,
+    int_totals,
+    sensor_lateral,
+    noise,
+    p,
+):
+    """Place robots ``indices`` and observe them (the numpy path's ``BatchSimulator.reset`` after its
+    placements): robot ``indices[row]`` starts at placement ``place[row]`` (pose ``poses[place]``,
+    progress, segment) with duty ``duty[row]`` held long enough for its motors to be at rest
+    (``DiscreteMotor.steady_state``: every state the drive), its running totals zeroed."""
     for row in range(indices.shape[0]):
-        _observe_robot(indices[row], row, bits, fs, ints, seg_f, seg_i, near_f, near_i, sensor_lateral, noise, p)
+        i, k = indices[row], place[row]
+        fs[i, st.X], fs[i, st.Y], fs[i, st.THETA] = poses[k, 0], poses[k, 1], poses[k, 2]
+        fs[i, st.PROGRESS] = progresses[k]
+        ints[i, st.SEGMENT] = segments[k]
+        fs[i, st.START_X], fs[i, st.START_Y] = poses[k, 0], poses[k, 1]
+        for w in range(2):
+            u = duty[row, w]
+            fs[i, st.DUTY_LEFT + w] = u
+            if p[st.P_SATURATION] > 0.0:
+                u = min(max(u, -p[st.P_SATURATION]), p[st.P_SATURATION])
+            if p[st.P_DEAD_BAND] > 0.0 and abs(u) < p[st.P_DEAD_BAND]:
+                u = 0.0
+            drive = u * wheel_gains[w] * fs[i, st.GAIN_LEFT + w]
+            motor_state[i, w, 0] = motor_state[i, w, 1] = motor_state[i, w, 2] = drive
+            fs[i, st.V_LEFT + w] = drive * p[st.P_WHEEL_RADIUS]
+        for column in float_totals:
+            fs[i, column] = 0.0
+        for column in int_totals:
+            ints[i, column] = 0
+        _observe_robot(i, row, bits, fs, ints, seg_f, seg_i, near_f, near_i, sensor_lateral, noise, p)
 
 
-#: From this many robots on, the kernel may run its loop on all cores (threads cost ~10 us a call).
-PARALLEL_MIN_ROBOTS = 1024
-#: Calls between two trial runs of the kernel build not in use, so that the choice follows the load;
-#: each trial that confirms the choice doubles the interval, up to THREAD_PROBE_MAX calls.
-THREAD_PROBE_EVERY = 32
-THREAD_PROBE_MAX = 1024
-#: Weight of a new timing in a build's running mean time per call.
-THREAD_TIMING_WEIGHT = 0.25
-#: ``ThreadChoice.policy`` values: "auto" (the faster build lately), "parallel" (always on all
-#: numba threads), "serial" (always one thread); the benchmark sets them to show thread scaling.
-THREAD_POLICIES = ("auto", "parallel", "serial")
+#: The episode metrics ``_episode_metrics`` writes, by output: float rows, int rows, and the bool.
+METRIC_FLOATS = (
+    "time_s",
+    "time_to_complete_s",
+    "progress_m",
+    "route_length_m",
+    "distance_m",
+    "lateral_mse_m2",
+    "lateral_rmse_m",
+    "heading_mse_rad2",
+    "heading_rmse_rad",
+    "max_abs_lateral_m",
+    "share_within_0_2m",
+    "share_within_1_5deg",
+    "line_lost_s",
+    "rms_wheel_speed_difference_m_s",
+)
+METRIC_INTS = ("steps", "manoeuvre_changes")
 
 
-class ThreadChoice:
-    """Runs a step on all numba threads or on one, whichever has lately been faster.
+def _episode_metrics(indices, fs, ints, dt, floats, counts, completed):
+    """The compiled twin of ``metrics.episode_metrics_from_totals`` for robots ``indices``, written
+    into their columns of ``floats`` (rows: METRIC_FLOATS), ``counts`` (METRIC_INTS) and
+    ``completed``, operation for operation (an int count is divided or scaled as a float64, as
+    numpy does; tests/test_backends.py holds the twins equal)."""
+    for row in range(indices.shape[0]):
+        i = indices[row]
+        raw_steps = ints[i, st.STEPS]
+        steps = float(max(raw_steps, 1))
+        time_s = float(raw_steps) * dt
+        done = ints[i, st.COMPLETED] != 0
+        lateral_mse = fs[i, st.SUM_LATERAL_SQ] / steps
+        heading_mse = fs[i, st.SUM_HEADING_SQ] / steps
+        values = (
+            time_s,
+            time_s if done else np.nan,
+            fs[i, st.PROGRESS],
+            fs[i, st.ROUTE_LENGTH],
+            fs[i, st.DISTANCE],
+            lateral_mse,
+            math.sqrt(lateral_mse),
+            heading_mse,
+            math.sqrt(heading_mse),
+            fs[i, st.MAX_ABS_LATERAL],
+            float(ints[i, st.WITHIN_LATERAL]) / steps,
+            float(ints[i, st.WITHIN_HEADING]) / steps,
+            float(ints[i, st.LINE_LOST_TOTAL]) * dt,
+            math.sqrt(fs[i, st.SUM_SPEED_DIFFERENCE_SQ] / steps),
+        )
+        for k in range(len(values)):
+            floats[k, i] = values[k]
+        counts[0, i], counts[1, i] = raw_steps, ints[i, st.CHANGES]
+        completed[i] = done
 
-    A parallel region ends when its slowest thread does: on a machine whose other cores are busy
-    with other jobs the worker threads wait to be scheduled, and two threads ran ~10x slower than
-    one (measured on the 2-core machine while two other jobs ran); on an idle machine they run
-    ~1.8x faster. Results never depend on the choice (every robot's step is the same operations
-    on its own rows); only the time does. Each build's time per call is a running mean; the one
-    not in use is tried after :data:`THREAD_PROBE_EVERY` calls, then ever more rarely while it
-    stays the slower (a trial of the slow build costs up to ~10 serial steps on a busy machine).
-    """
 
-    policy = "auto"
+def prepare(kernel, arguments: tuple) -> None:
+    """Compile (or load from numba's cache) ``kernel`` for ``arguments``' types (a look-up if done).
 
-    def __init__(self) -> None:
-        self.seconds = [0.0, 0.0]  # running mean time per call: serial, parallel (0: not yet timed)
-        self.runs = [0, 0]  # a build's first run is not timed (it loads or compiles the build)
-        self.calls = 0
-        self.interval = THREAD_PROBE_EVERY  # calls until the next trial of the build not in use
+    The serial builds below go through numba's parallel pipeline without a parallel loop, and
+    numba warns, when it compiles such a build, that it found nothing to run in parallel: that is
+    the intent here, so that warning is silenced for this compilation only."""
+    from numba import typeof
+    from numba.core.errors import NumbaPerformanceWarning
 
-    def run(self, arguments: tuple) -> None:
-        if self.policy not in THREAD_POLICIES:
-            raise ValueError(f"ThreadChoice.policy={self.policy!r} is invalid: expected one of {list(THREAD_POLICIES)}")
-        if self.policy == "serial" or get_num_threads() < 2:
-            step_kernel(*arguments)
-            return
-        if self.policy == "parallel":
-            step_kernel_parallel(*arguments)
-            return
-        self.calls += 1
-        untimed = [k for k in (0, 1) if self.seconds[k] == 0.0]
-        if untimed:
-            use = untimed[0]
-        else:
-            use = 0 if self.seconds[0] <= self.seconds[1] else 1
-            if self.calls >= self.interval:  # a trial of the other build
-                self.calls = 0
-                use = 1 - use
-        start = time.perf_counter()
-        (step_kernel_parallel if use else step_kernel)(*arguments)
-        elapsed = time.perf_counter() - start
-        self.runs[use] += 1
-        if self.runs[use] == 1:
-            return
-        mean = self.seconds[use]
-        self.seconds[use] = elapsed if mean == 0.0 else mean + THREAD_TIMING_WEIGHT * (elapsed - mean)
-        if self.calls == 0 and not untimed:  # after a trial: back off while the choice stands
-            chosen = 0 if self.seconds[0] <= self.seconds[1] else 1
-            self.interval = THREAD_PROBE_EVERY if chosen == use else min(2 * self.interval, THREAD_PROBE_MAX)
+    with warnings.catch_warnings():
+        warnings.filterwarnings(
+            "ignore",
+            message=r"\s*The keyword argument .parallel=True. was specified but no transformation",
+            category=NumbaPerformanceWarning,
+        )
+        kernel.compile(tuple(typeof(argument) for argument in arguments))
 
 
 if AVAILABLE:
@@ -542,8 +597,15 @@ if AVAILABLE:
     _within_reach = njit(cache=True, inline="always")(_within_reach)
     _observe_robot = njit(cache=True, inline="always")(_observe_robot)
     _step_robot = njit(cache=True, inline="always")(_step_robot)
-    step_kernel = njit(cache=True)(_step)
+    # The serial builds too go through numba's parallel pipeline (``parallel=True`` with a plain
+    # ``range``: no threads, no parfor): its passes (array analysis, the parfor pre-passes) leave
+    # code that ran the step ~1.5x faster than the default pipeline's on this machine (213 -> 138 ns
+    # a robot-step; the parallel build on one thread was as much faster for that reason), with the same
+    # operations (the tests hold every build to the numpy path). Callers compile them through
+    # ``prepare`` (numba's warning that it found nothing to parallelise is the intent here).
+    step_kernel = njit(cache=True, parallel=True)(_step)
     step_kernel_parallel = njit(cache=True, parallel=True)(_step_parallel)
-    observe_kernel = njit(cache=True)(_observe)
+    reset_kernel = njit(cache=True, parallel=True)(_reset)
+    metrics_kernel = njit(cache=True, parallel=True)(_episode_metrics)
 else:  # pragma: no cover
-    step_kernel = step_kernel_parallel = observe_kernel = None
+    step_kernel = step_kernel_parallel = reset_kernel = metrics_kernel = None
