@@ -18,6 +18,7 @@ import numpy as np
 
 from . import state as st
 from .angles import atan2_scalar as _atan2
+from .metrics import METRIC_KEYS
 
 try:
     from numba import get_num_threads, njit, prange
@@ -515,24 +516,10 @@ def _reset(
         _observe_robot(i, row, bits, fs, ints, seg_f, seg_i, near_f, near_i, sensor_lateral, noise, p)
 
 
-#: The episode metrics ``_episode_metrics`` writes, by output: float rows, int rows, and the bool.
-METRIC_FLOATS = (
-    "time_s",
-    "time_to_complete_s",
-    "progress_m",
-    "route_length_m",
-    "distance_m",
-    "lateral_mse_m2",
-    "lateral_rmse_m",
-    "heading_mse_rad2",
-    "heading_rmse_rad",
-    "max_abs_lateral_m",
-    "share_within_0_2m",
-    "share_within_1_5deg",
-    "line_lost_s",
-    "rms_wheel_speed_difference_m_s",
-)
+#: The episode metrics ``_episode_metrics`` writes, by output: float rows, int rows, and the bool
+#: (the float rows in the order of ``metrics.METRIC_KEYS``, which the equality test holds).
 METRIC_INTS = ("steps", "manoeuvre_changes")
+METRIC_FLOATS = tuple(key for key in METRIC_KEYS if key not in (*METRIC_INTS, "completed"))
 
 
 def _episode_metrics(indices, fs, ints, dt, floats, counts, completed):
