@@ -35,8 +35,9 @@ def next_action(action: Any, key: str, action_mode: str, levels: int, cruise_dut
         }[key]
         return np.clip(np.array([left + change[0], right + change[1]], dtype=np.float32), -1.0, 1.0)
     if action_mode == "steer":
-        steer = {"left": float(action[0]) - STEER_STEP, "right": float(action[0]) + STEER_STEP}.get(key, 0.0)
-        return np.array([steer if key != "up" else float(action[0])], dtype=np.float32).clip(-1.0, 1.0)
+        steer = float(action[0])
+        steer = {"left": steer - STEER_STEP, "right": steer + STEER_STEP, "up": steer, "down": 0.0}[key]
+        return np.clip(np.array([steer], dtype=np.float32), -1.0, 1.0)
     level = int(action) - levels
     if key == "left":
         level = max(level - 1, -levels)

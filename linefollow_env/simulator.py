@@ -384,7 +384,6 @@ class BatchSimulator:
         poses = np.array([pose for pose, _, _ in placed.values()], dtype=float).reshape(-1, 3)
         progresses = np.array([progress for _, progress, _ in placed.values()], dtype=float)
         segments = np.array([segment for _, _, segment in placed.values()], dtype=np.int64)
-        seg_f, seg_i, near_f, near_i = self.bank.packed()
         arguments = (
             indices,
             place,
@@ -392,14 +391,7 @@ class BatchSimulator:
             progresses,
             segments,
             np.ascontiguousarray(duty, dtype=float),
-            self.motor_state,
-            self.bits,
-            self.float_state,
-            self.int_state,
-            seg_f,
-            seg_i,
-            near_f,
-            near_i,
+            *self._state_and_route(),
             self.motor.wheel_gains_rad_s,
             _FLOAT_TOTALS,
             _INT_TOTALS,
@@ -407,9 +399,7 @@ class BatchSimulator:
             self._noise(indices, zeros),
             params,
         )
-        if "reset" not in self._prepared:
-            accelerated.prepare(accelerated.reset_kernel, arguments)
-            self._prepared.add("reset")
+        self._prepare_once("reset", accelerated.reset_kernel, arguments)
         accelerated.reset_kernel(*arguments)
 
     # ------------------------------------------------------------------ step
@@ -543,6 +533,16 @@ class BatchSimulator:
         params[state.P_HAS_GAPS] = 1.0 if self.bank.has_gaps else 0.0
         return self._kernel_buffers
 
+    def _state_and_route(self) -> tuple[np.ndarray, ...]:
+        """The robots' packed state and the route bank's packed arrays, in the kernels' order."""
+        return (self.motor_state, self.bits, self.float_state, self.int_state, *self.bank.packed())
+
+    def _prepare_once(self, name: str, kernel: object, arguments: tuple[object, ...]) -> None:
+        """Compile (or load) ``kernel`` for these arguments' types the first time this simulator calls it."""
+        if name not in self._prepared:
+            accelerated.prepare(kernel, arguments)
+            self._prepared.add(name)
+
     def _noise(self, indices: np.ndarray | None, zeros: np.ndarray) -> np.ndarray:
         """Brightness noise of robots ``indices`` (all: None), drawn as the numpy path draws it."""
         if self.num_robots == 1:  # a scalar test: the single env's step is a few microseconds
@@ -558,20 +558,12 @@ class BatchSimulator:
         n, motor = self.num_robots, self.motor
         params, sensor_lateral, zeros = self._kernel_arguments()
         noise = self._noise(None, zeros)
-        seg_f, seg_i, near_f, near_i = self.bank.packed()
         # Fresh outputs every step (the caller keeps them; allocating is cheaper than copying).
         out_f = np.empty((2, n))
         out_b = np.empty((4, n), dtype=bool)
         arguments = (
             duty,
-            self.motor_state,
-            self.bits,
-            self.float_state,
-            self.int_state,
-            seg_f,
-            seg_i,
-            near_f,
-            near_i,
+            *self._state_and_route(),
             motor.transition,
             motor.input_gain,
             motor.wheel_gains_rad_s,
@@ -581,9 +573,7 @@ class BatchSimulator:
             out_f,
             out_b,
         )
-        if "step" not in self._prepared:
-            accelerated.prepare(accelerated.step_kernel, arguments)
-            self._prepared.add("step")
+        self._prepare_once("step", accelerated.step_kernel, arguments)
         if n >= threads.PARALLEL_MIN_ROBOTS:
             self.threads.run(arguments)
         else:
@@ -620,9 +610,7 @@ class BatchSimulator:
         counts = np.zeros((len(accelerated.METRIC_INTS), n), dtype=np.int64)
         completed = np.zeros(n, dtype=bool)
         arguments = (indices, self.float_state, self.int_state, self.dt_s, floats, counts, completed)
-        if "metrics" not in self._prepared:
-            accelerated.prepare(accelerated.metrics_kernel, arguments)
-            self._prepared.add("metrics")
+        self._prepare_once("metrics", accelerated.metrics_kernel, arguments)
         accelerated.metrics_kernel(*arguments)
         rows = dict(zip(accelerated.METRIC_FLOATS, floats, strict=True))
         rows.update(zip(accelerated.METRIC_INTS, counts, strict=True), completed=completed)

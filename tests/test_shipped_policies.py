@@ -46,21 +46,21 @@ TARGET_RATIO = 0.7
 TARGET_HELDOUT_COMPLETED = 95
 
 
+def _known(misses: dict[tuple[str, str], str]) -> list[Any]:
+    """Every (shipped policy, paper route), the known ``misses`` as strict xfails with their reasons."""
+    return [
+        pytest.param(n, r, marks=pytest.mark.xfail(reason=misses[n, r], strict=True)) if (n, r) in misses else (n, r)
+        for n in SHIPPED_POLICIES
+        for r in PAPER_ROUTES
+    ]
+
+
 @pytest.fixture(scope="module")
 def shipped_rows():
     return {(r["policy"], r["route"]): r for r in evaluate_shipped_on_paper_routes()}
 
 
-@pytest.mark.parametrize(
-    ("name", "route"),
-    [
-        pytest.param(n, r, marks=pytest.mark.xfail(reason=KNOWN_FAILURES[n, r], strict=True))
-        if (n, r) in KNOWN_FAILURES
-        else (n, r)
-        for n in SHIPPED_POLICIES
-        for r in PAPER_ROUTES
-    ],
-)
+@pytest.mark.parametrize(("name", "route"), _known(KNOWN_FAILURES))
 def test_shipped_policies_complete_the_four_paper_routes(shipped_rows, name, route):
     row = shipped_rows[name, route]
     assert row["completed"], row
@@ -99,14 +99,6 @@ SPEED_MISSES = {
     "ppo_steer is its equal-speed successor)"
     for route in PAPER_ROUTES
 }
-
-
-def _known(misses: dict[tuple[str, str], str]) -> list[Any]:
-    return [
-        pytest.param(n, r, marks=pytest.mark.xfail(reason=misses[n, r], strict=True)) if (n, r) in misses else (n, r)
-        for n in SHIPPED_POLICIES
-        for r in PAPER_ROUTES
-    ]
 
 
 @pytest.mark.parametrize(("name", "route"), _known(LATERAL_MISSES))
