@@ -28,6 +28,7 @@ from __future__ import annotations
 import hashlib
 import json
 import shlex
+import tempfile
 import time
 import tomllib
 from dataclasses import dataclass, field
@@ -37,6 +38,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
+from linefollow_env import accelerated
 from linefollow_env.generator import RouteGeneratorConfig, random_route
 from linefollow_env.jsonio import write_json
 from linefollow_env.parameters import EpisodeParams, RobotParams, default_robot
@@ -64,6 +66,42 @@ HELDOUT_SEEDS = range(HELDOUT_SEED_START, HELDOUT_SEED_START + 100)
 SHAPING_TERMS = ("lateral_abs_weight", "steer_rate_weight")
 
 
+#: The most validation routes a run's ``[selection]`` may ask for (each candidate drives them all).
+MAX_VALIDATION_ROUTES = 1000
+
+
+@dataclass(frozen=True)
+class SelectionConfig:
+    """``[selection]`` of a hyper-parameter file: a candidate every ``every`` timesteps, scored on ``routes``."""
+
+    every: int
+    routes: int = 40
+
+    def __post_init__(self) -> None:
+        for name, low, high in (("every", 1, None), ("routes", 1, MAX_VALIDATION_ROUTES)):
+            value = getattr(self, name)
+            valid = isinstance(value, int) and not isinstance(value, bool) and value >= low
+            if not valid or (high is not None and value > high):
+                bound = f"{low}..{high}" if high is not None else f">= {low}"
+                raise ValueError(f"[selection] {name}={value!r} is invalid: expected an integer {bound}")
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any] | None, source: str = "<memory>") -> SelectionConfig | None:
+        if data is None or isinstance(data, SelectionConfig):
+            return data
+        if not isinstance(data, dict):
+            raise ValueError(f"{source}: selection={data!r} is invalid: expected a [selection] table")
+        unknown = sorted(set(data) - {"every", "routes"})
+        if unknown:
+            raise ValueError(f"{source}: unknown [selection] key(s) {unknown}: expected any of ['every', 'routes']")
+        if "every" not in data:
+            raise ValueError(f"{source}: [selection] needs 'every' (timesteps between candidates)")
+        return cls(**data)
+
+    def to_dict(self) -> dict[str, int]:
+        return {"every": self.every, "routes": self.routes}
+
+
 @dataclass
 class TrainConfig:
     """One training run, as read from a hyper-parameter file (see the module docstring)."""
@@ -83,6 +121,7 @@ class TrainConfig:
     shaping: dict[str, float] = field(default_factory=dict)
     route_seed_start: int = 0
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
+    selection: SelectionConfig | None = None
     source: str = "<memory>"
 
     def __post_init__(self) -> None:
@@ -137,6 +176,7 @@ class TrainConfig:
             "shaping": self.shaping,
             "route_seed_start": self.route_seed_start,
             "algo_kwargs": self.algo_kwargs,
+            **({"selection": self.selection.to_dict()} if self.selection else {}),
             "source": self.source,
         }
 
@@ -144,6 +184,7 @@ class TrainConfig:
     def from_dict(cls, data: dict[str, Any], source: str = "<memory>") -> TrainConfig:
         data = dict(data)
         data["observation"] = ObservationConfig.from_dict(data.get("observation"))
+        data["selection"] = SelectionConfig.from_dict(data.get("selection"), source)
         data.setdefault("source", source)
         known = set(cls.__dataclass_fields__)
         unknown = sorted(set(data) - known)
@@ -346,8 +387,35 @@ def rounded_timesteps(config: TrainConfig, requested: int) -> int:
 
 
 # ---------------------------------------------------------------------- callbacks
+def _checkpoints(config: TrainConfig, every: int, folder: Path, record: Any) -> Any:
+    """A callback that saves ``<folder>/<name>_<steps>_steps.zip`` and, beside it, the metadata
+    JSON :func:`linefollow_agents.evaluate.load_policy` needs, every ``every`` timesteps."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class EvaluableCheckpoint(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.next_at = every
+
+        def _on_step(self) -> bool:
+            if self.model.num_timesteps >= self.next_at:
+                steps = int(self.model.num_timesteps)
+                path = folder / f"{config.name}_{steps}_steps.zip"
+                path.parent.mkdir(parents=True, exist_ok=True)
+                record(self.model, path, checkpoint=True)
+                self.next_at = (steps // every + 1) * every
+            return True
+
+    return EvaluableCheckpoint()
+
+
 def _callbacks(
-    config: TrainConfig, total: int, progress: bool, checkpoint_every: int | None, out_dir: Path, record: Any
+    config: TrainConfig,
+    total: int,
+    progress: bool,
+    checkpoint_every: int | None,
+    out_dir: Path,
+    record: Any,
+    selection_dir: Path | None = None,
 ) -> list[Any]:
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -374,24 +442,9 @@ def _callbacks(
     if checkpoint_every:
         if isinstance(checkpoint_every, bool) or not isinstance(checkpoint_every, int) or checkpoint_every < 1:
             raise ValueError(f"checkpoint_every={checkpoint_every!r} is invalid: expected an integer >= 1 (steps)")
-
-        class EvaluableCheckpoint(BaseCallback):
-            """Every ``checkpoint_every`` timesteps: ``checkpoints/<name>_<steps>_steps.zip`` and, beside
-            it, the metadata JSON that :func:`linefollow_agents.evaluate.load_policy` needs."""
-
-            def _on_training_start(self) -> None:
-                self.next_at = checkpoint_every
-
-            def _on_step(self) -> bool:
-                if self.model.num_timesteps >= self.next_at:
-                    steps = int(self.model.num_timesteps)
-                    path = out_dir / "checkpoints" / f"{config.name}_{steps}_steps.zip"
-                    path.parent.mkdir(parents=True, exist_ok=True)
-                    record(self.model, path, checkpoint=True)
-                    self.next_at = (steps // checkpoint_every + 1) * checkpoint_every
-                return True
-
-        callbacks.append(EvaluableCheckpoint())
+        callbacks.append(_checkpoints(config, checkpoint_every, out_dir / "checkpoints", record))
+    if selection_dir is not None and config.selection is not None:
+        callbacks.append(_checkpoints(config, config.selection.every, selection_dir, record))
     return callbacks
 
 
@@ -522,6 +575,10 @@ def train(
     passes its own; by default the equivalent ``linefollow train`` line)."""
     import torch
 
+    # numba's OpenMP layer, when the env's kernel first runs, sets the process's OpenMP thread count
+    # to all cores, and torch shares that OpenMP: its updates then ran on two threads, 10x slower
+    # with another job on the second core. Start numba's threads first, then set torch's.
+    accelerated.get_num_threads()
     torch.set_num_threads(threads)  # small MLPs: one thread is fastest, and makes runs repeatable
     if total_timesteps is not None:
         config.total_timesteps = int(total_timesteps)
@@ -549,14 +606,22 @@ def train(
             checkpoint=checkpoint,
         )
 
-    model.learn(
-        total_timesteps=total,
-        tb_log_name=config.name,
-        callback=_callbacks(config, total, progress, checkpoint_every, out_dir, record),
-    )
     model_path = out_dir / f"{config.name}.zip"
-    metadata = record(model, model_path)
-    env.close()
+    with tempfile.TemporaryDirectory(prefix=f"{config.name}-candidates-") as scratch:
+        candidates = Path(scratch) if config.selection is not None else None
+        model.learn(
+            total_timesteps=total,
+            tb_log_name=config.name,
+            callback=_callbacks(config, total, progress, checkpoint_every, out_dir, record, candidates),
+        )
+        env.close()
+        if candidates is None:
+            metadata = record(model, model_path)
+        else:
+            # selection -> evaluate -> this module: imported here, when this module is complete.
+            from .selection import keep_best
+
+            model, metadata = keep_best(config, model, model_path, candidates, record, progress)
     return TrainResult(model_path, model_path.with_suffix(".json"), metadata, model)
 
 

@@ -63,9 +63,13 @@ def plot_curve(curve: dict[str, Any], out: Path) -> Path:
     fig, axes = plt.subplots(1, len(PANELS), figsize=(4.0 * len(PANELS), 3.2), constrained_layout=True)
     for ax, (key, label) in zip(axes, PANELS, strict=True):
         ax.plot(steps, [p[key] for p in curve["points"]], marker="o", ms=3)
+        if curve.get("selected_steps") is not None:
+            ax.axvline(curve["selected_steps"], color="tab:green", ls="--", lw=1, label="kept ([selection])")
         ax.set_xlabel("training steps")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
+    if curve.get("selected_steps") is not None:
+        axes[0].legend(loc="lower right", fontsize=8)
     axes[1].set_ylim(-0.05, 1.05)
     fig.suptitle(
         f"{curve['policy']}: {curve['routes']} held-out routes (seeds {curve['seeds'][0]}..{curve['seeds'][1]})"
@@ -73,6 +77,19 @@ def plot_curve(curve: dict[str, Any], out: Path) -> Path:
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def _selected_steps(model: Path) -> int | None:
+    """The steps of the candidate a run with ``[selection]`` kept (its metadata's), else None."""
+    import json
+
+    try:
+        metadata = json.loads(model.with_suffix(".json").read_text())
+    except (OSError, ValueError):
+        return None
+    selection = metadata.get("selection") if isinstance(metadata, dict) else None
+    steps = selection.get("chosen_steps") if isinstance(selection, dict) else None
+    return steps if isinstance(steps, int) and not isinstance(steps, bool) else None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -98,6 +115,8 @@ def main(argv: list[str] | None = None) -> int:
         raise CliError(str(exc)) from None
     except UntrustedModelError as exc:
         raise CliError(f"{exc} (give --trust for a run you made yourself)") from None
+    if args.final is not None:
+        curve["selected_steps"] = _selected_steps(Path(args.final))
     plot_curve(curve, out)
     if args.json:
         write_json(out.with_suffix(".json"), curve)

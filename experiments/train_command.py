@@ -16,7 +16,9 @@ given. ``--timesteps N`` trains N steps rounded up to the algorithm's whole coll
 (PPO: ``n_steps`` x ``n_envs``; DQN: ``train_freq`` x ``n_envs``), which is also the progress
 bar's total. ``--checkpoint-every STEPS`` writes ``<out>/checkpoints/<name>_<steps>_steps.zip``
 with its metadata JSON beside it, so ``linefollow evaluate --policy CHECKPOINT.zip`` runs it.
-The metadata records the full command line (``training.command``).
+The metadata records the full command line (``training.command``). A recipe with a
+``[selection]`` table saves the candidate best on the validation routes instead of the last
+model (:mod:`linefollow_agents.selection`).
 """
 
 from __future__ import annotations
@@ -122,6 +124,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.ship:
         shutil.copyfile(config_path(args.config), out / f"{config.name}.toml")
     summary: dict = {"model": str(result.model_path), "training": result.metadata["training"]}
+    if "selection" in result.metadata:
+        record = result.metadata["selection"]
+        summary["selection"] = {k: record[k] for k in ("chosen_steps", "trained_timesteps", "validation_seeds")}
     if not args.no_eval:
         sections = record_evaluation(result.model_path, trust=True)  # the model this run just wrote
         rows, heldout = sections["paper_routes"], sections["heldout"]

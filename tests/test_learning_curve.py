@@ -66,3 +66,21 @@ def test_the_command_writes_the_png_and_json_and_refuses_untrusted_or_empty_runs
     assert err.count("\n") == 1 and "no checkpoint files" in err and "--checkpoint-every" in err
     assert cli_main(["learning-curve", str(run), "--routes", "0", "--out", str(out)]) == 2
     assert "--routes" in capsys.readouterr().err
+
+
+def test_the_kept_candidate_is_read_from_the_models_metadata(tmp_path):
+    from linefollow_experiments.learning_curve_command import _selected_steps
+
+    model = tmp_path / "m.zip"
+    assert _selected_steps(model) is None  # no metadata beside it
+    for metadata, expected in (
+        ({"selection": {"chosen_steps": 1500000}}, 1500000),
+        ({"selection": {"chosen_steps": "1500000"}}, None),
+        ({"selection": {"chosen_steps": True}}, None),
+        ({"training": {}}, None),
+        ([1, 2], None),
+    ):
+        model.with_suffix(".json").write_text(json.dumps(metadata))
+        assert _selected_steps(model) == expected
+    model.with_suffix(".json").write_text("{not json")
+    assert _selected_steps(model) is None

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 import shlex
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -158,3 +160,19 @@ def test_ship_refuses_to_overwrite_a_shipped_policy_without_force(tmp_path, monk
     assert load_policy(folder / "tiny.zip", trust=True).metadata["training"]["timesteps"] == 256
     assert (folder / "tiny.toml").read_text() == TINY_TOML
     assert sha256_of(shipped) == before
+
+
+def test_training_keeps_torch_on_its_threads_once_the_kernel_starts_numbas(tmp_path):
+    # A fresh process: numba's OpenMP threads start with the env's first kernel call, and they set
+    # the process's OpenMP thread count to all cores, which torch shares (2x-10x slower updates).
+    script = f"""
+import torch
+from linefollow_agents.train import TrainConfig, train
+config = TrainConfig(name="t", algo="ppo", action_mode="steer", total_timesteps=128, n_envs=2,
+                     algo_kwargs={{"n_steps": 64, "batch_size": 64, "n_epochs": 1}})
+train(config, {str(tmp_path)!r}, progress=False, threads=1)
+print(torch.get_num_threads())
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split()[-1] == "1"
