@@ -5,8 +5,10 @@ Prints a table of medians (with the spread over repetitions) and ratios, and wri
 * single-env ``step`` rate through ``gym.make`` for each action mode vs ``CartPole-v1``;
 * ``reset`` time on each paper route;
 * the native vector env's robot-steps/s at N = 1 .. 16384 vs ``CartPoleVectorEnv``, with one
-  constant action and with random valid actions (a new batch each step, from a seeded generator;
-  robots leave the route and the env's autoresets are counted in the time, as CartPole's are);
+  constant action and with random valid actions: for both envs alike, ``RANDOM_BATCHES`` batches
+  drawn before the timing from the env's own seeded ``action_space.sample()`` and cycled through,
+  so neither env's time holds any sampling (robots leave the route and the env's autoresets are
+  counted in the time, as CartPole's are);
 * thread scaling at N = 4096 and 16384 (random actions): the kernel on one numba thread, on all
   of them, and the automatic choice between the two that the env makes (``ThreadChoice``);
 * per-step cost on a ~10 km route vs a 50 m route (N = 1024);
@@ -74,9 +76,8 @@ def measure(run: Callable[[], float], repeats: int) -> dict[str, float]:
 
 def single_step_rate(make: Callable[[], gym.Env], steps: int) -> Callable[[], float]:
     env = make()
-    rng = np.random.default_rng(0)
+    env.action_space.seed(0)  # before sampling: the same 256 actions every run (ours and CartPole's alike)
     actions = [env.action_space.sample() for _ in range(256)]
-    env.action_space.seed(int(rng.integers(1 << 31)))
     env.reset(seed=0)
 
     def run() -> float:
@@ -303,7 +304,10 @@ def format_results(results: dict[str, Any]) -> str:
     lines.append("reset, ms per call:")
     for route, value in results["reset_ms"].items():
         lines.append(f"  {route:<26}{spread(value, '{:.3f}'):>34}   {_verdict(checks[f'reset {route} ms'])}")
-    lines.append("vector env, robot-steps/s, ours vs CartPoleVectorEnv, random valid actions (resets counted):")
+    lines.append(
+        f"vector env, robot-steps/s, ours vs CartPoleVectorEnv, random valid actions ({RANDOM_BATCHES} batches "
+        "sampled before the timing and cycled, for both; resets counted):"
+    )
     for n, value in results["vector"].items():
         verdict = f"   {_verdict(checks['vector N=4096 ratio'])}" if n == 4096 else ""
         if n == 16384 and "vector N=16384 robot-steps/s" in checks:

@@ -290,6 +290,7 @@ def _observe_robot(i, noise_row, bits, fs, ints, seg_f, seg_i, near_f, near_i, s
 def _step_robot(
     i,
     duty,
+    d,
     motor_state,
     bits,
     fs,
@@ -307,13 +308,14 @@ def _step_robot(
     out_f,
     out_b,
 ):
-    """One step of robot ``i``: motors, eq. (7), the observation, metrics, end flags, reward."""
+    """One step of robot ``i`` under the duties ``duty[d]``: motors, eq. (7), the observation,
+    metrics, end flags, reward."""
     dt = p[st.P_DT]
-    changed = duty[i, 0] != fs[i, st.DUTY_LEFT] or duty[i, 1] != fs[i, st.DUTY_RIGHT]
-    fs[i, st.DUTY_LEFT] = duty[i, 0]
-    fs[i, st.DUTY_RIGHT] = duty[i, 1]
+    changed = duty[d, 0] != fs[i, st.DUTY_LEFT] or duty[d, 1] != fs[i, st.DUTY_RIGHT]
+    fs[i, st.DUTY_LEFT] = duty[d, 0]
+    fs[i, st.DUTY_RIGHT] = duty[d, 1]
     for w in range(2):
-        u = duty[i, w]
+        u = duty[d, w]
         if p[st.P_SATURATION] > 0.0:
             u = min(max(u, -p[st.P_SATURATION]), p[st.P_SATURATION])
         if p[st.P_DEAD_BAND] > 0.0 and abs(u) < p[st.P_DEAD_BAND]:
@@ -401,6 +403,7 @@ def _step(
         _step_robot(
             i,
             duty,
+            i,
             motor_state,
             bits,
             fs,
@@ -448,6 +451,7 @@ def _step_parallel(
         _step_robot(
             i,
             duty,
+            i,
             motor_state,
             bits,
             fs,
@@ -465,6 +469,53 @@ def _step_parallel(
             out_f,
             out_b,
         )
+
+
+def _reset_robot(
+    i,
+    k,
+    duty,
+    noise_row,
+    poses,
+    progresses,
+    segments,
+    motor_state,
+    bits,
+    fs,
+    ints,
+    seg_f,
+    seg_i,
+    near_f,
+    near_i,
+    wheel_gains,
+    float_totals,
+    int_totals,
+    sensor_lateral,
+    noise,
+    p,
+):
+    """Place robot ``i`` at placement ``k`` with the duties ``duty`` (left, right) held long enough
+    for its motors to be at rest, zero its running totals and observe it (brightness noise
+    ``noise[noise_row]``)."""
+    fs[i, st.X], fs[i, st.Y], fs[i, st.THETA] = poses[k, 0], poses[k, 1], poses[k, 2]
+    fs[i, st.PROGRESS] = progresses[k]
+    ints[i, st.SEGMENT] = segments[k]
+    fs[i, st.START_X], fs[i, st.START_Y] = poses[k, 0], poses[k, 1]
+    for w in range(2):
+        u = duty[w]
+        fs[i, st.DUTY_LEFT + w] = u
+        if p[st.P_SATURATION] > 0.0:
+            u = min(max(u, -p[st.P_SATURATION]), p[st.P_SATURATION])
+        if p[st.P_DEAD_BAND] > 0.0 and abs(u) < p[st.P_DEAD_BAND]:
+            u = 0.0
+        drive = u * wheel_gains[w] * fs[i, st.GAIN_LEFT + w]
+        motor_state[i, w, 0] = motor_state[i, w, 1] = motor_state[i, w, 2] = drive
+        fs[i, st.V_LEFT + w] = drive * p[st.P_WHEEL_RADIUS]
+    for column in float_totals:
+        fs[i, column] = 0.0
+    for column in int_totals:
+        ints[i, column] = 0
+    _observe_robot(i, noise_row, bits, fs, ints, seg_f, seg_i, near_f, near_i, sensor_lateral, noise, p)
 
 
 def _reset(
@@ -494,32 +545,66 @@ def _reset(
     progress, segment) with duty ``duty[row]`` held long enough for its motors to be at rest
     (``DiscreteMotor.steady_state``: every state the drive), its running totals zeroed."""
     for row in range(indices.shape[0]):
-        i, k = indices[row], place[row]
-        fs[i, st.X], fs[i, st.Y], fs[i, st.THETA] = poses[k, 0], poses[k, 1], poses[k, 2]
-        fs[i, st.PROGRESS] = progresses[k]
-        ints[i, st.SEGMENT] = segments[k]
-        fs[i, st.START_X], fs[i, st.START_Y] = poses[k, 0], poses[k, 1]
-        for w in range(2):
-            u = duty[row, w]
-            fs[i, st.DUTY_LEFT + w] = u
-            if p[st.P_SATURATION] > 0.0:
-                u = min(max(u, -p[st.P_SATURATION]), p[st.P_SATURATION])
-            if p[st.P_DEAD_BAND] > 0.0 and abs(u) < p[st.P_DEAD_BAND]:
-                u = 0.0
-            drive = u * wheel_gains[w] * fs[i, st.GAIN_LEFT + w]
-            motor_state[i, w, 0] = motor_state[i, w, 1] = motor_state[i, w, 2] = drive
-            fs[i, st.V_LEFT + w] = drive * p[st.P_WHEEL_RADIUS]
-        for column in float_totals:
-            fs[i, column] = 0.0
-        for column in int_totals:
-            ints[i, column] = 0
-        _observe_robot(i, row, bits, fs, ints, seg_f, seg_i, near_f, near_i, sensor_lateral, noise, p)
+        _reset_robot(
+            indices[row],
+            place[row],
+            duty[row],
+            row,
+            poses,
+            progresses,
+            segments,
+            motor_state,
+            bits,
+            fs,
+            ints,
+            seg_f,
+            seg_i,
+            near_f,
+            near_i,
+            wheel_gains,
+            float_totals,
+            int_totals,
+            sensor_lateral,
+            noise,
+            p,
+        )
 
 
 #: The episode metrics ``_episode_metrics`` writes, by output: float rows, int rows, and the bool
 #: (the float rows in the order of ``metrics.METRIC_KEYS``, which the equality test holds).
 METRIC_INTS = ("steps", "manoeuvre_changes")
 METRIC_FLOATS = tuple(key for key in METRIC_KEYS if key not in (*METRIC_INTS, "completed"))
+
+
+def _metrics_robot(i, fs, ints, dt, floats, f0, counts, c0):
+    """Robot ``i``'s episode metrics into column ``i`` of ``floats`` (rows f0.., METRIC_FLOATS'
+    order) and ``counts`` (rows c0.., METRIC_INTS'); returns whether it completed the route."""
+    raw_steps = ints[i, st.STEPS]
+    steps = float(max(raw_steps, 1))
+    time_s = float(raw_steps) * dt
+    done = ints[i, st.COMPLETED] != 0
+    lateral_mse = fs[i, st.SUM_LATERAL_SQ] / steps
+    heading_mse = fs[i, st.SUM_HEADING_SQ] / steps
+    values = (
+        time_s,
+        time_s if done else np.nan,
+        fs[i, st.PROGRESS],
+        fs[i, st.ROUTE_LENGTH],
+        fs[i, st.DISTANCE],
+        lateral_mse,
+        math.sqrt(lateral_mse),
+        heading_mse,
+        math.sqrt(heading_mse),
+        fs[i, st.MAX_ABS_LATERAL],
+        float(ints[i, st.WITHIN_LATERAL]) / steps,
+        float(ints[i, st.WITHIN_HEADING]) / steps,
+        float(ints[i, st.LINE_LOST_TOTAL]) * dt,
+        math.sqrt(fs[i, st.SUM_SPEED_DIFFERENCE_SQ] / steps),
+    )
+    for k in range(len(values)):
+        floats[f0 + k, i] = values[k]
+    counts[c0, i], counts[c0 + 1, i] = raw_steps, ints[i, st.CHANGES]
+    return done
 
 
 def _episode_metrics(indices, fs, ints, dt, floats, counts, completed):
@@ -529,32 +614,7 @@ def _episode_metrics(indices, fs, ints, dt, floats, counts, completed):
     numpy does; tests/test_backends.py holds the twins equal)."""
     for row in range(indices.shape[0]):
         i = indices[row]
-        raw_steps = ints[i, st.STEPS]
-        steps = float(max(raw_steps, 1))
-        time_s = float(raw_steps) * dt
-        done = ints[i, st.COMPLETED] != 0
-        lateral_mse = fs[i, st.SUM_LATERAL_SQ] / steps
-        heading_mse = fs[i, st.SUM_HEADING_SQ] / steps
-        values = (
-            time_s,
-            time_s if done else np.nan,
-            fs[i, st.PROGRESS],
-            fs[i, st.ROUTE_LENGTH],
-            fs[i, st.DISTANCE],
-            lateral_mse,
-            math.sqrt(lateral_mse),
-            heading_mse,
-            math.sqrt(heading_mse),
-            fs[i, st.MAX_ABS_LATERAL],
-            float(ints[i, st.WITHIN_LATERAL]) / steps,
-            float(ints[i, st.WITHIN_HEADING]) / steps,
-            float(ints[i, st.LINE_LOST_TOTAL]) * dt,
-            math.sqrt(fs[i, st.SUM_SPEED_DIFFERENCE_SQ] / steps),
-        )
-        for k in range(len(values)):
-            floats[k, i] = values[k]
-        counts[0, i], counts[1, i] = raw_steps, ints[i, st.CHANGES]
-        completed[i] = done
+        completed[i] = _metrics_robot(i, fs, ints, dt, floats, 0, counts, 0)
 
 
 def prepare(kernel, arguments: tuple) -> None:
@@ -584,6 +644,8 @@ if AVAILABLE:
     _within_reach = njit(cache=True, inline="always")(_within_reach)
     _observe_robot = njit(cache=True, inline="always")(_observe_robot)
     _step_robot = njit(cache=True, inline="always")(_step_robot)
+    _reset_robot = njit(cache=True, inline="always")(_reset_robot)
+    _metrics_robot = njit(cache=True, inline="always")(_metrics_robot)
     # The serial builds too go through numba's parallel pipeline (``parallel=True`` with a plain
     # ``range``: no threads, no parfor): its passes (array analysis, the parfor pre-passes) leave
     # code that ran the step ~1.5x faster than the default pipeline's on this machine (213 -> 138 ns

@@ -35,6 +35,7 @@ class ActionDecoder:
         #: "steer": the duty difference of a full-scale steering action, the 5-manoeuvre mode's hardest turn.
         self.max_steer_duty = float(robot.manoeuvres.deltas(5)[-1])
         self.width = CONTINUOUS_WIDTHS.get(action_mode, 1)
+        self._identity_rows: dict[int, np.ndarray] = {}  # decode_rows' rows of a decoded batch, by size
         if self.levels:
             self.duties = manoeuvre_duties(robot.manoeuvres, self.levels)
             # One (1, 2) row per action, so a single env's step needs no array building.
@@ -120,6 +121,22 @@ class ActionDecoder:
 
     def _what(self) -> str:
         return "(left, right) duties" if self.action_mode == "pwm" else "a steering value"
+
+    def decode_rows(self, actions: Any, num_envs: int) -> tuple[np.ndarray, np.ndarray]:
+        """A batch's duties as a table and each env's row of it (``table[rows]``: :meth:`decode_batch`'s
+        duties), for the vector kernel, which reads the rows itself.
+
+        A batch of integer indices of a discrete mode is its own rows of the manoeuvre table, taken
+        as int64 and *not* range-checked here: the kernel checks every row before it steps (and the
+        caller then calls :meth:`decode_batch` for the error). Anything else goes through
+        :meth:`decode_batch` (every check) and is its own table, row i for env i."""
+        if self.levels and type(actions) is np.ndarray and actions.shape == (num_envs,) and actions.dtype.kind in "iu":
+            return self.duties, actions.astype(np.int64, copy=False)
+        duties = self.decode_batch(actions, num_envs)
+        rows = self._identity_rows.get(num_envs)
+        if rows is None:
+            rows = self._identity_rows[num_envs] = np.arange(num_envs, dtype=np.int64)
+        return duties, rows
 
     def decode_batch(self, actions: Any, num_envs: int) -> np.ndarray:
         """Duties ``(num_envs, 2)`` of a batch: ``num_envs`` indices, ``(num_envs, 2)`` duties, or

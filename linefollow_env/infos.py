@@ -29,12 +29,15 @@ INFO_KEYS = (
 )
 
 
-def info_arrays(sim: BatchSimulator, omega: np.ndarray) -> dict[str, np.ndarray]:
-    """The per-step info of every robot, as arrays of shape (N,): the float ones gathered from the
-    packed state (:data:`INFO_FLOAT_COLUMNS`) in one copy."""
-    block = sim.float_state.T[INFO_FLOAT_COLUMNS]  # a new (12, N) array: rows of columns
-    infos: dict[str, np.ndarray] = dict(zip(INFO_FLOAT_KEYS, block, strict=True))
-    infos["omega"] = np.asarray(omega, dtype=np.float64).copy()
+def info_arrays(sim: BatchSimulator, omega: np.ndarray, copy_omega: bool = True) -> dict[str, np.ndarray]:
+    """The per-step info of every robot, as arrays of shape (N,) (``omega`` itself if not ``copy_omega``).
+
+    The float ones are columns of one copy of the whole packed state (:data:`INFO_FLOAT_COLUMNS`):
+    one contiguous copy costs half of gathering the twelve columns into rows (a strided read of
+    each), and the views are arrays of the env's own, as the gathered rows were."""
+    snapshot = sim.float_state.copy()
+    infos: dict[str, np.ndarray] = {key: snapshot[:, column] for key, column in _INFO_FLOATS}
+    infos["omega"] = np.array(omega, dtype=np.float64) if copy_omega else omega
     infos["reading"] = sim.reading.copy()
     infos["line_lost"] = infos["reading"] == 0
     return {key: infos[key] for key in INFO_KEYS}
@@ -96,3 +99,4 @@ INFO_FLOAT_COLUMNS = np.array(
         state.ROUTE_LENGTH,
     ]
 )
+_INFO_FLOATS = tuple(zip(INFO_FLOAT_KEYS, INFO_FLOAT_COLUMNS.tolist(), strict=True))

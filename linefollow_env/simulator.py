@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from . import accelerated, metrics, state, threads
+from . import accelerated, metrics, state, threads, vector_kernel
 from .floor import Floor, check_floor, floor_brightness
 from .kinematics import body_rates, integrate_pose
 from .metrics import END_TOLERANCE_M
@@ -113,6 +113,7 @@ class BatchSimulator:
         for item in set(self.floors):
             self._check_floor(item)
         self.line_lost_limit_steps = metrics.line_lost_limit_steps(self.episode, self.dt_s)
+        self._cruise_duty = np.full(2, float(robot.manoeuvres.cruise_duty))  # the reset's duty (both wheels)
         # All per-robot scalars live in two arrays (see state.py); the attributes are column views.
         self.float_state = np.zeros((n, len(state.FLOATS)))
         self.int_state = np.zeros((n, len(state.INTS)), dtype=np.int64)
@@ -137,6 +138,8 @@ class BatchSimulator:
         self.textured = self._textured_robots > 0
         self._kernel_buffers: tuple[np.ndarray, ...] | None = None
         self._placements: dict[tuple[int, StartPose], tuple[np.ndarray, float, int]] = {}
+        #: Counts the changes of route layout (set_route): a reset plan of an older layout is stale.
+        self.layout_version = 0
         #: The kernel's choice of one or all numba threads (threads.ThreadChoice; N >= PARALLEL_MIN_ROBOTS).
         self.threads = threads.ThreadChoice()
         self._prepared: set[str] = set()  # the serial kernels compiled (or loaded) for this simulator
@@ -295,6 +298,7 @@ class BatchSimulator:
             self.segment[:] = self.robot_slot * capacity + local
         self.bank.assign(int(self.robot_slot[index]), route)
         self._placements.clear()
+        self.layout_version += 1
         was_textured = self.grounds[index] is not None
         self.grounds[index] = ground if ground is not None and ground.textured else None
         self._textured_robots += (self.grounds[index] is not None) - was_textured
@@ -376,20 +380,9 @@ class BatchSimulator:
         """:meth:`reset`'s placement, motors, totals and observation in one kernel call: robot
         ``indices[row]`` takes the placement ``placed`` holds for its (slot, start)."""
         params, sensor_lateral, zeros = self._kernel_arguments()
-        if len(placed) == 1:
-            place = np.zeros(len(indices), dtype=np.int64)
-        else:
-            order = {key: k for k, key in enumerate(placed)}
-            place = np.array([order[key] for key in zip(slots, starts, strict=True)], dtype=np.int64)
-        poses = np.array([pose for pose, _, _ in placed.values()], dtype=float).reshape(-1, 3)
-        progresses = np.array([progress for _, progress, _ in placed.values()], dtype=float)
-        segments = np.array([segment for _, _, segment in placed.values()], dtype=np.int64)
         arguments = (
             indices,
-            place,
-            poses,
-            progresses,
-            segments,
+            *_placement_arrays(placed, slots, starts),
             np.ascontiguousarray(duty, dtype=float),
             *self._state_and_route(),
             self.motor.wheel_gains_rad_s,
@@ -401,6 +394,14 @@ class BatchSimulator:
         )
         self._prepare_once("reset", accelerated.reset_kernel, arguments)
         accelerated.reset_kernel(*arguments)
+
+    def reset_plan(self, start: StartPose | Sequence[StartPose]) -> tuple[np.ndarray, ...]:
+        """Every robot's placement at ``start`` (one for all or one each), as the kernels take it:
+        (placement of each robot, poses, progresses, segments); valid while ``layout_version`` is."""
+        starts = [start] * self.num_robots if isinstance(start, StartPose) else list(start)
+        slots = self.robot_slot.tolist()
+        placed = {key: self._placement(*key) for key in dict.fromkeys(zip(slots, starts, strict=True))}
+        return _placement_arrays(placed, slots, starts)
 
     # ------------------------------------------------------------------ step
     def _observe(self, indices: np.ndarray | slice) -> None:
@@ -587,6 +588,56 @@ class BatchSimulator:
             "completed": out_b[accelerated.OUT_COMPLETED],
         }
 
+    @property
+    def can_step_autoreset(self) -> bool:
+        """Whether :meth:`step_autoreset` can run (the kernel, plain ground, the paper's timing)."""
+        return self.backend == "numba" and not self.textured and self.delays is None
+
+    def step_autoreset(
+        self,
+        duty: np.ndarray,
+        duty_rows: np.ndarray,
+        pending: np.ndarray,
+        plan: tuple[np.ndarray, ...],
+        time_limit: int,
+    ) -> tuple[int, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """A vector env's ``NEXT_STEP`` step in one kernel call (vector_kernel.py): robots ``pending``
+        reset at ``plan`` (:meth:`reset_plan`), the others stepped under ``duty[duty_rows]`` and
+        truncated at ``time_limit`` steps (0: none); noise drawn as :meth:`step` then :meth:`reset`
+        would. Returns the count of episodes ended by the env's rules (-1: a duty row out of range,
+        nothing done), the step's float and bool outputs and the episode-end outputs (the
+        metrics, their counts, vector_kernel's E_ rows), fresh arrays."""
+        n = self.num_robots
+        if duty.ndim != 2 or duty.shape[1] != 2 or duty_rows.shape != (n,) or pending.shape != (n,):
+            raise ValueError(f"duty {duty.shape}, rows {duty_rows.shape}, pending {pending.shape}: expected N={n}")
+        params, sensor_lateral, zeros = self._kernel_arguments()
+        out_f = np.empty((2, n))
+        out_b = np.empty((vector_kernel.BOOL_ROWS, n), dtype=bool)
+        ends = (
+            np.zeros((len(accelerated.METRIC_FLOATS), n)),
+            np.zeros((len(accelerated.METRIC_INTS), n), dtype=np.int64),
+            np.zeros((vector_kernel.END_ROWS, n), dtype=bool),
+        )
+        noise = reset_noise = zeros
+        if self.noise_std.any():  # a bad duty row is refused before any draw: the generator stays as it was
+            if duty_rows.min() < 0 or duty_rows.max() >= len(duty):
+                return -1, out_f, out_b, ends
+            noise = self._noise(None, zeros)
+            indices = np.flatnonzero(pending)
+            drawn = self._noise(indices, zeros) if indices.size else zeros
+            if drawn is not zeros:
+                reset_noise = np.zeros_like(zeros)
+                reset_noise[indices] = drawn
+        motor, duty = self.motor, np.ascontiguousarray(duty, dtype=np.float64)
+        arguments = (duty, duty_rows, pending, *plan, self._cruise_duty, *self._state_and_route())
+        arguments += (motor.transition, motor.input_gain, motor.wheel_gains_rad_s, _FLOAT_TOTALS, _INT_TOTALS)
+        arguments += (sensor_lateral, noise, reset_noise, params, int(time_limit), out_f, out_b, *ends)
+        kernels = (vector_kernel.vector_step_kernel, vector_kernel.vector_step_kernel_parallel)
+        self._prepare_once("vector_step", kernels[0], arguments)
+        parallel = n >= threads.PARALLEL_MIN_ROBOTS
+        ended = self.threads.run(arguments, kernels) if parallel else kernels[0](*arguments)
+        return int(ended), out_f, out_b, ends
+
     # ------------------------------------------------------------------ metrics
     def episode_metrics_batch(self, indices: np.ndarray) -> dict[str, np.ndarray]:
         """Metrics of robots ``indices``' episodes so far, one array per metric (float64, int64 or bool)."""
@@ -619,3 +670,19 @@ class BatchSimulator:
     def episode_metrics(self, index: int) -> dict[str, float | int | bool]:
         """Metrics of robot ``index``'s episode so far (the paper's and a few more), as Python scalars."""
         return {key: value[0].item() for key, value in self.episode_metrics_batch(np.array([index])).items()}
+
+
+def _placement_arrays(
+    placed: dict[tuple[int, StartPose], tuple[np.ndarray, float, int]], slots: list[int], starts: list[StartPose]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The placements ``placed`` as the kernels take them: each robot's (``slots``, ``starts``) row,
+    then the poses, progresses and segments of the rows."""
+    if len(placed) == 1:
+        place = np.zeros(len(slots), dtype=np.int64)
+    else:
+        order = {key: k for k, key in enumerate(placed)}
+        place = np.array([order[key] for key in zip(slots, starts, strict=True)], dtype=np.int64)
+    poses = np.array([pose for pose, _, _ in placed.values()], dtype=float).reshape(-1, 3)
+    progresses = np.array([progress for _, progress, _ in placed.values()], dtype=float)
+    segments = np.array([segment for _, _, segment in placed.values()], dtype=np.int64)
+    return place, poses, progresses, segments

@@ -7,6 +7,7 @@ kernels themselves live in ``accelerated.py``; results never depend on the choic
 from __future__ import annotations
 
 import time
+from typing import Any
 
 from . import accelerated
 
@@ -52,39 +53,41 @@ class ThreadChoice:
         self.calls = 0  # calls since the last trial
         self.interval = THREAD_PROBE_EVERY  # calls until the next trial of the build not in use
 
-    def run(self, arguments: tuple) -> None:
+    def run(self, arguments: tuple, kernels: tuple[Any, Any] | None = None) -> Any:
+        """Run ``kernels`` (serial build, parallel build; default the step kernel's) on
+        ``arguments``, one of the two builds: the kernel's return value."""
         if self.policy not in THREAD_POLICIES:
             raise ValueError(f"ThreadChoice.policy={self.policy!r} is invalid: expected one of {list(THREAD_POLICIES)}")
+        builds = kernels or (accelerated.step_kernel, accelerated.step_kernel_parallel)
         if self.policy == "serial" or accelerated.get_num_threads() < 2:
-            self._run(SERIAL, arguments)
-            return
+            return self._run(SERIAL, builds, arguments)[1]
         if self.policy == "parallel":
-            self._run(PARALLEL, arguments)
-            return
+            return self._run(PARALLEL, builds, arguments)[1]
         untimed = [k for k in (SERIAL, PARALLEL) if self.seconds[k] == 0.0]
         self.calls += 1
         trial = not untimed and self.calls >= self.interval
         build = untimed[0] if untimed else (1 - self.use if trial else self.use)
-        elapsed = self._run(build, arguments)
+        elapsed, result = self._run(build, builds, arguments)
         self.runs[build] += 1
         if self.runs[build] == 1:
-            return
+            return result
         mean = self.seconds[build]
         if mean == 0.0 or build != self.use:  # a first timing, or a trial: a fresh figure
             self.seconds[build] = elapsed
         else:
             self.seconds[build] = mean + THREAD_TIMING_WEIGHT * (elapsed - mean)
         if untimed and len(untimed) > 1:
-            return
+            return result
         faster = SERIAL if self.seconds[SERIAL] <= self.seconds[PARALLEL] else PARALLEL
         if trial:
             self.calls = 0
             self.interval = THREAD_PROBE_EVERY if faster != self.use else min(2 * self.interval, THREAD_PROBE_MAX)
         self.use = faster
+        return result
 
-    def _run(self, build: int, arguments: tuple) -> float:
-        """Run ``build`` (SERIAL or PARALLEL) on ``arguments``: the seconds it took."""
+    def _run(self, build: int, builds: tuple[Any, Any], arguments: tuple) -> tuple[float, Any]:
+        """Run ``builds[build]`` (SERIAL or PARALLEL) on ``arguments``: the seconds it took, its result."""
         start = time.perf_counter()
-        (accelerated.step_kernel_parallel if build == PARALLEL else accelerated.step_kernel)(*arguments)
+        result = builds[build](*arguments)
         self.calls_on[build] += 1
-        return time.perf_counter() - start
+        return time.perf_counter() - start, result

@@ -11,11 +11,14 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from . import vector_kernel
+from .accelerated import METRIC_FLOATS, METRIC_INTS, OUT_OMEGA, OUT_REWARD, OUT_TERMINATED, OUT_TRUNCATED
 from .action_modes import ActionDecoder
 from .generator import RouteGeneratorConfig, random_route
 from .infos import INFO_KEYS, info_arrays
+from .metrics import METRIC_KEYS
 from .observation_modes import ObservationBuilder
-from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, coerce_params
+from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, coerce_params, shown
 from .randomization import DomainRandomization
 from .rendering import VIEWS, Renderer
 from .resets import RANDOM_ROUTE, apply_randomization, check_options, start_from_options
@@ -131,6 +134,8 @@ class LineFollowVectorEnv(VectorEnv):
         self._env_seeds: list[int | None] = [None] * self.num_envs
         self._env_rngs: dict[int, np.random.Generator] = {}
         self._renderers: list[Any] | None = None
+        #: The one-call step's reset placements (sim.reset_plan) and the route layout they are of.
+        self._plan: tuple[int, tuple[np.ndarray, ...]] | None = None
 
     def scenario_of(self, index: int) -> Scenario:
         return self.scenarios[index if len(self.scenarios) > 1 else 0]
@@ -198,6 +203,10 @@ class LineFollowVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------ step
     def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        randomized = self.randomize is not None and self.randomize.enabled
+        plain = not (self.random_routes or randomized)  # resets at the scenarios' own starts
+        if plain and self.autoreset_mode == AutoresetMode.NEXT_STEP and self.sim.can_step_autoreset:
+            return self._step_in_one_call(actions)
         duties = self._actions.decode_batch(actions, self.num_envs)
         sim = self.sim
         pending = np.flatnonzero(self._autoreset)  # NEXT_STEP: reset instead of stepping these
@@ -245,6 +254,38 @@ class LineFollowVectorEnv(VectorEnv):
             observations = self._observations.batch(sim)
         infos.update(zip(_INFO_MASK_KEYS, np.ones((len(INFO_KEYS), self.num_envs), dtype=bool), strict=True))
         return observations, rewards, terminated, truncated, infos
+
+    def _step_in_one_call(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """:meth:`step` (``NEXT_STEP``, resets at the scenarios' starts) as one kernel call: the
+        resets, the step and the episode metrics of the envs that ended (vector_kernel.py), then the
+        infos from one copy of the state. The same outputs as the general path (tests/test_vector.py)."""
+        sim, n = self.sim, self.num_envs
+        duty, rows = self._actions.decode_rows(actions, n)
+        if self._plan is None or self._plan[0] != sim.layout_version:
+            starts = self.scenarios[0].start if len(self.scenarios) == 1 else [s.start for s in self.scenarios]
+            self._plan = (sim.layout_version, sim.reset_plan(starts))
+        ended, floats, flags, (metric_floats, counts, end_flags) = sim.step_autoreset(
+            duty, rows, self._autoreset, self._plan[1], self.max_episode_steps or 0
+        )
+        if ended < 0:  # an action out of range (nothing was done): decode_batch names it
+            self._actions.decode_batch(actions, n)
+            raise RuntimeError(f"actions {shown(actions)}: a duty row out of range that decode_batch accepted")
+        np.copyto(self._omega, floats[OUT_OMEGA])
+        infos = info_arrays(sim, floats[OUT_OMEGA], copy_omega=False)
+        if ended:
+            mask = end_flags[vector_kernel.E_ENDED]
+            masks = np.repeat(mask[None], len(METRIC_KEYS) + 1, axis=0)  # one per metric, one for the dict
+            by_key = dict(zip(METRIC_FLOATS, metric_floats, strict=True))
+            by_key.update(zip(METRIC_INTS, counts, strict=True), completed=end_flags[vector_kernel.E_COMPLETED])
+            metrics: dict[str, np.ndarray] = {}
+            for key, key_mask in zip(METRIC_KEYS, masks, strict=False):
+                metrics[key], metrics[f"_{key}"] = by_key[key], key_mask
+            infos.update(is_success=end_flags[vector_kernel.E_SUCCESS], _is_success=mask)
+            infos.update(episode_metrics=metrics, _episode_metrics=masks[-1])
+        infos.update(zip(_INFO_MASK_KEYS, np.ones((len(INFO_KEYS), n), dtype=bool), strict=True))
+        self._autoreset = flags[vector_kernel.B_OVER]
+        observations = self._observations.batch(sim)
+        return observations, floats[OUT_REWARD], flags[OUT_TERMINATED], flags[OUT_TRUNCATED], infos
 
     def _episode_ends(self, result: dict[str, np.ndarray], ended: np.ndarray) -> dict[str, Any]:
         """``is_success`` and ``episode_metrics`` of the envs ``ended``, as Gymnasium's info

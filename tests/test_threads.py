@@ -113,3 +113,27 @@ def test_thread_choice_rejects_an_unknown_policy(policy):
     policy("fastest")
     with pytest.raises(ValueError, match="policy='fastest' is invalid"):
         threads.ThreadChoice().run(())
+
+
+def test_serial_and_parallel_builds_of_the_vector_step_give_the_same_outputs(policy):
+    # The vector env's one-call step (vector_kernel.py) in both builds: every output and the state.
+    if accelerated.get_num_threads() < 2:
+        pytest.skip("one numba thread: the parallel build would run serially")
+    from linefollow_env import LineFollowVectorEnv
+
+    n = threads.PARALLEL_MIN_ROBOTS
+    actions = np.random.default_rng(4).integers(0, 11, (150, n))  # robots leave the route: resets
+    runs = {}
+    for build in ("serial", "parallel"):
+        policy(build)
+        env = LineFollowVectorEnv(n, route="route3", max_episode_steps=100)
+        env.reset(seed=0)
+        outputs = [env.step(batch)[:4] for batch in actions]
+        assert env.sim.threads.calls_on[threads.PARALLEL if build == "parallel" else threads.SERIAL] == 150
+        runs[build] = ([np.stack(out[1:]) for out in outputs], env.sim.float_state.copy(), env.sim.int_state.copy())
+    serial, parallel = runs["serial"], runs["parallel"]
+    for a, b in zip(serial[0], parallel[0], strict=True):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(serial[1], parallel[1])
+    np.testing.assert_array_equal(serial[2], parallel[2])
+    assert sum(int(out[1:].sum()) for out in serial[0]) > n, "too few episode ends to exercise the resets"

@@ -8,6 +8,8 @@ env ends and restarts several times.
 
 from __future__ import annotations
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -162,3 +164,48 @@ def test_random_route_env_is_seeded():
     first = a.scenario.route.total_length_m
     a.reset()
     assert a.scenario.route.total_length_m != first
+
+
+def noisy_robot(noise_std):
+    robot = linefollow_env.default_robot()
+    return dataclasses.replace(robot, sensors=dataclasses.replace(robot.sensors, noise_std=noise_std))
+
+
+def vector_run(backend, route, noise_std, steps=300, **kwargs):
+    """Every reset and step output of a 3-env vector env under random manoeuvre actions."""
+    env = LineFollowVectorEnv(3, route=route, backend=backend, robot=noisy_robot(noise_std), episode=SHORT, **kwargs)
+    outputs = [env.reset(seed=5)]
+    rng = np.random.default_rng(1)
+    for _ in range(steps):
+        outputs.append(env.step(rng.integers(0, 11, 3)))
+    return env, outputs
+
+
+@pytest.mark.parametrize("route", [ROUTES, "route3"])
+@pytest.mark.parametrize("noise_std", [0.0, 0.3])
+def test_the_one_call_step_equals_the_general_path(route, noise_std):
+    # The numba backend steps NEXT_STEP envs in one kernel call (vector_kernel.py); the numpy
+    # backend takes the general path (step, resets, infos, metrics in turn): bit for bit the same,
+    # with per-env and shared routes, sensor noise (drawn in the same order) and a time limit.
+    pytest.importorskip("numba")
+    fast, ours = vector_run("numba", route, noise_std, max_episode_steps=40)
+    reference, theirs = vector_run("numpy", route, noise_std, max_episode_steps=40)
+    assert fast.sim.can_step_autoreset and not reference.sim.can_step_autoreset
+    ends = 0
+    for step, (a, b) in enumerate(zip(ours, theirs, strict=True)):
+        for k, (x, y) in enumerate(zip(a, b, strict=True)):
+            assert_same(x, y, f"step {step} output {k}")
+        ends += int(np.sum(a[2] | a[3])) if len(a) == 5 else 0
+    assert ends >= 6, "episodes too long to exercise the autoreset"
+
+
+@pytest.mark.parametrize("noise_std", [0.0, 0.3])
+def test_an_action_out_of_range_changes_nothing_in_the_one_call_step(noise_std):
+    pytest.importorskip("numba")
+    env, _ = vector_run("numba", "route3", noise_std, steps=5)
+    state, generator = env.sim.float_state.copy(), env.sim.rng.bit_generator.state
+    for bad in (np.array([0, 11, 0]), np.array([-1, 0, 0]), np.array([0, 0, 2**63], dtype=np.uint64)):
+        with pytest.raises(ValueError, match=r"outside Discrete\(11\)"):
+            env.step(bad)
+    np.testing.assert_array_equal(env.sim.float_state, state)
+    assert env.sim.rng.bit_generator.state == generator, "no noise drawn for a refused batch"
