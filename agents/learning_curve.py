@@ -79,7 +79,8 @@ def learning_curve(
     if final is not None:
         policy = load_policy(final, trust=trust)
         steps = int(policy.metadata.get("training", {}).get("timesteps", models[-1][0]))
-        models.append((steps, Path(final)))
+        if steps not in dict(models):  # a run that kept a checkpoint ([selection]) ships that one
+            models = sorted([*models, (steps, Path(final))])
     routes = [f"random:{s}" for s in seeds]
     points, name = [], None
     for steps, path in models:

@@ -14,7 +14,7 @@ from linefollow_agents.evaluate import HandCodedPolicy, evaluate_batch, load_pol
 from linefollow_agents.selection import VALIDATION_SEED_START, select_checkpoint, validation_routes
 from linefollow_agents.table_search import HELDOUT_SEEDS as TABLE_HELDOUT_SEEDS
 from linefollow_agents.table_search import TRAINING_SEED_START, score
-from linefollow_agents.train import HELDOUT_SEED_START, SelectionConfig, TrainConfig, load_config, train
+from linefollow_agents.train import HELDOUT_SEED_START, POLICIES_DIR, SelectionConfig, TrainConfig, load_config, train
 from linefollow_experiments.cli import main as cli_main
 
 ROUTES = 3
@@ -119,3 +119,12 @@ def test_the_shipped_steer_recipe_selects_and_the_cli_refuses_a_bad_table(tmp_pa
     assert cli_main(["train", str(bad), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("linefollow train:") and "every=-3" in err and "Traceback" not in err
+
+
+def test_the_shipped_steer_policy_is_the_best_candidate_of_its_run():
+    metadata = json.loads((POLICIES_DIR / "ppo_steer.json").read_text())
+    record = metadata["selection"]
+    objectives = [c["objective"] for c in record["candidates"]]
+    assert record["chosen_steps"] == record["candidates"][int(np.argmin(objectives))]["steps"]
+    assert metadata["training"]["timesteps"] == record["chosen_steps"] <= record["trained_timesteps"]
+    assert record["validation_seeds"] == [VALIDATION_SEED_START, VALIDATION_SEED_START + record["routes"] - 1]

@@ -85,11 +85,8 @@ def test_shipped_policies_complete_the_four_paper_routes(shipped_rows, name, rou
 
 #: Known misses of the lateral bar (strict: the test fails once one is met, to update this list).
 LATERAL_MISSES = {
-    ("ppo_steer", "route2"): "0.87x: inside the centred reading's +-0.025 m band the reading says nothing",
-    (
-        "ppo_steer",
-        "route3",
-    ): "2.31x: cuts Route-3's 90 deg corners wide at cruise speed (its 4 M-step checkpoint: 0.73x)",
+    ("ppo_steer", "route2"): "1.04x: inside the centred reading's +-0.026 m band the reading says nothing",
+    ("ppo_steer", "route3"): "0.86x: cuts Route-3's 90 deg corners wide at cruise speed (the PID: 0.28x)",
 }
 #: The equal-speed bar: a policy's mean speed within this fraction of the 5-mode's on every paper route.
 SPEED_TOLERANCE = 0.05
