@@ -28,19 +28,20 @@ SERIAL, PARALLEL = 0, 1
 class ThreadChoice:
     """Runs a step on all numba threads or on one, whichever has lately been faster.
 
-    A parallel region ends when its slowest thread does: on a machine whose other cores are busy
-    with other jobs the worker threads wait to be scheduled, and two threads ran ~10x slower than
-    one (measured on the 2-core machine while two other jobs ran); on an idle machine they run
-    ~1.8x faster. Results never depend on the choice (every robot's step is the same operations
-    on its own rows); only the time does.
+        A parallel region ends when its slowest thread does: on a machine whose other cores are busy
+        with other jobs the worker threads wait to be scheduled, and two threads ran ~10x slower than
+        one (measured on the 2-core machine while two other jobs ran); on an idle machine they run
+        ~1.8x faster. Results never depend on the choice (every robot's step is the same operations
+        on its own rows); only the time does.
 
-    The build in use keeps a running mean of its time per call. The other one is tried once after
-    :data:`THREAD_PROBE_EVERY` calls, and that trial's time *replaces* its figure (a figure from
-    long ago says nothing of the load now: blended into a mean, one slow early timing kept the
-    parallel build out for thousands of calls after the load had gone); the faster figure then
-    decides. While trials confirm the choice they come ever more rarely (a trial of the slow build
-    costs up to ~10 serial steps on a busy machine), up to every :data:`THREAD_PROBE_MAX` calls.
-    ``calls_on`` counts the calls run on each build (the benchmark reports the share).
+        The build in use keeps a running mean of its time per call. The other one is tried once after
+        :data:`THREAD_PROBE_EVERY` calls, and that trial's time *replaces* its figure (a figure from
+        long ago says nothing of the load now: blended into a mean, one slow early timing kept the
+        parallel build out for thousands of calls after the load had gone); the faster figure then
+        decides (a trial of the parallel build is two calls, the first one untimed: it wakes the worker
+    threads). While trials confirm the choice they come ever more rarely (a trial of the slow build
+        costs up to ~10 serial steps on a busy machine), up to every :data:`THREAD_PROBE_MAX` calls.
+        ``calls_on`` counts the calls run on each build (the benchmark reports the share).
     """
 
     policy = "auto"
@@ -52,6 +53,7 @@ class ThreadChoice:
         self.use = SERIAL  # the build chosen
         self.calls = 0  # calls since the last trial
         self.interval = THREAD_PROBE_EVERY  # calls until the next trial of the build not in use
+        self.warmed = False  # the parallel trial's untimed first call has run
 
     def run(self, arguments: tuple, kernels: tuple[Any, Any] | None = None) -> Any:
         """Run ``kernels`` (serial build, parallel build; default the step kernel's) on
@@ -66,6 +68,15 @@ class ThreadChoice:
         untimed = [k for k in (SERIAL, PARALLEL) if self.seconds[k] == 0.0]
         self.calls += 1
         trial = not untimed and self.calls >= self.interval
+        if trial and self.use == SERIAL and not self.warmed:
+            # A parallel trial's first call wakes the worker threads and moves their half of the
+            # state into their core's cache: timed, it lost to the serial build even where two
+            # threads run 1.9x faster, and the trials then grew rarer (the benchmark's N=4096 run
+            # stayed on one thread in 98 % of its steps). That call is run, not timed.
+            self.warmed = True
+            self.calls -= 1  # the timed trial is the next call
+            return self._run(PARALLEL, builds, arguments)[1]
+        self.warmed = False
         build = untimed[0] if untimed else (1 - self.use if trial else self.use)
         elapsed, result = self._run(build, builds, arguments)
         self.runs[build] += 1

@@ -51,6 +51,10 @@ def test_serial_and_parallel_builds_give_the_same_state_bit_for_bit(policy):
     assert np.ptp(states["serial"][0][:, 0]) > 0.01, "the robots must differ for the test to mean anything"
 
 
+#: In the fake below, a parallel call this many calls after the last one finds its threads asleep.
+COLD_AFTER_CALLS = 4
+
+
 class FakeBuilds:
     """Both kernel builds as stand-ins that advance a fake clock by the time set for each."""
 
@@ -104,9 +108,34 @@ def test_thread_choice_leaves_the_parallel_build_when_the_load_comes(monkeypatch
     builds.cost[threads.PARALLEL] = 10.0  # another job takes the second core
     builds.run(choice, 2)
     assert choice.use == threads.SERIAL
-    # On the busy machine, the trials of the slow build stay rare: a few percent of the calls.
+    # On the busy machine, the trials of the slow build stay rare: a few percent of the calls
+    # (two calls each: the first wakes the worker threads, untimed).
     _, parallel = builds.run(choice, 10_000)
-    assert parallel <= 10_000 // threads.THREAD_PROBE_MAX + 8
+    assert parallel <= 2 * (10_000 // threads.THREAD_PROBE_MAX + 8)
+
+
+def test_a_parallel_trial_is_timed_on_its_second_call(monkeypatch):
+    # After a run of serial calls the first parallel one is slow (threads asleep, their cache cold);
+    # the trial must judge the build by the call after it, or the choice stays serial for good.
+    builds = FakeBuilds(monkeypatch)
+    choice = threads.ThreadChoice()
+    since_parallel = [COLD_AFTER_CALLS]
+
+    def spend(build):
+        cold = build == threads.PARALLEL and since_parallel[0] >= COLD_AFTER_CALLS
+        builds.now += 10.0 if cold else builds.cost[build]
+        since_parallel[0] = 0 if build == threads.PARALLEL else since_parallel[0] + 1
+
+    builds.spend = spend
+    builds.run(choice, 2)  # the serial build timed: 1.0
+    builds.cost[threads.PARALLEL] = 10.0  # ... and a slow start of the parallel one: serial chosen
+    builds.run(choice, 2)
+    assert choice.use == threads.SERIAL
+    builds.cost[threads.PARALLEL] = 0.5  # the machine is idle again; threads asleep by the trial
+    builds.run(choice, choice.interval + 1)
+    assert choice.use == threads.PARALLEL
+    _, parallel = builds.run(choice, 300)
+    assert parallel >= 300 - 300 // threads.THREAD_PROBE_EVERY - 1
 
 
 def test_thread_choice_rejects_an_unknown_policy(policy):
