@@ -6,8 +6,9 @@ Why it is built this way:
   ``agents/hyperparams/`` (rl-zoo3 style: ``ppo_pwm.toml``, ``dqn_manoeuvre5.toml``, ...): the
   algorithm's keyword arguments, the observation features (:mod:`linefollow_agents.observations`),
   the reward weights (``[episode]``, :class:`~linefollow_env.parameters.EpisodeParams`), the
-  domain randomisation (``[randomize]``) and the route generator's bounds (``[routes]``,
-  :class:`~linefollow_env.generator.RouteGeneratorConfig`). Code holds no tuned numbers.
+  domain randomisation (``[randomize]``), the route generator's bounds (``[routes]``,
+  :class:`~linefollow_env.generator.RouteGeneratorConfig`) and which checkpoint ships (``[selection]``,
+  :mod:`linefollow_agents.selection`). Code holds no tuned numbers.
 * **Never the paper's routes.** Training routes are procedurally generated; env ``i``'s
   ``k``-th episode drives the route of seed ``route_seed_start + (k-th new route overall)``,
   always below :data:`HELDOUT_SEED_START`. The paper's four routes and the 100 held-out seeds
