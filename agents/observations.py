@@ -325,7 +325,6 @@ class FeatureObservation(gym.ObservationWrapper):
         base = env.unwrapped
         self.builder = FeatureBuilder(config, base.action_mode, 1, base.robot)
         self.observation_space = self.builder.space
-        self._last_action: Any = None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         observation, info = self.env.reset(seed=seed, options=options)

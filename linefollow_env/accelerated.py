@@ -287,6 +287,16 @@ def _observe_robot(i, noise_row, bits, fs, ints, seg_f, seg_i, near_f, near_i, s
     return previous_progress
 
 
+def _wheel_drive(u, w, i, fs, wheel_gains, p):
+    """Wheel ``w``'s motor input for duty ``u``: after the drive's saturation and dead band (as
+    ``DiscreteMotor.effective_duty``), times the wheel's duty gain and robot ``i``'s gain scale."""
+    if p[st.P_SATURATION] > 0.0:
+        u = min(max(u, -p[st.P_SATURATION]), p[st.P_SATURATION])
+    if p[st.P_DEAD_BAND] > 0.0 and abs(u) < p[st.P_DEAD_BAND]:
+        u = 0.0
+    return u * wheel_gains[w] * fs[i, st.GAIN_LEFT + w]
+
+
 def _step_robot(
     i,
     duty,
@@ -315,12 +325,7 @@ def _step_robot(
     fs[i, st.DUTY_LEFT] = duty[d, 0]
     fs[i, st.DUTY_RIGHT] = duty[d, 1]
     for w in range(2):
-        u = duty[d, w]
-        if p[st.P_SATURATION] > 0.0:
-            u = min(max(u, -p[st.P_SATURATION]), p[st.P_SATURATION])
-        if p[st.P_DEAD_BAND] > 0.0 and abs(u) < p[st.P_DEAD_BAND]:
-            u = 0.0
-        drive = u * wheel_gains[w] * fs[i, st.GAIN_LEFT + w]
+        drive = _wheel_drive(duty[d, w], w, i, fs, wheel_gains, p)
         z1, z2, z3 = motor_state[i, w, 0], motor_state[i, w, 1], motor_state[i, w, 2]
         n1 = transition[0, 0] * z1 + transition[0, 1] * z2 + transition[0, 2] * z3 + input_gain[0] * drive
         n2 = transition[1, 0] * z1 + transition[1, 1] * z2 + transition[1, 2] * z3 + input_gain[1] * drive
@@ -502,13 +507,8 @@ def _reset_robot(
     ints[i, st.SEGMENT] = segments[k]
     fs[i, st.START_X], fs[i, st.START_Y] = poses[k, 0], poses[k, 1]
     for w in range(2):
-        u = duty[w]
-        fs[i, st.DUTY_LEFT + w] = u
-        if p[st.P_SATURATION] > 0.0:
-            u = min(max(u, -p[st.P_SATURATION]), p[st.P_SATURATION])
-        if p[st.P_DEAD_BAND] > 0.0 and abs(u) < p[st.P_DEAD_BAND]:
-            u = 0.0
-        drive = u * wheel_gains[w] * fs[i, st.GAIN_LEFT + w]
+        fs[i, st.DUTY_LEFT + w] = duty[w]
+        drive = _wheel_drive(duty[w], w, i, fs, wheel_gains, p)
         motor_state[i, w, 0] = motor_state[i, w, 1] = motor_state[i, w, 2] = drive
         fs[i, st.V_LEFT + w] = drive * p[st.P_WHEEL_RADIUS]
     for column in float_totals:
@@ -574,6 +574,14 @@ def _reset(
 #: (the float rows in the order of ``metrics.METRIC_KEYS``, which the equality test holds).
 METRIC_INTS = ("steps", "manoeuvre_changes")
 METRIC_FLOATS = tuple(key for key in METRIC_KEYS if key not in (*METRIC_INTS, "completed"))
+
+
+def metrics_by_key(floats: np.ndarray, counts: np.ndarray, completed: np.ndarray) -> dict[str, np.ndarray]:
+    """The metric kernels' outputs (float rows, int rows, the completed flags) as one array per
+    metric, in the order of ``metrics.METRIC_KEYS``."""
+    rows = dict(zip(METRIC_FLOATS, floats, strict=True))
+    rows.update(zip(METRIC_INTS, counts, strict=True), completed=completed)
+    return {key: rows[key] for key in METRIC_KEYS}
 
 
 def _metrics_robot(i, fs, ints, dt, floats, f0, counts, c0):
@@ -643,6 +651,7 @@ if AVAILABLE:
     _sees_line_painted = njit(cache=True, inline="always")(_sees_line_painted)
     _within_reach = njit(cache=True, inline="always")(_within_reach)
     _observe_robot = njit(cache=True, inline="always")(_observe_robot)
+    _wheel_drive = njit(cache=True, inline="always")(_wheel_drive)
     _step_robot = njit(cache=True, inline="always")(_step_robot)
     _reset_robot = njit(cache=True, inline="always")(_reset_robot)
     _metrics_robot = njit(cache=True, inline="always")(_metrics_robot)

@@ -575,10 +575,7 @@ class BatchSimulator:
             out_b,
         )
         self._prepare_once("step", accelerated.step_kernel, arguments)
-        if n >= threads.PARALLEL_MIN_ROBOTS:
-            self.threads.run(arguments)
-        else:
-            accelerated.step_kernel(*arguments)
+        self._run_kernel((accelerated.step_kernel, accelerated.step_kernel_parallel), arguments)
         return {
             "reward": out_f[accelerated.OUT_REWARD],
             "omega": out_f[accelerated.OUT_OMEGA],
@@ -634,9 +631,15 @@ class BatchSimulator:
         arguments += (sensor_lateral, noise, reset_noise, params, int(time_limit), out_f, out_b, *ends)
         kernels = (vector_kernel.vector_step_kernel, vector_kernel.vector_step_kernel_parallel)
         self._prepare_once("vector_step", kernels[0], arguments)
-        parallel = n >= threads.PARALLEL_MIN_ROBOTS
-        ended = self.threads.run(arguments, kernels) if parallel else kernels[0](*arguments)
+        ended = self._run_kernel(kernels, arguments)
         return int(ended), out_f, out_b, ends
+
+    def _run_kernel(self, kernels: tuple[Any, Any], arguments: tuple[object, ...]) -> Any:
+        """Run a kernel (serial build, parallel build) on ``arguments``: from PARALLEL_MIN_ROBOTS robots
+        on, the build ``threads.ThreadChoice`` picks, below that the serial one. Its return value."""
+        if self.num_robots >= threads.PARALLEL_MIN_ROBOTS:
+            return self.threads.run(arguments, kernels)
+        return kernels[0](*arguments)
 
     # ------------------------------------------------------------------ metrics
     def episode_metrics_batch(self, indices: np.ndarray) -> dict[str, np.ndarray]:
@@ -663,9 +666,7 @@ class BatchSimulator:
         arguments = (indices, self.float_state, self.int_state, self.dt_s, floats, counts, completed)
         self._prepare_once("metrics", accelerated.metrics_kernel, arguments)
         accelerated.metrics_kernel(*arguments)
-        rows = dict(zip(accelerated.METRIC_FLOATS, floats, strict=True))
-        rows.update(zip(accelerated.METRIC_INTS, counts, strict=True), completed=completed)
-        return {key: rows[key] for key in metrics.METRIC_KEYS}
+        return accelerated.metrics_by_key(floats, counts, completed)
 
     def episode_metrics(self, index: int) -> dict[str, float | int | bool]:
         """Metrics of robot ``index``'s episode so far (the paper's and a few more), as Python scalars."""

@@ -28,20 +28,21 @@ SERIAL, PARALLEL = 0, 1
 class ThreadChoice:
     """Runs a step on all numba threads or on one, whichever has lately been faster.
 
-        A parallel region ends when its slowest thread does: on a machine whose other cores are busy
-        with other jobs the worker threads wait to be scheduled, and two threads ran ~10x slower than
-        one (measured on the 2-core machine while two other jobs ran); on an idle machine they run
-        ~1.8x faster. Results never depend on the choice (every robot's step is the same operations
-        on its own rows); only the time does.
+    A parallel region ends when its slowest thread does: on a machine whose other cores are busy
+    with other jobs the worker threads wait to be scheduled, and two threads ran ~10x slower than
+    one (measured on the 2-core machine while two other jobs ran); on an idle machine they run
+    ~1.8x faster. Results never depend on the choice (every robot's step is the same operations
+    on its own rows); only the time does.
 
-        The build in use keeps a running mean of its time per call. The other one is tried once after
-        :data:`THREAD_PROBE_EVERY` calls, and that trial's time *replaces* its figure (a figure from
-        long ago says nothing of the load now: blended into a mean, one slow early timing kept the
-        parallel build out for thousands of calls after the load had gone); the faster figure then
-        decides (a trial of the parallel build is two calls, the first one untimed: it wakes the worker
-    threads). While trials confirm the choice they come ever more rarely (a trial of the slow build
-        costs up to ~10 serial steps on a busy machine), up to every :data:`THREAD_PROBE_MAX` calls.
-        ``calls_on`` counts the calls run on each build (the benchmark reports the share).
+    The build in use keeps a running mean of its time per call. The other one is tried once after
+    :data:`THREAD_PROBE_EVERY` calls, and that trial's time *replaces* its figure (a figure from
+    long ago says nothing of the load now: blended into a mean, one slow early timing kept the
+    parallel build out for thousands of calls after the load had gone); the faster figure then
+    decides (a trial of the parallel build is two calls, the first one untimed: it wakes the
+    worker threads). While trials confirm the choice they come ever more rarely (a trial of the
+    slow build costs up to ~10 serial steps on a busy machine), up to every
+    :data:`THREAD_PROBE_MAX` calls. ``calls_on`` counts the calls run on each build (the benchmark
+    reports the share).
     """
 
     policy = "auto"

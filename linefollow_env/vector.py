@@ -12,11 +12,10 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import vector_kernel
-from .accelerated import METRIC_FLOATS, METRIC_INTS, OUT_OMEGA, OUT_REWARD, OUT_TERMINATED, OUT_TRUNCATED
+from .accelerated import OUT_OMEGA, OUT_REWARD, OUT_TERMINATED, OUT_TRUNCATED, metrics_by_key
 from .action_modes import ActionDecoder
 from .generator import RouteGeneratorConfig, random_route
 from .infos import INFO_KEYS, info_arrays
-from .metrics import METRIC_KEYS
 from .observation_modes import ObservationBuilder
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, coerce_params, shown
 from .randomization import DomainRandomization
@@ -273,15 +272,8 @@ class LineFollowVectorEnv(VectorEnv):
         np.copyto(self._omega, floats[OUT_OMEGA])
         infos = info_arrays(sim, floats[OUT_OMEGA], copy_omega=False)
         if ended:
-            mask = end_flags[vector_kernel.E_ENDED]
-            masks = np.repeat(mask[None], len(METRIC_KEYS) + 1, axis=0)  # one per metric, one for the dict
-            by_key = dict(zip(METRIC_FLOATS, metric_floats, strict=True))
-            by_key.update(zip(METRIC_INTS, counts, strict=True), completed=end_flags[vector_kernel.E_COMPLETED])
-            metrics: dict[str, np.ndarray] = {}
-            for key, key_mask in zip(METRIC_KEYS, masks, strict=False):
-                metrics[key], metrics[f"_{key}"] = by_key[key], key_mask
-            infos.update(is_success=end_flags[vector_kernel.E_SUCCESS], _is_success=mask)
-            infos.update(episode_metrics=metrics, _episode_metrics=masks[-1])
+            spread = metrics_by_key(metric_floats, counts, end_flags[vector_kernel.E_COMPLETED])
+            infos.update(_end_infos(end_flags[vector_kernel.E_SUCCESS], spread, end_flags[vector_kernel.E_ENDED]))
         infos.update(zip(_INFO_MASK_KEYS, np.ones((len(INFO_KEYS), n), dtype=bool), strict=True))
         self._autoreset = flags[vector_kernel.B_OVER]
         observations = self._observations.batch(sim)
@@ -290,17 +282,9 @@ class LineFollowVectorEnv(VectorEnv):
     def _episode_ends(self, result: dict[str, np.ndarray], ended: np.ndarray) -> dict[str, Any]:
         """``is_success`` and ``episode_metrics`` of the envs ``ended``, as Gymnasium's info
         batching lays out what single envs report (arrays over all envs with ``_key`` masks)."""
-        n = self.num_envs
-        success = np.zeros(n, dtype=bool)
+        success = np.zeros(self.num_envs, dtype=bool)
         success[ended] = result["completed"][ended]
-        spread = self.sim.episode_metrics_spread(ended)
-        masks = np.zeros((len(spread), n), dtype=bool)  # one block: a row per key
-        masks[:, ended] = True
-        metrics: dict[str, np.ndarray] = {}
-        for (key, values), key_mask in zip(spread.items(), masks, strict=True):
-            metrics[key], metrics[f"_{key}"] = values, key_mask
-        mask = _mask(ended, n)
-        return {"is_success": success, "_is_success": mask, "episode_metrics": metrics, "_episode_metrics": mask.copy()}
+        return _end_infos(success, self.sim.episode_metrics_spread(ended), _mask(ended, self.num_envs))
 
     # ------------------------------------------------------------------ render
     def render(self) -> tuple[np.ndarray, ...] | None:
@@ -341,6 +325,17 @@ def _take(observations: Any, index: int) -> Any:
     if isinstance(observations, dict):
         return {key: value[index].copy() for key, value in observations.items()}
     return observations[index].copy() if isinstance(observations[index], np.ndarray) else observations[index].item()
+
+
+def _end_infos(success: np.ndarray, spread: dict[str, np.ndarray], ended: np.ndarray) -> dict[str, Any]:
+    """``is_success`` and ``episode_metrics`` as Gymnasium's info batching lays out what single
+    envs report: ``success`` and each metric of ``spread`` as arrays over all envs, with the mask
+    ``ended`` (bool, one per env) as ``_is_success`` and copies of it as the other ``_key`` masks."""
+    masks = np.repeat(ended[None], len(spread) + 1, axis=0)  # one block: a row per metric, one for the dict
+    metrics: dict[str, np.ndarray] = {}
+    for (key, values), key_mask in zip(spread.items(), masks, strict=False):
+        metrics[key], metrics[f"_{key}"] = values, key_mask
+    return {"is_success": success, "_is_success": ended, "episode_metrics": metrics, "_episode_metrics": masks[-1]}
 
 
 def _mask(indices: np.ndarray, num_envs: int) -> np.ndarray:
