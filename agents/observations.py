@@ -331,8 +331,7 @@ class FeatureObservation(gym.ObservationWrapper):
         return self.builder.reset(_batch_of_one(observation))[0], info
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-        if self.builder.config.hold_when_lost:
-            action = self.builder.executed(np.asarray(action)[None])[0]
+        action = self.builder.executed(np.asarray(action)[None])[0]
         observation, reward, terminated, truncated, info = self.env.step(action)
         features = self.builder.step(np.asarray(action)[None], _batch_of_one(observation))[0]
         return features, reward, terminated, truncated, info

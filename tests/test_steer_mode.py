@@ -176,3 +176,15 @@ def test_snap_at_edge_turns_hardest_toward_an_outermost_sensor_as_the_5_mode_doe
         assert np.asarray(builder.executed(network)).reshape(4, -1).squeeze().tolist() == expected
     five = ManoeuvreController(5)
     assert [five.act(readings[k]) for k in (0, 1)] == [0, 10]  # the hand-coded mode's hardest turns
+
+
+def test_the_single_env_wrapper_applies_snap_at_edge_without_hold_when_lost():
+    from linefollow_agents.observations import FeatureObservation, ObservationConfig
+
+    env = FeatureObservation(LineFollowEnv(route="route1", action_mode="steer"), ObservationConfig(snap_at_edge=True))
+    env.reset(seed=0)
+    env.builder.history[0, 0] = 0
+    env.builder.history[0, 0, 0] = 1  # the line at the leftmost sensor alone: the hardest left turn
+    env.step(np.array([0.25], dtype=np.float32))
+    decoder = ActionDecoder("steer", default_robot())
+    np.testing.assert_array_equal(env.unwrapped.sim.duty, decoder.steer_duties(np.array([-1.0])))
