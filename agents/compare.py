@@ -26,6 +26,7 @@ from .evaluate import (
     manoeuvre5_baseline,
     route_rows,
 )
+from .memory_export import MemoryTablePolicy, load_memory_table
 from .pid import PID_FILE, PIDPolicy, load_pid
 from .table_policy import TABLE_FILE, TablePolicy, load_table
 
@@ -63,8 +64,10 @@ def comparison_rows(
     names: Sequence[str] = SHIPPED_POLICIES, robot: RobotParams | None = None, routes: Sequence[str] = COMPARISON_ROUTES
 ) -> list[dict[str, Any]]:
     """The baselines' rows, then the shipped memory table's (the deployable controller,
-    ``policies/table_memory.json``) and each shipped learned policy's (our own files only,
-    hash-checked), on ``routes`` (the paper's four and the competition tracks)."""
+    ``policies/table_memory.json``), each shipped learned policy's (our own files only,
+    hash-checked) and, after a policy, its distilled memory table where one is shipped
+    (``policies/<name>_memory.json``, :mod:`linefollow_agents.memory_export`), on ``routes``
+    (the paper's four and the competition tracks)."""
     baseline = manoeuvre5_baseline(robot, routes)
     rows = baseline_rows(robot, baseline, routes=routes)
     if TABLE_FILE.is_file():
@@ -72,6 +75,10 @@ def comparison_rows(
     for name in names:
         policy = load_policy(POLICIES_DIR / f"{name}.zip", shipped_only=True)
         rows.extend(route_rows(policy, routes, baseline, robot))
+        memory = POLICIES_DIR / f"{name}_memory.json"
+        if memory.is_file():
+            table = MemoryTablePolicy(load_memory_table(memory), memory.stem)
+            rows.extend(route_rows(table, routes, baseline, robot))
     return rows
 
 

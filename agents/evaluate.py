@@ -490,7 +490,9 @@ def evaluate_shipped_on_paper_routes(
 def record_evaluation(model_path: str | Path, shipped_only: bool = False, trust: bool = False) -> dict[str, Any]:
     """Evaluate a trained model on the paper routes and the held-out routes and record both in its
     metadata JSON (``paper_routes``, ``heldout``; for a reading-only discrete policy also its
-    exported table, ``export``). Re-running it on a shipped file re-evaluates without retraining.
+    exported table, ``export``; for a policy of (reading, last different reading, last command)
+    its distilled memory table, ``<name>_memory.json`` / ``.h`` / ``.c`` beside it, ``memory_export``).
+    Re-running it on a shipped file re-evaluates without retraining.
     Returns the recorded sections. ``trust``: as :func:`load_policy` (a model this run trained)."""
     from .train import update_metadata
 
@@ -501,6 +503,17 @@ def record_evaluation(model_path: str | Path, shipped_only: bool = False, trust:
 
         header, table = export_policy(policy, policy.path.parent)
         sections["export"] = {"c_header": header.name, "table_json": table.name}
+    else:
+        from .export import NotExportableError
+        from .memory_export import check_exportable, export_memory_policy
+
+        try:
+            check_exportable(policy)
+        except NotExportableError:
+            pass  # no table of a few KB: the network runs on the robot
+        else:
+            record = export_memory_policy(policy, policy.path.parent)
+            sections["memory_export"] = {"table_json": f"{record['name']}.json", **record["export"]}
     update_metadata(policy.path.with_suffix(".json"), **sections)
     return sections
 

@@ -10,8 +10,10 @@ What cannot be exported this way, and why: a policy whose observation has any op
 the reading (:class:`~linefollow_agents.observations.ObservationConfig` with ``stack > 1``,
 ``previous``, ``age``, ``last_action`` or ``wheel_speeds``) is a function of its history or of
 continuous encoder speeds, not of the reading: a stack of 4 readings alone has ``256**4`` (4
-billion) inputs, and speeds are real numbers. Such a policy needs its network on the robot
-(export the weights instead); :func:`policy_table` refuses it. Continuous (``pwm``) policies
+billion) inputs, and speeds are real numbers; :func:`policy_table` refuses it. One such case is
+still a small finite state: the reading, the last different reading and the last command
+(``dqn_manoeuvre5``), which :mod:`linefollow_agents.memory_export` writes as a table of line
+classes (about 3 KB) with its C controller. The others need their network on the robot. Continuous (``pwm``) policies
 are refused too: their outputs are duties, not indices (a reading-only PWM policy could be
 tabulated as 256 duty pairs, but none is shipped). Note the table has no memory: reading 0
 (line lost) maps to one fixed action, whereas the paper's controllers repeat their last command.

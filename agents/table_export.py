@@ -99,16 +99,22 @@ def c_source(name: str) -> str:
     )
 
 
-def export_table(table: CommandTable, out_dir: str | Path, name: str, source: str = "") -> tuple[Path, Path]:
-    """Write ``<name>.h`` and ``<name>.c`` into ``out_dir``; returns both paths."""
+def write_c_files(out_dir: str | Path, name: str, header: str, source: str) -> tuple[Path, Path]:
+    """Write the texts ``header`` and ``source`` as ``<name>.h`` and ``<name>.c`` into ``out_dir``
+    (created if missing); returns both paths."""
     if not name.isidentifier():
         raise ValueError(f"name={name!r} is invalid: expected a C identifier (letters, digits, underscores)")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    header, source_file = out / f"{name}.h", out / f"{name}.c"
-    header.write_text(c_header(table, name, source))
-    source_file.write_text(c_source(name))
-    return header, source_file
+    header_file, source_file = out / f"{name}.h", out / f"{name}.c"
+    header_file.write_text(header)
+    source_file.write_text(source)
+    return header_file, source_file
+
+
+def export_table(table: CommandTable, out_dir: str | Path, name: str, source: str = "") -> tuple[Path, Path]:
+    """Write ``<name>.h`` and ``<name>.c`` into ``out_dir``; returns both paths."""
+    return write_c_files(out_dir, name, c_header(table, name, source), c_source(name))
 
 
 def compile_table(source: str | Path, out_dir: str | Path) -> Path:
@@ -160,4 +166,4 @@ class CompiledTablePolicy:
         self._readings = np.asarray(observation, dtype=np.int64)
 
 
-__all__ = ["CompiledTablePolicy", "c_header", "c_source", "compile_table", "export_table"]
+__all__ = ["CompiledTablePolicy", "c_header", "c_source", "compile_table", "export_table", "write_c_files"]

@@ -245,6 +245,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("tune-pid", help="grid-search the PID baseline's gains on generated routes")
     sub.add_parser("learning-curve", help="a training run's checkpoints on fixed held-out routes, as a PNG")
     sub.add_parser("learn-table", help="learn the memory lookup-table controller on generated routes; exports C")
+    sub.add_parser("export", help="export a discrete policy as a lookup table and C (reading-only or with memory)")
     sub.add_parser("sweep", help="seed studies and sweeps of training runs on Ray Tune (needs the [sweep] extra)")
     sub.add_parser("identify", help="identify the wheel motors from a log of duty and speed; writes a robot file")
     sub.add_parser("sil", help="run a C controller in the simulator (firmware in the loop); evaluate's metrics")
@@ -263,6 +264,7 @@ FORWARDED = {
     "tune-pid": "tune_pid_command",
     "learning-curve": "learning_curve_command",
     "learn-table": "learn_table_command",
+    "export": "export_command",
     "sweep": "sweep_command",
     "identify": "identify",
     "sil": "sil",

@@ -146,8 +146,8 @@ def test_mass_evaluation_on_ray_equals_the_single_process_run(local_ray, capsys,
     from linefollow_experiments.cli import main
 
     seeds = HELDOUT_SEEDS[:4]
-    single = evaluate_heldout(resolve_policy("ppo_pwm"), seeds)
-    assert distributed.evaluate_heldout_ray("ppo_pwm", seeds, tasks=3) == single  # chunks of 2, 1 and 1 routes
+    single = evaluate_heldout(resolve_policy("dqn_manoeuvre5"), seeds)
+    assert distributed.evaluate_heldout_ray("dqn_manoeuvre5", seeds, tasks=3) == single  # chunks of 2, 1 and 1 routes
     assert single["n"] == 4 and single["lateral_rmse_m_mean"] > 0
     # The command: from RAY_MIN_ROUTES routes on it goes over Ray, with the same JSON.
     assert main(["evaluate", "--policy", "manoeuvre5", "--heldout", "5", "--json"]) == 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from typing import Any
 
 import pytest
@@ -115,16 +116,30 @@ def test_shipped_policies_drive_at_the_5_manoeuvre_modes_speed(shipped_rows, nam
     assert abs(row["mean_speed_m_s"] / five - 1.0) <= SPEED_TOLERANCE, row
 
 
+#: LINEFOLLOW_FULL_EVAL=1: re-evaluate all 100 held-out routes of every shipped policy (~1.5 min), not a sample.
+FULL_EVAL = os.environ.get("LINEFOLLOW_FULL_EVAL", "0") == "1"
+#: The held-out routes re-driven by default: the first ones, and every route the record says failed.
+HELDOUT_SAMPLE = 12
+
+
 @pytest.mark.parametrize("name", SHIPPED_POLICIES)
 def test_shipped_policies_complete_the_heldout_routes(name):
-    """Generalisation, recomputed: the 100 held-out generated routes (seeds never used in training)."""
+    """Generalisation, recomputed on the held-out generated routes (seeds never used in training):
+    every route the record says failed fails again and the others complete, on the first
+    HELDOUT_SAMPLE routes and every recorded failure (all 100 with LINEFOLLOW_FULL_EVAL=1, also
+    checking the recorded count); the record meets the completion bar."""
     from linefollow_agents.evaluate import evaluate_heldout
+    from linefollow_agents.train import HELDOUT_SEEDS
 
-    heldout = evaluate_heldout(load_policy(POLICIES_DIR / f"{name}.zip", shipped_only=True))
-    meta = json.loads((POLICIES_DIR / f"{name}.json").read_text())
-    assert heldout["n"] == 100
-    assert heldout["completed"] == meta["heldout"]["completed"]
-    assert heldout["completed"] >= TARGET_HELDOUT_COMPLETED, heldout["failed_seeds"]
+    meta = json.loads((POLICIES_DIR / f"{name}.json").read_text())["heldout"]
+    assert meta["n"] == 100 and meta["seeds"] == [HELDOUT_SEEDS[0], HELDOUT_SEEDS[-1]]
+    failed = set(meta["failed_seeds"])
+    seeds = list(HELDOUT_SEEDS) if FULL_EVAL else sorted(failed | set(HELDOUT_SEEDS[:HELDOUT_SAMPLE]))
+    heldout = evaluate_heldout(load_policy(POLICIES_DIR / f"{name}.zip", shipped_only=True), seeds)
+    assert set(heldout["failed_seeds"]) == failed & set(seeds)
+    if FULL_EVAL:
+        assert heldout["completed"] == meta["completed"]
+    assert meta["completed"] == 100 - len(failed) >= TARGET_HELDOUT_COMPLETED, meta["failed_seeds"]
 
 
 def test_shipped_metadata_records_the_current_evaluation(shipped_rows):

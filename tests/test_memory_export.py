@@ -1,0 +1,270 @@
+"""The memory table distilled from a discrete policy with memory (``dqn_manoeuvre5``): its line
+classes, its entries against the network in closed loop, the C export through ctypes equal to the
+numpy state machine, the shipped files and the deployable bar, and bad files and commands."""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from linefollow_agents.evaluate import POLICIES_DIR, evaluate_batch, load_policy, route_rows
+from linefollow_agents.export import NotExportableError
+from linefollow_agents.memory_export import (
+    CLASS_READINGS,
+    CROSSING,
+    NUM_CLASSES,
+    CompiledMemoryPolicy,
+    LfMemoryState,
+    MemoryTable,
+    MemoryTablePolicy,
+    c_header,
+    c_source,
+    check_exportable,
+    export_c,
+    load_memory_table,
+    memory_table,
+    reading_classes,
+    table_record,
+)
+from linefollow_agents.table_export import compile_table
+from linefollow_agents.table_search import heldout_routes, make_route
+from linefollow_env.controller import separate_runs
+from linefollow_env.jsonio import dumps
+from linefollow_env.scenario import PAPER_ROUTES
+
+DQN = POLICIES_DIR / "dqn_manoeuvre5.zip"
+SHIPPED_FILE = POLICIES_DIR / "dqn_manoeuvre5_memory.json"
+needs_cc = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+
+
+def lit(reading: int) -> list[int]:
+    return [i for i in range(8) if reading >> (7 - i) & 1]
+
+
+@pytest.fixture(scope="module")
+def dqn():
+    return load_policy(DQN, shipped_only=True)
+
+
+@pytest.fixture(scope="module")
+def table(dqn) -> MemoryTable:
+    return memory_table(dqn)
+
+
+def test_line_classes_keep_the_line_position_of_every_single_run_reading() -> None:
+    """0 is class 0; one or two adjacent lit sensors are their own class (1 + 8 + 7 = 16); a wider
+    run is the class of its central sensors (the same mean position); separate runs are crossings."""
+    classes = reading_classes()
+    assert NUM_CLASSES == 16 and CLASS_READINGS[0] == 0 and classes[0] == 0
+    for reading in range(1, 256):
+        if separate_runs(reading) >= 2:
+            assert classes[reading] == CROSSING, f"{reading:08b}"
+            continue
+        canonical = CLASS_READINGS[classes[reading]]
+        mine, theirs = lit(reading), lit(canonical)
+        assert 1 <= len(theirs) <= 2 and set(theirs) <= set(mine), f"{reading:08b}"
+        assert np.mean(mine) == np.mean(theirs), f"{reading:08b}"
+        if len(mine) <= 2:
+            assert canonical == reading
+    assert CLASS_READINGS[classes[0b01111000]] == 0b00110000
+    assert CLASS_READINGS[classes[0b11111111]] == 0b00011000
+    assert classes[0b11000011] == CROSSING
+
+
+def test_entries_are_the_networks_actions_in_closed_loop(dqn, table: MemoryTable) -> None:
+    """Drive the DQN itself on generated routes: at every decision whose current and previous readings
+    are line-class readings, its action is the table's entry for (reading, previous, last command)."""
+    rows: list[np.ndarray] = []
+    actions: list[np.ndarray] = []
+    predict = dqn.predict_features
+
+    def recording(features: np.ndarray) -> np.ndarray:
+        chosen = predict(features)
+        rows.append(features.copy())
+        actions.append(np.asarray(chosen).reshape(-1))
+        return chosen
+
+    dqn.predict_features = recording
+    try:
+        evaluate_batch(dqn, [make_route(s, None) for s in (11, 12)] + [make_route(13, 1.0)])
+    finally:
+        del dqn.predict_features
+    features, chosen = np.concatenate(rows), np.concatenate(actions)
+    weights = 1 << np.arange(7, -1, -1)
+    current = (features[:, :8] @ weights).astype(int)
+    previous = (features[:, 8:16] @ weights).astype(int)
+    last = features[:, 16:].argmax(axis=1)
+    index = {r: k for k, r in enumerate(CLASS_READINGS)}
+    keep = np.array([c in index and p in index for c, p in zip(current, previous, strict=True)])
+    assert keep.mean() > 0.95 and len(set(zip(current[keep], previous[keep], last[keep], strict=True))) > 30
+    expected = table.next_command[[index[c] for c in current[keep]], [index[p] for p in previous[keep]], last[keep]]
+    np.testing.assert_array_equal(expected, chosen[keep])
+
+
+def test_table_drives_exactly_as_the_network_where_every_reading_is_a_line_class(dqn, table) -> None:
+    """On a generated route where the DQN sees only line-class readings, the table's episode is the
+    network's, every metric to the last bit; where it sees wider readings they may part."""
+    routes = [make_route(s, None) for s in range(20, 26)]
+    seen: list[np.ndarray] = []
+    predict = dqn.predict_features
+
+    def recording(features: np.ndarray) -> np.ndarray:
+        seen.append(features[:, :8].copy())
+        return predict(features)
+
+    dqn.predict_features = recording
+    try:
+        network = evaluate_batch(dqn, routes)
+    finally:
+        del dqn.predict_features
+    readings = (np.stack(seen) @ (1 << np.arange(7, -1, -1))).astype(int)  # (steps, routes)
+    pure = [i for i in range(len(routes)) if set(readings[: network[i]["steps"], i].tolist()) <= set(CLASS_READINGS)]
+    assert pure, "no route with line-class readings only"
+    tabled = evaluate_batch(MemoryTablePolicy(table), [routes[i] for i in pure])
+    assert repr(tabled) == repr([network[i] for i in pure])
+
+
+def test_state_machine_remembers_the_previous_class_and_drives_straight_over_crossings(table) -> None:
+    policy = MemoryTablePolicy(table)
+    policy.begin(np.array([0b00011000]))
+    first = int(policy.act()[0])
+    centre, left = CLASS_READINGS.index(0b00011000), CLASS_READINGS.index(0b00110000)
+    assert first == table.next_command[centre, 0, table.straight]  # previous: reading 0, as the features' zeros
+    policy.observe(np.array([first]), np.array([0b00110000]))
+    second = int(policy.act()[0])
+    assert second == table.next_command[left, centre, first]
+    policy.observe(np.array([second]), np.array([0b11011011]))  # a crossing: straight, memory kept
+    assert int(policy.act()[0]) == table.straight
+    policy.observe(np.array([table.straight]), np.array([0b01111000]))  # same class as 00110000: no shift
+    assert int(policy.act()[0]) == table.next_command[left, centre, table.straight]
+
+
+@needs_cc
+def test_compiled_c_drives_the_simulator_to_the_python_metrics_exactly(tmp_path: Path, table) -> None:
+    header, source = export_c(table, tmp_path, "memory_test")
+    text = header.read_text()
+    assert "uint8_t lf_control(uint8_t reading, lf_state_t *state);" in text
+    library = compile_table(source, tmp_path)
+    routes = list(PAPER_ROUTES)
+    compiled = evaluate_batch(CompiledMemoryPolicy(library, table.action_mode), routes)
+    python = evaluate_batch(MemoryTablePolicy(table), routes)
+    assert repr(compiled) == repr(python)
+    assert len({r["steps"] for r in python}) == 4
+    # Random reading streams (crossings, wide runs, lost line) step for step, 8 robots.
+    rng = np.random.default_rng(5)
+    streams = rng.integers(0, 256, size=(400, 8))
+    line = rng.random(streams.shape) < 0.6  # mostly line readings, so the memory shifts often
+    streams[line] = rng.choice(CLASS_READINGS, size=int(line.sum()))
+    c_policy, py_policy = CompiledMemoryPolicy(library, table.action_mode), MemoryTablePolicy(table)
+    c_policy.begin(streams[0])
+    py_policy.begin(streams[0])
+    for step in range(len(streams)):
+        a, b = c_policy.act(), py_policy.act()
+        np.testing.assert_array_equal(a, b, err_msg=f"step {step}")
+        if step + 1 < len(streams):
+            c_policy.observe(a, streams[step + 1])
+            py_policy.observe(b, streams[step + 1])
+    # A corrupted state restarts instead of reading outside the tables.
+    state = LfMemoryState(200, 200, 200)
+    command = c_policy.lib.lf_control(0b00011000, ctypes.byref(state))
+    assert command == table.next_command[CLASS_READINGS.index(0b00011000), 0, table.straight]
+
+
+# ---------------------------------------------------------------------- the shipped files
+SHIPPED = json.loads(SHIPPED_FILE.read_text()) if SHIPPED_FILE.is_file() else None
+shipped = pytest.mark.skipif(SHIPPED is None, reason="no shipped memory table")
+
+
+@shipped
+def test_shipped_table_is_the_distillation_of_the_shipped_network(dqn, table) -> None:
+    assert SHIPPED is not None
+    loaded = load_memory_table(SHIPPED_FILE)
+    np.testing.assert_array_equal(loaded.next_command, table.next_command)
+    assert SHIPPED["table"]["model_sha256"] == dqn.metadata["sha256"]
+    assert SHIPPED["table"] == json.loads(dumps(table_record(table, dqn)))
+    assert SHIPPED["table"]["size_bytes"] <= 4096
+
+
+@shipped
+def test_shipped_table_meets_the_deployable_bar_on_re_evaluation() -> None:
+    """The issue's deployable bar: lateral RMSE <= 0.7x the 5-mode's on every paper route (completed,
+    at its speed +-5 %) and >= 95 % of the 200 held-out paper-preset routes completed; re-evaluated
+    here, equal to the record. (Comfort and heading: far over the 5-mode's; the README says by how much.)"""
+    assert SHIPPED is not None
+    table = load_memory_table(SHIPPED_FILE)
+    policy = MemoryTablePolicy(table, SHIPPED["name"])
+    rows = route_rows(policy, PAPER_ROUTES)
+    assert json.loads(dumps(rows)) == SHIPPED["paper_routes"]
+    for row in rows:
+        assert row["completed"], row["route"]
+        assert row["lateral_rmse_ratio_to_manoeuvre5"] <= 0.7, row["route"]
+        assert abs(row["mean_speed_ratio_to_manoeuvre5"] - 1.0) <= 0.05, row["route"]
+    heldout = evaluate_batch(policy, heldout_routes("paper"))
+    done = sum(r["completed"] for r in heldout)
+    assert done >= 0.95 * len(heldout) and done == SHIPPED["heldout"]["paper"]["completed"]
+
+
+@shipped
+def test_shipped_c_files_are_the_export_of_the_shipped_table(tmp_path: Path, dqn) -> None:
+    assert SHIPPED is not None
+    table = load_memory_table(SHIPPED_FILE)
+    source = f"{dqn.name} (SHA-256 {dqn.metadata['sha256']})"
+    assert (POLICIES_DIR / SHIPPED["export"]["c_header"]).read_text() == c_header(table, SHIPPED["name"], source)
+    assert (POLICIES_DIR / SHIPPED["export"]["c_source"]).read_text() == c_source(SHIPPED["name"])
+
+
+# ---------------------------------------------------------------------- bad input
+def test_policies_without_exactly_this_memory_are_refused() -> None:
+    for name, message in (("ppo_steer", "a memory table needs"), ("dqn_manoeuvre5_reading", "a memory table needs")):
+        with pytest.raises(NotExportableError, match=message):
+            check_exportable(load_policy(POLICIES_DIR / f"{name}.zip", shipped_only=True))
+
+
+def test_bad_tables_and_files_are_refused(tmp_path: Path, table) -> None:
+    with pytest.raises(ValueError, match="expected a manoeuvre mode"):
+        MemoryTable(table.next_command, "pwm")
+    with pytest.raises(ValueError, match=r"shape \(16, 16, 7\)"):
+        MemoryTable(table.next_command[:, :, :7].copy(), "manoeuvre5")
+    bad = table.next_command.copy()
+    bad[3, 4, 5] = 11
+    with pytest.raises(ValueError, match=r"next_command\[3, 4, 5\]=11 is invalid: expected a command 0..10"):
+        MemoryTable(bad, "manoeuvre5")
+    record = table_record(table)
+    cases = {
+        "format": ({**record, "format": 2}, "format 2 is invalid"),
+        "classes": ({**record, "classes": [0] * 256}, "class map differs"),
+        "mode": ({**record, "action_mode": "steer"}, "action_mode='steer' is invalid"),
+        "values": ({**record, "next_command": [[[99] * 11] * 16] * 16}, "commands 0..10"),
+        "strings": ({**record, "next_command": "x"}, "not integers|shape"),
+    }
+    for name, (data, message) in cases.items():
+        path = tmp_path / f"{name}.json"
+        path.write_text(json.dumps(data))
+        with pytest.raises(ValueError, match=message):
+            load_memory_table(path)
+    (tmp_path / "junk.json").write_bytes(b"\xff\x00")
+    with pytest.raises(ValueError, match="not a JSON memory-table file"):
+        load_memory_table(tmp_path / "junk.json")
+    with pytest.raises(FileNotFoundError, match="no memory-table file"):
+        load_memory_table(tmp_path / "missing.json")
+
+
+def test_export_command_refuses_what_it_cannot_export_in_one_line(tmp_path: Path, capsys) -> None:
+    from linefollow_experiments.cli import main
+
+    assert main(["export", "ppo_steer", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("linefollow export: ") and "a memory table needs" in err and "\n" not in err
+    assert main(["export", "manoeuvre5", "--out", str(tmp_path)]) == 2
+    assert "hand-coded" in capsys.readouterr().err
+    (tmp_path / "dqn_manoeuvre5_memory.json").write_text("{}")
+    assert main(["export", "dqn_manoeuvre5", "--out", str(tmp_path), "--no-heldout"]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert main(["export", "dqn_manoeuvre5", "--out", str(tmp_path), "--no-heldout", "--force"]) == 0
+    written = json.loads((tmp_path / "dqn_manoeuvre5_memory.json").read_text())
+    assert written["bars"]["lateral_rmse"]["met"] is True and "heldout" not in written
