@@ -19,7 +19,7 @@ test: $(BIN)/python
 	$(PIP) -e ".[dev,train,sweep]"
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
-	SDL_VIDEODRIVER=dummy MPLBACKEND=Agg $(BIN)/python -m pytest -q
+	SDL_VIDEODRIVER=dummy MPLBACKEND=Agg $(BIN)/python -m pytest -q -n auto --dist loadfile
 
 clean:
 	rm -rf $(VENV) results build *.egg-info

@@ -59,6 +59,25 @@ def pytest_terminal_summary(terminalreporter) -> None:
         terminalreporter.write_line(f"{test}: {accepted + rejected} examples, {accepted} accepted, {rejected} rejected")
 
 
+def pytest_sessionfinish(session) -> None:
+    """Under pytest-xdist (``make test`` runs one worker per core) a worker hands its fuzz outcomes
+    to the controller, which prints the table."""
+    workeroutput = getattr(session.config, "workeroutput", None)
+    if workeroutput is not None:
+        import fuzzing
+
+        workeroutput["fuzz_outcomes"] = [[test, name, count] for (test, name), count in fuzzing.OUTCOMES.items()]
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node, error) -> None:
+    """The controller side of :func:`pytest_sessionfinish` (an xdist hook; unused without xdist)."""
+    import fuzzing
+
+    for test, name, count in getattr(node, "workeroutput", {}).get("fuzz_outcomes", []):
+        fuzzing.OUTCOMES[test, name] += count
+
+
 def fuzz_examples(share: float) -> int:
     """Examples for one fuzz test: ``share`` of the loaded profile's budget (at least 10)."""
     return max(10, round(settings.default.max_examples * share))
