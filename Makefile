@@ -19,6 +19,7 @@ test: $(BIN)/python
 	$(PIP) -e ".[dev,train,sweep]"
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/python -m linefollow_env.warmup --jobs 2
 	SDL_VIDEODRIVER=dummy MPLBACKEND=Agg $(BIN)/python -m pytest -q -n auto --dist loadfile
 
 clean:
