@@ -271,8 +271,9 @@ def load_policy(path: str | Path, shipped_only: bool = False, trust: bool = Fals
 
 
 def resolve_policy(spec: str | Path, shipped_only: bool = False, trust: bool = False) -> Any:
-    """``manoeuvre5`` / ``manoeuvre3``, ``pid`` (the tuned PID, ``policies/pid.json``), a shipped
-    policy's name (``ppo_pwm``) or a model path.
+    """``manoeuvre5`` / ``manoeuvre3``, ``pid`` (the tuned PID, ``policies/pid.json``),
+    ``table_memory`` (the learnt memory table), a shipped memory table (``dqn_manoeuvre5_memory``),
+    a shipped policy's name (``ppo_pwm``) or a model path.
 
     A bare name (no directory, no ``.zip``) is only ever one of those, never a file in the
     working directory; a path loads with :func:`load_policy` (``trust``).
@@ -284,11 +285,26 @@ def resolve_policy(spec: str | Path, shipped_only: bool = False, trust: bool = F
         from .pid import PIDPolicy, load_pid
 
         return PIDPolicy(load_pid())
+    if spec == "table_memory":
+        from .table_policy import TABLE_FILE, TablePolicy, load_table
+
+        return TablePolicy(load_table(TABLE_FILE))
+    if spec.isidentifier() and spec.endswith("_memory") and (POLICIES_DIR / f"{spec}.json").is_file():
+        from .memory_export import MemoryTablePolicy, load_memory_table
+
+        return MemoryTablePolicy(load_memory_table(POLICIES_DIR / f"{spec}.json"), spec)
     if Path(spec).name == spec and not spec.endswith(".zip"):
         shipped = POLICIES_DIR / f"{spec}.zip"
         if spec.isidentifier() and shipped.is_file():
             return load_policy(shipped, shipped_only=True)
-        names = [*sorted(HAND_CODED), "pid", *sorted(p.stem for p in POLICIES_DIR.glob("*.zip"))]
+        memory = sorted(p.stem for p in POLICIES_DIR.glob("*_memory.json") if p.stem != "table_memory")
+        names = [
+            *sorted(HAND_CODED),
+            "pid",
+            "table_memory",
+            *memory,
+            *sorted(p.stem for p in POLICIES_DIR.glob("*.zip")),
+        ]
         raise ValueError(
             f"--policy {spec!r} is not a hand-coded mode or shipped policy: expected one of {names}, "
             "or a path to a model .zip (e.g. ./model.zip, with --trust)"

@@ -218,6 +218,17 @@ def test_shipped_c_files_are_the_export_of_the_shipped_table(tmp_path: Path, dqn
     assert (POLICIES_DIR / SHIPPED["export"]["c_source"]).read_text() == c_source(SHIPPED["name"])
 
 
+@shipped
+def test_evaluate_command_takes_the_shipped_table_by_name(capsys) -> None:
+    from linefollow_experiments.cli import main
+
+    assert SHIPPED is not None
+    assert main(["evaluate", "--policy", "dqn_manoeuvre5_memory", "--route", "route2", "--json"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    recorded = next(r for r in SHIPPED["paper_routes"] if r["route"] == "route2")
+    assert printed["policy"] == "dqn_manoeuvre5_memory" and printed["lateral_rmse_m"] == recorded["lateral_rmse_m"]
+
+
 # ---------------------------------------------------------------------- bad input
 def test_policies_without_exactly_this_memory_are_refused() -> None:
     for name, message in (("ppo_steer", "a memory table needs"), ("dqn_manoeuvre5_reading", "a memory table needs")):
