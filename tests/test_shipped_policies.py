@@ -86,17 +86,15 @@ def test_shipped_policies_complete_the_four_paper_routes(shipped_rows, name, rou
 
 #: Known misses of the lateral bar (strict: the test fails once one is met, to update this list).
 LATERAL_MISSES = {
+    ("ppo_pwm", "route2"): "0.72x at the 5-mode's speed (0.59x at 1.6x cruise, before the speed term): the centred "
+    "reading's +-0.026 m band again",
     ("ppo_steer", "route2"): "1.04x: inside the centred reading's +-0.026 m band the reading says nothing",
     ("ppo_steer", "route3"): "0.86x: cuts Route-3's 90 deg corners wide at cruise speed (the PID: 0.28x)",
 }
 #: The equal-speed bar: a policy's mean speed within this fraction of the 5-mode's on every paper route.
 SPEED_TOLERANCE = 0.05
-#: Known misses of the speed bar (strict).
-SPEED_MISSES = {
-    ("ppo_pwm", route): "drives both duties freely and chooses 1.4-1.6x cruise (trained before the steer mode; "
-    "ppo_steer is its equal-speed successor)"
-    for route in PAPER_ROUTES
-}
+#: Known misses of the speed bar (strict); none since ppo_pwm trains with the speed-tracking term.
+SPEED_MISSES: dict[tuple[str, str], str] = {}
 
 
 @pytest.mark.parametrize(("name", "route"), _known(LATERAL_MISSES))

@@ -27,14 +27,15 @@ LineFollowPWM-v0:
       heading_weight: 1.0
       off_route_penalty: 50.0
       progress_cap: 1.0
+      speed_tracking_weight: 1.0
     randomize:
       start_heading_rad: 0.95
       start_lateral_m: 0.05
       motor_gain_spread: 0.05
     route_config:
-      corner_probability: 0.4
+      corner_probability: 0.6
       corner_angle_deg:
-      - 45.0
+      - 60.0
       - 90.0
   env_wrapper:
   - linefollow_agents.zoo.Features:
