@@ -625,6 +625,15 @@ def _episode_metrics(indices, fs, ints, dt, floats, counts, completed):
         completed[i] = _metrics_robot(i, fs, ints, dt, floats, 0, counts, 0)
 
 
+def _column_any(table, column):
+    """Whether any row of ``table`` has a nonzero ``column`` (numpy's any() of a strided column
+    view cost ~90 us at N = 16384; this loop stops at the first)."""
+    for i in range(table.shape[0]):  # noqa: SIM110 - a loop numba compiles (not a generator)
+        if table[i, column] != 0.0:
+            return True
+    return False
+
+
 def prepare(kernel, arguments: tuple) -> None:
     """Compile (or load from numba's cache) ``kernel`` for ``arguments``' types (a look-up if done).
 
@@ -665,5 +674,9 @@ if AVAILABLE:
     step_kernel_parallel = njit(cache=True, parallel=True)(_step_parallel)
     reset_kernel = njit(cache=True, parallel=True)(_reset)
     metrics_kernel = njit(cache=True, parallel=True)(_episode_metrics)
+    column_any = njit(cache=True)(_column_any)
 else:  # pragma: no cover
     step_kernel = step_kernel_parallel = reset_kernel = metrics_kernel = None
+
+    def column_any(table: np.ndarray, column: int) -> bool:
+        return bool(table[:, column].any())

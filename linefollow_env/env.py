@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from operator import itemgetter
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -264,12 +265,13 @@ class LineFollowEnv(gym.Env):
         return self._observations.single(self.sim), reward, terminated, truncated, info
 
     def _step_info(self, omega: float) -> dict[str, Any]:
-        """:func:`~linefollow_env.infos.single_info`'s values, read from one row of the packed state."""
-        row = self.sim.float_state[0].tolist()
+        """:func:`~linefollow_env.infos.single_info`'s values, read from one row of the packed state
+        (one C-level pick of the keys' values: the generator and dict reordering it replaces cost
+        ~3 us of a ~15 us step)."""
         reading = int(self.sim.int_state[0, state.READING])
-        values = dict(zip(INFO_FLOAT_KEYS, (row[column] for column in INFO_FLOAT_COLUMNS), strict=True))
-        values.update(omega=omega, reading=reading, line_lost=reading == 0)
-        return {key: values[key] for key in INFO_KEYS}
+        row = self.sim.float_state[0].tolist()
+        row += (omega, reading, reading == 0)
+        return dict(zip(INFO_KEYS, _PICK_INFO(row), strict=True))
 
     def episode_end_info(self) -> dict[str, Any]:
         """The end-of-episode infos, ``is_success`` and ``episode_metrics``, of the episode so far.
@@ -297,3 +299,10 @@ class LineFollowEnv(gym.Env):
         state = self.__dict__.copy()
         state["_renderer"] = None
         return state
+
+
+#: Picks the step info's values, in INFO_KEYS' order, from a row of the float state followed by
+#: omega, the reading and line_lost (indices len(FLOATS) .. len(FLOATS) + 2).
+_EXTRA = {"omega": len(state.FLOATS), "reading": len(state.FLOATS) + 1, "line_lost": len(state.FLOATS) + 2}
+_FLOAT_COLUMN = dict(zip(INFO_FLOAT_KEYS, INFO_FLOAT_COLUMNS.tolist(), strict=True))
+_PICK_INFO = itemgetter(*(_EXTRA[key] if key in _EXTRA else _FLOAT_COLUMN[key] for key in INFO_KEYS))

@@ -29,15 +29,16 @@ INFO_KEYS = (
 )
 
 
-def info_arrays(sim: BatchSimulator, omega: np.ndarray, copy_omega: bool = True) -> dict[str, np.ndarray]:
-    """The per-step info of every robot, as arrays of shape (N,) (``omega`` itself if not ``copy_omega``).
+def info_arrays(sim: BatchSimulator, omega: np.ndarray) -> dict[str, np.ndarray]:
+    """The per-step info of every robot, as arrays of shape (N,) (the vector env's one-call step has
+    the kernel write them: vector_kernel.py).
 
     The float ones are columns of one copy of the whole packed state (:data:`INFO_FLOAT_COLUMNS`):
     one contiguous copy costs half of gathering the twelve columns into rows (a strided read of
     each), and the views are arrays of the env's own, as the gathered rows were."""
     snapshot = sim.float_state.copy()
     infos: dict[str, np.ndarray] = {key: snapshot[:, column] for key, column in _INFO_FLOATS}
-    infos["omega"] = np.array(omega, dtype=np.float64) if copy_omega else omega
+    infos["omega"] = np.array(omega, dtype=np.float64)
     infos["reading"] = sim.reading.copy()
     infos["line_lost"] = infos["reading"] == 0
     return {key: infos[key] for key in INFO_KEYS}
@@ -83,20 +84,5 @@ INFO_FLOAT_KEYS = (
     "pwm_right",
     "route_length",
 )
-INFO_FLOAT_COLUMNS = np.array(
-    [
-        state.X,
-        state.Y,
-        state.THETA,
-        state.V_LEFT,
-        state.V_RIGHT,
-        state.LATERAL,
-        state.HEADING,
-        state.PROGRESS,
-        state.DISTANCE,
-        state.DUTY_LEFT,
-        state.DUTY_RIGHT,
-        state.ROUTE_LENGTH,
-    ]
-)
+INFO_FLOAT_COLUMNS = np.array(state.INFO_COLUMNS)
 _INFO_FLOATS = tuple(zip(INFO_FLOAT_KEYS, INFO_FLOAT_COLUMNS.tolist(), strict=True))

@@ -143,6 +143,7 @@ class BatchSimulator:
         #: The kernel's choice of one or all numba threads (threads.ThreadChoice; N >= PARALLEL_MIN_ROBOTS).
         self.threads = threads.ThreadChoice()
         self._prepared: set[str] = set()  # the serial kernels compiled (or loaded) for this simulator
+        self._spare_ends: tuple[np.ndarray, ...] | None = None  # step_autoreset's unused zeroed outputs
         #: Sensor/actuator latency and sampling (timing.py); None for the paper's timing, which
         #: then costs nothing and steps exactly as it always has.
         self.delays = DelayLine(n, robot.sensors.count, self.dt_s, robot.timing) if robot.timing.active else None
@@ -549,7 +550,9 @@ class BatchSimulator:
         if self.num_robots == 1:  # a scalar test: the single env's step is a few microseconds
             if self.float_state[0, state.NOISE_STD] == 0.0:
                 return zeros
-        elif not (self.noise_std if indices is None else self.noise_std[indices]).any():
+        elif indices is None and not accelerated.column_any(self.float_state, state.NOISE_STD):
+            return zeros  # (a compiled look along the column: numpy's strided any() cost ~90 us at N = 16384)
+        elif indices is not None and not self.noise_std[indices].any():
             return zeros
         std = self.noise_std if indices is None else self.noise_std[indices]
         rows = self.num_robots if indices is None else len(indices)
@@ -597,28 +600,32 @@ class BatchSimulator:
         pending: np.ndarray,
         plan: tuple[np.ndarray, ...],
         time_limit: int,
-    ) -> tuple[int, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    ) -> tuple[int, np.ndarray, np.ndarray, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
         """A vector env's ``NEXT_STEP`` step in one kernel call (vector_kernel.py): robots ``pending``
         reset at ``plan`` (:meth:`reset_plan`), the others stepped under ``duty[duty_rows]`` and
         truncated at ``time_limit`` steps (0: none); noise drawn as :meth:`step` then :meth:`reset`
         would. Returns the count of episodes ended by the env's rules (-1: a duty row out of range,
-        nothing done), the step's float and bool outputs and the episode-end outputs (the
-        metrics, their counts, vector_kernel's E_ rows), fresh arrays."""
+        nothing done), the step's float and bool outputs, the infos (state columns, readings) and the
+        episode-end outputs (the metrics, their counts, vector_kernel's E_ rows): fresh arrays, but
+        the episode-end ones of a call where none ended (zeros, reused by the next call)."""
         n = self.num_robots
         if duty.ndim != 2 or duty.shape[1] != 2 or duty_rows.shape != (n,) or pending.shape != (n,):
             raise ValueError(f"duty {duty.shape}, rows {duty_rows.shape}, pending {pending.shape}: expected N={n}")
         params, sensor_lateral, zeros = self._kernel_arguments()
-        out_f = np.empty((2, n))
-        out_b = np.empty((vector_kernel.BOOL_ROWS, n), dtype=bool)
-        ends = (
+        out_f, out_b = np.empty((2, n)), np.empty((vector_kernel.BOOL_ROWS, n), dtype=bool)
+        info, readings = np.empty((n, len(state.INFO_COLUMNS))), np.empty(n, dtype=np.int64)
+        # Zeroing the episode-end outputs costs ~100 us at N = 16384: a call where no episode ended
+        # leaves them as they came (zeros) and the caller only reads them if one did, so they serve again.
+        ends = self._spare_ends or (
             np.zeros((len(accelerated.METRIC_FLOATS), n)),
             np.zeros((len(accelerated.METRIC_INTS), n), dtype=np.int64),
             np.zeros((vector_kernel.END_ROWS, n), dtype=bool),
         )
+        self._spare_ends = None
         noise = reset_noise = zeros
-        if self.noise_std.any():  # a bad duty row is refused before any draw: the generator stays as it was
+        if accelerated.column_any(self.float_state, state.NOISE_STD):  # a bad duty row: refused before any draw
             if duty_rows.min() < 0 or duty_rows.max() >= len(duty):
-                return -1, out_f, out_b, ends
+                return -1, out_f, out_b, (info, readings), ends
             noise = self._noise(None, zeros)
             indices = np.flatnonzero(pending)
             drawn = self._noise(indices, zeros) if indices.size else zeros
@@ -628,11 +635,13 @@ class BatchSimulator:
         motor, duty = self.motor, np.ascontiguousarray(duty, dtype=np.float64)
         arguments = (duty, duty_rows, pending, *plan, self._cruise_duty, *self._state_and_route())
         arguments += (motor.transition, motor.input_gain, motor.wheel_gains_rad_s, _FLOAT_TOTALS, _INT_TOTALS)
-        arguments += (sensor_lateral, noise, reset_noise, params, int(time_limit), out_f, out_b, *ends)
+        arguments += (sensor_lateral, noise, reset_noise, params, int(time_limit), out_f, out_b, info, readings, *ends)
         kernels = (vector_kernel.vector_step_kernel, vector_kernel.vector_step_kernel_parallel)
         self._prepare_once("vector_step", kernels[0], arguments)
-        ended = self._run_kernel(kernels, arguments)
-        return int(ended), out_f, out_b, ends
+        ended = int(self._run_kernel(kernels, arguments))
+        if ended <= 0:
+            self._spare_ends = ends
+        return ended, out_f, out_b, (info, readings), ends
 
     def _run_kernel(self, kernels: tuple[Any, Any], arguments: tuple[object, ...]) -> Any:
         """Run a kernel (serial build, parallel build) on ``arguments``: from PARALLEL_MIN_ROBOTS robots

@@ -67,6 +67,9 @@ ROUTE_LENGTH, LINE_WIDTH, LINE_BRIGHTNESS, GROUND_BRIGHTNESS, THRESHOLD, NOISE_S
 GAIN_LEFT, GAIN_RIGHT, START_X, START_Y = (F[k] for k in FLOATS[21:25])
 SEGMENT, READING, STEPS, LINE_LOST_STEPS, WITHIN_LATERAL, WITHIN_HEADING = (I[k] for k in INTS[:6])
 LINE_LOST_TOTAL, CHANGES, MAX_STEPS, COMPLETED = (I[k] for k in INTS[6:])
+#: The float columns the envs report as per-step infos, in ``infos.INFO_FLOAT_KEYS``' order (here,
+#: not in infos.py, so that the vector kernel can write them: infos.py imports the simulator).
+INFO_COLUMNS = (X, Y, THETA, V_LEFT, V_RIGHT, LATERAL, HEADING, PROGRESS, DISTANCE, DUTY_LEFT, DUTY_RIGHT, ROUTE_LENGTH)
 
 #: Packed route segments: float columns and int columns of ``RouteBank.packed()``.
 SEGMENT_FLOATS = ("s0", "length", "px", "py", "h0", "tx", "ty", "cx", "cy", "radius", "turn", "phi0")

@@ -15,7 +15,7 @@ from . import vector_kernel
 from .accelerated import OUT_OMEGA, OUT_REWARD, OUT_TERMINATED, OUT_TRUNCATED, metrics_by_key
 from .action_modes import ActionDecoder
 from .generator import RouteGeneratorConfig, random_route
-from .infos import INFO_KEYS, info_arrays
+from .infos import INFO_FLOAT_KEYS, INFO_KEYS, info_arrays
 from .observation_modes import ObservationBuilder
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, coerce_params, shown
 from .randomization import DomainRandomization
@@ -263,14 +263,16 @@ class LineFollowVectorEnv(VectorEnv):
         if self._plan is None or self._plan[0] != sim.layout_version:
             starts = self.scenarios[0].start if len(self.scenarios) == 1 else [s.start for s in self.scenarios]
             self._plan = (sim.layout_version, sim.reset_plan(starts))
-        ended, floats, flags, (metric_floats, counts, end_flags) = sim.step_autoreset(
+        ended, floats, flags, (info, readings), (metric_floats, counts, end_flags) = sim.step_autoreset(
             duty, rows, self._autoreset, self._plan[1], self.max_episode_steps or 0
         )
         if ended < 0:  # an action out of range (nothing was done): decode_batch names it
             self._actions.decode_batch(actions, n)
             raise RuntimeError(f"actions {shown(actions)}: a duty row out of range that decode_batch accepted")
         np.copyto(self._omega, floats[OUT_OMEGA])
-        infos = info_arrays(sim, floats[OUT_OMEGA], copy_omega=False)
+        rows = dict(zip(INFO_FLOAT_KEYS, info.T, strict=True))  # written by the kernel (vector_kernel.py)
+        rows.update(omega=floats[OUT_OMEGA], reading=readings, line_lost=flags[vector_kernel.B_LINE_LOST])
+        infos: dict[str, Any] = {key: rows[key] for key in INFO_KEYS}
         if ended:
             spread = metrics_by_key(metric_floats, counts, end_flags[vector_kernel.E_COMPLETED])
             infos.update(_end_infos(end_flags[vector_kernel.E_SUCCESS], spread, end_flags[vector_kernel.E_ENDED]))

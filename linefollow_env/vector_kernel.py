@@ -8,6 +8,10 @@ their masks); here they are the same per-robot functions of ``accelerated.py`` (
 ``_reset_robot``, ``_metrics_robot``), so the trajectories are the same operations
 (``tests/test_vector.py`` holds this path to a ``SyncVectorEnv`` of single envs, bit for bit).
 
+The per-step infos' state columns (``state.INFO_COLUMNS``), the reading and ``line_lost`` are written
+into outputs of their own by each robot's thread as it ends its part: at N = 16384 a copy of
+the whole state for them cost ~220 us a step on one thread, after the kernel.
+
 The episode-end outputs come zeroed (Gymnasium's info batching: zeros where a key is absent) and
 only the robots that ended are written: writing the zeros here cost more than ``np.zeros``.
 """
@@ -29,9 +33,10 @@ from .accelerated import (
 )
 
 #: Bool output rows after the step kernel's four (terminated, truncated, off_route, completed):
-#: whether the robot resets at the next step (terminated or truncated, the time limit included).
-B_OVER = 4
-BOOL_ROWS = 5
+#: whether the robot resets at the next step (terminated or truncated, the time limit included),
+#: and the info ``line_lost`` (its reading is 0).
+B_OVER, B_LINE_LOST = 4, 5
+BOOL_ROWS = 6
 #: Rows of the episode-end bool output (zeros but where an episode ended by the env's rules):
 #: is_success, the ended mask, the metrics' ``completed``.
 E_SUCCESS, E_ENDED, E_COMPLETED = 0, 1, 2
@@ -45,6 +50,18 @@ def _valid_rows(duty, duty_rows):
         if duty_rows[i] < 0 or duty_rows[i] >= size:
             return False
     return True
+
+
+def _write_infos(i, fs, ints, info, out_b, readings):
+    """Robot ``i``'s per-step infos after its step or reset: its state's info columns into row ``i``
+    of ``info`` (a robot's row, not a row per column: N = 16384 puts a column's rows 128 KB apart,
+    and the 12 stores of a robot into 12 such rows fell into one L1 cache set: the kernel took
+    ~450 us longer, more than the copy it replaced), its reading into ``readings`` and whether it is
+    0 into ``out_b``."""
+    for c in range(len(st.INFO_COLUMNS)):
+        info[i, c] = fs[i, st.INFO_COLUMNS[c]]
+    readings[i] = ints[i, st.READING]
+    out_b[B_LINE_LOST, i] = ints[i, st.READING] == 0
 
 
 def _robot(
@@ -175,6 +192,8 @@ def _vector_step(
     time_limit,
     out_f,
     out_b,
+    info,
+    readings,
     metric_floats,
     counts,
     flags,
@@ -182,7 +201,9 @@ def _vector_step(
     """The vector step of every robot, on one thread: the number of episodes ended by the env's
     rules, or -1 (nothing done) if a duty row is not a row of ``duty``. ``metric_floats``
     (METRIC_FLOATS, N), ``counts`` (METRIC_INTS, N), ``flags`` (END_ROWS, N): the episode-end outputs,
-    zeroed (separate arguments, not a tuple: numba's parallel pipeline lost writes into a tuple's arrays)."""
+    zeroed; ``out_f`` (2, N), ``out_b`` (BOOL_ROWS, N), ``info`` (N, len(state.INFO_COLUMNS)),
+    ``readings`` (N,): the step's outputs and infos (separate arguments, not a tuple: numba's
+    parallel pipeline lost writes into a tuple's arrays)."""
     if not _valid_rows(duty, duty_rows):
         return -1
     ended = 0
@@ -220,6 +241,7 @@ def _vector_step(
             counts,
             flags,
         )
+        _write_infos(i, fs, ints, info, out_b, readings)
     return ended
 
 
@@ -252,6 +274,8 @@ def _vector_step_parallel(
     time_limit,
     out_f,
     out_b,
+    info,
+    readings,
     metric_floats,
     counts,
     flags,
@@ -295,6 +319,7 @@ def _vector_step_parallel(
             counts,
             flags,
         )
+        _write_infos(i, fs, ints, info, out_b, readings)
     return ended
 
 
@@ -302,6 +327,7 @@ if accelerated.AVAILABLE:
     njit = accelerated.njit
     _valid_rows = njit(cache=True)(_valid_rows)
     _robot = njit(cache=True, inline="always")(_robot)
+    _write_infos = njit(cache=True, inline="always")(_write_infos)
     # Both through numba's parallel pipeline, as accelerated.step_kernel (faster code, same operations).
     vector_step_kernel = njit(cache=True, parallel=True)(_vector_step)
     vector_step_kernel_parallel = njit(cache=True, parallel=True)(_vector_step_parallel)
