@@ -634,6 +634,16 @@ def _column_any(table, column):
     return False
 
 
+def entry_point(kernel, arguments: tuple):
+    """``kernel``'s compiled entry for ``arguments``' exact numba types (compiled by ``prepare``).
+    A call of it skips numba's dispatch, which types every argument on every call (~2.5 us of a
+    single robot's ~10 us step: 17 arguments), and checks nothing: the caller passes arguments of
+    these very types (dtype, dimensions, layout, writable and aligned flags) or reads garbage."""
+    from numba import typeof
+
+    return kernel.overloads[tuple(typeof(argument) for argument in arguments)].entry_point
+
+
 def prepare(kernel, arguments: tuple) -> None:
     """Compile (or load from numba's cache) ``kernel`` for ``arguments``' types (a look-up if done).
 

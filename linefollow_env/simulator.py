@@ -34,7 +34,7 @@ from .parameters import (
 )
 from .route import Route, RouteBank
 from .sensors import detect_line, pack_reading, sensor_positions
-from .start import StartPose, start_pose_on_route
+from .start import StartPose, placement_arrays, start_pose_on_route
 from .timing import DelayLine
 
 BACKENDS = ("auto", "numpy", "numba")
@@ -144,6 +144,7 @@ class BatchSimulator:
         self.threads = threads.ThreadChoice()
         self._prepared: set[str] = set()  # the serial kernels compiled (or loaded) for this simulator
         self._spare_ends: tuple[np.ndarray, ...] | None = None  # step_autoreset's unused zeroed outputs
+        self._direct: tuple[tuple[np.ndarray, ...], Any] | None = None  # _step_direct's route arrays, entry
         #: Sensor/actuator latency and sampling (timing.py); None for the paper's timing, which
         #: then costs nothing and steps exactly as it always has.
         self.delays = DelayLine(n, robot.sensors.count, self.dt_s, robot.timing) if robot.timing.active else None
@@ -222,11 +223,11 @@ class BatchSimulator:
     def __getstate__(self) -> dict[str, object]:
         # Views would pickle as separate copies; keep the packed arrays and rebuild the views.
         # Nor which kernels were compiled: an unpickled simulator (maybe in another process) prepares its own.
-        return {k: v for k, v in self.__dict__.items() if k not in self._VIEW_ATTRIBUTES and k != "_prepared"}
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEW_ATTRIBUTES and k not in _UNPICKLED}
 
     def __setstate__(self, saved: dict[str, object]) -> None:
         self.__dict__.update(saved)
-        self._prepared = set()
+        self._prepared, self._direct = set(), None
         self._bind_views()
 
     # ------------------------------------------------------------------ routes
@@ -383,7 +384,7 @@ class BatchSimulator:
         params, sensor_lateral, zeros = self._kernel_arguments()
         arguments = (
             indices,
-            *_placement_arrays(placed, slots, starts),
+            *placement_arrays(placed, slots, starts),
             np.ascontiguousarray(duty, dtype=float),
             *self._state_and_route(),
             self.motor.wheel_gains_rad_s,
@@ -402,7 +403,7 @@ class BatchSimulator:
         starts = [start] * self.num_robots if isinstance(start, StartPose) else list(start)
         slots = self.robot_slot.tolist()
         placed = {key: self._placement(*key) for key in dict.fromkeys(zip(slots, starts, strict=True))}
-        return _placement_arrays(placed, slots, starts)
+        return placement_arrays(placed, slots, starts)
 
     # ------------------------------------------------------------------ step
     def _observe(self, indices: np.ndarray | slice) -> None:
@@ -578,7 +579,10 @@ class BatchSimulator:
             out_b,
         )
         self._prepare_once("step", accelerated.step_kernel, arguments)
-        self._run_kernel((accelerated.step_kernel, accelerated.step_kernel_parallel), arguments)
+        if n == 1 and duty.flags.writeable and duty.flags.aligned:  # the single env: no dispatch
+            self._step_direct(arguments)
+        else:
+            self._run_kernel((accelerated.step_kernel, accelerated.step_kernel_parallel), arguments)
         return {
             "reward": out_f[accelerated.OUT_REWARD],
             "omega": out_f[accelerated.OUT_OMEGA],
@@ -587,6 +591,16 @@ class BatchSimulator:
             "off_route": out_b[accelerated.OUT_OFF_ROUTE],
             "completed": out_b[accelerated.OUT_COMPLETED],
         }
+
+    def _step_direct(self, arguments: tuple[object, ...]) -> None:
+        """One robot's step kernel through its compiled entry (``accelerated.entry_point``: no type
+        checks): the simulator's own arrays (made once; set_route rebuilds the route's, whose tuple
+        keys the entry), ``duty`` C-contiguous float64 (``_step``), writable and aligned (checked),
+        the noise and outputs made as always (float64 / bool, C-contiguous)."""
+        route = self.bank.packed()
+        if self._direct is None or self._direct[0] is not route:
+            self._direct = (route, accelerated.entry_point(accelerated.step_kernel, arguments))
+        self._direct[1](*arguments)
 
     @property
     def can_step_autoreset(self) -> bool:
@@ -682,17 +696,5 @@ class BatchSimulator:
         return {key: value[0].item() for key, value in self.episode_metrics_batch(np.array([index])).items()}
 
 
-def _placement_arrays(
-    placed: dict[tuple[int, StartPose], tuple[np.ndarray, float, int]], slots: list[int], starts: list[StartPose]
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The placements ``placed`` as the kernels take them: each robot's (``slots``, ``starts``) row,
-    then the poses, progresses and segments of the rows."""
-    if len(placed) == 1:
-        place = np.zeros(len(slots), dtype=np.int64)
-    else:
-        order = {key: k for k, key in enumerate(placed)}
-        place = np.array([order[key] for key in zip(slots, starts, strict=True)], dtype=np.int64)
-    poses = np.array([pose for pose, _, _ in placed.values()], dtype=float).reshape(-1, 3)
-    progresses = np.array([progress for _, progress, _ in placed.values()], dtype=float)
-    segments = np.array([segment for _, _, segment in placed.values()], dtype=np.int64)
-    return place, poses, progresses, segments
+#: What a pickled simulator leaves out: which kernels it compiled, the compiled entry it calls.
+_UNPICKLED = ("_prepared", "_direct")

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from .parameters import RobotParams, is_finite_real, shown
 from .route import Route
 
@@ -53,3 +55,19 @@ def start_pose_on_route(route: Route, start: StartPose, robot: RobotParams) -> t
     offset = robot.sensors.offset_m
     cx, cy = x + offset * math.cos(tangent), y + offset * math.sin(tangent)
     return cx - offset * math.cos(theta), cy - offset * math.sin(theta), theta
+
+
+def placement_arrays(
+    placed: dict[tuple[int, StartPose], tuple[np.ndarray, float, int]], slots: list[int], starts: list[StartPose]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The placements ``placed`` as the kernels take them: each robot's (``slots``, ``starts``) row,
+    then the poses, progresses and segments of the rows."""
+    if len(placed) == 1:
+        place = np.zeros(len(slots), dtype=np.int64)
+    else:
+        order = {key: k for k, key in enumerate(placed)}
+        place = np.array([order[key] for key in zip(slots, starts, strict=True)], dtype=np.int64)
+    poses = np.array([pose for pose, _, _ in placed.values()], dtype=float).reshape(-1, 3)
+    progresses = np.array([progress for _, progress, _ in placed.values()], dtype=float)
+    segments = np.array([segment for _, _, segment in placed.values()], dtype=np.int64)
+    return place, poses, progresses, segments
