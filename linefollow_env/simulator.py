@@ -34,7 +34,7 @@ from .parameters import (
 )
 from .route import Route, RouteBank
 from .sensors import detect_line, pack_reading, sensor_positions
-from .start import StartPose, start_pose_on_route
+from .start import StartPose, placement_arrays, start_pose_on_route
 from .timing import DelayLine
 
 BACKENDS = ("auto", "numpy", "numba")
@@ -143,6 +143,8 @@ class BatchSimulator:
         #: The kernel's choice of one or all numba threads (threads.ThreadChoice; N >= PARALLEL_MIN_ROBOTS).
         self.threads = threads.ThreadChoice()
         self._prepared: set[str] = set()  # the serial kernels compiled (or loaded) for this simulator
+        self._spare_ends: tuple[np.ndarray, ...] | None = None  # step_autoreset's unused zeroed outputs
+        self._direct: tuple[tuple[np.ndarray, ...], Any] | None = None  # _step_direct's route arrays, entry
         #: Sensor/actuator latency and sampling (timing.py); None for the paper's timing, which
         #: then costs nothing and steps exactly as it always has.
         self.delays = DelayLine(n, robot.sensors.count, self.dt_s, robot.timing) if robot.timing.active else None
@@ -221,11 +223,11 @@ class BatchSimulator:
     def __getstate__(self) -> dict[str, object]:
         # Views would pickle as separate copies; keep the packed arrays and rebuild the views.
         # Nor which kernels were compiled: an unpickled simulator (maybe in another process) prepares its own.
-        return {k: v for k, v in self.__dict__.items() if k not in self._VIEW_ATTRIBUTES and k != "_prepared"}
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEW_ATTRIBUTES and k not in _UNPICKLED}
 
     def __setstate__(self, saved: dict[str, object]) -> None:
         self.__dict__.update(saved)
-        self._prepared = set()
+        self._prepared, self._direct = set(), None
         self._bind_views()
 
     # ------------------------------------------------------------------ routes
@@ -382,7 +384,7 @@ class BatchSimulator:
         params, sensor_lateral, zeros = self._kernel_arguments()
         arguments = (
             indices,
-            *_placement_arrays(placed, slots, starts),
+            *placement_arrays(placed, slots, starts),
             np.ascontiguousarray(duty, dtype=float),
             *self._state_and_route(),
             self.motor.wheel_gains_rad_s,
@@ -401,7 +403,7 @@ class BatchSimulator:
         starts = [start] * self.num_robots if isinstance(start, StartPose) else list(start)
         slots = self.robot_slot.tolist()
         placed = {key: self._placement(*key) for key in dict.fromkeys(zip(slots, starts, strict=True))}
-        return _placement_arrays(placed, slots, starts)
+        return placement_arrays(placed, slots, starts)
 
     # ------------------------------------------------------------------ step
     def _observe(self, indices: np.ndarray | slice) -> None:
@@ -549,7 +551,9 @@ class BatchSimulator:
         if self.num_robots == 1:  # a scalar test: the single env's step is a few microseconds
             if self.float_state[0, state.NOISE_STD] == 0.0:
                 return zeros
-        elif not (self.noise_std if indices is None else self.noise_std[indices]).any():
+        elif indices is None and not accelerated.column_any(self.float_state, state.NOISE_STD):
+            return zeros  # (a compiled look along the column: numpy's strided any() cost ~90 us at N = 16384)
+        elif indices is not None and not self.noise_std[indices].any():
             return zeros
         std = self.noise_std if indices is None else self.noise_std[indices]
         rows = self.num_robots if indices is None else len(indices)
@@ -575,7 +579,10 @@ class BatchSimulator:
             out_b,
         )
         self._prepare_once("step", accelerated.step_kernel, arguments)
-        self._run_kernel((accelerated.step_kernel, accelerated.step_kernel_parallel), arguments)
+        if n == 1 and duty.flags.writeable and duty.flags.aligned:  # the single env: no dispatch
+            self._step_direct(arguments)
+        else:
+            self._run_kernel((accelerated.step_kernel, accelerated.step_kernel_parallel), arguments)
         return {
             "reward": out_f[accelerated.OUT_REWARD],
             "omega": out_f[accelerated.OUT_OMEGA],
@@ -584,6 +591,16 @@ class BatchSimulator:
             "off_route": out_b[accelerated.OUT_OFF_ROUTE],
             "completed": out_b[accelerated.OUT_COMPLETED],
         }
+
+    def _step_direct(self, arguments: tuple[object, ...]) -> None:
+        """One robot's step kernel through its compiled entry (``accelerated.entry_point``: no type
+        checks): the simulator's own arrays (made once; set_route rebuilds the route's, whose tuple
+        keys the entry), ``duty`` C-contiguous float64 (``_step``), writable and aligned (checked),
+        the noise and outputs made as always (float64 / bool, C-contiguous)."""
+        route = self.bank.packed()
+        if self._direct is None or self._direct[0] is not route:
+            self._direct = (route, accelerated.entry_point(accelerated.step_kernel, arguments))
+        self._direct[1](*arguments)
 
     @property
     def can_step_autoreset(self) -> bool:
@@ -597,28 +614,32 @@ class BatchSimulator:
         pending: np.ndarray,
         plan: tuple[np.ndarray, ...],
         time_limit: int,
-    ) -> tuple[int, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    ) -> tuple[int, np.ndarray, np.ndarray, tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
         """A vector env's ``NEXT_STEP`` step in one kernel call (vector_kernel.py): robots ``pending``
         reset at ``plan`` (:meth:`reset_plan`), the others stepped under ``duty[duty_rows]`` and
         truncated at ``time_limit`` steps (0: none); noise drawn as :meth:`step` then :meth:`reset`
         would. Returns the count of episodes ended by the env's rules (-1: a duty row out of range,
-        nothing done), the step's float and bool outputs and the episode-end outputs (the
-        metrics, their counts, vector_kernel's E_ rows), fresh arrays."""
+        nothing done), the step's float and bool outputs, the infos (state columns, readings) and the
+        episode-end outputs (the metrics, their counts, vector_kernel's E_ rows): fresh arrays, but
+        the episode-end ones of a call where none ended (zeros, reused by the next call)."""
         n = self.num_robots
         if duty.ndim != 2 or duty.shape[1] != 2 or duty_rows.shape != (n,) or pending.shape != (n,):
             raise ValueError(f"duty {duty.shape}, rows {duty_rows.shape}, pending {pending.shape}: expected N={n}")
         params, sensor_lateral, zeros = self._kernel_arguments()
-        out_f = np.empty((2, n))
-        out_b = np.empty((vector_kernel.BOOL_ROWS, n), dtype=bool)
-        ends = (
+        out_f, out_b = np.empty((2, n)), np.empty((vector_kernel.BOOL_ROWS, n), dtype=bool)
+        info, readings = np.empty((n, len(state.INFO_COLUMNS))), np.empty(n, dtype=np.int64)
+        # Zeroing the episode-end outputs costs ~100 us at N = 16384: a call where no episode ended
+        # leaves them as they came (zeros) and the caller only reads them if one did, so they serve again.
+        ends = self._spare_ends or (
             np.zeros((len(accelerated.METRIC_FLOATS), n)),
             np.zeros((len(accelerated.METRIC_INTS), n), dtype=np.int64),
             np.zeros((vector_kernel.END_ROWS, n), dtype=bool),
         )
+        self._spare_ends = None
         noise = reset_noise = zeros
-        if self.noise_std.any():  # a bad duty row is refused before any draw: the generator stays as it was
+        if accelerated.column_any(self.float_state, state.NOISE_STD):  # a bad duty row: refused before any draw
             if duty_rows.min() < 0 or duty_rows.max() >= len(duty):
-                return -1, out_f, out_b, ends
+                return -1, out_f, out_b, (info, readings), ends
             noise = self._noise(None, zeros)
             indices = np.flatnonzero(pending)
             drawn = self._noise(indices, zeros) if indices.size else zeros
@@ -628,11 +649,13 @@ class BatchSimulator:
         motor, duty = self.motor, np.ascontiguousarray(duty, dtype=np.float64)
         arguments = (duty, duty_rows, pending, *plan, self._cruise_duty, *self._state_and_route())
         arguments += (motor.transition, motor.input_gain, motor.wheel_gains_rad_s, _FLOAT_TOTALS, _INT_TOTALS)
-        arguments += (sensor_lateral, noise, reset_noise, params, int(time_limit), out_f, out_b, *ends)
+        arguments += (sensor_lateral, noise, reset_noise, params, int(time_limit), out_f, out_b, info, readings, *ends)
         kernels = (vector_kernel.vector_step_kernel, vector_kernel.vector_step_kernel_parallel)
         self._prepare_once("vector_step", kernels[0], arguments)
-        ended = self._run_kernel(kernels, arguments)
-        return int(ended), out_f, out_b, ends
+        ended = int(self._run_kernel(kernels, arguments))
+        if ended <= 0:
+            self._spare_ends = ends
+        return ended, out_f, out_b, (info, readings), ends
 
     def _run_kernel(self, kernels: tuple[Any, Any], arguments: tuple[object, ...]) -> Any:
         """Run a kernel (serial build, parallel build) on ``arguments``: from PARALLEL_MIN_ROBOTS robots
@@ -673,17 +696,5 @@ class BatchSimulator:
         return {key: value[0].item() for key, value in self.episode_metrics_batch(np.array([index])).items()}
 
 
-def _placement_arrays(
-    placed: dict[tuple[int, StartPose], tuple[np.ndarray, float, int]], slots: list[int], starts: list[StartPose]
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The placements ``placed`` as the kernels take them: each robot's (``slots``, ``starts``) row,
-    then the poses, progresses and segments of the rows."""
-    if len(placed) == 1:
-        place = np.zeros(len(slots), dtype=np.int64)
-    else:
-        order = {key: k for k, key in enumerate(placed)}
-        place = np.array([order[key] for key in zip(slots, starts, strict=True)], dtype=np.int64)
-    poses = np.array([pose for pose, _, _ in placed.values()], dtype=float).reshape(-1, 3)
-    progresses = np.array([progress for _, progress, _ in placed.values()], dtype=float)
-    segments = np.array([segment for _, _, segment in placed.values()], dtype=np.int64)
-    return place, poses, progresses, segments
+#: What a pickled simulator leaves out: which kernels it compiled, the compiled entry it calls.
+_UNPICKLED = ("_prepared", "_direct")
