@@ -54,11 +54,10 @@ from linefollow_env.sensors import unpack_reading
 
 from .evaluate import LearnedPolicy, route_rows
 from .export import NotExportableError
-from .observations import ObservationConfig
-from .table_export import write_c_files
+from .observations import BITS, ObservationConfig, action_width
+from .table_export import check_c_name, source_preamble, write_c_files
 from .table_search import bars_met, heldout_completion
 
-BITS = 8
 #: Format version of a memory-table file.
 MEMORY_TABLE_FORMAT = 1
 #: Lit sensors a line class keeps: the line lights one or two of the array's sensors.
@@ -136,7 +135,7 @@ class MemoryTable:
         if not levels:
             raise ValueError(f"action_mode={self.action_mode!r} is invalid: expected a manoeuvre mode")
         table = np.asarray(self.next_command)
-        shape = (NUM_CLASSES, NUM_CLASSES, 2 * levels + 1)
+        shape = (NUM_CLASSES, NUM_CLASSES, action_width(self.action_mode))
         if table.shape != shape or table.dtype != np.uint8:
             raise ValueError(
                 f"next_command of shape {table.shape}, dtype {table.dtype} is invalid: expected {shape} uint8"
@@ -163,7 +162,7 @@ class MemoryTable:
 
 def class_features(action_mode: str) -> np.ndarray:
     """The feature rows of every (current class, previous class, last command), in table order."""
-    commands = 2 * ACTION_MODES[action_mode] + 1
+    commands = action_width(action_mode)
     bits = unpack_reading(np.array(CLASS_READINGS)).astype(np.float32)
     current, previous, last = np.meshgrid(
         np.arange(NUM_CLASSES), np.arange(NUM_CLASSES), np.arange(commands), indexing="ij"
@@ -176,7 +175,7 @@ def memory_table(policy: LearnedPolicy) -> MemoryTable:
     """The policy's memory table (see the module docstring): every entry its greedy action, each row alone."""
     check_exportable(policy)
     actions = policy.predict_features(class_features(policy.action_mode)).reshape(-1)
-    commands = 2 * ACTION_MODES[policy.action_mode] + 1
+    commands = action_width(policy.action_mode)
     return MemoryTable(actions.astype(np.uint8).reshape(NUM_CLASSES, NUM_CLASSES, commands), policy.action_mode)
 
 
@@ -280,11 +279,7 @@ def c_source(name: str) -> str:
     """The C controller using the header ``<name>.h``."""
     return "\n".join(
         [
-            f"/* {name}: the controller of {name}.h (see there). */",
-            "#include <stdint.h>",
-            "",
-            f'#include "{name}.h"',
-            "",
+            *source_preamble(name),
             "void lf_reset(lf_state_t *state) {",
             "    state->current = LF_NO_CLASS;",
             "    state->previous = 0;",
@@ -398,7 +393,7 @@ def load_memory_table(path: str | Path) -> MemoryTable:
         values = np.asarray(record["next_command"], dtype=np.int64)
     except (KeyError, TypeError, ValueError, OverflowError) as exc:
         raise ValueError(f"{path}: next_command is missing or not integers ({exc})") from None
-    shape = (NUM_CLASSES, NUM_CLASSES, 2 * ACTION_MODES[mode] + 1)
+    shape = (NUM_CLASSES, NUM_CLASSES, action_width(mode))
     if values.shape != shape or values.min(initial=0) < 0 or values.max(initial=0) >= shape[2]:
         raise ValueError(
             f"{path}: next_command of shape {values.shape} is invalid: expected {shape} commands 0..{shape[2] - 1}"
@@ -418,7 +413,7 @@ def export_memory_policy(
     model it came from, its rows on the paper and competition routes beside the 5-manoeuvre mode,
     its completion on 200 held-out routes of each preset (unless not ``heldout``) and the issue's
     bars (:func:`~linefollow_agents.table_search.bars_met`)."""
-    name = name or f"{policy.name}_memory"
+    name = check_c_name(name or f"{policy.name}_memory")  # before the evaluation, not after it
     table = memory_table(policy)
     table_policy = MemoryTablePolicy(table, name)
     record: dict[str, Any] = {

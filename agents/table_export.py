@@ -71,15 +71,22 @@ def c_header(table: CommandTable, name: str, source: str = "") -> str:
     )
 
 
+def source_preamble(name: str) -> list[str]:
+    """The first lines of an exported controller's C file: what it is and the header it includes."""
+    return [
+        f"/* {name}: the controller of {name}.h (see there). */",
+        "#include <stdint.h>",
+        "",
+        f'#include "{name}.h"',
+        "",
+    ]
+
+
 def c_source(name: str) -> str:
     """The C controller using the header ``<name>.h``."""
     return "\n".join(
         [
-            f"/* {name}: the controller of {name}.h (see there). */",
-            "#include <stdint.h>",
-            "",
-            f'#include "{name}.h"',
-            "",
+            *source_preamble(name),
             "void lf_reset(lf_state_t *state) { state->last_command = LF_STRAIGHT; }",
             "",
             "uint8_t lf_control(uint8_t reading, lf_state_t *state) {",
@@ -99,11 +106,17 @@ def c_source(name: str) -> str:
     )
 
 
+def check_c_name(name: str) -> str:
+    """``name`` if it is a C identifier (it names the files and the header guard), else ValueError."""
+    if not name.isidentifier():
+        raise ValueError(f"name={name!r} is invalid: expected a C identifier (letters, digits, underscores)")
+    return name
+
+
 def write_c_files(out_dir: str | Path, name: str, header: str, source: str) -> tuple[Path, Path]:
     """Write the texts ``header`` and ``source`` as ``<name>.h`` and ``<name>.c`` into ``out_dir``
     (created if missing); returns both paths."""
-    if not name.isidentifier():
-        raise ValueError(f"name={name!r} is invalid: expected a C identifier (letters, digits, underscores)")
+    check_c_name(name)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     header_file, source_file = out / f"{name}.h", out / f"{name}.c"
@@ -166,4 +179,13 @@ class CompiledTablePolicy:
         self._readings = np.asarray(observation, dtype=np.int64)
 
 
-__all__ = ["CompiledTablePolicy", "c_header", "c_source", "compile_table", "export_table", "write_c_files"]
+__all__ = [
+    "CompiledTablePolicy",
+    "c_header",
+    "c_source",
+    "check_c_name",
+    "compile_table",
+    "export_table",
+    "source_preamble",
+    "write_c_files",
+]

@@ -56,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     from linefollow_agents.evaluate import LearnedPolicy, resolve_policy
     from linefollow_agents.export import NotExportableError, export_policy
     from linefollow_agents.memory_export import check_exportable, export_memory_policy
+    from linefollow_agents.table_export import check_c_name
 
     try:
         policy = resolve_policy(args.policy, trust=args.trust)
@@ -71,9 +72,10 @@ def main(argv: list[str] | None = None) -> int:
             check_exportable(policy)
         except NotExportableError as exc:
             raise CliError(f"{exc}; reading-only policies export as a 256-entry table") from None
-        name = args.name.replace("{policy}", policy.name)
-        if not name.isidentifier():
-            raise CliError(f"--name {name!r} is invalid: expected a C identifier (letters, digits, underscores)")
+        try:
+            name = check_c_name(args.name.replace("{policy}", policy.name))
+        except ValueError as exc:
+            raise CliError(f"--{exc}") from None
         names = [f"{name}.{suffix}" for suffix in ("h", "c", "json")]
     existing = [n for n in names if (out / n).exists()]
     if existing and not args.force:

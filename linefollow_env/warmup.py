@@ -22,7 +22,8 @@ import numpy as np
 
 from . import accelerated, threads
 
-#: Robots of the vector env that takes the parallel builds (from the threads' cut-over on).
+#: Robots of the vector env of each part: a few (the serial builds), from the threads' cut-over on (the parallel ones).
+SERIAL_ROBOTS = 4
 PARALLEL_ROBOTS = threads.PARALLEL_MIN_ROBOTS
 #: Steps each env is driven (the vector env's first steps reset robots, its later ones step them).
 STEPS = 20
@@ -44,18 +45,15 @@ def warm(part: str) -> None:
             for _ in range(STEPS):
                 env.step(action)
             env.close()
-        sizes = (4,)
-    else:
-        sizes = (PARALLEL_ROBOTS,)
+    n = SERIAL_ROBOTS if part == "serial" else PARALLEL_ROBOTS
     saved = threads.ThreadChoice.policy
     threads.ThreadChoice.policy = part  # this part's builds, whatever the thread choice would time
     try:
-        for n in sizes:
-            vector = LineFollowVectorEnv(n, route="route3", action_mode="manoeuvre5")
-            vector.reset(seed=0)
-            for _ in range(STEPS):
-                vector.step(np.full(n, 5))
-            vector.close()
+        vector = LineFollowVectorEnv(n, route="route3", action_mode="manoeuvre5")
+        vector.reset(seed=0)
+        for _ in range(STEPS):
+            vector.step(np.full(n, 5))
+        vector.close()
     finally:
         threads.ThreadChoice.policy = saved
 

@@ -36,6 +36,7 @@ from linefollow_agents.table_search import heldout_routes, make_route
 from linefollow_env.controller import separate_runs
 from linefollow_env.jsonio import dumps
 from linefollow_env.scenario import PAPER_ROUTES
+from linefollow_env.sensors import pack_reading
 
 DQN = POLICIES_DIR / "dqn_manoeuvre5.zip"
 SHIPPED_FILE = POLICIES_DIR / "dqn_manoeuvre5_memory.json"
@@ -76,28 +77,33 @@ def test_line_classes_keep_the_line_position_of_every_single_run_reading() -> No
     assert classes[0b11000011] == CROSSING
 
 
-def test_entries_are_the_networks_actions_in_closed_loop(dqn, table: MemoryTable) -> None:
-    """Drive the DQN itself on generated routes: at every decision whose current and previous readings
-    are line-class readings, its action is the table's entry for (reading, previous, last command)."""
-    rows: list[np.ndarray] = []
+def drive_recording(dqn, routes: list) -> tuple[list[dict], np.ndarray, np.ndarray]:
+    """The DQN's episodes on ``routes`` and, per decision, every robot's features and chosen action
+    (shapes (steps, robots, 27) and (steps, robots))."""
+    features: list[np.ndarray] = []
     actions: list[np.ndarray] = []
     predict = dqn.predict_features
 
-    def recording(features: np.ndarray) -> np.ndarray:
-        chosen = predict(features)
-        rows.append(features.copy())
+    def recording(batch: np.ndarray) -> np.ndarray:
+        chosen = predict(batch)
+        features.append(batch.copy())
         actions.append(np.asarray(chosen).reshape(-1))
         return chosen
 
     dqn.predict_features = recording
     try:
-        evaluate_batch(dqn, [make_route(s, None) for s in (11, 12)] + [make_route(13, 1.0)])
+        metrics = evaluate_batch(dqn, routes)
     finally:
         del dqn.predict_features
-    features, chosen = np.concatenate(rows), np.concatenate(actions)
-    weights = 1 << np.arange(7, -1, -1)
-    current = (features[:, :8] @ weights).astype(int)
-    previous = (features[:, 8:16] @ weights).astype(int)
+    return metrics, np.stack(features), np.stack(actions)
+
+
+def test_entries_are_the_networks_actions_in_closed_loop(dqn, table: MemoryTable) -> None:
+    """Drive the DQN itself on generated routes: at every decision whose current and previous readings
+    are line-class readings, its action is the table's entry for (reading, previous, last command)."""
+    _, features, chosen = drive_recording(dqn, [make_route(s, None) for s in (11, 12)] + [make_route(13, 1.0)])
+    features, chosen = features.reshape(-1, features.shape[-1]), chosen.reshape(-1)
+    current, previous = pack_reading(features[:, :8]), pack_reading(features[:, 8:16])
     last = features[:, 16:].argmax(axis=1)
     index = {r: k for k, r in enumerate(CLASS_READINGS)}
     keep = np.array([c in index and p in index for c, p in zip(current, previous, strict=True)])
@@ -110,19 +116,8 @@ def test_table_drives_exactly_as_the_network_where_every_reading_is_a_line_class
     """On a generated route where the DQN sees only line-class readings, the table's episode is the
     network's, every metric to the last bit; where it sees wider readings they may part."""
     routes = [make_route(s, None) for s in range(20, 26)]
-    seen: list[np.ndarray] = []
-    predict = dqn.predict_features
-
-    def recording(features: np.ndarray) -> np.ndarray:
-        seen.append(features[:, :8].copy())
-        return predict(features)
-
-    dqn.predict_features = recording
-    try:
-        network = evaluate_batch(dqn, routes)
-    finally:
-        del dqn.predict_features
-    readings = (np.stack(seen) @ (1 << np.arange(7, -1, -1))).astype(int)  # (steps, routes)
+    network, features, _ = drive_recording(dqn, routes)
+    readings = pack_reading(features[:, :, :8])  # (steps, routes)
     pure = [i for i in range(len(routes)) if set(readings[: network[i]["steps"], i].tolist()) <= set(CLASS_READINGS)]
     assert pure, "no route with line-class readings only"
     tabled = evaluate_batch(MemoryTablePolicy(table), [routes[i] for i in pure])
