@@ -14,7 +14,10 @@ search does (:data:`linefollow_agents.table_search.ROUTE_MIX`: paper-like routes
 competition preset at two difficulties). The objective is the table search's
 (:func:`linefollow_agents.table_search.score`): the mean lateral-RMSE ratio to the 5-manoeuvre
 mode over the routes both complete, plus penalties for heading, comfort and speed worse than
-the 5-mode's and for every route not completed — the dominance bar written as one number.
+the 5-mode's and for every route not completed — the dominance bar written as one number. The
+ratios (pooled ones too) are over the routes both complete (``both_completed``): a route a
+candidate fails costs the failure penalty, not also its errors while it circles off the line
+(which once outweighed everything: a run kept its 0.5 M-step candidate, 18 of 40 completed).
 """
 
 from __future__ import annotations
@@ -34,6 +37,9 @@ from .train import SelectionConfig, TrainConfig, update_metadata
 
 #: First seed of the validation routes (route i: seed VALIDATION_SEED_START + i).
 VALIDATION_SEED_START = 2_000_000
+#: How the candidates are scored (recorded in a run's metadata). Runs selected before the ratios
+#: were pooled over the routes both complete record "linefollow_agents.table_search.score".
+OBJECTIVE = "linefollow_agents.table_search.score(both_completed=True)"
 #: The score keys a candidate's record keeps (see :func:`linefollow_agents.table_search.score`).
 CANDIDATE_KEYS = (
     "objective",
@@ -60,7 +66,8 @@ def select_checkpoint(
 ) -> dict[str, Any]:
     """Score each ``(steps, model file)`` of ``candidates`` on ``routes`` validation routes;
     return the record: the routes' seeds, every candidate's score and the chosen one (the lowest
-    objective; the earliest of equals). The files are loaded as trusted: only pass a run's own."""
+    objective; of equals the one completing most routes, then the earliest). The files are
+    loaded as trusted: only pass a run's own."""
     if not candidates:
         raise ValueError("candidates is empty: expected at least one (steps, model file)")
     scenarios = validation_routes(routes, robot)
@@ -68,17 +75,19 @@ def select_checkpoint(
     scored = []
     for steps, path in candidates:
         rows = evaluate_batch(load_policy(path, trust=True), scenarios, robot)
-        result = score(rows, reference)
-        entry = {"steps": int(steps), **{k: result[k] for k in CANDIDATE_KEYS}}
+        result = score(rows, reference, both_completed=True)
+        # JSON has no inf: a candidate without a ratio (it completed no route the 5-mode does) scores None.
+        entry = {"steps": int(steps), **{k: _json_number(result[k]) for k in CANDIDATE_KEYS}}
         scored.append(entry)
         if on_candidate is not None:
             on_candidate(entry)
-    best = min(range(len(scored)), key=lambda k: (_finite(scored[k]["objective"]), k))
+    # Lowest objective; of equals (e.g. none scored) the one completing most, then the earliest.
+    best = min(range(len(scored)), key=lambda k: (_finite(scored[k]["objective"]), -scored[k]["completed"], k))
     return {
         "validation_seeds": [VALIDATION_SEED_START, VALIDATION_SEED_START + routes - 1],
         "routes": routes,
         "manoeuvre5_completed": sum(bool(r["completed"]) for r in reference),
-        "objective": "linefollow_agents.table_search.score",
+        "objective": OBJECTIVE,
         "candidates": scored,
         "chosen_steps": scored[best]["steps"],
     }
@@ -116,11 +125,16 @@ def keep_best(
     return model, metadata
 
 
-def _finite(value: float) -> float:
-    return value if math.isfinite(value) else math.inf
+def _finite(value: float | None) -> float:
+    return value if value is not None and math.isfinite(value) else math.inf
+
+
+def _json_number(value: Any) -> Any:
+    return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
 __all__ = [
+    "OBJECTIVE",
     "VALIDATION_SEED_START",
     "keep_best",
     "select_checkpoint",

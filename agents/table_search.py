@@ -80,6 +80,21 @@ COMFORT_WEIGHT = 0.0
 SEARCH_TIME_LIMIT_FACTOR = 1.5
 #: The most one route's violation of one constraint counts (see :func:`score`).
 ROUTE_VIOLATION_CAP = 1.0
+#: The keys of :func:`score`'s result besides ``completed`` and ``routes`` (all inf when no route counts).
+SCORE_KEYS = (
+    "lateral_ratio",
+    "heading_ratio",
+    "comfort_ratio",
+    "speed_ratio",
+    "lateral_ratio_route_mean",
+    "comfort_ratio_route_mean",
+    "lateral_ratio_route_max",
+    "comfort_ratio_route_max",
+    "heading_ratio_route_max",
+    "violation",
+    "route_violation",
+    "objective",
+)
 
 #: The searched box: name -> (low, high) of each coordinate (targets: seven fractions, sorted).
 SPACE: dict[str, tuple[float, float]] = {
@@ -171,10 +186,17 @@ def score(
     reference: Sequence[dict[str, Any]],
     comfort_weight: float = COMFORT_WEIGHT,
     comfort_limit: float = COMFORT_LIMIT,
+    both_completed: bool = False,
 ) -> dict[str, Any]:
-    """Ratios to the 5-mode over the routes it completes, pooled and per route; the objective (module docstring)."""
+    """Ratios to the 5-mode over the routes it completes, pooled and per route; the objective (module docstring).
+
+    ``both_completed``: the ratios only over the routes ``rows`` completes too (for a candidate
+    that may fail routes: a failed route's errors, e.g. heading while it circles off the line,
+    would otherwise weigh on the constraints as well as cost :data:`FAIL_PENALTY`)."""
     completed = sum(bool(r["completed"]) for r in rows)
-    ok = [i for i, r in enumerate(reference) if r["completed"]]
+    ok = [i for i, r in enumerate(reference) if r["completed"] and (rows[i]["completed"] or not both_completed)]
+    if not ok:
+        return {"completed": completed, "routes": len(rows), **dict.fromkeys(SCORE_KEYS, math.inf)}
     mine = [rows[i] for i in ok]
     theirs = [reference[i] for i in ok]
     ratios = {

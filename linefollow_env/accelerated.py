@@ -380,6 +380,7 @@ def _step_robot(
         + p[st.P_W_COMPLETION] * done
         - p[st.P_W_OFF_ROUTE] * (off and not done)
         - p[st.P_W_SPEED_TRACKING] * abs(v - p[st.P_CRUISE]) / p[st.P_CRUISE]
+        - p[st.P_W_OVERSPEED] * max(v - p[st.P_CRUISE], 0.0) / p[st.P_CRUISE]
         - p[st.P_W_COMFORT] * (difference / p[st.P_CRUISE]) ** 2
     )
 

@@ -169,6 +169,7 @@ def step_reward(
         + ep.completion_bonus * completed
         - ep.off_route_penalty * off_route
         - ep.speed_tracking_weight * np.abs(speed_m_s - cruise_speed_m_s) / cruise_speed_m_s
+        - ep.overspeed_weight * np.maximum(speed_m_s - cruise_speed_m_s, 0.0) / cruise_speed_m_s
         - ep.comfort_weight * ((v_right - v_left) / cruise_speed_m_s) ** 2
     )
 

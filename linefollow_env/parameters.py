@@ -396,12 +396,14 @@ class EpisodeParams:
     learned PWM policy is compared with them at their speed (errors averaged over time favour
     a faster robot's transients less than they would otherwise, and precision costs no reward).
 
-    Two more terms, both 0 by default (so the registered ids' rewards are unchanged):
+    Three more terms, all 0 by default (so the registered ids' rewards are unchanged):
     ``- speed_tracking_weight * |v - v_cruise| / v_cruise`` holds a PWM policy to the hand-coded
     modes' speed (v the body speed, the mean of the wheel speeds: a manoeuvre's duties keep it
-    at cruise), and ``- comfort_weight * ((v_r - v_l) / v_cruise)^2`` charges the squared
-    wheel-speed difference, whose root mean square is the comfort metric
-    (``rms_wheel_speed_difference_m_s``), so a learning sweep can trade comfort for precision.
+    at cruise); ``- overspeed_weight * max(v - v_cruise, 0) / v_cruise`` charges only driving
+    faster than cruise, so slowing for a corner costs no more than the progress it forgoes; and
+    ``- comfort_weight * ((v_r - v_l) / v_cruise)^2`` charges the squared wheel-speed difference,
+    whose root mean square is the comfort metric (``rms_wheel_speed_difference_m_s``), so a
+    learning sweep can trade comfort for precision.
 
     Ranges: off-route bound in (0, 10] m; line-lost timeout in (0, 3600] s; time-limit factor in
     (0, 100] and margin in [0, 3600] s (so the time limit stays a small integer of steps); every
@@ -419,6 +421,7 @@ class EpisodeParams:
     off_route_penalty: float = bounded(10.0, 0.0, MAX_WEIGHT)
     progress_cap: float = bounded(math.inf, 0.0, math.inf, "(x cruise speed; inf: no cap)", low_open=True)
     speed_tracking_weight: float = bounded(0.0, 0.0, MAX_WEIGHT)
+    overspeed_weight: float = bounded(0.0, 0.0, MAX_WEIGHT)
     comfort_weight: float = bounded(0.0, 0.0, MAX_WEIGHT)
 
     def __post_init__(self) -> None:

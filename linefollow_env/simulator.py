@@ -7,8 +7,7 @@ implementation. A step, for every robot at once:
 2. the wheel speeds at the end of the step drive eq. (7)'s midpoint kinematics;
 3. the axle midpoint and the sensors are projected onto the route near each robot's progress;
 4. the sensors threshold the floor brightness into the 8-bit reading;
-5. per-step errors, reward, episode-end flags and running episode metrics are updated
-   (the rules live in :mod:`linefollow_env.metrics`).
+5. per-step errors, reward, episode-end flags and episode metrics (:mod:`linefollow_env.metrics`).
 """
 
 from __future__ import annotations
@@ -524,6 +523,7 @@ class BatchSimulator:
                 "w_off_route": ep.off_route_penalty,
                 "progress_cap": ep.progress_cap,
                 "w_speed_tracking": ep.speed_tracking_weight,
+                "w_overspeed": ep.overspeed_weight,
                 "w_comfort": ep.comfort_weight,
                 "has_gaps": 0.0,  # set at every step: set_route may bring a route with gaps
             }

@@ -107,6 +107,7 @@ PARAMS = (
     "w_off_route",
     "progress_cap",
     "w_speed_tracking",
+    "w_overspeed",
     "w_comfort",
     "has_gaps",
 )
@@ -132,6 +133,7 @@ PARAMS = (
     P_W_OFF_ROUTE,
     P_PROGRESS_CAP,
     P_W_SPEED_TRACKING,
+    P_W_OVERSPEED,
     P_W_COMFORT,
     P_HAS_GAPS,
 ) = range(len(PARAMS))

@@ -20,7 +20,18 @@ from linefollow_env.scenario import resolve_scenario
 pytest.importorskip("numba")
 
 
-def run(backend, route, steps, levels=5, noise=0.0, pwm_seed=None, robot=None, episode=None):
+def run(
+    backend,
+    route,
+    steps,
+    levels=5,
+    noise=0.0,
+    pwm_seed=None,
+    robot=None,
+    episode=None,
+    duty_range=(-1, 1),
+    duty_scale=1.0,
+):
     robot = robot or default_robot()
     scenario = resolve_scenario(route)
     sim = BatchSimulator([scenario.route] * 3, robot, 3, [scenario.floor] * 3, backend=backend, episode=episode)
@@ -30,12 +41,15 @@ def run(backend, route, steps, levels=5, noise=0.0, pwm_seed=None, robot=None, e
     sim.rng = np.random.default_rng(0)
     sim.reset(np.arange(3), scenario.start)
     if pwm_seed is None:
-        policy = BatchManoeuvreController(3, levels, manoeuvre_duties(robot.manoeuvres, levels))
+        controller = BatchManoeuvreController(3, levels, manoeuvre_duties(robot.manoeuvres, levels))
+
+        def policy(reading):
+            return controller(reading) * duty_scale
     else:
         rng = np.random.default_rng(pwm_seed)
 
         def policy(reading):
-            return rng.uniform(-1, 1, size=(3, 2))
+            return rng.uniform(*duty_range, size=(3, 2))
 
     trace = []
 
@@ -118,16 +132,25 @@ def test_numba_kernel_matches_with_noise_and_random_pwm():
     assert_identical(reference, fast)
 
 
-def test_numba_kernel_matches_with_speed_tracking_and_comfort_rewards():
-    """The two reward terms (0 by default) in both paths: random duties make both terms vary."""
-    episode = EpisodeParams(speed_tracking_weight=1.5, comfort_weight=0.7)
-    reference, _ = run("numpy", "route3", 300, pwm_seed=5, episode=episode)
-    fast, _ = run("numba", "route3", 300, pwm_seed=5, episode=episode)
-    plain, _ = run("numpy", "route3", 300, pwm_seed=5)
+@pytest.mark.parametrize(
+    ("episode", "route", "duty_range"),
+    [
+        (EpisodeParams(speed_tracking_weight=1.5, comfort_weight=0.7), "route3", (-1, 1)),
+        # The 5-mode's duties x 1.4 (None: no random duties): above cruise, where the overspeed term charges.
+        (EpisodeParams(overspeed_weight=2.5), "route1", None),
+    ],
+    ids=["speed_tracking_comfort", "overspeed"],
+)
+def test_numba_kernel_matches_with_speed_and_comfort_rewards(episode, route, duty_range):
+    """The speed and comfort reward terms (0 by default) in both paths: random duties make them vary."""
+    drive = {"pwm_seed": 5, "duty_range": duty_range} if duty_range else {"duty_scale": 1.4}
+    reference, _ = run("numpy", route, 300, episode=episode, **drive)
+    fast, _ = run("numba", route, 300, episode=episode, **drive)
+    plain, _ = run("numpy", route, 300, **drive)
     assert_identical(reference, fast)
     reward = 3  # the reward's place in a trace entry (see run)
     for a, p in zip(reference, plain, strict=True):
-        assert np.all(a[reward] < p[reward] + 1e-12)  # both terms only ever subtract
+        assert np.all(a[reward] < p[reward] + 1e-12)  # the terms only ever subtract
     assert any(np.any(a[reward] < p[reward] - 0.1) for a, p in zip(reference, plain, strict=True))
 
 

@@ -186,7 +186,19 @@ def test_speed_tracking_and_comfort_terms_by_hand():
     np.testing.assert_array_equal(plain, np.ones(n))
 
 
-@pytest.mark.parametrize("name", ["speed_tracking_weight", "comfort_weight"])
+def test_overspeed_term_charges_only_speed_above_cruise_by_hand():
+    """Cruise 0.6 m/s, progress at cruise, on the line, weight 2. Wheels (l, r) in m/s:
+    0: (0.6, 0.6) at cruise: 1. 1: (0.9, 0.9), 1.5x: 2 x (0.9 - 0.6) / 0.6 = 1 -> 0.
+    2: (0.3, 0.3), half cruise: slower is not charged -> 1. 3: (0.6, 0.9): mean 0.75, 2 x 0.25 = 0.5 -> 0.5."""
+    n = 4
+    no = np.zeros(n, dtype=bool)
+    wheels = np.array([[0.6, 0.6], [0.9, 0.9], [0.3, 0.3], [0.6, 0.9]])
+    episode = EpisodeParams(overspeed_weight=2.0)
+    reward = metrics.step_reward(np.full(n, 0.012), np.zeros(n), np.zeros(n), no, no, episode, 0.6, DT, wheels)
+    np.testing.assert_allclose(reward, [1.0, 0.0, 1.0, 0.5], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["speed_tracking_weight", "overspeed_weight", "comfort_weight"])
 @pytest.mark.parametrize("value", [-1.0, math.nan, math.inf])
 def test_new_reward_weights_are_validated(name, value):
     with pytest.raises(ValueError, match=name):

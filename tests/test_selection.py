@@ -4,6 +4,7 @@ whose seeds no other route set uses; a bad ``[selection]`` table is refused by n
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -49,8 +50,10 @@ def test_the_run_ships_the_candidate_with_the_lowest_validation_objective(run):
     record = result.metadata["selection"]
     steps = [c["steps"] for c in record["candidates"]]
     assert steps == [256, 512, 768, 1024] and record["trained_timesteps"] == 1024
-    objectives = [c["objective"] for c in record["candidates"]]
-    chosen = steps[int(np.argmin(objectives))]
+    # A few thousand steps complete no validation route: no ratio, objective None (JSON's inf).
+    objectives = [math.inf if c["objective"] is None else c["objective"] for c in record["candidates"]]
+    completed = [c["completed"] for c in record["candidates"]]
+    chosen = steps[min(range(len(steps)), key=lambda k: (objectives[k], -completed[k], k))]
     assert record["chosen_steps"] == chosen
     assert result.metadata["training"]["timesteps"] == chosen
     # The shipped file holds that checkpoint's network ...
@@ -63,9 +66,29 @@ def test_the_run_ships_the_candidate_with_the_lowest_validation_objective(run):
     # ... and driving the validation routes again gives the objective the record holds.
     routes = validation_routes(ROUTES)
     rows = evaluate_batch(load_policy(out / "tiny_sel.zip", trust=True), routes)
-    again = score(rows, evaluate_batch(HandCodedPolicy(5), routes))
+    again = score(rows, evaluate_batch(HandCodedPolicy(5), routes), both_completed=True)
     assert again["objective"] == pytest.approx(min(objectives), rel=1e-12)
     assert json.loads((out / "tiny_sel.json").read_text())["selection"] == record
+
+
+def test_selection_keeps_the_candidate_best_on_the_validation_routes(run):
+    """Candidates that complete validation routes (the shipped policies) against one that completes
+    none (the tiny run's): the lowest finite objective wins, and re-scoring gives each recorded one."""
+    out, _ = run
+    routes = validation_routes(ROUTES)
+    reference = evaluate_batch(HandCodedPolicy(5), routes)
+    files = [(1, POLICIES_DIR / "ppo_steer.zip"), (2, out / "checkpoints" / "tiny_sel_256_steps.zip")]
+    files.append((3, POLICIES_DIR / "ppo_pwm.zip"))
+    record = select_checkpoint(files, ROUTES)
+    expected = [
+        score(evaluate_batch(load_policy(f, trust=True), routes), reference, both_completed=True) for _, f in files
+    ]
+    for entry, again in zip(record["candidates"], expected, strict=True):
+        assert entry["completed"] == again["completed"]
+        assert entry["objective"] == (None if again["objective"] == math.inf else again["objective"])
+    assert record["candidates"][1]["objective"] is None
+    finite = [(e["objective"], e["steps"]) for e in record["candidates"] if e["objective"] is not None]
+    assert len(finite) == 2 and record["chosen_steps"] == min(finite)[1]
 
 
 def test_equal_candidates_keep_the_earliest(run):
@@ -128,3 +151,37 @@ def test_the_shipped_steer_policy_is_the_best_candidate_of_its_run():
     assert record["chosen_steps"] == record["candidates"][int(np.argmin(objectives))]["steps"]
     assert metadata["training"]["timesteps"] == record["chosen_steps"] <= record["trained_timesteps"]
     assert record["validation_seeds"] == [VALIDATION_SEED_START, VALIDATION_SEED_START + record["routes"] - 1]
+
+
+def _row(completed: bool, lateral_m: float, heading_mse: float, steps: int = 100) -> dict:
+    return {
+        "completed": completed,
+        "steps": steps,
+        "lateral_mse_m2": lateral_m**2,
+        "lateral_rmse_m": lateral_m,
+        "heading_mse_rad2": heading_mse,
+        "rms_wheel_speed_difference_m_s": 0.1,
+        "mean_speed_m_s": 0.6,
+        "progress_m": 0.6 * steps * 0.02,
+        "time_s": steps * 0.02,
+    }
+
+
+def test_selection_scores_only_the_routes_both_complete():
+    """Three routes the 5-mode completes at lateral 0.02 m, heading 1e-3. The candidate: two at half
+    its lateral error and its heading, one failed while circling (heading 3.0 rad^2). Over the routes
+    both complete: lateral 0.5, no violation, + FAIL_PENALTY (2) for the failure = 2.5. Over all three,
+    the failed route's heading makes the pooled heading ratio (1e-3 + 1e-3 + 3) / 3e-3 ~ 1000."""
+    reference = [_row(True, 0.02, 1e-3) for _ in range(3)]
+    rows = [_row(True, 0.01, 1e-3), _row(True, 0.01, 1e-3), _row(False, 0.5, 3.0)]
+    fair = score(rows, reference, both_completed=True)
+    assert fair["completed"] == 2
+    assert fair["lateral_ratio_route_mean"] == pytest.approx(0.5, rel=1e-12)
+    assert fair["violation"] == 0.0 and fair["route_violation"] == 0.0
+    assert fair["objective"] == pytest.approx(2.5, rel=1e-12)
+    unfair = score(rows, reference)
+    assert unfair["heading_ratio"] == pytest.approx((2e-3 + 3.0) / 3e-3, rel=1e-12)
+    assert unfair["objective"] > 1000 * fair["objective"]
+    # A candidate that completes nothing the 5-mode completes has no ratio at all: inf, never chosen.
+    none = score([_row(False, 0.5, 3.0)] * 3, reference, both_completed=True)
+    assert none["objective"] == math.inf and none["completed"] == 0
