@@ -30,8 +30,9 @@ equal exactly (a test holds it).
 **Distilled, not re-learnt** (:func:`memory_table`): entry ``[c][p][a]`` is the network's greedy
 action on the features of class ``c``'s reading, class ``p``'s reading and command ``a``, each
 row computed alone as :meth:`~linefollow_agents.evaluate.LearnedPolicy.predict_features`
-computes it in evaluation. Wherever a robot sees line readings of one or two lit sensors, the
-table and the network choose the same command; they may differ after a wider reading or a
+computes it in evaluation; a policy with the lost-line rule (``hold_when_lost``) has its class-0
+entries ``[0][p][a] = a``, the rule written into the table. Wherever a robot sees line readings
+of one or two lit sensors, the table and the network choose the same command; they may differ after a wider reading or a
 crossing (the network sees those bits, the table their class).
 """
 
@@ -100,16 +101,19 @@ def reading_classes() -> np.ndarray:
 
 #: The observation a policy must have to be exported here (any other option: not a finite state this small).
 MEMORY_OBSERVATION = ObservationConfig(previous=True, last_action=True)
+#: The observations a memory table can hold: the memory, with or without the lost-line rule.
+MEMORY_OBSERVATIONS = (MEMORY_OBSERVATION, ObservationConfig(previous=True, last_action=True, hold_when_lost=True))
 
 
 def check_exportable(policy: LearnedPolicy) -> None:
     """Raise :class:`NotExportableError` unless ``policy`` is a discrete policy deciding every step
     on exactly (reading, last different reading, last command)."""
     config = ObservationConfig(**{**policy.config.to_dict(), "age_max": MEMORY_OBSERVATION.age_max})
-    if config != MEMORY_OBSERVATION:
+    if config not in MEMORY_OBSERVATIONS:
         raise NotExportableError(
             f"policy {policy.name!r} sees {policy.config.describe(policy.action_mode)}: a memory table needs "
-            "exactly the reading, the last different reading and the last command (no stack, age, speeds or rules)"
+            "exactly the reading, the last different reading and the last command (no stack, age or speeds; "
+            "of the rules only hold_when_lost)"
         )
     if not ACTION_MODES.get(policy.action_mode):
         raise NotExportableError(
@@ -176,7 +180,10 @@ def memory_table(policy: LearnedPolicy) -> MemoryTable:
     check_exportable(policy)
     actions = policy.predict_features(class_features(policy.action_mode)).reshape(-1)
     commands = action_width(policy.action_mode)
-    return MemoryTable(actions.astype(np.uint8).reshape(NUM_CLASSES, NUM_CLASSES, commands), policy.action_mode)
+    table = actions.astype(np.uint8).reshape(NUM_CLASSES, NUM_CLASSES, commands)
+    if policy.config.hold_when_lost:  # reading 0 (class 0) repeats the last command, whatever the network says
+        table[0] = np.arange(commands, dtype=np.uint8)
+    return MemoryTable(table, policy.action_mode)
 
 
 # ---------------------------------------------------------------------- batched evaluation

@@ -5,6 +5,7 @@ numpy state machine, the shipped files and the deployable bar, and bad files and
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -121,6 +122,27 @@ def test_table_drives_exactly_as_the_network_where_every_reading_is_a_line_class
     pure = [i for i in range(len(routes)) if set(readings[: network[i]["steps"], i].tolist()) <= set(CLASS_READINGS)]
     assert pure, "no route with line-class readings only"
     tabled = evaluate_batch(MemoryTablePolicy(table), [routes[i] for i in pure])
+    assert repr(tabled) == repr([network[i] for i in pure])
+
+
+def test_the_lost_line_rule_is_written_into_the_table(dqn, table) -> None:
+    """The shipped DQN with ``hold_when_lost``: every class-0 entry repeats the last command, every
+    other entry is the plain table's, and where every reading is a line class (reading 0 included)
+    the table drives exactly as the network does under the rule."""
+    metadata = {**dqn.metadata, "observation": {**dqn.metadata["observation"], "hold_when_lost": True}}
+    held = dataclasses.replace(dqn, metadata=metadata)
+    assert held.config.hold_when_lost
+    rule = memory_table(held)
+    commands = table.num_commands
+    np.testing.assert_array_equal(rule.next_command[0], np.tile(np.arange(commands), (NUM_CLASSES, 1)))
+    np.testing.assert_array_equal(rule.next_command[1:], table.next_command[1:])
+    assert np.any(table.next_command[0] != rule.next_command[0])  # the rule changes something
+    routes = [make_route(s, None) for s in range(20, 26)]
+    network, features, _ = drive_recording(held, routes)
+    readings = pack_reading(features[:, :, :8])
+    pure = [i for i in range(len(routes)) if set(readings[: network[i]["steps"], i].tolist()) <= set(CLASS_READINGS)]
+    assert pure and any(0 in readings[: network[i]["steps"], i] for i in pure), "no pure route that loses the line"
+    tabled = evaluate_batch(MemoryTablePolicy(rule), [routes[i] for i in pure])
     assert repr(tabled) == repr([network[i] for i in pure])
 
 
