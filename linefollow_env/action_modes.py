@@ -7,7 +7,7 @@ action means the same duties in either.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 from gymnasium import spaces
@@ -78,8 +78,9 @@ class ActionDecoder:
                 )
             return self._rows[index]
         values = self._continuous_one(action)
-        if self.action_mode == "steer":
-            return self.steer_duties(np.array(values, dtype=np.float64))
+        if self.action_mode == "steer":  # steer_duties' operations on one float (np.stack alone cost ~10 us)
+            delta = float(values[0]) * self.max_steer_duty
+            return np.array([[self.cruise_duty + delta, self.cruise_duty - delta]])
         return np.array([values], dtype=np.float64)
 
     def _continuous_one(self, action: Any) -> list[Any]:
@@ -107,14 +108,22 @@ class ActionDecoder:
                 f"action {shown(action)} is invalid: expected {what}, a list, tuple or ({width},) array of "
                 f"{width} real number(s) in [-1, 1]; got {got}"
             )
-        # Compared before any float conversion, so a huge integer is out of range rather than an OverflowError.
-        if not all(-1.0 <= v <= 1.0 for v in values):
-            if not all(math.isfinite(float(v)) for v in values if isinstance(v, (float, np.floating))):
-                raise ValueError(f"action {shown(action)} (env 0) is invalid: {what} must be finite (got NaN or inf)")
-            raise ValueError(
-                f"action {shown(action)} (env 0) is outside the {self._range()} of action_mode={self.action_mode!r}"
-            )
+        # Compared before any float conversion, so a huge integer is out of range rather than an OverflowError
+        # (a loop: a generator's frame cost more than the comparisons).
+        for value in values:
+            if not -1.0 <= value <= 1.0:
+                self._refuse(action, values)
         return values
+
+    def _refuse(self, action: Any, values: list[Any]) -> NoReturn:
+        """Raise the error of a continuous action ``values`` not all in [-1, 1]: a NaN or inf, or out of range."""
+        if not all(math.isfinite(float(v)) for v in values if isinstance(v, (float, np.floating))):
+            raise ValueError(
+                f"action {shown(action)} (env 0) is invalid: {self._what()} must be finite (got NaN or inf)"
+            )
+        raise ValueError(
+            f"action {shown(action)} (env 0) is outside the {self._range()} of action_mode={self.action_mode!r}"
+        )
 
     def _range(self) -> str:
         return "duty range [-1, 1]" if self.action_mode == "pwm" else "steering range [-1, 1]"

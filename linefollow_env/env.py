@@ -242,12 +242,9 @@ class LineFollowEnv(gym.Env):
         return self._observations.single(self.sim), single_info(self.sim, self._omega)
 
     def step(self, action: Any):
-        result = self.sim.step(self._actions.decode_one(action))
-        self._omega = omega = result["omega"].item()
-        terminated = bool(result["terminated"][0])
-        truncated = bool(result["truncated"][0])
+        reward, omega, terminated, truncated = self.sim.step_one(self._actions.decode_one(action))
+        self._omega = omega
         info = self._step_info(omega)
-        reward = result["reward"].item()
         if self._obstacles:
             touching = obstacle_hits(self._body.rectangle(self.sim.pose[0]), self._obstacles)[0]
             info["collision"] = bool(touching.any())
@@ -268,7 +265,7 @@ class LineFollowEnv(gym.Env):
         """:func:`~linefollow_env.infos.single_info`'s values, read from one row of the packed state
         (one C-level pick of the keys' values: the generator and dict reordering it replaces cost
         ~3 us of a ~15 us step)."""
-        reading = int(self.sim.int_state[0, state.READING])
+        reading = self.sim.int_state.item(0, state.READING)
         row = self.sim.float_state[0].tolist()
         row += (omega, reading, reading == 0)
         return dict(zip(INFO_KEYS, _PICK_INFO(row), strict=True))

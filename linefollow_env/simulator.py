@@ -61,6 +61,9 @@ if set(_TOTAL_COLUMNS) | set(_TOTAL_INT_COLUMNS) != set(metrics.RUNNING_TOTALS):
     raise ImportError("simulator._TOTAL_COLUMNS is out of step with metrics.RUNNING_TOTALS")
 _FLOAT_TOTALS = np.array(sorted(_TOTAL_COLUMNS.values()))
 _INT_TOTALS = np.array(sorted(_TOTAL_INT_COLUMNS.values()))
+#: step_one's outputs, at their flat indices in the kernel's (2, 1) and (4, 1) outputs.
+_REWARD, _OMEGA = accelerated.OUT_REWARD, accelerated.OUT_OMEGA
+_TERMINATED, _TRUNCATED = accelerated.OUT_TERMINATED, accelerated.OUT_TRUNCATED
 
 
 def wrap_angle(angle_rad: np.ndarray) -> np.ndarray:
@@ -144,86 +147,21 @@ class BatchSimulator:
         self.threads = threads.ThreadChoice()
         self._prepared: set[str] = set()  # the serial kernels compiled (or loaded) for this simulator
         self._spare_ends: tuple[np.ndarray, ...] | None = None  # step_autoreset's unused zeroed outputs
-        self._direct: tuple[tuple[np.ndarray, ...], Any] | None = None  # _step_direct's route arrays, entry
+        self._direct: tuple[Any, ...] | None = None  # _single_plan's route arrays, entry, arguments, outputs
         #: Sensor/actuator latency and sampling (timing.py); None for the paper's timing, which
         #: then costs nothing and steps exactly as it always has.
         self.delays = DelayLine(n, robot.sensors.count, self.dt_s, robot.timing) if robot.timing.active else None
 
-    #: Attributes that are views of ``float_state``/``int_state`` (rebuilt on unpickling).
-    _VIEW_ATTRIBUTES = (
-        "pose",
-        "wheel_speed_m_s",
-        "duty",
-        "progress_m",
-        "lateral_error_m",
-        "heading_error_rad",
-        "distance_m",
-        "route_length_m",
-        "line_width_m",
-        "line_brightness",
-        "ground_brightness",
-        "threshold",
-        "noise_std",
-        "wheel_gain_scale",
-        "start_xy",
-        "sum_lateral_sq",
-        "sum_heading_sq",
-        "max_abs_lateral_m",
-        "sum_speed_difference_sq",
-        "segment",
-        "reading",
-        "steps",
-        "line_lost_steps",
-        "steps_within_lateral",
-        "steps_within_heading",
-        "steps_line_lost",
-        "manoeuvre_changes",
-        "max_steps_per_robot",
-        "completed",
-        "totals",
-    )
-
     def _bind_views(self) -> None:
-        """Name the columns of the packed state (see state.py)."""
-        column, integer = self.float_state, self.int_state
-        self.pose = column[:, state.X : state.THETA + 1]
-        self.wheel_speed_m_s = column[:, state.V_LEFT : state.V_RIGHT + 1]
-        self.duty = column[:, state.DUTY_LEFT : state.DUTY_RIGHT + 1]
-        self.progress_m = column[:, state.PROGRESS]
-        self.lateral_error_m = column[:, state.LATERAL]
-        self.heading_error_rad = column[:, state.HEADING]
-        self.distance_m = column[:, state.DISTANCE]
-        self.route_length_m = column[:, state.ROUTE_LENGTH]
-        self.line_width_m = column[:, state.LINE_WIDTH]
-        self.line_brightness = column[:, state.LINE_BRIGHTNESS]
-        self.ground_brightness = column[:, state.GROUND_BRIGHTNESS]
-        # Per-robot variations of the nominal robot (domain randomisation; nominal by default).
-        self.threshold = column[:, state.THRESHOLD]
-        self.noise_std = column[:, state.NOISE_STD]
-        self.wheel_gain_scale = column[:, state.GAIN_LEFT : state.GAIN_RIGHT + 1]
-        self.start_xy = column[:, state.START_X : state.START_Y + 1]
-        # Running episode metrics.
-        self.sum_lateral_sq = column[:, state.SUM_LATERAL_SQ]
-        self.sum_heading_sq = column[:, state.SUM_HEADING_SQ]
-        self.max_abs_lateral_m = column[:, state.MAX_ABS_LATERAL]
-        self.sum_speed_difference_sq = column[:, state.SUM_SPEED_DIFFERENCE_SQ]
-        self.segment = integer[:, state.SEGMENT]
-        self.reading = integer[:, state.READING]
-        self.steps = integer[:, state.STEPS]
-        self.line_lost_steps = integer[:, state.LINE_LOST_STEPS]
-        self.steps_within_lateral = integer[:, state.WITHIN_LATERAL]
-        self.steps_within_heading = integer[:, state.WITHIN_HEADING]
-        self.steps_line_lost = integer[:, state.LINE_LOST_TOTAL]
-        self.manoeuvre_changes = integer[:, state.CHANGES]
-        self.max_steps_per_robot = integer[:, state.MAX_STEPS]
-        self.completed = integer[:, state.COMPLETED]
+        """Name the columns of the packed state (state.VIEWS; rebuilt on unpickling)."""
+        self.__dict__.update(state.column_views(self.float_state, self.int_state))
         #: The running totals of metrics.RUNNING_TOTALS, by name (the views above).
         self.totals = {name: getattr(self, name) for name in metrics.RUNNING_TOTALS}
 
     def __getstate__(self) -> dict[str, object]:
         # Views would pickle as separate copies; keep the packed arrays and rebuild the views.
         # Nor which kernels were compiled: an unpickled simulator (maybe in another process) prepares its own.
-        return {k: v for k, v in self.__dict__.items() if k not in self._VIEW_ATTRIBUTES and k not in _UNPICKLED}
+        return {k: v for k, v in self.__dict__.items() if k not in _VIEW_ATTRIBUTES and k not in _UNPICKLED}
 
     def __setstate__(self, saved: dict[str, object]) -> None:
         self.__dict__.update(saved)
@@ -578,10 +516,11 @@ class BatchSimulator:
             out_f,
             out_b,
         )
-        self._prepare_once("step", accelerated.step_kernel, arguments)
-        if n == 1 and duty.flags.writeable and duty.flags.aligned:  # the single env: no dispatch
-            self._step_direct(arguments)
+        if n == 1 and duty.flags.writeable and duty.flags.aligned:  # one robot: its compiled entry, no dispatch
+            entry, head, params = self._single_plan()[:3]
+            entry(duty, *head, noise, params, out_f, out_b)
         else:
+            self._prepare_once("step", accelerated.step_kernel, arguments)
             self._run_kernel((accelerated.step_kernel, accelerated.step_kernel_parallel), arguments)
         return {
             "reward": out_f[accelerated.OUT_REWARD],
@@ -592,15 +531,45 @@ class BatchSimulator:
             "completed": out_b[accelerated.OUT_COMPLETED],
         }
 
-    def _step_direct(self, arguments: tuple[object, ...]) -> None:
-        """One robot's step kernel through its compiled entry (``accelerated.entry_point``: no type
-        checks): the simulator's own arrays (made once; set_route rebuilds the route's, whose tuple
-        keys the entry), ``duty`` C-contiguous float64 (``_step``), writable and aligned (checked),
-        the noise and outputs made as always (float64 / bool, C-contiguous)."""
+    def step_one(self, duty: np.ndarray) -> tuple[float, float, bool, bool]:
+        """The step of a one-robot simulator (the single env) under duties ``(1, 2)``: its reward,
+        omega, terminated and truncated as Python scalars, the values :meth:`step` returns. The
+        kernel's case (plain ground, the paper's timing, C-contiguous writable float64 duties) calls
+        the compiled entry with the arguments and outputs of :meth:`_single_plan`, made once: numba's
+        dispatch, the argument packing and fresh outputs were ~4 us of a ~10 us single-env step."""
+        flags = duty.flags if type(duty) is np.ndarray and duty.dtype == np.float64 else None
+        if (
+            flags is None
+            or not (flags.c_contiguous and flags.writeable and flags.aligned)
+            or duty.shape != (1, 2)
+            or self.num_robots != 1
+            or self.backend != "numba"
+            or self.textured
+            or self.delays is not None
+        ):
+            result = self.step(duty)
+            terminated, truncated = bool(result["terminated"][0]), bool(result["truncated"][0])
+            return result["reward"].item(), result["omega"].item(), terminated, truncated
+        entry, head, params, out_f, out_b = self._single_plan()
+        entry(duty, *head, self._noise(None, self._kernel_buffers[2]), params, out_f, out_b)
+        return out_f.item(_REWARD), out_f.item(_OMEGA), out_b.item(_TERMINATED), out_b.item(_TRUNCATED)
+
+    def _single_plan(self) -> tuple[Any, tuple[np.ndarray, ...], np.ndarray, np.ndarray, np.ndarray]:
+        """A one-robot step kernel's compiled entry (``accelerated.entry_point``: no type checks), the
+        arguments between the duties and the noise (the simulator's own arrays), the parameters and
+        reusable outputs: made once, again when set_route brings new route arrays (whose tuple keys it)."""
         route = self.bank.packed()
         if self._direct is None or self._direct[0] is not route:
-            self._direct = (route, accelerated.entry_point(accelerated.step_kernel, arguments))
-        self._direct[1](*arguments)
+            params, sensor_lateral, zeros = self._kernel_arguments()
+            motor = self.motor
+            head = (*self._state_and_route(), motor.transition, motor.input_gain, motor.wheel_gains_rad_s)
+            head += (sensor_lateral,)
+            out_f, out_b = np.empty((2, 1)), np.empty((4, 1), dtype=bool)
+            arguments = (np.zeros((1, 2)), *head, zeros, params, out_f, out_b)
+            self._prepare_once("step", accelerated.step_kernel, arguments)
+            entry = accelerated.entry_point(accelerated.step_kernel, arguments)
+            self._direct = (route, entry, head, params, out_f, out_b)
+        return self._direct[1:]
 
     @property
     def can_step_autoreset(self) -> bool:
@@ -696,5 +665,7 @@ class BatchSimulator:
         return {key: value[0].item() for key, value in self.episode_metrics_batch(np.array([index])).items()}
 
 
-#: What a pickled simulator leaves out: which kernels it compiled, the compiled entry it calls.
+#: What a pickled simulator leaves out: which kernels it compiled, the compiled entry it calls; and
+#: the attributes that are views of ``float_state``/``int_state`` (they would pickle as copies).
 _UNPICKLED = ("_prepared", "_direct")
+_VIEW_ATTRIBUTES = (*state.VIEWS, "totals")

@@ -17,6 +17,8 @@ its centre; ``kind`` (0 straight, 1 arc), ``window_lo, window_hi`` the segments 
 
 from __future__ import annotations
 
+from typing import Any
+
 FLOATS = (
     "x",
     "y",
@@ -70,6 +72,53 @@ LINE_LOST_TOTAL, CHANGES, MAX_STEPS, COMPLETED = (I[k] for k in INTS[6:])
 #: The float columns the envs report as per-step infos, in ``infos.INFO_FLOAT_KEYS``' order (here,
 #: not in infos.py, so that the vector kernel can write them: infos.py imports the simulator).
 INFO_COLUMNS = (X, Y, THETA, V_LEFT, V_RIGHT, LATERAL, HEADING, PROGRESS, DISTANCE, DUTY_LEFT, DUTY_RIGHT, ROUTE_LENGTH)
+
+#: The simulator's named views of the state's columns: name -> (table "f" (FLOATS) or "i" (INTS),
+#: column) for one column, (table, first, last) for a block of columns.
+VIEWS = {
+    "pose": ("f", X, THETA),
+    "wheel_speed_m_s": ("f", V_LEFT, V_RIGHT),
+    "duty": ("f", DUTY_LEFT, DUTY_RIGHT),
+    "progress_m": ("f", PROGRESS),
+    "lateral_error_m": ("f", LATERAL),
+    "heading_error_rad": ("f", HEADING),
+    "distance_m": ("f", DISTANCE),
+    "route_length_m": ("f", ROUTE_LENGTH),
+    "line_width_m": ("f", LINE_WIDTH),
+    "line_brightness": ("f", LINE_BRIGHTNESS),
+    "ground_brightness": ("f", GROUND_BRIGHTNESS),
+    # Per-robot variations of the nominal robot (domain randomisation; nominal by default).
+    "threshold": ("f", THRESHOLD),
+    "noise_std": ("f", NOISE_STD),
+    "wheel_gain_scale": ("f", GAIN_LEFT, GAIN_RIGHT),
+    "start_xy": ("f", START_X, START_Y),
+    # Running episode metrics.
+    "sum_lateral_sq": ("f", SUM_LATERAL_SQ),
+    "sum_heading_sq": ("f", SUM_HEADING_SQ),
+    "max_abs_lateral_m": ("f", MAX_ABS_LATERAL),
+    "sum_speed_difference_sq": ("f", SUM_SPEED_DIFFERENCE_SQ),
+    "segment": ("i", SEGMENT),
+    "reading": ("i", READING),
+    "steps": ("i", STEPS),
+    "line_lost_steps": ("i", LINE_LOST_STEPS),
+    "steps_within_lateral": ("i", WITHIN_LATERAL),
+    "steps_within_heading": ("i", WITHIN_HEADING),
+    "steps_line_lost": ("i", LINE_LOST_TOTAL),
+    "manoeuvre_changes": ("i", CHANGES),
+    "max_steps_per_robot": ("i", MAX_STEPS),
+    "completed": ("i", COMPLETED),
+}
+
+
+def column_views(floats: Any, ints: Any) -> dict[str, Any]:
+    """:data:`VIEWS` of the state tables ``floats`` ``(N, len(FLOATS))`` and ``ints`` ``(N, len(INTS))``:
+    a column as an ``(N,)`` view, a block as ``(N, columns)``."""
+    tables = {"f": floats, "i": ints}
+    return {
+        name: tables[table][:, columns[0]] if len(columns) == 1 else tables[table][:, columns[0] : columns[1] + 1]
+        for name, (table, *columns) in VIEWS.items()
+    }
+
 
 #: Packed route segments: float columns and int columns of ``RouteBank.packed()``.
 SEGMENT_FLOATS = ("s0", "length", "px", "py", "h0", "tx", "ty", "cx", "cy", "radius", "turn", "phi0")

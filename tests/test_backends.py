@@ -222,3 +222,46 @@ def test_episode_metrics_kernel_matches_the_numpy_formulas_bit_for_bit():
         assert not spread[key][others].any(), key
     assert np.isnan(reference["time_to_complete_s"]).any() and np.isfinite(reference["time_to_complete_s"]).any()
     assert reference["steps"][2] == 0 and np.ptp(reference["lateral_rmse_m"]) > 0
+
+
+def single_env_trace(backend, action_mode, **kwargs):
+    """Every step's outputs of a single env driven by seeded random actions through episode ends,
+    a pickle round trip midway (the env's compiled-entry plan is rebuilt, not pickled)."""
+    import pickle
+
+    from linefollow_env import LineFollowEnv
+
+    # Many episodes, each long enough to leave the first piece (random routes all begin alike).
+    short = {"time_limit_factor": 0.01, "time_limit_margin_s": 4.0, "line_lost_timeout_s": 1.0}
+    env = LineFollowEnv(action_mode=action_mode, backend=backend, episode=short, **kwargs)
+    assert env.sim.backend == backend
+    env.action_space.seed(1)
+    actions = [env.action_space.sample() for _ in range(2000)]
+    trace = [env.reset(seed=2)]
+    for k, action in enumerate(actions):
+        if k == 1000:
+            env = pickle.loads(pickle.dumps(env))
+        observation, reward, terminated, truncated, info = env.step(action)
+        trace.append((observation, reward, terminated, truncated, info))
+        if terminated or truncated:
+            trace.append(env.reset())
+    return trace
+
+
+@pytest.mark.parametrize(
+    ("action_mode", "kwargs"),
+    [
+        ("manoeuvre3", {"route": "route2"}),
+        ("pwm", {"route": "route4", "randomize": {"sensor_noise_std_max": 0.3, "motor_gain_spread": 0.05}}),
+        ("steer", {"route": "random", "route_config": "competition"}),
+    ],
+)
+def test_single_env_steps_alike_on_both_backends(action_mode, kwargs):
+    """The single env's kernel step (BatchSimulator.step_one: the compiled entry with arguments made
+    once) against the numpy path, to the bit: sensor noise, routes changed at reset (random
+    routes, with gaps), pickling."""
+    reference, fast = single_env_trace("numpy", action_mode, **kwargs), single_env_trace("numba", action_mode, **kwargs)
+    assert sum(len(entry) == 2 for entry in reference) > 5, "several episodes: resets and route changes count"
+    assert len(fast) == len(reference)
+    for step, (a, b) in enumerate(zip(reference, fast, strict=True)):
+        assert repr(b) == repr(a), f"step {step}"
