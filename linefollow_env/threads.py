@@ -6,7 +6,11 @@ kernels themselves live in ``accelerated.py``; results never depend on the choic
 
 from __future__ import annotations
 
+import ctypes
+import os
+import sys
 import time
+from pathlib import Path
 from typing import Any
 
 from . import accelerated
@@ -23,6 +27,33 @@ THREAD_TIMING_WEIGHT = 0.25
 #: numba threads), "serial" (always one thread); the benchmark sets them to show thread scaling.
 THREAD_POLICIES = ("auto", "parallel", "serial")
 SERIAL, PARALLEL = 0, 1
+#: The TBB runtime as the ``tbb`` wheel (the ``[fast]`` extra) installs it, under the environment's prefix.
+TBB_LIBRARIES = ("lib/libtbb.so.12", "lib/libtbb.12.dylib")
+
+
+def load_tbb(prefix: str = sys.prefix) -> bool:
+    """Make numba's TBB threading layer loadable, if the ``tbb`` wheel is installed: whether it is.
+
+    numba tries its threading layers in the order TBB (work stealing: a worker that is late, or
+    descheduled, leaves its share of the loop to the others), OpenMP (fixed halves), workqueue, and
+    takes the first that loads. pip's ``tbb`` puts ``libtbb`` under the environment's ``lib/``, where
+    the loader does not look, so numba finds no TBB and falls back to OpenMP; loading the library
+    here, before numba starts its threads, lets numba's own look-up find it. Without the wheel
+    nothing changes (OpenMP, as before); a layer the user chose (``NUMBA_THREADING_LAYER``) is kept."""
+    if not accelerated.AVAILABLE or os.environ.get("NUMBA_THREADING_LAYER", "default") != "default":
+        return False
+    for name in TBB_LIBRARIES:
+        library = Path(prefix) / name
+        if library.is_file():
+            try:
+                ctypes.CDLL(str(library), mode=ctypes.RTLD_GLOBAL)
+            except OSError:  # an unusable build: numba takes its next layer
+                return False
+            return True
+    return False
+
+
+load_tbb()
 
 
 class ThreadChoice:

@@ -166,3 +166,35 @@ def test_serial_and_parallel_builds_of_the_vector_step_give_the_same_outputs(pol
     np.testing.assert_array_equal(serial[1], parallel[1])
     np.testing.assert_array_equal(serial[2], parallel[2])
     assert sum(int(out[1:].sum()) for out in serial[0]) > n, "too few episode ends to exercise the resets"
+
+
+def test_load_tbb_keeps_a_chosen_layer_and_falls_back_without_a_usable_library(tmp_path, monkeypatch):
+    monkeypatch.delenv("NUMBA_THREADING_LAYER", raising=False)
+    assert threads.load_tbb(str(tmp_path)) is False  # no tbb wheel under this prefix: numba's default order
+    library = tmp_path / threads.TBB_LIBRARIES[0]
+    library.parent.mkdir(parents=True)
+    library.write_bytes(b"not a shared library")
+    assert threads.load_tbb(str(tmp_path)) is False  # unloadable: numba takes its next layer
+    monkeypatch.setenv("NUMBA_THREADING_LAYER", "omp")
+    assert threads.load_tbb() is False  # the user's choice stands, wheel or not
+
+
+def test_the_tbb_layer_runs_the_parallel_build_when_the_wheel_is_installed(policy):
+    import os
+    import sys
+    from pathlib import Path
+
+    import numba
+
+    if os.environ.get("NUMBA_THREADING_LAYER", "default") != "default":
+        pytest.skip("a threading layer was chosen for this run")
+    if not (Path(sys.prefix) / threads.TBB_LIBRARIES[0]).is_file():
+        pytest.skip("the tbb wheel is not installed: numba runs its OpenMP layer")
+    policy("parallel")
+    n = threads.PARALLEL_MIN_ROBOTS
+    scenario = resolve_scenario("route3")
+    sim = BatchSimulator(scenario.route, default_robot(), n, scenario.floor)
+    sim.reset(np.arange(n), scenario.start)
+    sim.step(np.full((n, 2), 0.5))
+    assert sim.threads.calls_on[threads.PARALLEL] == 1
+    assert numba.threading_layer() == "tbb"
