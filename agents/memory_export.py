@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import ctypes
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -102,7 +102,7 @@ def reading_classes() -> np.ndarray:
 #: The observation a policy must have to be exported here (any other option: not a finite state this small).
 MEMORY_OBSERVATION = ObservationConfig(previous=True, last_action=True)
 #: The observations a memory table can hold: the memory, with or without the lost-line rule.
-MEMORY_OBSERVATIONS = (MEMORY_OBSERVATION, ObservationConfig(previous=True, last_action=True, hold_when_lost=True))
+MEMORY_OBSERVATIONS = (MEMORY_OBSERVATION, replace(MEMORY_OBSERVATION, hold_when_lost=True))
 
 
 def check_exportable(policy: LearnedPolicy) -> None:
