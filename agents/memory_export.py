@@ -31,9 +31,11 @@ equal exactly (a test holds it).
 action on the features of class ``c``'s reading, class ``p``'s reading and command ``a``, each
 row computed alone as :meth:`~linefollow_agents.evaluate.LearnedPolicy.predict_features`
 computes it in evaluation; a policy with the lost-line rule (``hold_when_lost``) has its class-0
-entries ``[0][p][a] = a``, the rule written into the table. Wherever a robot sees line readings
-of one or two lit sensors, the table and the network choose the same command; they may differ after a wider reading or a
-crossing (the network sees those bits, the table their class).
+entries ``[0][p][a] = a``, and one with ``straight_when_lost_centred`` has ``[0][p][a]`` = straight
+for the centred classes ``p`` (:data:`CENTRED_CLASSES`): the rules written into the table.
+Wherever a robot sees line readings of one or two lit sensors, the table and the network choose
+the same command; they may differ after a wider reading or a crossing (the network sees those
+bits, the table their class).
 """
 
 from __future__ import annotations
@@ -55,7 +57,7 @@ from linefollow_env.sensors import unpack_reading
 
 from .evaluate import LearnedPolicy, route_rows
 from .export import NotExportableError
-from .observations import BITS, ObservationConfig, action_width
+from .observations import BITS, ObservationConfig, action_width, centred_readings
 from .table_export import check_c_name, source_preamble, write_c_files
 from .table_search import bars_met, heldout_completion
 
@@ -99,10 +101,21 @@ def reading_classes() -> np.ndarray:
     )
 
 
+#: The classes whose readings are centred on the bar (``straight_when_lost_centred``): a wider
+#: reading's class keeps its mean position, so a reading is centred exactly when its class is.
+CENTRED_CLASSES: tuple[int, ...] = tuple(
+    int(k) for k in np.flatnonzero(centred_readings(unpack_reading(np.array(CLASS_READINGS))))
+)
+
+
 #: The observation a policy must have to be exported here (any other option: not a finite state this small).
 MEMORY_OBSERVATION = ObservationConfig(previous=True, last_action=True)
-#: The observations a memory table can hold: the memory, with or without the lost-line rule.
-MEMORY_OBSERVATIONS = (MEMORY_OBSERVATION, replace(MEMORY_OBSERVATION, hold_when_lost=True))
+#: The observations a memory table can hold: the memory, with or without each lost-line rule.
+MEMORY_OBSERVATIONS = tuple(
+    replace(MEMORY_OBSERVATION, hold_when_lost=hold, straight_when_lost_centred=straight)
+    for hold in (False, True)
+    for straight in (False, True)
+)
 
 
 def check_exportable(policy: LearnedPolicy) -> None:
@@ -113,7 +126,7 @@ def check_exportable(policy: LearnedPolicy) -> None:
         raise NotExportableError(
             f"policy {policy.name!r} sees {policy.config.describe(policy.action_mode)}: a memory table needs "
             "exactly the reading, the last different reading and the last command (no stack, age or speeds; "
-            "of the rules only hold_when_lost)"
+            "of the rules only hold_when_lost and straight_when_lost_centred)"
         )
     if not ACTION_MODES.get(policy.action_mode):
         raise NotExportableError(
@@ -183,6 +196,8 @@ def memory_table(policy: LearnedPolicy) -> MemoryTable:
     table = actions.astype(np.uint8).reshape(NUM_CLASSES, NUM_CLASSES, commands)
     if policy.config.hold_when_lost:  # reading 0 (class 0) repeats the last command, whatever the network says
         table[0] = np.arange(commands, dtype=np.uint8)
+    if policy.config.straight_when_lost_centred:  # ... or drives straight when lost from the bar's middle
+        table[0, CENTRED_CLASSES, :] = ACTION_MODES[policy.action_mode]
     return MemoryTable(table, policy.action_mode)
 
 
@@ -441,6 +456,7 @@ def export_memory_policy(
 
 
 __all__ = [
+    "CENTRED_CLASSES",
     "CLASS_READINGS",
     "CROSSING",
     "NUM_CLASSES",

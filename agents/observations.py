@@ -21,15 +21,19 @@ option        what the policy gets (concatenated, in this order, as float32)    
 ``wheel_speeds``  the two wheel speeds from the encoders, divided by the cruise speed   2
 ============  =======================================================================  ==========
 
-Two more options are no inputs but part of the policy, rules a line follower's firmware has
-around the network (both default false): ``hold_when_lost`` makes a robot whose current reading
+Three more options are no inputs but part of the policy, rules a line follower's firmware has
+around the network (all default false): ``hold_when_lost`` makes a robot whose current reading
 is 0 repeat its last command instead of the network's output, the paper's controllers' lost-line
-rule (``linefollow_env.controller``); ``snap_at_edge`` makes a robot whose line is seen by an
-outermost sensor alone turn as hard as it can toward it (the hardest level; steering -1 or +1;
-``pwm`` has no such command and keeps the network's output), as the 5-manoeuvre mode does. The
-network decides everywhere else, where precision and comfort are decided. Training and
-evaluation apply them alike (:meth:`FeatureBuilder.executed`), and the last command among the
-features is the executed one.
+rule (``linefollow_env.controller``); ``straight_when_lost_centred`` makes a robot whose reading
+turns 0 straight after a reading centred on the bar (one run of lit sensors whose mean position
+is within the middle pair) drive straight instead: the line ended under the bar's middle, a gap
+or a dashed line rather than a corner, which takes the line off by a side (the rule wins over
+``hold_when_lost``, which keeps a corner's turn); ``snap_at_edge`` makes a robot whose line is
+seen by an outermost sensor alone turn as hard as it can toward it (the hardest level; steering
+-1 or +1), as the 5-manoeuvre mode does. ``pwm`` has no straight or hardest command, so it keeps
+the network's output under the last two. The network decides everywhere else, where precision
+and comfort are decided. Training and evaluation apply them alike (:meth:`FeatureBuilder.executed`),
+and the last command among the features is the executed one.
 
 ``ObservationConfig()`` (``stack=1`` and nothing else) is the paper's reading alone: a policy
 of it is a pure function of 256 readings and :mod:`linefollow_agents.export` turns it into a
@@ -75,6 +79,7 @@ class ObservationConfig:
     last_action: bool = False
     wheel_speeds: bool = False
     hold_when_lost: bool = False
+    straight_when_lost_centred: bool = False
     snap_at_edge: bool = False
 
     def __post_init__(self) -> None:
@@ -129,8 +134,30 @@ class ObservationConfig:
         if self.wheel_speeds:
             parts.append("both wheel encoder speeds / cruise speed")
         rules = "; reading 0: the last command is repeated" if self.hold_when_lost else ""
+        rules += "; reading 0 after a centred reading: straight" if self.straight_when_lost_centred else ""
         rules += "; line at an outermost sensor alone: the hardest turn toward it" if self.snap_at_edge else ""
         return "; ".join(parts) + f": {self.size(action_mode)} floats" + rules
+
+
+#: ``straight_when_lost_centred``: a centred reading's mean lit position lies within this many
+#: sensor pitches of the bar's centre (the middle pair of an even bar, the middle sensor and half
+#: of each neighbour's pitch of an odd one).
+CENTRED_HALF_WIDTH_SENSORS = 0.5
+
+
+def centred_readings(bits: np.ndarray) -> np.ndarray:
+    """Which readings (rows of bits, sensor 0 leftmost) are one run of lit sensors centred on the
+    bar: its mean position within :data:`CENTRED_HALF_WIDTH_SENSORS` of the centre (on 8 sensors:
+    the middle pair lit, either of them alone, or a wider run around them, as a perpendicular line
+    gives)."""
+    lit = np.asarray(bits) > 0.5
+    count = lit.sum(axis=1)
+    index = np.arange(lit.shape[1])
+    first = np.where(lit, index, lit.shape[1]).min(axis=1)
+    last = np.where(lit, index, -1).max(axis=1)
+    mean = (lit * index).sum(axis=1) / np.maximum(count, 1)
+    off_centre = np.abs(mean - (lit.shape[1] - 1) / 2)
+    return (count > 0) & (last - first + 1 == count) & (off_centre <= CENTRED_HALF_WIDTH_SENSORS)
 
 
 def action_width(action_mode: str) -> int:
@@ -201,22 +228,29 @@ class FeatureBuilder:
 
     def executed(self, actions: Any) -> Any:
         """The actions the robots execute: ``actions``, except where a rule of the config applies
-        (``hold_when_lost``, ``snap_at_edge``; a copy is changed, never ``actions``)."""
+        (``hold_when_lost``, ``straight_when_lost_centred``, ``snap_at_edge``; a copy is changed,
+        never ``actions``)."""
         c = self.config
-        if not (c.hold_when_lost or c.snap_at_edge):
+        if not (c.hold_when_lost or c.straight_when_lost_centred or c.snap_at_edge):
             return actions
         reading = self.history[:, 0]
-        lost = ~reading.any(axis=1) if c.hold_when_lost else np.zeros(self.num_envs, dtype=bool)
+        none = np.zeros(self.num_envs, dtype=bool)
+        no_line = ~reading.any(axis=1)
+        lost = no_line if c.hold_when_lost else none
+        # At reading 0 the last different reading is the one the line was lost from.
+        straight = c.straight_when_lost_centred and self.action_mode != "pwm"
+        gap = no_line & centred_readings(self.previous) if straight else none
         # Sensor 0 is the leftmost: the line there alone means turn left (negative), the last one right.
         snap = c.snap_at_edge and self.action_mode != "pwm"
         alone = (reading.sum(axis=1) == 1) & snap
         edge_left = alone & (reading[:, 0] == 1)
         edge_right = alone & (reading[:, -1] == 1)
-        if not (lost.any() or edge_left.any() or edge_right.any()):
+        if not (lost.any() or gap.any() or edge_left.any() or edge_right.any()):
             return actions
         out = np.array(actions, copy=True)
         last = self.action.argmax(axis=1) if self.levels else self.action
         out[lost] = last[lost].reshape(out[lost].shape)
+        out[gap] = self.levels if self.levels else 0.0  # the straight command (steering 0)
         hardest = (0, 2 * self.levels) if self.levels else (-1.0, 1.0)
         out[edge_left] = hardest[0]
         out[edge_right] = hardest[1]

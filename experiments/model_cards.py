@@ -47,7 +47,7 @@ from linefollow_env.scenario import PAPER_ROUTES
 from .cli import Parser
 
 #: The shipped policies with a card (every model in agents/policies/).
-CARD_POLICIES = ("ppo_pwm", "ppo_steer", "dqn_manoeuvre5", "dqn_manoeuvre5_reading")
+CARD_POLICIES = ("ppo_pwm", "ppo_steer", "dqn_manoeuvre5", "dqn_manoeuvre5_gaps", "dqn_manoeuvre5_reading")
 #: Episodes per paper route, seeded 0 .. N-1.
 EPISODES_PER_ROUTE = 10
 #: What varies between a route's episodes: the start (see the module docstring).

@@ -13,9 +13,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from linefollow_agents.evaluate import POLICIES_DIR, evaluate_batch, load_policy, route_rows
+from linefollow_agents.evaluate import (
+    POLICIES_DIR,
+    SHIPPED_POLICIES,
+    LearnedPolicy,
+    evaluate_batch,
+    load_policy,
+    route_rows,
+)
 from linefollow_agents.export import NotExportableError
 from linefollow_agents.memory_export import (
+    CENTRED_CLASSES,
     CLASS_READINGS,
     CROSSING,
     NUM_CLASSES,
@@ -35,12 +43,12 @@ from linefollow_agents.memory_export import (
 from linefollow_agents.table_export import compile_table
 from linefollow_agents.table_search import heldout_routes, make_route
 from linefollow_env.controller import separate_runs
+from linefollow_env.generator import RouteGeneratorConfig, random_route
 from linefollow_env.jsonio import dumps
 from linefollow_env.scenario import PAPER_ROUTES
 from linefollow_env.sensors import pack_reading
 
 DQN = POLICIES_DIR / "dqn_manoeuvre5.zip"
-SHIPPED_FILE = POLICIES_DIR / "dqn_manoeuvre5_memory.json"
 needs_cc = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
 
 
@@ -146,6 +154,33 @@ def test_the_lost_line_rule_is_written_into_the_table(dqn, table) -> None:
     assert repr(tabled) == repr([network[i] for i in pure])
 
 
+def test_the_gap_rule_is_written_into_the_table(dqn, table) -> None:
+    """The shipped DQN with both lost-line rules: class-0 entries after a centred class drive straight,
+    the others repeat the last command; on generated routes with gaps where every reading is a line
+    class the table drives exactly as the network under the rules, the rule firing on some."""
+    observation = {**dqn.metadata["observation"], "hold_when_lost": True, "straight_when_lost_centred": True}
+    ruled = dataclasses.replace(dqn, metadata={**dqn.metadata, "observation": observation})
+    rule = memory_table(ruled)
+    commands = np.arange(table.num_commands)
+    for p in range(NUM_CLASSES):
+        expected = np.full(table.num_commands, table.straight) if p in CENTRED_CLASSES else commands
+        np.testing.assert_array_equal(rule.next_command[0, p], expected, err_msg=f"previous {CLASS_READINGS[p]:08b}")
+    np.testing.assert_array_equal(rule.next_command[1:], table.next_command[1:])
+    assert [f"{CLASS_READINGS[p]:08b}" for p in CENTRED_CLASSES] == ["00001000", "00010000", "00011000"]
+    gaps = RouteGeneratorConfig(gap_probability=1.0, gap_length_m=(0.3, 1.0))
+    routes = [random_route(np.random.default_rng(s), gaps, name=f"gaps:{s}") for s in range(30, 38)]
+    network, features, _ = drive_recording(ruled, routes)
+    readings = pack_reading(features[:, :, :8])
+    previous = pack_reading(features[:, :, 8:16])
+    pure = [i for i in range(len(routes)) if set(readings[: network[i]["steps"], i].tolist()) <= set(CLASS_READINGS)]
+    centred = {CLASS_READINGS[p] for p in CENTRED_CLASSES}
+    lost_from_middle = (readings == 0) & np.isin(previous, list(centred))
+    fired = [i for i in pure if lost_from_middle[: network[i]["steps"], i].any()]
+    assert fired, "no pure route where the line is lost from the middle"
+    tabled = evaluate_batch(MemoryTablePolicy(rule), [routes[i] for i in pure])
+    assert repr(tabled) == repr([network[i] for i in pure])
+
+
 def test_state_machine_remembers_the_previous_class_and_drives_straight_over_crossings(table) -> None:
     policy = MemoryTablePolicy(table)
     policy.begin(np.array([0b00011000]))
@@ -193,57 +228,74 @@ def test_compiled_c_drives_the_simulator_to_the_python_metrics_exactly(tmp_path:
 
 
 # ---------------------------------------------------------------------- the shipped files
-SHIPPED = json.loads(SHIPPED_FILE.read_text()) if SHIPPED_FILE.is_file() else None
-shipped = pytest.mark.skipif(SHIPPED is None, reason="no shipped memory table")
+#: Every shipped network with a shipped memory table beside it (``<name>_memory.json``).
+SHIPPED_SOURCES = [n for n in SHIPPED_POLICIES if (POLICIES_DIR / f"{n}_memory.json").is_file()]
 
 
-@shipped
-def test_shipped_table_is_the_distillation_of_the_shipped_network(dqn, table) -> None:
-    assert SHIPPED is not None
-    loaded = load_memory_table(SHIPPED_FILE)
+def test_the_deployable_controllers_are_shipped() -> None:
+    assert SHIPPED_SOURCES == ["dqn_manoeuvre5", "dqn_manoeuvre5_gaps"]
+
+
+@pytest.fixture(scope="module", params=SHIPPED_SOURCES)
+def shipped(request) -> tuple[LearnedPolicy, dict]:
+    """A shipped network and its shipped memory table's record."""
+    network = load_policy(POLICIES_DIR / f"{request.param}.zip", shipped_only=True)
+    return network, json.loads((POLICIES_DIR / f"{request.param}_memory.json").read_text())
+
+
+def test_shipped_table_is_the_distillation_of_the_shipped_network(shipped) -> None:
+    network, record = shipped
+    loaded = load_memory_table(POLICIES_DIR / f"{record['name']}.json")
+    table = memory_table(network)
     np.testing.assert_array_equal(loaded.next_command, table.next_command)
-    assert SHIPPED["table"]["model_sha256"] == dqn.metadata["sha256"]
-    assert SHIPPED["table"] == json.loads(dumps(table_record(table, dqn)))
-    assert SHIPPED["table"]["size_bytes"] <= 4096
+    assert record["table"]["model_sha256"] == network.metadata["sha256"]
+    assert record["table"] == json.loads(dumps(table_record(table, network)))
+    assert record["table"]["size_bytes"] <= 4096
+    # The lost-line rules of the network's observation are in the table: class 0 repeats the last
+    # command, or drives straight after a centred class.
+    rules = network.config
+    held = np.all(loaded.next_command[0] == np.arange(loaded.num_commands), axis=1)  # (previous class,)
+    straight = np.all(loaded.next_command[0] == loaded.straight, axis=1)
+    centred = np.isin(np.arange(NUM_CLASSES), CENTRED_CLASSES)
+    assert np.all(straight[centred]) == rules.straight_when_lost_centred
+    assert np.all(held[~centred]) == rules.hold_when_lost
 
 
-@shipped
-def test_shipped_table_meets_the_deployable_bar_on_re_evaluation() -> None:
+def test_shipped_table_meets_the_deployable_bar_on_re_evaluation(shipped) -> None:
     """The issue's deployable bar: lateral RMSE <= 0.7x the 5-mode's on every paper route (completed,
     at its speed +-5 %) and >= 95 % of the 200 held-out paper-preset routes completed; re-evaluated
     here, equal to the record. (Comfort and heading: far over the 5-mode's; the README says by how much.)"""
-    assert SHIPPED is not None
-    table = load_memory_table(SHIPPED_FILE)
-    policy = MemoryTablePolicy(table, SHIPPED["name"])
+    _, record = shipped
+    table = load_memory_table(POLICIES_DIR / f"{record['name']}.json")
+    policy = MemoryTablePolicy(table, record["name"])
     rows = route_rows(policy, PAPER_ROUTES)
-    assert json.loads(dumps(rows)) == SHIPPED["paper_routes"]
+    assert json.loads(dumps(rows)) == record["paper_routes"]
     for row in rows:
         assert row["completed"], row["route"]
         assert row["lateral_rmse_ratio_to_manoeuvre5"] <= 0.7, row["route"]
         assert abs(row["mean_speed_ratio_to_manoeuvre5"] - 1.0) <= 0.05, row["route"]
     heldout = evaluate_batch(policy, heldout_routes("paper"))
     done = sum(r["completed"] for r in heldout)
-    assert done >= 0.95 * len(heldout) and done == SHIPPED["heldout"]["paper"]["completed"]
+    assert done >= 0.95 * len(heldout) and done == record["heldout"]["paper"]["completed"]
+    assert record["bars"]["lateral_rmse"]["met"] and record["bars"]["heldout_paper"]["met"]
 
 
-@shipped
-def test_shipped_c_files_are_the_export_of_the_shipped_table(tmp_path: Path, dqn) -> None:
-    assert SHIPPED is not None
-    table = load_memory_table(SHIPPED_FILE)
-    source = f"{dqn.name} (SHA-256 {dqn.metadata['sha256']})"
-    assert (POLICIES_DIR / SHIPPED["export"]["c_header"]).read_text() == c_header(table, SHIPPED["name"], source)
-    assert (POLICIES_DIR / SHIPPED["export"]["c_source"]).read_text() == c_source(SHIPPED["name"])
+def test_shipped_c_files_are_the_export_of_the_shipped_table(shipped) -> None:
+    network, record = shipped
+    table = load_memory_table(POLICIES_DIR / f"{record['name']}.json")
+    source = f"{network.name} (SHA-256 {network.metadata['sha256']})"
+    assert (POLICIES_DIR / record["export"]["c_header"]).read_text() == c_header(table, record["name"], source)
+    assert (POLICIES_DIR / record["export"]["c_source"]).read_text() == c_source(record["name"])
 
 
-@shipped
-def test_evaluate_command_takes_the_shipped_table_by_name(capsys) -> None:
+def test_evaluate_command_takes_the_shipped_table_by_name(shipped, capsys) -> None:
     from linefollow_experiments.cli import main
 
-    assert SHIPPED is not None
-    assert main(["evaluate", "--policy", "dqn_manoeuvre5_memory", "--route", "route2", "--json"]) == 0
+    _, record = shipped
+    assert main(["evaluate", "--policy", record["name"], "--route", "route2", "--json"]) == 0
     printed = json.loads(capsys.readouterr().out)
-    recorded = next(r for r in SHIPPED["paper_routes"] if r["route"] == "route2")
-    assert printed["policy"] == "dqn_manoeuvre5_memory" and printed["lateral_rmse_m"] == recorded["lateral_rmse_m"]
+    recorded = next(r for r in record["paper_routes"] if r["route"] == "route2")
+    assert printed["policy"] == record["name"] and printed["lateral_rmse_m"] == recorded["lateral_rmse_m"]
 
 
 # ---------------------------------------------------------------------- bad input

@@ -14,7 +14,7 @@ pytest.importorskip("stable_baselines3")
 from linefollow_agents.evaluate import HandCodedPolicy, evaluate_batch, load_policy
 from linefollow_agents.selection import VALIDATION_SEED_START, select_checkpoint, validation_routes
 from linefollow_agents.table_search import HELDOUT_SEEDS as TABLE_HELDOUT_SEEDS
-from linefollow_agents.table_search import TRAINING_SEED_START, score
+from linefollow_agents.table_search import SCORE_KEYS, TRAINING_SEED_START, score
 from linefollow_agents.train import HELDOUT_SEED_START, POLICIES_DIR, SelectionConfig, TrainConfig, load_config, train
 from linefollow_experiments.cli import main as cli_main
 
@@ -185,3 +185,5 @@ def test_selection_scores_only_the_routes_both_complete():
     # A candidate that completes nothing the 5-mode completes has no ratio at all: inf, never chosen.
     none = score([_row(False, 0.5, 3.0)] * 3, reference, both_completed=True)
     assert none["objective"] == math.inf and none["completed"] == 0
+    # Both kinds of result carry the same keys, the ones SCORE_KEYS names for the no-ratio case.
+    assert list(none) == list(fair) == ["completed", "routes", *SCORE_KEYS]

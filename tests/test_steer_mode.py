@@ -188,3 +188,47 @@ def test_the_single_env_wrapper_applies_snap_at_edge_without_hold_when_lost():
     env.step(np.array([0.25], dtype=np.float32))
     decoder = ActionDecoder("steer", default_robot())
     np.testing.assert_array_equal(env.unwrapped.sim.duty, decoder.steer_duties(np.array([-1.0])))
+
+
+def test_centred_readings_are_one_run_around_the_middle_pair():
+    """By hand: the middle pair (sensors 3, 4), either alone, or a run around them (mean 3..4);
+    off-centre runs, two runs and reading 0 are not centred."""
+    from linefollow_agents.observations import centred_readings
+    from linefollow_env.sensors import unpack_reading
+
+    centred = [0b00011000, 0b00010000, 0b00001000, 0b00111000, 0b00011100, 0b00111100, 0b11111111, 0b01111100]
+    not_centred = [0, 0b00110000, 0b00001100, 0b00100000, 0b10000000, 0b01110000, 0b10011001, 0b00100100]
+    flags = centred_readings(unpack_reading(np.array(centred + not_centred)))
+    assert flags.tolist() == [True] * len(centred) + [False] * len(not_centred)
+
+
+def test_straight_when_lost_centred_drives_straight_across_a_gap_and_holds_a_corners_turn():
+    """Reading 0 after a centred reading: the straight command (steering 0, the middle level), over
+    hold_when_lost; after an off-centre one the held command; with the line seen, the network's.
+    PWM has no straight command: its output stands."""
+    from linefollow_agents.observations import FeatureBuilder, ObservationConfig
+
+    rules = ObservationConfig(last_action=True, hold_when_lost=True, straight_when_lost_centred=True)
+    before = np.zeros((3, 8), dtype=np.int8)
+    before[0, 3:5] = 1  # centred: then lost (a gap)
+    before[1, 0] = 1  # at the left edge: then lost (a corner)
+    before[2, 3:5] = 1  # centred, and still seen
+    after = before.copy()
+    after[:2] = 0
+    for mode, sent, network, expected in (
+        ("manoeuvre5", np.array([2, 1, 3]), np.array([9, 9, 9]), [5, 1, 9]),
+        ("steer", np.full((3, 1), -0.5, dtype=np.float32), np.full((3, 1), 0.75, dtype=np.float32), [0.0, -0.5, 0.75]),
+    ):
+        builder = FeatureBuilder(rules, mode, 3)
+        builder.reset(before)
+        builder.step(sent, after)
+        assert np.asarray(builder.executed(network)).ravel().tolist() == expected, mode
+    without_hold = FeatureBuilder(ObservationConfig(last_action=True, straight_when_lost_centred=True), "manoeuvre5", 3)
+    without_hold.reset(before)
+    without_hold.step(np.array([2, 1, 3]), after)
+    assert without_hold.executed(np.array([9, 9, 9])).tolist() == [5, 9, 9]  # off-centre loss: the network's
+    pwm = FeatureBuilder(rules, "pwm", 3)
+    pwm.reset(before)
+    pwm.step(np.full((3, 2), 0.25, dtype=np.float32), after)
+    out = pwm.executed(np.full((3, 2), 0.75, dtype=np.float32))
+    assert out.tolist() == [[0.25, 0.25], [0.25, 0.25], [0.75, 0.75]]  # hold only; no straight command in PWM
