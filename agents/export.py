@@ -54,6 +54,12 @@ def policy_table(policy: LearnedPolicy) -> np.ndarray:
         raise NotExportableError(
             f"{policy.name} sees more than the current reading ({seen}): its action is no function of 256 readings"
         )
+    rules = [name for name in ("hold_when_lost", "snap_at_edge") if getattr(policy.config, name)]
+    if rules:  # the table is the network's output; the C around it knows no rules
+        raise NotExportableError(
+            f"{policy.name} has rules around its network ({', '.join(rules)}): a 256-entry table holds the "
+            "network's output only (a memory table, linefollow export, holds the lost-line rules)"
+        )
     features = unpack_reading(READINGS).astype(np.float32)
     table = policy.predict_features(features).reshape(-1)
     return table.astype(np.uint8)

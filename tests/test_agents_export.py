@@ -82,6 +82,11 @@ def test_policies_with_memory_or_continuous_actions_are_refused(reading_only_dqn
     try:
         with pytest.raises(NotExportableError, match="no function of 256 readings"):
             policy_table(policy)
+        # Rules around the network the C table would not have: refused by name.
+        for rules, named in (({"hold_when_lost": True}, "hold_when_lost"), ({"snap_at_edge": True}, "snap_at_edge")):
+            policy.config = ObservationConfig(**rules)
+            with pytest.raises(NotExportableError, match=rf"rules around its network \({named}\)"):
+                policy_table(policy)
     finally:
         policy.config = ObservationConfig()
     action_mode = policy.action_mode
