@@ -36,8 +36,9 @@ What rl-zoo3 cannot express, so a zoo run is the same recipe but not the same ru
 * **Which recipe per id.** rl-zoo3 keys a file by env id, so one recipe per id and algorithm:
   ``dqn_manoeuvre5_reading`` (the same actions as ``dqn_manoeuvre5``) sits under
   ``LineFollow-v0`` with ``action_mode: manoeuvre5``; ``dqn_manoeuvre5_gaps`` is
-  ``dqn_manoeuvre5``'s entry with ``hold_when_lost: true`` in its ``Features`` kwargs and the
-  recipe's ``crossing_probability``, ``gap_probability`` and ``gap_length_m`` in ``route_config``.
+  ``dqn_manoeuvre5``'s entry with ``hold_when_lost`` and ``straight_when_lost_centred`` true in
+  its ``Features`` kwargs and the recipe's ``crossing_probability``, ``gap_probability`` and
+  ``gap_length_m`` in ``route_config``.
 """
 
 from __future__ import annotations

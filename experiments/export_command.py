@@ -3,7 +3,7 @@
 Examples::
 
     linefollow export dqn_manoeuvre5 --force          # redo agents/policies/dqn_manoeuvre5_memory.{json,h,c}
-    linefollow export dqn_manoeuvre5_gaps --force     # the same, the lost-line rule in its class-0 entries
+    linefollow export dqn_manoeuvre5_gaps --force     # the same, its lost-line rules in the class-0 entries
     linefollow export dqn_manoeuvre5_reading --force  # redo its 256-entry table (.h, .table.json)
     linefollow export runs/dqn/model.zip --trust --out runs/dqn
 
