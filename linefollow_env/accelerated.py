@@ -36,16 +36,33 @@ OUT_REWARD, OUT_OMEGA = 0, 1
 OUT_TERMINATED, OUT_TRUNCATED, OUT_OFF_ROUTE, OUT_COMPLETED = 0, 1, 2, 3
 
 
-def _make_nearest(painted_only):
+#: Slack of ``nearest``'s cheap look-past (absolute m, and relative to the nearest distance so far):
+#: a segment is passed over only if its squared distance, or its arc's radial band, is farther than
+#: the nearest distance plus this. Rounding moves a squared-distance estimate by ~1e-16 of itself
+#: (~1e-12 m at coordinates of ~1e4 m), so no segment that the exact distance would pick is passed over.
+NEAREST_SLACK_M = 1e-9
+NEAREST_SLACK_REL = 1e-12
+
+
+def _make_nearest(painted_only, look_past=True):
     """The nearest-segment search, with ``painted_only`` a compile-time constant: the plain search
-    (the axle; the sensors on a route without gaps) compiles to the loop without any gap check."""
+    (the axle; the sensors on a route without gaps) compiles to the loop without any gap check.
+    ``look_past=False`` builds the search without the cheap look-past (every segment measured
+    exactly), the reference that tests/test_sensor_reading.py holds the kernel's search to."""
 
     def nearest(x, y, lo, hi, s_from, s_to, seg_f, seg_i):
         """Nearest point of segments lo..hi (restricted to s in [s_from, s_to]; with ``painted_only``
-        only where the line is painted, square ends at gaps): (distance, tau, segment)."""
+        only where the line is painted, square ends at gaps): (distance, tau, segment).
+
+        A segment certainly farther than the nearest so far (by more than ``NEAREST_SLACK_M``) is
+        passed over before its exact distance: a straight by its squared distance (no ``hypot``),
+        an arc by its radial band |rho - r| (no ``atan2``, no ``hypot``), which bounds every
+        distance to it from below. A segment that could replace the nearest is measured exactly,
+        so the result is the full search's, ties included (the first of equals stays)."""
         best_distance = np.inf
         best_tau = 0.0
         best_segment = lo
+        bound = bound_sq = np.inf  # best_distance + slack (and its square): no segment farther is nearer
         for j in range(lo, hi + 1):
             start, size = seg_f[j, st.S0], seg_f[j, st.LENGTH]
             tau_lo = min(max(s_from - start, 0.0), size)
@@ -58,6 +75,9 @@ def _make_nearest(painted_only):
             if seg_i[j, st.KIND] == 1:
                 r, turn, phi0 = seg_f[j, st.RADIUS], seg_f[j, st.TURN], seg_f[j, st.PHI0]
                 rx, ry = x - seg_f[j, st.CX], y - seg_f[j, st.CY]
+                rho_sq, band_out, band_in = rx * rx + ry * ry, r + bound, r - bound
+                if look_past and (rho_sq > band_out * band_out or (band_in > 0.0 and rho_sq < band_in * band_in)):
+                    continue
                 along = ((turn * (_atan2(ry, rx) - phi0)) % TWO_PI) * r
                 if painted_only and along > size:
                     nearer_end = along - size < TWO_PI * r - along
@@ -80,9 +100,14 @@ def _make_nearest(painted_only):
                 if painted_only and (cut_start or (raw > size and (flags & st.BUTT_END) != 0)):
                     continue
                 tau = min(max(raw, tau_lo), tau_hi)
-                distance = math.hypot(x - ax - tau * tx, y - ay - tau * ty)
+                dx, dy = x - ax - tau * tx, y - ay - tau * ty
+                if look_past and dx * dx + dy * dy > bound_sq:
+                    continue
+                distance = math.hypot(dx, dy)
             if distance < best_distance:
                 best_distance, best_tau, best_segment = distance, tau, j
+                bound = distance * (1.0 + NEAREST_SLACK_REL) + NEAREST_SLACK_M
+                bound_sq = bound * bound
         return best_distance, best_tau, best_segment
 
     return nearest
@@ -206,7 +231,8 @@ def _within_reach(x, y, j, s_from, s_to, seg_f, seg_i, reach):
 #   lo, hi: the window of segments searched; done / off / ended: completed / off route / terminated.
 def _observe_robot(i, noise_row, bits, fs, ints, seg_f, seg_i, near_f, near_i, sensor_lateral, noise, p):
     """Project robot ``i``'s axle and sensors near its progress and read the floor (the numpy
-    path's ``BatchSimulator._observe``); ``noise[noise_row]`` is its brightness noise. Returns
+    path's ``BatchSimulator._observe``); ``noise[noise_row]`` is its brightness noise (row 0 of a
+    one-row ``noise``, whatever ``noise_row``: the shared zeros). Returns
     the progress before the projection."""
     count = sensor_lateral.shape[0]
     gapped = p[st.P_HAS_GAPS] > 0.0  # any route of the bank with gaps: the sensors need the painted search
@@ -277,9 +303,12 @@ def _observe_robot(i, noise_row, bits, fs, ints, seg_f, seg_i, near_f, near_i, s
                 hits |= 1 << k
     line, ground = fs[i, st.LINE_BRIGHTNESS], fs[i, st.GROUND_BRIGHTNESS]
     threshold, bright_line = fs[i, st.THRESHOLD], p[st.P_BRIGHT_LINE] > 0.0
+    # One row of noise serves every robot: the zeros of a noise-free step (a row per robot would
+    # be 64 bytes a robot read for nothing, at N = 16384 a megabyte a step).
+    noise_values = noise[noise_row] if noise.shape[0] > 1 else noise[0]
     value = 0
     for k in range(count):
-        brightness = (line if (hits >> k) & 1 else ground) + noise[noise_row, k]
+        brightness = (line if (hits >> k) & 1 else ground) + noise_values[k]
         seen = brightness > threshold if bright_line else brightness < threshold
         bits[i, k] = seen
         value = value * 2 + (1 if seen else 0)
@@ -626,15 +655,6 @@ def _episode_metrics(indices, fs, ints, dt, floats, counts, completed):
         completed[i] = _metrics_robot(i, fs, ints, dt, floats, 0, counts, 0)
 
 
-def _column_any(table, column):
-    """Whether any row of ``table`` has a nonzero ``column`` (numpy's any() of a strided column
-    view cost ~90 us at N = 16384; this loop stops at the first)."""
-    for i in range(table.shape[0]):  # noqa: SIM110 - a loop numba compiles (not a generator)
-        if table[i, column] != 0.0:
-            return True
-    return False
-
-
 def entry_point(kernel, arguments: tuple):
     """``kernel``'s compiled entry for ``arguments``' exact numba types (compiled by ``prepare``).
     A call of it skips numba's dispatch, which types every argument on every call (~2.5 us of a
@@ -685,9 +705,5 @@ if AVAILABLE:
     step_kernel_parallel = njit(cache=True, parallel=True)(_step_parallel)
     reset_kernel = njit(cache=True, parallel=True)(_reset)
     metrics_kernel = njit(cache=True, parallel=True)(_episode_metrics)
-    column_any = njit(cache=True)(_column_any)
 else:  # pragma: no cover
     step_kernel = step_kernel_parallel = reset_kernel = metrics_kernel = None
-
-    def column_any(table: np.ndarray, column: int) -> bool:
-        return bool(table[:, column].any())

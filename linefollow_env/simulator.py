@@ -124,7 +124,10 @@ class BatchSimulator:
         self.bits = np.zeros((n, robot.sensors.count), dtype=bool)
         self.wheel_gain_scale[:] = 1.0
         self.threshold[:] = robot.sensors.threshold
-        self.noise_std[:] = robot.sensors.noise_std
+        self.float_state[:, state.NOISE_STD] = robot.sensors.noise_std
+        #: How many robots have sensor noise (kept by set_variation, the one writer of the column: its
+        #: view is read-only), so that a step knows without a look along the column whether to draw.
+        self.noisy_robots = n if robot.sensors.noise_std > 0.0 else 0
         for index in range(n):
             self._set_route_properties(index)
         #: Draws sensor noise; the envs seed it from their own seeded generators.
@@ -154,6 +157,7 @@ class BatchSimulator:
     def _bind_views(self) -> None:
         """Name the columns of the packed state (state.VIEWS; rebuilt on unpickling)."""
         self.__dict__.update(state.column_views(self.float_state, self.int_state))
+        self.noise_std.flags.writeable = False  # set_variation writes it (and counts noisy_robots)
         #: The running totals of metrics.RUNNING_TOTALS, by name (the views above).
         self.totals = {name: getattr(self, name) for name in metrics.RUNNING_TOTALS}
 
@@ -217,7 +221,8 @@ class BatchSimulator:
             self.delays.set_robot(index, timing)
         self.wheel_gain_scale[index] = gain_scale
         self.threshold[index] = threshold
-        self.noise_std[index] = noise
+        self.noisy_robots += int(noise > 0.0) - int(self.float_state[index, state.NOISE_STD] > 0.0)
+        self.float_state[index, state.NOISE_STD] = noise
         self.line_brightness[index] = floor.line_brightness
         self.ground_brightness[index] = floor.ground_brightness
 
@@ -468,7 +473,7 @@ class BatchSimulator:
             self._kernel_buffers = (
                 np.array([float(values[name]) for name in state.PARAMS]),
                 np.asarray(robot.sensors.lateral_positions_m, dtype=float),
-                np.zeros((self.num_robots, robot.sensors.count)),
+                np.zeros((1, robot.sensors.count)),  # the noise of a noise-free step: one row for all
             )
         params = self._kernel_buffers[0]
         params[state.P_HAS_GAPS] = 1.0 if self.bank.has_gaps else 0.0
@@ -486,12 +491,9 @@ class BatchSimulator:
 
     def _noise(self, indices: np.ndarray | None, zeros: np.ndarray) -> np.ndarray:
         """Brightness noise of robots ``indices`` (all: None), drawn as the numpy path draws it."""
-        if self.num_robots == 1:  # a scalar test: the single env's step is a few microseconds
-            if self.float_state[0, state.NOISE_STD] == 0.0:
-                return zeros
-        elif indices is None and not accelerated.column_any(self.float_state, state.NOISE_STD):
-            return zeros  # (a compiled look along the column: numpy's strided any() cost ~90 us at N = 16384)
-        elif indices is not None and not self.noise_std[indices].any():
+        if self.noisy_robots == 0:
+            return zeros
+        if indices is not None and not self.noise_std[indices].any():
             return zeros
         std = self.noise_std if indices is None else self.noise_std[indices]
         rows = self.num_robots if indices is None else len(indices)
@@ -606,14 +608,14 @@ class BatchSimulator:
         )
         self._spare_ends = None
         noise = reset_noise = zeros
-        if accelerated.column_any(self.float_state, state.NOISE_STD):  # a bad duty row: refused before any draw
+        if self.noisy_robots:  # a bad duty row: refused before any draw
             if duty_rows.min() < 0 or duty_rows.max() >= len(duty):
                 return -1, out_f, out_b, (info, readings), ends
             noise = self._noise(None, zeros)
             indices = np.flatnonzero(pending)
             drawn = self._noise(indices, zeros) if indices.size else zeros
             if drawn is not zeros:
-                reset_noise = np.zeros_like(zeros)
+                reset_noise = np.zeros((n, zeros.shape[1]))
                 reset_noise[indices] = drawn
         motor, duty = self.motor, np.ascontiguousarray(duty, dtype=np.float64)
         arguments = (duty, duty_rows, pending, *plan, self._cruise_duty, *self._state_and_route())

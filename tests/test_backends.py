@@ -288,3 +288,32 @@ def test_single_env_steps_alike_on_both_backends(action_mode, kwargs):
     assert len(fast) == len(reference)
     for step, (a, b) in enumerate(zip(reference, fast, strict=True)):
         assert repr(b) == repr(a), f"step {step}"
+
+
+def test_noise_is_drawn_only_while_some_robot_has_it():
+    """``noisy_robots`` follows set_variation (the column's one writer: the view is read-only), so a
+    step draws noise exactly while some robot has it: switched on, the readings are noisy; switched
+    off again, the generator is left alone (the next draw equals a fresh generator's)."""
+    scenario = resolve_scenario("route1")
+    sim = BatchSimulator(scenario.route, default_robot(), 4, scenario.floor, backend="numba")
+    assert sim.noisy_robots == 0
+    with pytest.raises(ValueError, match="read-only"):
+        sim.noise_std[0] = 0.5
+    sim.set_variation(2, noise_std=0.6)
+    sim.set_variation(2, noise_std=0.4)
+    sim.set_variation(3, noise_std=0.6)
+    assert sim.noisy_robots == 2 and sim.noise_std.tolist() == [0.0, 0.0, 0.4, 0.6]
+    sim.rng = np.random.default_rng(3)
+    sim.reset(np.arange(4), scenario.start)
+    duties = np.full((4, 2), default_robot().manoeuvres.cruise_duty)
+    readings = set()
+    for _ in range(20):
+        sim.step(duties)
+        readings.add(tuple(sim.reading.tolist()))
+    assert len(readings) > 1  # brightness noise of 0.4-0.6 flips sensors of robots 2 and 3
+    for i in (2, 3):
+        sim.set_variation(i, noise_std=0.0)
+    assert sim.noisy_robots == 0
+    sim.rng = np.random.default_rng(3)
+    sim.step(duties)
+    assert sim.rng.standard_normal() == np.random.default_rng(3).standard_normal()

@@ -135,3 +135,45 @@ def test_kernel_readings_equal_the_exact_path_step_by_step_on_generated_routes(p
     scenarios = generated_scenarios(preset, GENERATED)
     for start in range(0, len(scenarios), 250):
         assert readings_step_by_step(scenarios[start : start + 250], seed=start) > 0
+
+
+def test_nearest_search_equals_the_search_that_measures_every_segment():
+    """The kernel's nearest-segment search passes over segments certainly farther than the nearest
+    so far (squared distances, arcs' radial bands); the result -- distance, arc length and segment,
+    the first of equals -- is the full search's, to the bit: at the line's edges, across the route
+    up to a metre off, at points equidistant from a corner's two straights, on paper and generated routes."""
+    from numba import njit
+
+    full = njit(accelerated._make_nearest(False, look_past=False))
+    full_painted = njit(accelerated._make_nearest(True, look_past=False))
+    rng = np.random.default_rng(7)
+    routes = [resolve_scenario(name).route for name in PAPER_ROUTES]
+    routes += [s.route for preset in ("paper", "competition") for s in generated_scenarios(preset, 12)]
+    passed_over = 0
+    for route in routes:
+        bank = RouteBank([route])
+        seg_f, seg_i = bank.packed()[:2]
+        points = probe_points(route, rng, count=300)
+        for progress in rng.uniform(0.0, route.total_length_m, 300):  # up to a metre off the line
+            x, y, _ = (float(v) for v in route.point_at(progress))
+            dx, dy = rng.uniform(-1.0, 1.0, 2)
+            points.append((x + dx, y + dy, progress, int(route.segment_at(progress))))
+        for j in range(len(seg_f) - 1):  # on the bisector of each joint: as far from both pieces (ties)
+            joint = float(seg_f[j + 1, accelerated.st.S0])
+            x, y, after = (float(v) for v in route.point_at(joint))
+            before = float(route.point_at(max(joint - 1e-6, 0.0))[2])
+            bx, by = math.cos(after) - math.cos(before), math.sin(after) - math.sin(before)
+            norm = math.hypot(bx, by)
+            if norm < 1e-9:  # no corner
+                continue
+            for distance in (0.01, 0.1, 0.5, -0.1):
+                points.append((x + distance * bx / norm, y + distance * by / norm, joint, j))
+        for x, y, progress, hint in points:
+            lo, hi = seg_i[hint, accelerated.st.WINDOW_LO], seg_i[hint, accelerated.st.WINDOW_HI]
+            s_from, s_to = progress - bank.window_m, progress + bank.window_m
+            for search, reference in ((accelerated._nearest, full), (accelerated._nearest_painted, full_painted)):
+                got = search(x, y, lo, hi, s_from, s_to, seg_f, seg_i)
+                expected = reference(x, y, lo, hi, s_from, s_to, seg_f, seg_i)
+                assert got == expected, (route.name, x, y, got, expected)
+            passed_over += hi > lo
+    assert passed_over > 1000  # windows of more than one segment: there was something to pass over
