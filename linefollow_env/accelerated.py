@@ -44,6 +44,15 @@ NEAREST_SLACK_M = 1e-9
 NEAREST_SLACK_REL = 1e-12
 
 
+def _mod_two_pi(angle):
+    """``angle % TWO_PI`` (Python's floor modulo, as numpy's), with the common case first: an angle
+    already in (0, 2 pi) is its own remainder, exactly (fmod is exact), and skips the library call
+    (~6 % of a robot-step: the heading of every step). Zeros take the library's way (-0.0 % 2 pi is +0.0)."""
+    if 0.0 < angle < TWO_PI:
+        return angle
+    return angle % TWO_PI
+
+
 def _make_nearest(painted_only, look_past=True):
     """The nearest-segment search, with ``painted_only`` a compile-time constant: the plain search
     (the axle; the sensors on a route without gaps) compiles to the loop without any gap check.
@@ -78,7 +87,7 @@ def _make_nearest(painted_only, look_past=True):
                 rho_sq, band_out, band_in = rx * rx + ry * ry, r + bound, r - bound
                 if look_past and (rho_sq > band_out * band_out or (band_in > 0.0 and rho_sq < band_in * band_in)):
                     continue
-                along = ((turn * (_atan2(ry, rx) - phi0)) % TWO_PI) * r
+                along = _mod_two_pi(turn * (_atan2(ry, rx) - phi0)) * r
                 if painted_only and along > size:
                     nearer_end = along - size < TWO_PI * r - along
                     if (flags & (st.BUTT_END if nearer_end else st.BUTT_START)) != 0:
@@ -154,7 +163,7 @@ def _make_sees_line(painted_only):
                 if rho_sq > band_out * band_out or (band_in > 0.0 and rho_sq < band_in * band_in):
                     continue
                 turn, phi0 = seg_f[j, st.TURN], seg_f[j, st.PHI0]
-                along = ((turn * (_atan2(ry, rx) - phi0)) % TWO_PI) * r
+                along = _mod_two_pi(turn * (_atan2(ry, rx) - phi0)) * r
                 if painted_only and along > size:
                     nearer_end = along - size < TWO_PI * r - along
                     if (flags & (st.BUTT_END if nearer_end else st.BUTT_START)) != 0:
@@ -259,7 +268,7 @@ def _observe_robot(i, noise_row, bits, fs, ints, seg_f, seg_i, near_f, near_i, s
     ints[i, st.SEGMENT] = j
     fs[i, st.PROGRESS] = seg_f[j, st.S0] + tau
     fs[i, st.LATERAL] = lateral
-    fs[i, st.HEADING] = ((theta - tangent + math.pi) % TWO_PI) - math.pi
+    fs[i, st.HEADING] = _mod_two_pi(theta - tangent + math.pi) - math.pi
     cos_t, sin_t = math.cos(theta), math.sin(theta)
     half_width = 0.5 * fs[i, st.LINE_WIDTH]
     offset = p[st.P_SENSOR_OFFSET]
@@ -278,8 +287,19 @@ def _observe_robot(i, noise_row, bits, fs, ints, seg_f, seg_i, near_f, near_i, s
             break
         if not _within_reach(array_x, array_y, j, s_from, s_to, seg_f, seg_i, reach):
             continue
+        # A straight's whole line is nowhere farther from a sensor than the straight itself, and the
+        # sensors' signed offsets from that line are affine along the bar (the array centre's, plus
+        # each sensor's lateral position times cos(theta - h0)): a sensor beyond the half width of
+        # the line (with the filters' slack) is out without its exact test; most sensors are.
+        if seg_i[j, st.KIND] == 1:
+            normal_offset, normal_rate, line_reach = 0.0, 0.0, np.inf
+        else:
+            tx, ty = seg_f[j, st.TX], seg_f[j, st.TY]
+            normal_offset = (array_y - seg_f[j, st.PY]) * tx - (array_x - seg_f[j, st.PX]) * ty
+            normal_rate = cos_t * tx + sin_t * ty
+            line_reach = half_width + SEES_SLACK_M
         for k in range(count):
-            if (hits >> k) & 1:
+            if (hits >> k) & 1 or abs(normal_offset + sensor_lateral[k] * normal_rate) > line_reach:
                 continue
             sx = x + offset * cos_t - sensor_lateral[k] * sin_t
             sy = y + offset * sin_t + sensor_lateral[k] * cos_t
@@ -685,6 +705,7 @@ def prepare(kernel, arguments: tuple) -> None:
 
 if AVAILABLE:
     _atan2 = njit(cache=True)(_atan2)
+    _mod_two_pi = njit(cache=True, inline="always")(_mod_two_pi)
     _nearest = njit(cache=True)(_nearest)
     _nearest_painted = njit(cache=True)(_nearest_painted)
     _sees_line = njit(cache=True, inline="always")(_sees_line)

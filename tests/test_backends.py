@@ -317,3 +317,17 @@ def test_noise_is_drawn_only_while_some_robot_has_it():
     sim.rng = np.random.default_rng(3)
     sim.step(duties)
     assert sim.rng.standard_normal() == np.random.default_rng(3).standard_normal()
+
+
+def test_kernel_angle_modulo_is_pythons_to_the_bit():
+    import math
+
+    from linefollow_env import accelerated
+
+    rng = np.random.default_rng(9)
+    two_pi = 2.0 * math.pi
+    special = [0.0, -0.0, two_pi, np.nextafter(two_pi, 0.0), np.nextafter(0.0, 1.0), -1e-300, -two_pi, 7.0, -7.0]
+    angles = np.concatenate([special, rng.uniform(-20.0, 20.0, 5000), rng.normal(size=500) * 1e4])
+    for angle in angles.tolist():
+        got, expected = accelerated._mod_two_pi(angle), angle % two_pi
+        assert got == expected and math.copysign(1.0, got) == math.copysign(1.0, expected), angle
