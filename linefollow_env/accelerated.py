@@ -422,16 +422,22 @@ def _step_robot(
     out_b[OUT_OFF_ROUTE, i] = off and not done
     out_b[OUT_COMPLETED, i] = done
     progress_step = min((fs[i, st.PROGRESS] - previous_progress) / (p[st.P_CRUISE] * dt), p[st.P_PROGRESS_CAP])
-    out_f[OUT_REWARD, i] = (
-        p[st.P_W_PROGRESS] * progress_step
-        - p[st.P_W_LATERAL] * min(abs_lateral / p[st.P_OFF_ROUTE], 1.0) ** 2
-        - p[st.P_W_HEADING] * 0.5 * (1.0 - math.cos(heading))
-        + p[st.P_W_COMPLETION] * done
-        - p[st.P_W_OFF_ROUTE] * (off and not done)
-        - p[st.P_W_SPEED_TRACKING] * abs(v - p[st.P_CRUISE]) / p[st.P_CRUISE]
-        - p[st.P_W_OVERSPEED] * max(v - p[st.P_CRUISE], 0.0) / p[st.P_CRUISE]
-        - p[st.P_W_COMFORT] * (difference / p[st.P_CRUISE]) ** 2
-    )
+    # The numpy path's sum, term by term in its order. A charge of weight 0 (the speed and comfort
+    # terms by default) is 0 * (a finite value >= 0) = +0.0, and x - (+0.0) is x exactly, -0.0
+    # included: it is skipped, with its division (~10 % of a robot-step went to the reward).
+    reward = p[st.P_W_PROGRESS] * progress_step
+    if p[st.P_W_LATERAL] != 0.0:
+        reward -= p[st.P_W_LATERAL] * min(abs_lateral / p[st.P_OFF_ROUTE], 1.0) ** 2
+    if p[st.P_W_HEADING] != 0.0:
+        reward -= p[st.P_W_HEADING] * 0.5 * (1.0 - math.cos(heading))
+    reward = reward + p[st.P_W_COMPLETION] * done - p[st.P_W_OFF_ROUTE] * (off and not done)
+    if p[st.P_W_SPEED_TRACKING] != 0.0:
+        reward -= p[st.P_W_SPEED_TRACKING] * abs(v - p[st.P_CRUISE]) / p[st.P_CRUISE]
+    if p[st.P_W_OVERSPEED] != 0.0:
+        reward -= p[st.P_W_OVERSPEED] * max(v - p[st.P_CRUISE], 0.0) / p[st.P_CRUISE]
+    if p[st.P_W_COMFORT] != 0.0:
+        reward -= p[st.P_W_COMFORT] * (difference / p[st.P_CRUISE]) ** 2
+    out_f[OUT_REWARD, i] = reward
 
 
 def _step(
