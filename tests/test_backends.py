@@ -114,13 +114,13 @@ def test_numba_kernel_matches_on_generated_routes():
 def test_portable_atan2_is_the_same_in_both_paths_and_within_two_ulp_of_the_c_library():
     import math
 
-    from linefollow_env import accelerated, angles
+    from linefollow_env import angles, segment_search
 
     rng = np.random.default_rng(5)
     y, x = rng.normal(size=20_000) * 10.0 ** rng.uniform(-3, 3, 20_000), rng.normal(size=20_000)
     y[:4], x[:4] = (0.0, 1.0, -1.0, 0.0), (-2.0, 0.0, 0.0, 0.0)
     vectorised = angles.atan2(y, x)
-    scalar = np.array([accelerated._atan2(a, b) for a, b in zip(y, x, strict=True)])
+    scalar = np.array([segment_search._atan2(a, b) for a, b in zip(y, x, strict=True)])
     np.testing.assert_array_equal(scalar, vectorised)
     reference = np.array([math.atan2(a, b) for a, b in zip(y, x, strict=True)])
     assert np.all(np.abs(vectorised - reference) <= 2 * np.spacing(np.abs(reference)) + 1e-300)
@@ -322,12 +322,12 @@ def test_noise_is_drawn_only_while_some_robot_has_it():
 def test_kernel_angle_modulo_is_pythons_to_the_bit():
     import math
 
-    from linefollow_env import accelerated
+    from linefollow_env import segment_search
 
     rng = np.random.default_rng(9)
     two_pi = 2.0 * math.pi
     special = [0.0, -0.0, two_pi, np.nextafter(two_pi, 0.0), np.nextafter(0.0, 1.0), -1e-300, -two_pi, 7.0, -7.0]
     angles = np.concatenate([special, rng.uniform(-20.0, 20.0, 5000), rng.normal(size=500) * 1e4])
     for angle in angles.tolist():
-        got, expected = accelerated._mod_two_pi(angle), angle % two_pi
+        got, expected = segment_search._mod_two_pi(angle), angle % two_pi
         assert got == expected and math.copysign(1.0, got) == math.copysign(1.0, expected), angle

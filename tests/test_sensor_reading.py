@@ -25,7 +25,7 @@ from linefollow_env.route import RouteBank
 from linefollow_env.scenario import resolve_scenario
 
 pytest.importorskip("numba")
-from linefollow_env import accelerated
+from linefollow_env import segment_search
 
 PAPER_ROUTES = ("route1", "route2", "route3", "route4")
 #: Generated routes per preset: all 1000 with LINEFOLLOW_FULL_TRACKS=1, else a modest sample.
@@ -65,20 +65,20 @@ def check_points(route, rng) -> int:
     for x, y, progress, hint in probe_points(route, rng):
         lo, hi = int(route.window_lo[hint]), int(route.window_hi[hint])
         s_from, s_to = progress - window, progress + window
-        exact = accelerated._nearest(x, y, lo, hi, s_from, s_to, seg_f, seg_i)[0] <= half_width
-        fast = accelerated._sees_line(x, y, lo, hi, s_from, s_to, seg_f, seg_i, half_width)
+        exact = segment_search._nearest(x, y, lo, hi, s_from, s_to, seg_f, seg_i)[0] <= half_width
+        fast = segment_search._sees_line(x, y, lo, hi, s_from, s_to, seg_f, seg_i, half_width)
         assert fast == exact, (route.name, x, y, progress)
-        exact_painted = accelerated._nearest_painted(x, y, lo, hi, s_from, s_to, seg_f, seg_i)[0] <= half_width
-        fast_painted = accelerated._sees_line_painted(x, y, lo, hi, s_from, s_to, seg_f, seg_i, half_width)
+        exact_painted = segment_search._nearest_painted(x, y, lo, hi, s_from, s_to, seg_f, seg_i)[0] <= half_width
+        fast_painted = segment_search._sees_line_painted(x, y, lo, hi, s_from, s_to, seg_f, seg_i, half_width)
         assert fast_painted == exact_painted, (route.name, x, y, progress)
         inside += exact
         # The reach filter passes over a segment only where no point within the reach can see it.
         for j in range(lo, hi + 1):
-            reach = half_width + 0.05 + accelerated.SEES_SLACK_M
-            if not accelerated._within_reach(x, y, j, s_from, s_to, seg_f, seg_i, reach):
+            reach = half_width + 0.05 + segment_search.SEES_SLACK_M
+            if not segment_search._within_reach(x, y, j, s_from, s_to, seg_f, seg_i, reach):
                 for angle in np.linspace(0.0, 2.0 * math.pi, 9)[:-1]:
                     px, py = x + 0.05 * math.cos(angle), y + 0.05 * math.sin(angle)
-                    assert not accelerated._sees_line(px, py, j, j, s_from, s_to, seg_f, seg_i, half_width)
+                    assert not segment_search._sees_line(px, py, j, j, s_from, s_to, seg_f, seg_i, half_width)
     return inside
 
 
@@ -144,8 +144,8 @@ def test_nearest_search_equals_the_search_that_measures_every_segment():
     up to a metre off, at points equidistant from a corner's two straights, on paper and generated routes."""
     from numba import njit
 
-    full = njit(accelerated._make_nearest(False, look_past=False))
-    full_painted = njit(accelerated._make_nearest(True, look_past=False))
+    full = njit(segment_search._make_nearest(False, look_past=False))
+    full_painted = njit(segment_search._make_nearest(True, look_past=False))
     rng = np.random.default_rng(7)
     routes = [resolve_scenario(name).route for name in PAPER_ROUTES]
     routes += [s.route for preset in ("paper", "competition") for s in generated_scenarios(preset, 12)]
@@ -159,7 +159,7 @@ def test_nearest_search_equals_the_search_that_measures_every_segment():
             dx, dy = rng.uniform(-1.0, 1.0, 2)
             points.append((x + dx, y + dy, progress, int(route.segment_at(progress))))
         for j in range(len(seg_f) - 1):  # on the bisector of each joint: as far from both pieces (ties)
-            joint = float(seg_f[j + 1, accelerated.st.S0])
+            joint = float(seg_f[j + 1, segment_search.st.S0])
             x, y, after = (float(v) for v in route.point_at(joint))
             before = float(route.point_at(max(joint - 1e-6, 0.0))[2])
             bx, by = math.cos(after) - math.cos(before), math.sin(after) - math.sin(before)
@@ -169,9 +169,9 @@ def test_nearest_search_equals_the_search_that_measures_every_segment():
             for distance in (0.01, 0.1, 0.5, -0.1):
                 points.append((x + distance * bx / norm, y + distance * by / norm, joint, j))
         for x, y, progress, hint in points:
-            lo, hi = seg_i[hint, accelerated.st.WINDOW_LO], seg_i[hint, accelerated.st.WINDOW_HI]
+            lo, hi = seg_i[hint, segment_search.st.WINDOW_LO], seg_i[hint, segment_search.st.WINDOW_HI]
             s_from, s_to = progress - bank.window_m, progress + bank.window_m
-            for search, reference in ((accelerated._nearest, full), (accelerated._nearest_painted, full_painted)):
+            for search, reference in ((segment_search._nearest, full), (segment_search._nearest_painted, full_painted)):
                 got = search(x, y, lo, hi, s_from, s_to, seg_f, seg_i)
                 expected = reference(x, y, lo, hi, s_from, s_to, seg_f, seg_i)
                 assert got == expected, (route.name, x, y, got, expected)
