@@ -29,6 +29,10 @@ THREAD_POLICIES = ("auto", "parallel", "serial")
 SERIAL, PARALLEL = 0, 1
 #: The TBB runtime as the ``tbb`` wheel (the ``[fast]`` extra) installs it, under the environment's prefix.
 TBB_LIBRARIES = ("lib/libtbb.so.12", "lib/libtbb.12.dylib")
+#: ``NUMBA_THREADING_LAYER`` values under which numba takes TBB when it can load it: its default
+#: order, "tbb" itself, and the safe / threadsafe / forksafe groups, which list TBB first; "omp" and
+#: "workqueue" name a layer without it.
+TBB_LAYER_CHOICES = ("default", "tbb", "safe", "threadsafe", "forksafe")
 
 
 def load_tbb(prefix: str = sys.prefix) -> bool:
@@ -39,8 +43,11 @@ def load_tbb(prefix: str = sys.prefix) -> bool:
     takes the first that loads. pip's ``tbb`` puts ``libtbb`` under the environment's ``lib/``, where
     the loader does not look, so numba finds no TBB and falls back to OpenMP; loading the library
     here, before numba starts its threads, lets numba's own look-up find it. Without the wheel
-    nothing changes (OpenMP, as before); a layer the user chose (``NUMBA_THREADING_LAYER``) is kept."""
-    if not accelerated.AVAILABLE or os.environ.get("NUMBA_THREADING_LAYER", "default") != "default":
+    nothing changes (OpenMP, as before); a layer the user chose (``NUMBA_THREADING_LAYER``) is kept:
+    TBB is loaded only for a choice that may take it (:data:`TBB_LAYER_CHOICES`; with "tbb" itself,
+    skipping it left numba no layer it could load: the first parallel step raised)."""
+    layer = os.environ.get("NUMBA_THREADING_LAYER", "default").strip().lower() or "default"
+    if not accelerated.AVAILABLE or layer not in TBB_LAYER_CHOICES:
         return False
     for name in TBB_LIBRARIES:
         library = Path(prefix) / name

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import gymnasium as gym
 import pytest
 from test_malformed_scenarios import BILLION_LAUGHS as BILLION_LAUGHS_V2
 
@@ -361,3 +362,11 @@ def test_route4_rejoin_is_allowed_but_a_second_lap_is_not(write):
     )
     with pytest.raises(ScenarioError, match="cross or touch itself"):
         load_scenario(write("laps.xml", lap))
+
+
+@pytest.mark.parametrize("route", ["route9", "Route3", "competition5", "no/such/route.xml"])
+def test_an_unknown_route_name_is_refused_with_the_shipped_names(route):
+    with pytest.raises(ScenarioError, match=r"neither a shipped route nor an existing file.*'route1'.*'competition4'"):
+        resolve_scenario(route)
+    with pytest.raises(ScenarioError, match=f"^{route}: neither"):
+        gym.make("LineFollowManoeuvre5-v0", route=route)

@@ -3,6 +3,7 @@ choice following the load (with a fake clock: the builds' times are set, not mea
 
 from __future__ import annotations
 
+import os
 import types
 
 import numpy as np
@@ -175,12 +176,45 @@ def test_load_tbb_keeps_a_chosen_layer_and_falls_back_without_a_usable_library(t
     library.parent.mkdir(parents=True)
     library.write_bytes(b"not a shared library")
     assert threads.load_tbb(str(tmp_path)) is False  # unloadable: numba takes its next layer
-    monkeypatch.setenv("NUMBA_THREADING_LAYER", "omp")
-    assert threads.load_tbb() is False  # the user's choice stands, wheel or not
+    for layer in ("omp", "workqueue", "OMP"):
+        monkeypatch.setenv("NUMBA_THREADING_LAYER", layer)
+        assert threads.load_tbb() is False  # the user's choice of a layer without TBB stands, wheel or not
+    monkeypatch.setenv("NUMBA_THREADING_LAYER", "tbb")
+    assert threads.load_tbb(str(tmp_path)) is False  # chosen, but unloadable here: numba names what it misses
+
+
+@pytest.mark.parametrize("layer", ["tbb", "threadsafe"])
+def test_a_layer_choice_that_takes_tbb_runs_the_parallel_step_on_it(layer, tmp_path):
+    """``NUMBA_THREADING_LAYER=tbb`` once found no TBB (load_tbb skipped every chosen layer) and the
+    first parallel step raised "No threading layer could be loaded"; the same for the groups that
+    take TBB first."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    if not (Path(sys.prefix) / threads.TBB_LIBRARIES[0]).is_file():
+        pytest.skip("the tbb wheel is not installed")
+    script = (
+        "import numba, numpy as np\n"
+        "from linefollow_env import threads\n"
+        "from linefollow_env import BatchSimulator, default_robot\n"
+        "from linefollow_env.scenario import resolve_scenario\n"
+        "threads.ThreadChoice.policy = 'parallel'\n"
+        "n = threads.PARALLEL_MIN_ROBOTS\n"
+        "scenario = resolve_scenario('route3')\n"
+        "sim = BatchSimulator(scenario.route, default_robot(), n, scenario.floor)\n"
+        "sim.reset(np.arange(n), scenario.start)\n"
+        "sim.step(np.full((n, 2), 0.5))\n"
+        "assert sim.threads.calls_on[threads.PARALLEL] == 1\n"
+        "print(numba.threading_layer())\n"
+    )
+    environment = {**os.environ, "NUMBA_THREADING_LAYER": layer}
+    done = subprocess.run([sys.executable, "-c", script], env=environment, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.split()[-1] == "tbb"
 
 
 def test_the_tbb_layer_runs_the_parallel_build_when_the_wheel_is_installed(policy):
-    import os
     import sys
     from pathlib import Path
 

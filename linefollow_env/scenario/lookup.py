@@ -38,5 +38,12 @@ def resolve_scenario(route: str | Path | Scenario) -> Scenario:
     if isinstance(route, str) and route in COMPETITION_ROUTES:
         return load_scenario(example_path(route))
     if isinstance(route, (str, Path)):
+        if not Path(route).exists():
+            # A name, most likely (a typo of "route3"): the reader's "cannot read" would not say which are valid.
+            raise ScenarioError(
+                f"neither a shipped route nor an existing file: expected one of {list(NAMED_ROUTES)} "
+                "or a path to a scenario XML file",
+                str(route),
+            )
         return load_scenario(route)
     raise ScenarioError(f"route={route!r} is invalid: expected one of {list(NAMED_ROUTES)}, a path or a Scenario")
