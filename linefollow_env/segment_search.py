@@ -42,6 +42,40 @@ def _mod_two_pi(angle):
     return angle % TWO_PI
 
 
+def _straight_offset(x, y, j, seg_f, tau_lo, tau_hi):
+    """Point (x, y) against straight ``j``: its unclamped position along the straight (``raw``, m
+    from the start), the nearest position in tau_lo..tau_hi and the offset from it: (raw, tau, dx, dy)."""
+    ax, ay, tx, ty = seg_f[j, st.PX], seg_f[j, st.PY], seg_f[j, st.TX], seg_f[j, st.TY]
+    raw = (x - ax) * tx + (y - ay) * ty
+    tau = min(max(raw, tau_lo), tau_hi)
+    return raw, tau, x - ax - tau * tx, y - ay - tau * ty
+
+
+def _straight_cut(raw, size, flags):
+    """Whether a point projecting to ``raw`` along a straight lies past a square end of its paint
+    (a gap starts or ends there): then the painted search passes the straight over."""
+    return (raw < 0.0 and (flags & st.BUTT_START) != 0) or (raw > size and (flags & st.BUTT_END) != 0)
+
+
+def _arc_cut(along, size, r, flags):
+    """Whether a point at angle position ``along`` (m, in 0..2 pi r) beyond an arc's length lies
+    past a square end of its paint: the end it is nearer to, by the way round the circle, is cut."""
+    if along <= size:
+        return False
+    nearer_end = along - size < TWO_PI * r - along
+    return (flags & (st.BUTT_END if nearer_end else st.BUTT_START)) != 0
+
+
+def _arc_ends(rx, ry, r, phi0, turn, tau_lo, tau_hi):
+    """The nearer end of an arc's part tau_lo..tau_hi to the offset (rx, ry) from its centre:
+    (distance, tau), the start's on a tie."""
+    lo_angle = phi0 + turn * tau_lo / r
+    hi_angle = phi0 + turn * tau_hi / r
+    d_lo = math.hypot(rx - r * math.cos(lo_angle), ry - r * math.sin(lo_angle))
+    d_hi = math.hypot(rx - r * math.cos(hi_angle), ry - r * math.sin(hi_angle))
+    return (d_lo, tau_lo) if d_lo <= d_hi else (d_hi, tau_hi)
+
+
 def _make_nearest(painted_only, look_past=True):
     """The nearest-segment search, with ``painted_only`` a compile-time constant: the plain search
     (the axle; the sensors on a route without gaps) compiles to the loop without any gap check.
@@ -77,28 +111,17 @@ def _make_nearest(painted_only, look_past=True):
                 if look_past and (rho_sq > band_out * band_out or (band_in > 0.0 and rho_sq < band_in * band_in)):
                     continue
                 along = _mod_two_pi(turn * (_atan2(ry, rx) - phi0)) * r
-                if painted_only and along > size:
-                    nearer_end = along - size < TWO_PI * r - along
-                    if (flags & (st.BUTT_END if nearer_end else st.BUTT_START)) != 0:
-                        continue
+                if painted_only and _arc_cut(along, size, r, flags):
+                    continue
                 if tau_lo <= along <= tau_hi:
                     distance = abs(math.hypot(rx, ry) - r)
                     tau = along
                 else:
-                    lo_angle = phi0 + turn * tau_lo / r
-                    hi_angle = phi0 + turn * tau_hi / r
-                    d_lo = math.hypot(rx - r * math.cos(lo_angle), ry - r * math.sin(lo_angle))
-                    d_hi = math.hypot(rx - r * math.cos(hi_angle), ry - r * math.sin(hi_angle))
-                    distance = min(d_lo, d_hi)
-                    tau = tau_lo if d_lo <= d_hi else tau_hi
+                    distance, tau = _arc_ends(rx, ry, r, phi0, turn, tau_lo, tau_hi)
             else:
-                ax, ay, tx, ty = seg_f[j, st.PX], seg_f[j, st.PY], seg_f[j, st.TX], seg_f[j, st.TY]
-                raw = (x - ax) * tx + (y - ay) * ty
-                cut_start = raw < 0.0 and (flags & st.BUTT_START) != 0
-                if painted_only and (cut_start or (raw > size and (flags & st.BUTT_END) != 0)):
+                raw, tau, dx, dy = _straight_offset(x, y, j, seg_f, tau_lo, tau_hi)
+                if painted_only and _straight_cut(raw, size, flags):
                     continue
-                tau = min(max(raw, tau_lo), tau_hi)
-                dx, dy = x - ax - tau * tx, y - ay - tau * ty
                 if look_past and dx * dx + dy * dy > bound_sq:
                     continue
                 distance = math.hypot(dx, dy)
@@ -153,26 +176,16 @@ def _make_sees_line(painted_only):
                     continue
                 turn, phi0 = seg_f[j, st.TURN], seg_f[j, st.PHI0]
                 along = _mod_two_pi(turn * (_atan2(ry, rx) - phi0)) * r
-                if painted_only and along > size:
-                    nearer_end = along - size < TWO_PI * r - along
-                    if (flags & (st.BUTT_END if nearer_end else st.BUTT_START)) != 0:
-                        continue
+                if painted_only and _arc_cut(along, size, r, flags):
+                    continue
                 if tau_lo <= along <= tau_hi:
                     distance = abs(math.hypot(rx, ry) - r)
                 else:
-                    lo_angle = phi0 + turn * tau_lo / r
-                    hi_angle = phi0 + turn * tau_hi / r
-                    d_lo = math.hypot(rx - r * math.cos(lo_angle), ry - r * math.sin(lo_angle))
-                    d_hi = math.hypot(rx - r * math.cos(hi_angle), ry - r * math.sin(hi_angle))
-                    distance = min(d_lo, d_hi)
+                    distance = _arc_ends(rx, ry, r, phi0, turn, tau_lo, tau_hi)[0]
             else:
-                ax, ay, tx, ty = seg_f[j, st.PX], seg_f[j, st.PY], seg_f[j, st.TX], seg_f[j, st.TY]
-                raw = (x - ax) * tx + (y - ay) * ty
-                cut_start = raw < 0.0 and (flags & st.BUTT_START) != 0
-                if painted_only and (cut_start or (raw > size and (flags & st.BUTT_END) != 0)):
+                raw, _, dx, dy = _straight_offset(x, y, j, seg_f, tau_lo, tau_hi)
+                if painted_only and _straight_cut(raw, size, flags):
                     continue
-                tau = min(max(raw, tau_lo), tau_hi)
-                dx, dy = x - ax - tau * tx, y - ay - tau * ty
                 distance_sq = dx * dx + dy * dy
                 if distance_sq > outer_sq:
                     continue
@@ -205,9 +218,7 @@ def _within_reach(x, y, j, s_from, s_to, seg_f, seg_i, reach):
         return not (rho_sq > band_out * band_out or (band_in > 0.0 and rho_sq < band_in * band_in))
     tau_lo = min(max(s_from - start, 0.0), size)
     tau_hi = min(max(s_to - start, 0.0), size)
-    ax, ay, tx, ty = seg_f[j, st.PX], seg_f[j, st.PY], seg_f[j, st.TX], seg_f[j, st.TY]
-    tau = min(max((x - ax) * tx + (y - ay) * ty, tau_lo), tau_hi)
-    dx, dy = x - ax - tau * tx, y - ay - tau * ty
+    dx, dy = _straight_offset(x, y, j, seg_f, tau_lo, tau_hi)[2:]
     return dx * dx + dy * dy <= reach * reach
 
 
@@ -215,6 +226,10 @@ if njit is not None:
     kernel_cache.install()  # before the first njit(cache=True): numba picks a locator at decoration
     _atan2 = njit(cache=True)(_atan2)
     _mod_two_pi = njit(cache=True, inline="always")(_mod_two_pi)
+    _straight_offset = njit(cache=True, inline="always")(_straight_offset)
+    _straight_cut = njit(cache=True, inline="always")(_straight_cut)
+    _arc_cut = njit(cache=True, inline="always")(_arc_cut)
+    _arc_ends = njit(cache=True, inline="always")(_arc_ends)
     _nearest = njit(cache=True)(_nearest)
     _nearest_painted = njit(cache=True)(_nearest_painted)
     _sees_line = njit(cache=True, inline="always")(_sees_line)
