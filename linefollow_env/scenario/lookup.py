@@ -29,6 +29,14 @@ def example_path(name: str) -> Path:
     return path
 
 
+def _exists(path: Path) -> bool:
+    """Whether ``path`` names something on disk (a name too long for the file system does not)."""
+    try:
+        return path.exists()
+    except (OSError, ValueError):
+        return False
+
+
 def resolve_scenario(route: str | Path | Scenario) -> Scenario:
     """A scenario from a shipped route's name (paper or competition), a file path or a :class:`Scenario`."""
     if isinstance(route, Scenario):
@@ -38,7 +46,7 @@ def resolve_scenario(route: str | Path | Scenario) -> Scenario:
     if isinstance(route, str) and route in COMPETITION_ROUTES:
         return load_scenario(example_path(route))
     if isinstance(route, (str, Path)):
-        if not Path(route).exists():
+        if not _exists(Path(route)):
             # A name, most likely (a typo of "route3"): the reader's "cannot read" would not say which are valid.
             raise ScenarioError(
                 f"neither a shipped route nor an existing file: expected one of {list(NAMED_ROUTES)} "
