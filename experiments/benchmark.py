@@ -9,6 +9,8 @@ Prints a table of medians (with the spread over repetitions) and ratios, and wri
   drawn before the timing from the env's own seeded ``action_space.sample()`` and cycled through,
   so neither env's time holds any sampling (robots leave the route and the env's autoresets are
   counted in the time, as CartPole's are);
+* all vector figures from ``STEADY_STATE_STEPS`` untimed steps after the reset on, so that
+  episodes end and reset at their steady rate in the timed steps (printed per 1000 robot-steps);
 * thread scaling at N = 4096 and 16384 (random actions): the kernel on one numba thread, on all
   of them, and the automatic choice between the two that the env makes (``ThreadChoice``);
 * per-step cost on a ~10 km route vs a 50 m route (N = 1024);
@@ -55,6 +57,12 @@ ROBOT_STEPS_PER_REPEAT = 200_000
 MAX_STEPS_PER_REPEAT = 20_000
 #: Distinct random action batches cycled through (sampled once, so sampling is not timed).
 RANDOM_BATCHES = 16
+#: Untimed steps after the reset, before any timing: longer than an episode under random actions
+#: (~120 steps on Route-3, ~20 for CartPole), so the timed steps hold resets at their steady rate.
+#: Without them a repetition at N = 16384 (12 steps) timed the first episodes' reset-free start.
+STEADY_STATE_STEPS = 300
+#: The last of those steps, over which the episode ends per robot-step are counted (reported).
+COUNTED_STEPS = 100
 #: Sizes at which the thread scaling is measured.
 THREAD_SIZES = (4096, 16384)
 TARGETS = {
@@ -91,13 +99,24 @@ def single_step_rate(make: Callable[[], gym.Env], steps: int) -> Callable[[], fl
     return run
 
 
-def vector_rate(env: Any, n: int, random_actions: bool = False) -> Callable[[], float]:
+def vector_rate(
+    env: Any, n: int, random_actions: bool = False, stats: dict[str, float] | None = None
+) -> Callable[[], float]:
     """Robot-steps/s of ``env.step``: one constant action batch, or ``RANDOM_BATCHES`` random valid
-    batches in turn (robots leave the route; the env's autoresets happen inside the timed steps)."""
+    batches in turn (robots leave the route; the env's autoresets happen inside the timed steps),
+    from ``STEADY_STATE_STEPS`` steps after the reset on. ``stats`` (if given) receives
+    ``episode_ends_per_robot_step``, counted over the last ``COUNTED_STEPS`` of those steps."""
     env.reset(seed=0)
     env.action_space.seed(0)
     batches = [np.asarray(env.action_space.sample()) for _ in range(RANDOM_BATCHES if random_actions else 1)]
     steps = max(5, min(MAX_STEPS_PER_REPEAT, ROBOT_STEPS_PER_REPEAT // n))
+    ends = 0
+    for k in range(STEADY_STATE_STEPS):
+        _, _, terminated, truncated, _ = env.step(batches[k % len(batches)])
+        if k >= STEADY_STATE_STEPS - COUNTED_STEPS:
+            ends += int(np.count_nonzero(terminated | truncated))
+    if stats is not None:
+        stats["episode_ends_per_robot_step"] = ends / (COUNTED_STEPS * n)
 
     def run() -> float:
         start = time.perf_counter()
@@ -232,9 +251,11 @@ def run_benchmark(repeats: int = 5, quick: bool = False, gym_seconds: float | No
     results["vector"] = {}
     for n in sizes:
         env, cartpole_env = LineFollowVectorEnv(n, route="route3"), CartPoleVectorEnv(n)
-        ours = measure(vector_rate(env, n, True), repeats)
+        ends: dict[str, float] = {}
+        cartpole_ends: dict[str, float] = {}
+        ours = measure(vector_rate(env, n, True, ends), repeats)
         share = parallel_share(env)
-        theirs = measure(vector_rate(cartpole_env, n, True), repeats)
+        theirs = measure(vector_rate(cartpole_env, n, True, cartpole_ends), repeats)
         ours_constant = measure(vector_rate(env, n), repeats)
         theirs_constant = measure(vector_rate(cartpole_env, n), repeats)
         results["vector"][n] = {
@@ -242,6 +263,8 @@ def run_benchmark(repeats: int = 5, quick: bool = False, gym_seconds: float | No
             "parallel_share": share,
             "CartPoleVectorEnv": theirs,
             "ratio": ours["median"] / theirs["median"],
+            "episode_ends_per_robot_step": ends["episode_ends_per_robot_step"],
+            "CartPoleVectorEnv_episode_ends_per_robot_step": cartpole_ends["episode_ends_per_robot_step"],
             "ours_constant": ours_constant,
             "CartPoleVectorEnv_constant": theirs_constant,
             "ratio_constant": ours_constant["median"] / theirs_constant["median"],
@@ -314,7 +337,9 @@ def format_results(results: dict[str, Any]) -> str:
             verdict = f"   {_verdict(checks['vector N=16384 robot-steps/s'])}"
         lines.append(
             f"  N={n:<6} ours {spread(value['ours']):>32}   CartPole {spread(value['CartPoleVectorEnv']):>34}"
-            f"   ratio {value['ratio']:.3f}   2 threads in {value['parallel_share']:.0%} of steps{verdict}"
+            f"   ratio {value['ratio']:.3f}   2 threads in {value['parallel_share']:.0%} of steps   episodes "
+            f"ended per 1000 robot-steps: ours {value['episode_ends_per_robot_step'] * 1e3:.1f}, CartPole "
+            f"{value['CartPoleVectorEnv_episode_ends_per_robot_step'] * 1e3:.1f}{verdict}"
         )
     if any("ours_constant" in value for value in results["vector"].values()):
         lines.append("vector env, robot-steps/s, one constant action:")
@@ -381,6 +406,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--out", default="results/benchmark.json", help="JSON output")
     args = parser.parse_args(argv)
+    if args.gym_seconds is not None and not (math.isfinite(args.gym_seconds) and args.gym_seconds > 0):
+        parser.error(f"--gym-seconds {args.gym_seconds!r} is invalid: expected a finite number of seconds > 0")
     writable_dir(Path(args.out).parent or ".")
     out = writable_file(args.out, suffix=".json")
     results = run_benchmark(args.repeats, args.quick, args.gym_seconds)

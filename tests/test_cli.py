@@ -99,6 +99,8 @@ def _bad_cases(tmp: Path) -> list[tuple[list[str], str]]:
         (["sweep", "ppo_pwm_seeds", "--num-cpus", "0"], "0 is out of range"),
         (["sweep", "ppo_pwm_seeds", "--heldout", "-1"], "-1 is out of range"),
         (["benchmark", "--repeats", "0"], "0 is out of range"),
+        (["benchmark", "--gym-seconds", "nan"], "--gym-seconds nan is invalid: expected a finite number"),
+        (["benchmark", "--gym-seconds", "-1"], "--gym-seconds -1.0 is invalid"),
         (["benchmark", "--out", str(tmp)], "expected a .json"),
         (["benchmark", "--out", unwritable + "/b.json"], "cannot create"),
         (["sil", str(tmp / "missing.c"), "--route", "route1"], "missing.c"),
@@ -220,8 +222,22 @@ def test_benchmark_says_met_or_not_met_beside_each_target():
         },
         "reset_ms": {"route1": spread(0.5), "route2": spread(1.5)},
         "vector": {
-            4096: {"ours": spread(1.0), "CartPoleVectorEnv": spread(2.0), "ratio": 0.5, "parallel_share": 0.75},
-            16384: {"ours": spread(11e6), "CartPoleVectorEnv": spread(20e6), "ratio": 0.55, "parallel_share": 1.0},
+            4096: {
+                "ours": spread(1.0),
+                "CartPoleVectorEnv": spread(2.0),
+                "ratio": 0.5,
+                "parallel_share": 0.75,
+                "episode_ends_per_robot_step": 0.0081,
+                "CartPoleVectorEnv_episode_ends_per_robot_step": 0.045,
+            },
+            16384: {
+                "ours": spread(11e6),
+                "CartPoleVectorEnv": spread(20e6),
+                "ratio": 0.55,
+                "parallel_share": 1.0,
+                "episode_ends_per_robot_step": 0.008,
+                "CartPoleVectorEnv_episode_ends_per_robot_step": 0.044,
+            },
         },
         "route_length": {
             "50m": {"robot_steps_per_s": spread(10.0)},
@@ -248,11 +264,32 @@ def test_benchmark_says_met_or_not_met_beside_each_target():
     lines = text.splitlines()
     assert any("LineFollowPWM-v0" in line and "target >= 0.7: met)" in line for line in lines)
     assert any("N=4096" in line and "2 threads in 75% of steps" in line for line in lines)
+    assert any("N=4096" in line and "per 1000 robot-steps: ours 8.1, CartPole 45.0" in line for line in lines)
     assert any("N=16384" in line and "target >= 1.2e+07: NOT met" in line for line in lines)
     assert any("LineFollowManoeuvre5-v0" in line and "NOT met" in line for line in lines)
     assert any("route2" in line and "target <= 1: NOT met" in line for line in lines)
     assert any("memory per robot" in line and "NOT met" in line for line in lines)
     assert lines[-1] == f"targets met: {sum(c['met'] for c in checks.values())} of {len(checks)}"
+
+
+def test_the_benchmark_times_vector_envs_with_episodes_ending_at_their_steady_rate():
+    """The untimed steps before the timing outlast an episode under random actions, so resets run in
+    the timed steps: CartPole's random-action episodes last ~22 steps (Gymnasium's docs), ours on
+    Route-3 end at least once within the warm-up for most robots."""
+    from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
+
+    from linefollow_env import LineFollowVectorEnv
+    from linefollow_experiments.benchmark import COUNTED_STEPS, STEADY_STATE_STEPS, vector_rate
+
+    assert COUNTED_STEPS < STEADY_STATE_STEPS
+    ours, cartpole = {}, {}
+    env = LineFollowVectorEnv(64, route="route3")
+    run = vector_rate(env, 64, True, ours)
+    assert env.sim.steps.max() < STEADY_STATE_STEPS  # every robot has been reset since the first reset
+    assert 1 / STEADY_STATE_STEPS < ours["episode_ends_per_robot_step"] < 0.5
+    vector_rate(CartPoleVectorEnv(64), 64, True, cartpole)
+    assert 1 / 40 < cartpole["episode_ends_per_robot_step"] < 1 / 12
+    assert run() > 0
 
 
 def test_ctrl_c_stops_without_a_traceback(monkeypatch, capsys):
