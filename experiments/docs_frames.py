@@ -7,8 +7,8 @@ drives the 5-manoeuvre controller that many steps into the route and saves
 
 from __future__ import annotations
 
-import argparse
 import os
+import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -39,14 +39,22 @@ def save_frames(route: str, steps: int, out: Path) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m linefollow_experiments.docs_frames", description=__doc__)
-    parser.add_argument("--route", default="route3")
-    parser.add_argument("--steps", type=int, default=1700)
-    parser.add_argument("--out", default="docs")
-    args = parser.parse_args(argv)
-    for path in save_frames(args.route, args.steps, Path(args.out)):
-        print(path)
-    return 0
+    """The command line: one line on stderr and exit 2 for a bad argument (the ``linefollow`` CLI's rules)."""
+    from .cli import Parser, int_in, run, writable_dir
+
+    prog = "python -m linefollow_experiments.docs_frames"
+
+    def frames(rest: list[str]) -> int:
+        parser = Parser(prog=prog, description=__doc__)
+        parser.add_argument("--route", default="route3", help="a shipped route or a scenario file")
+        parser.add_argument("--steps", type=int_in(0), default=1700, help="5-manoeuvre steps before the frame")
+        parser.add_argument("--out", default="docs", help="folder the PNGs go to")
+        args = parser.parse_args(rest)
+        for path in save_frames(args.route, args.steps, writable_dir(args.out)):
+            print(path)
+        return 0
+
+    return run(prog, frames, sys.argv[1:] if argv is None else argv)
 
 
 if __name__ == "__main__":

@@ -292,6 +292,23 @@ def test_the_benchmark_times_vector_envs_with_episodes_ending_at_their_steady_ra
     assert run() > 0
 
 
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--steps", "-5"], "argument --steps: -5 is out of range: expected an integer >= 0"),
+        (["--steps", "x"], "'x' is not an integer"),
+        (["--route", "nosuch"], "nosuch: neither a shipped route nor an existing file"),
+    ],
+)
+def test_the_docs_frames_script_refuses_bad_arguments_in_one_line(argv, message, capsys):
+    from linefollow_experiments.docs_frames import main
+
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("python -m linefollow_experiments.docs_frames: ") and message in err
+    assert "Traceback" not in err and err.count("\n") == 1
+
+
 def test_ctrl_c_stops_without_a_traceback(monkeypatch, capsys):
     def interrupted(argv):
         raise KeyboardInterrupt
