@@ -45,7 +45,7 @@ from linefollow_env.jsonio import to_jsonable, write_json
 
 from .evaluate import evaluate_heldout, load_policy, paper_route_rows
 from .sweep_config import ALL_METRICS, PAPER_ROUTE_METRICS, Sweep, SweepError, trial_config
-from .train import HELDOUT_SEEDS, TrainConfig, train, update_metadata
+from .train import HELDOUT_SEED_START, TrainConfig, train, update_metadata
 
 TUNE_DIR = "tune"
 
@@ -67,7 +67,8 @@ def trial_metrics(policy: Any, heldout: int) -> tuple[dict[str, Any], dict[str, 
     )
     sections: dict[str, Any] = {"paper_routes": rows}
     if heldout:
-        summary = evaluate_heldout(policy, HELDOUT_SEEDS[:heldout])
+        # The first ``heldout`` held-out seeds (HELDOUT_SEEDS holds the first 100 only).
+        summary = evaluate_heldout(policy, range(HELDOUT_SEED_START, HELDOUT_SEED_START + heldout))
         metrics["heldout_completion"] = float(summary["completion_rate"])
         metrics["heldout_lateral_rmse_m"] = summary["lateral_rmse_m_mean"]
         sections["heldout"] = summary

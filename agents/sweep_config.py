@@ -42,7 +42,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from linefollow_env.generator import RouteGeneratorConfig
+from linefollow_env.generator import MAX_BATCH_ROUTES, RouteGeneratorConfig
 from linefollow_env.parameters import EpisodeParams
 from linefollow_env.randomization import DomainRandomization
 
@@ -223,9 +223,11 @@ def _values_to_check(source: str, field: str, spec: Any, search: str) -> list[An
     return list(args)
 
 
-def _positive_int(source: str, field: str, value: Any, minimum: int = 1) -> int:
-    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
-        raise _fail(source, field, f"{value!r} is invalid: expected an integer >= {minimum}")
+def _positive_int(source: str, field: str, value: Any, minimum: int = 1, maximum: int | None = None) -> int:
+    is_int = isinstance(value, int) and not isinstance(value, bool)
+    if not is_int or value < minimum or (maximum is not None and value > maximum):
+        valid = f">= {minimum}" if maximum is None else f"{minimum}..{maximum}"
+        raise _fail(source, field, f"{value!r} is invalid: expected an integer {valid}")
     return value
 
 
@@ -263,7 +265,7 @@ def parse_sweep(data: dict[str, Any], source: str = "<memory>", default_name: st
         _positive_int(source, "timesteps", timesteps)
         if "total_timesteps" in vary:
             raise _fail(source, "timesteps", "vary.total_timesteps is given too: use one of them")
-    heldout = _positive_int(source, "heldout", data.get("heldout", 100), minimum=0)
+    heldout = _positive_int(source, "heldout", data.get("heldout", 100), minimum=0, maximum=MAX_BATCH_ROUTES)
     resources = data.get("resources", {})
     if not isinstance(resources, dict) or set(resources) - set(RESOURCE_KEYS):
         raise _fail(source, "resources", f"expected a table with the key(s) {list(RESOURCE_KEYS)}")

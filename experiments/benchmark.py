@@ -392,22 +392,20 @@ def format_results(results: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .cli import Parser, int_in, writable_dir, writable_file
+    from .cli import Parser, float_in, int_in, writable_dir, writable_file
 
     parser = Parser(prog="linefollow benchmark", description=__doc__)
     parser.add_argument("--repeats", type=int_in(1), default=5, help="timed repetitions per figure")
     parser.add_argument("--quick", action="store_true", help="fewer steps and sizes (a smoke run)")
     parser.add_argument(
         "--gym-seconds",
-        type=float,
+        type=float_in(0.0, low_open=True, unit=" s"),
         default=None,
         help=f"seconds per gymnasium.utils.performance figure (default {GYM_SECONDS:g}, "
         f"{GYM_SECONDS_QUICK:g} with --quick)",
     )
     parser.add_argument("--out", default="results/benchmark.json", help="JSON output")
     args = parser.parse_args(argv)
-    if args.gym_seconds is not None and not (math.isfinite(args.gym_seconds) and args.gym_seconds > 0):
-        parser.error(f"--gym-seconds {args.gym_seconds!r} is invalid: expected a finite number of seconds > 0")
     writable_dir(Path(args.out).parent or ".")
     out = writable_file(args.out, suffix=".json")
     results = run_benchmark(args.repeats, args.quick, args.gym_seconds)

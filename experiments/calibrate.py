@@ -532,22 +532,6 @@ def parse_budget(text: str) -> tuple[int | None, float | None]:
     return evaluations, minutes
 
 
-def _fraction(text: str) -> float:
-    """An argparse ``type``: a number in [0, 1]."""
-    value = float(text)
-    if not 0.0 <= value <= 1.0:
-        raise ValueError(f"{text} is not in [0, 1]")
-    return value
-
-
-def _positive_m(text: str) -> float:
-    """An argparse ``type``: a positive finite length."""
-    value = float(text)
-    if not 0.0 < value < math.inf:
-        raise ValueError(f"{text} is not a positive length")
-    return value
-
-
 # ---------------------------------------------------------------------------- main
 def _same(a: Any, b: Any) -> bool:
     """Bit-for-bit equality of two metric values (NaN equals NaN: a run that never reaches the line)."""
@@ -556,13 +540,13 @@ def _same(a: Any, b: Any) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .cli import Parser, int_in, writable_file
+    from .cli import Parser, float_in, int_in, writable_file
 
     parser = Parser(prog="linefollow calibrate", description=__doc__.split("\n\n")[0].replace("``", ""))
     parser.add_argument("--seed", type=int_in(0), default=0, help="random seed")
     parser.add_argument("--budget", default="600", help="physical candidates (e.g. 600) or minutes (e.g. 15m)")
     parser.add_argument(
-        "--random-share", type=_fraction, default=0.3, help="share of the budget spent on random search, 0..1"
+        "--random-share", type=float_in(0.0, 1.0), default=0.3, help="share of the budget spent on random search, 0..1"
     )
     parser.add_argument("--workers", type=int_in(1), default=2, help="parallel processes")
     parser.add_argument(
@@ -590,7 +574,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--line-width",
-        type=_positive_m,
+        type=float_in(0.0, low_open=True, unit=" m"),
         default=None,
         help="fix the line width (m, e.g. 0.15 of the shipped route files) instead of fitting it",
     )

@@ -9,6 +9,7 @@ on stderr and returns 2. ``--debug`` anywhere on the line shows the traceback in
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import re
 import sys
@@ -106,6 +107,26 @@ def int_in(low: int, high: int | None = None) -> Callable[[str], int]:
         return value
 
     parse.__name__ = "integer"
+    return parse
+
+
+def float_in(low: float, high: float = math.inf, low_open: bool = False, unit: str = "") -> Callable[[str], float]:
+    """An argparse ``type``: a finite number in ``[low, high]`` (``(low, high]`` when ``low_open``)."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not (math.isfinite(value) and (value > low if low_open else value >= low) and value <= high):
+            if high == math.inf:
+                valid = f"{'>' if low_open else '>='} {low:g}"
+            else:
+                valid = f"in {'(' if low_open else '['}{low:g}, {high:g}]"
+            raise argparse.ArgumentTypeError(f"{text} is out of range: expected a finite number {valid}{unit}")
+        return value
+
+    parse.__name__ = "number"
     return parse
 
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from linefollow_env.generator import MAX_BATCH_ROUTES
 from linefollow_env.jsonio import dumps
 
 from .cli import CliError, Parser, int_in
@@ -53,9 +54,9 @@ def build_parser() -> Parser:
     )
     parser.add_argument(
         "--heldout",
-        type=int_in(1),
+        type=int_in(1, MAX_BATCH_ROUTES),
         metavar="N",
-        help="instead: the first N (>= 1) held-out generated routes (seeds 1_000_000..), summarised",
+        help="instead: the first N (1..100000) held-out generated routes (seeds 1_000_000..), summarised",
     )
     parser.add_argument(
         "--address",

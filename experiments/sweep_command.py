@@ -24,6 +24,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from linefollow_env.generator import MAX_BATCH_ROUTES
+
 from .cli import CliError, Parser, int_in
 
 
@@ -46,7 +48,9 @@ def build_parser() -> Parser:
         "--timesteps", type=int_in(1), help="override the training steps of every trial (a shortened run)"
     )
     parser.add_argument(
-        "--heldout", type=int_in(0), help="override the number of held-out routes each trial is evaluated on"
+        "--heldout",
+        type=int_in(0, MAX_BATCH_ROUTES),
+        help="override the number of held-out routes each trial is evaluated on (0..100000)",
     )
     parser.add_argument(
         "--resume",

@@ -83,3 +83,16 @@ def test_the_five_manoeuvre_controller_completes_at_least_95_percent():
     study = completion_study(100, seed=0)
     assert study["rate"] >= 0.95, study["failures"]
     assert sum(study["causes"].values()) == 100
+
+
+@pytest.mark.parametrize("n", ["0", "-3", "x", "100001", "1000000000"])
+def test_the_completion_study_command_refuses_a_route_count_out_of_its_range(n, capsys):
+    """All routes run at once in one batch (~30 KB each): N is bounded so a mistyped one fails at once."""
+    from linefollow_env.generator import MAX_BATCH_ROUTES
+    from linefollow_env.generator.__main__ import main
+
+    assert MAX_BATCH_ROUTES == 100_000
+    with pytest.raises(SystemExit) as stop:
+        main([n])
+    assert stop.value.code == 2
+    assert f"N={n!r} is invalid: expected an integer 1..100000 (routes)" in capsys.readouterr().err

@@ -187,3 +187,14 @@ def test_rllib_ppo_trains_on_the_registered_env(local_ray):
         algo.stop()
     assert result["training_iteration"] == 2
     assert result["env_runners"]["num_env_steps_sampled_lifetime"] >= 400
+
+
+def test_a_trial_is_evaluated_on_as_many_heldout_routes_as_asked_past_the_first_100():
+    """``heldout`` above the 100 of HELDOUT_SEEDS takes the seeds after them (it was cut to 100)."""
+    policy = resolve_policy("manoeuvre5")
+    metrics, sections = trial_metrics(policy, 103)
+    summary = sections["heldout"]
+    assert summary["n"] == 103 and summary["seeds"] == [HELDOUT_SEEDS.start, HELDOUT_SEEDS.start + 102]
+    seeds = range(HELDOUT_SEEDS.start, HELDOUT_SEEDS.start + 103)
+    assert summary == evaluate_heldout(policy, seeds)
+    assert metrics["heldout_completion"] == summary["completion_rate"]

@@ -89,6 +89,7 @@ def test_grid_is_every_combination_in_file_order_and_trial_configs_apply_every_s
             "vary.episode.lateral_weight",
         ),
         ('recipe = "ppo_pwm"\ntimesteps = 0\n[vary]\nseed = [0]\n', "timesteps"),
+        ('recipe = "ppo_pwm"\nheldout = 100001\n[vary]\nseed = [0]\n', "heldout"),
         ('recipe = "ppo_pwm"\nsurprise = 1\n[vary]\nseed = [0]\n', "surprise"),
     ],
 )
@@ -167,6 +168,7 @@ def test_bad_command_line_values_exit_2(tmp_path, capsys):
     for extra in (
         ["--timesteps", "0"],
         ["--heldout", "-1"],
+        ["--heldout", "100001"],
         ["--num-cpus", "0"],
         ["--num-cpus", "2", "--address", "auto"],
     ):
@@ -176,9 +178,9 @@ def test_bad_command_line_values_exit_2(tmp_path, capsys):
     assert "missing.toml" in capsys.readouterr().err
     assert main(["evaluate", "--policy", "manoeuvre5", "--address", "auto"]) == 2  # --address needs --heldout
     assert "--heldout" in capsys.readouterr().err
-    for n in ("0", "-5"):
+    for n in ("0", "-5", "100001"):  # all routes in one batch at most MAX_BATCH_ROUTES (~30 KB each)
         assert main(["evaluate", "--policy", "manoeuvre5", "--heldout", n]) == 2
-        assert f"--heldout: {n} is out of range" in capsys.readouterr().err
+        assert f"--heldout: {n} is out of range: expected an integer 1..100000" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
 
 

@@ -89,6 +89,10 @@ GENERATOR_MAX_ATTEMPTS = 100_000
 GENERATOR_START_XY = Range(-1e6, 1e6, "m")
 #: New samples compared at once in the clearance check.
 FITS_BLOCK = 256
+#: The most generated routes a completion study or a held-out evaluation drives at once (all in one
+#: batch, ~30 KB a route: 2.8 GB and ~35 min for a study here at the bound), so that a mistyped
+#: count fails at once instead of filling the memory.
+MAX_BATCH_ROUTES = 100_000
 
 
 class GenerationError(RuntimeError):

@@ -11,7 +11,7 @@ import argparse
 import sys
 import time
 
-from . import PRESETS, RouteGeneratorConfig, completion_study
+from . import MAX_BATCH_ROUTES, PRESETS, RouteGeneratorConfig, completion_study
 
 
 def _routes(text: str) -> int:
@@ -19,8 +19,8 @@ def _routes(text: str) -> int:
         n = int(text)
     except ValueError:
         n = 0
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"N={text!r} is invalid: expected a positive integer (routes)")
+    if not 1 <= n <= MAX_BATCH_ROUTES:
+        raise argparse.ArgumentTypeError(f"N={text!r} is invalid: expected an integer 1..{MAX_BATCH_ROUTES} (routes)")
     return n
 
 
