@@ -59,7 +59,10 @@ def _bad_cases(tmp: Path) -> list[tuple[list[str], str]]:
         (["train", "ppo_pwm", "--timesteps", "-5"], "-5 is out of range"),
         (["evaluate"], "--policy"),
         (["evaluate", "--policy", "nonexist.zip"], "nonexist"),
-        (["evaluate", "--policy", "manoeuvre5", "--heldout", "-100"], "-100 is out of range: expected an integer 1..100000"),
+        (
+            ["evaluate", "--policy", "manoeuvre5", "--heldout", "-100"],
+            "-100 is out of range: expected an integer 1..100000",
+        ),
         (["evaluate", "--policy", "manoeuvre5", "--heldout", "-99"], "-99 is out of range"),
         (["evaluate", "--policy", "manoeuvre5", "--heldout", "0"], "0 is out of range"),
         (["evaluate", "--policy", "manoeuvre5", "--route", "random:-1"], "SEED=-1"),
