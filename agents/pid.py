@@ -11,10 +11,22 @@ and the duties are ``(base + u, base - u)`` (left, right), clipped to the PWM ra
 manoeuvre modes do). ``base`` is the robot's cruise duty, so on the line the PID drives the
 5-manoeuvre mode's speed: both keep the mean of the two duties at cruise (until a duty clips).
 
-**Lost line** (reading ``00000000``): the error is held at ``lost_error_m`` on the side the
-line was last seen (by default half a pitch beyond the outermost sensor), so the robot turns
-toward it, hard, with the integral and derivative running on as usual; before any sighting
-it drives straight.
+**Lost line** (reading ``00000000``), three rules, the first that applies wins:
+
+1. *A branch just seen* (``branch_memory_s`` > 0): within ``branch_memory_s`` of a reading that
+   lit one outermost sensor (and not the other), the error is held at ``branch_error_m`` on
+   that side. An acute corner's outgoing line crosses the array's edge just before the line
+   ends under it, and then lies behind the array: the robot has to spin toward where it was
+   seen, whatever the centroid said last.
+2. *A gap* (``gap_straight_s`` > 0): lost right after a reading that lit only the two centre
+   sensors (one or both), the robot drives straight (both duties at ``base``, the integral and
+   the derivative held) for up to ``gap_straight_s``: a break or a dashed stretch of the line.
+3. Otherwise the error is held at ``lost_error_m`` on the side the line was last seen (by
+   default half a pitch beyond the outermost sensor), so the robot turns toward it, hard, with
+   the integral and derivative running on as usual; before any sighting it drives straight.
+
+Both extra rules are off (0 s) unless a gains file sets them; the shipped ones are chosen by
+the second stage of :func:`tune_pid`.
 
 **Batched.** :class:`BatchPIDController` holds one set of gains per robot (arrays), maps the
 readings of N robots to their duties in a few array operations, and is a policy for
@@ -22,10 +34,14 @@ readings of N robots to their duties in a few array operations, and is a policy 
 :func:`linefollow_agents.evaluate.evaluate_batch` (the vector env, action mode ``pwm``).
 
 **Tuning** (:func:`tune_pid`, ``linefollow tune-pid``): a documented grid search on generated
-routes only (:data:`TUNING_SEEDS`, disjoint from the held-out seeds), every candidate beside
-the 5-manoeuvre mode on the same routes: the least lateral RMSE whose comfort (RMS wheel-speed
-difference) and heading mean square are no worse than the 5-mode's, over all the tuning
-driving; the result ships as ``policies/pid.json``.
+routes only (:data:`TUNING_SEEDS` and :data:`RULE_TUNING_SEEDS`, disjoint from the held-out
+seeds), in two stages. The gains: every candidate beside the 5-manoeuvre mode on the same
+paper-preset routes, with the lost-line rules at :data:`RULE_START`: the least lateral RMSE
+whose comfort (RMS wheel-speed difference) and heading mean square are no worse than the
+5-mode's, over all the tuning driving. The lost-line rules, with those gains: every
+combination of :data:`RULE_GRID` on competition-preset routes (gaps, dashes, crossings, acute
+corners): the most routes completed, ties to the least lateral RMSE over the paper-preset
+tuning driving. The result ships as ``policies/pid.json``.
 """
 
 from __future__ import annotations
@@ -41,6 +57,7 @@ from typing import Any
 
 import numpy as np
 
+from linefollow_env.generator import RouteGeneratorConfig, random_route
 from linefollow_env.parameters import TIME_STEP_S, RobotParams, default_robot
 from linefollow_env.sensors import unpack_reading
 
@@ -49,6 +66,9 @@ PID_FILE = Path(__file__).resolve().parent / "policies" / "pid.json"
 #: Generated routes the gains are tuned on: below the held-out seeds (1_000_000 ..), and apart
 #: from the RL training's seeds (0 upward), so no route of any evaluation set is tuned on.
 TUNING_SEEDS = range(900_000, 900_032)
+#: Competition-preset routes (difficulty 1) the lost-line rules are chosen on: above the gains'
+#: tuning seeds, below the held-out ones.
+RULE_TUNING_SEEDS = range(900_100, 900_300)
 
 
 @dataclass(frozen=True)
@@ -58,7 +78,9 @@ class PIDGains:
     ``kp`` duty/m, ``ki`` duty/(m s), ``kd`` duty s/m; ``derivative_tau_s`` the derivative's
     low-pass time constant (0: the raw difference quotient); ``integral_limit_m_s`` bounds
     |integral(e dt)| (anti-windup); ``lost_error_m`` the error held while the line is lost
-    (None: half a pitch beyond the outermost sensor); ``base_duty`` (None: the cruise duty).
+    (None: half a pitch beyond the outermost sensor); ``base_duty`` (None: the cruise duty);
+    ``gap_straight_s``, ``branch_memory_s`` and ``branch_error_m`` (None: ``lost_error_m``'s)
+    the lost-line rules of the module docstring (0 s: off).
     """
 
     kp: float
@@ -68,13 +90,16 @@ class PIDGains:
     integral_limit_m_s: float = 0.2
     lost_error_m: float | None = None
     base_duty: float | None = None
+    gap_straight_s: float = 0.0
+    branch_memory_s: float = 0.0
+    branch_error_m: float | None = None
 
     def __post_init__(self) -> None:
-        for name in ("kp", "kd", "ki", "derivative_tau_s", "integral_limit_m_s"):
+        for name in ("kp", "kd", "ki", "derivative_tau_s", "integral_limit_m_s", "gap_straight_s", "branch_memory_s"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise ValueError(f"pid.{name}={value!r} is invalid: expected a finite number >= 0")
-        for name in ("lost_error_m", "base_duty"):
+        for name in ("lost_error_m", "base_duty", "branch_error_m"):
             value = getattr(self, name)
             if value is not None and (
                 isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0
@@ -103,6 +128,20 @@ def centroid_table(robot: RobotParams) -> np.ndarray:
     lit = bits.sum(axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(lit > 0, bits @ offsets / lit, np.nan)
+
+
+def reading_classes(robot: RobotParams) -> tuple[np.ndarray, np.ndarray]:
+    """Per reading 0..255: ``centred`` (only the two centre sensors lit, one or both: what a gap
+    in a centred line leaves behind) and ``branch_side`` (-1 / +1: the leftmost / rightmost
+    sensor lit and not the other; 0 otherwise)."""
+    count = robot.sensors.count
+    bits = unpack_reading(np.arange(256)).astype(bool)
+    centre = np.zeros(count, dtype=bool)
+    centre[(count - 1) // 2 : count // 2 + 1] = True
+    lit = bits.any(axis=1)
+    centred = lit & ~(bits & ~centre).any(axis=1)
+    branch_side = bits[:, -1].astype(int) - bits[:, 0].astype(int)
+    return centred, branch_side
 
 
 class BatchPIDController:
@@ -141,38 +180,73 @@ class BatchPIDController:
         self.integral_limit = column("integral_limit_m_s", 0.0)
         self.lost_error_m = column("lost_error_m", edge_m)
         self.base = column("base_duty", robot.manoeuvres.cruise_duty)
+        self.gap_straight_s = column("gap_straight_s", 0.0)
+        self.branch_memory_s = column("branch_memory_s", 0.0)
+        self.branch_error_m = np.array(
+            [
+                g.branch_error_m if g.branch_error_m is not None else lost
+                for g, lost in zip(per_robot, self.lost_error_m, strict=True)
+            ]
+        )
         self.table = centroid_table(robot)
+        self._centred_table, self._branch_table = reading_classes(robot)
         self.error = np.zeros(n)
         self.integral = np.zeros(n)
         self.derivative = np.zeros(n)
         #: -1 / +1: the side (left / right) the line was last seen on; 0: not yet seen.
         self.last_side = np.zeros(n)
+        #: The last reading that showed the line lit only centre sensors.
+        self.last_centred = np.zeros(n, dtype=bool)
+        #: Seconds since the line was last seen (0 while it is seen).
+        self.lost_s = np.zeros(n)
+        #: The side of the last outermost-sensor sighting (0: none) and the seconds since it.
+        self.branch_side = np.zeros(n)
+        self.since_branch_s = np.full(n, np.inf)
+        #: Robots driving straight over a gap at this step (their duties are ``base``).
+        self.straight = np.zeros(n, dtype=bool)
         self._fresh = np.ones(n, dtype=bool)
 
     def reset(self, mask: np.ndarray | None = None) -> None:
         """Forget the history of all robots, or of those in ``mask``."""
         rows = slice(None) if mask is None else np.asarray(mask, dtype=bool)
-        for array in (self.error, self.integral, self.derivative, self.last_side):
+        for array in (self.error, self.integral, self.derivative, self.last_side, self.lost_s, self.branch_side):
             array[rows] = 0.0
+        self.since_branch_s[rows] = np.inf
+        self.last_centred[rows] = False
+        self.straight[rows] = False
         self._fresh[rows] = True
 
     def errors(self, readings: np.ndarray) -> np.ndarray:
-        """The error ``e`` (m) of each robot's reading; a lost line gives the last side's ``lost_error_m``."""
-        position = self.table[np.asarray(readings, dtype=np.int64)]
+        """The error ``e`` (m) of each robot's reading; a lost line gives the lost-line rules' error
+        (module docstring); sets :attr:`straight` for the robots the gap rule drives straight."""
+        readings = np.asarray(readings, dtype=np.int64)
+        position = self.table[readings]
         seen = ~np.isnan(position)
         side = np.sign(position[seen])
         self.last_side[seen] = np.where(side != 0, side, self.last_side[seen])
-        return np.where(seen, position, self.last_side * self.lost_error_m)
+        self.last_centred = np.where(seen, self._centred_table[readings], self.last_centred)
+        self.lost_s = np.where(seen, 0.0, self.lost_s + self.dt_s)
+        sighting = seen & (self._branch_table[readings] != 0)
+        self.branch_side = np.where(sighting, self._branch_table[readings], self.branch_side)
+        self.since_branch_s = np.where(sighting, 0.0, self.since_branch_s + self.dt_s)
+        branch = ~seen & (self.since_branch_s <= self.branch_memory_s)
+        self.straight = ~seen & ~branch & self.last_centred & (self.lost_s <= self.gap_straight_s)
+        lost = np.where(branch, self.branch_side * self.branch_error_m, self.last_side * self.lost_error_m)
+        return np.where(seen, position, np.where(self.straight, 0.0, lost))
 
     def __call__(self, readings: np.ndarray) -> np.ndarray:
         error = self.errors(readings)
         previous = np.where(self._fresh, error, self.error)  # no derivative kick at the start
         self._fresh[:] = False
         quotient = (error - previous) / self.dt_s
-        self.derivative += self.alpha * (quotient - self.derivative)
-        self.integral = np.clip(self.integral + error * self.dt_s, -self.integral_limit, self.integral_limit)
+        hold = self.straight
+        derivative = self.derivative + self.alpha * (quotient - self.derivative)
+        integral = np.clip(self.integral + error * self.dt_s, -self.integral_limit, self.integral_limit)
+        # Over a gap the line's position is unknown, not zero: the memory of it is held, not fed.
+        self.derivative = np.where(hold, self.derivative, derivative)
+        self.integral = np.where(hold, self.integral, integral)
         self.error = error
-        u = self.kp * error + self.ki * self.integral + self.kd * self.derivative
+        u = np.where(hold, 0.0, self.kp * error + self.ki * self.integral + self.kd * self.derivative)
         return np.clip(np.stack([self.base + u, self.base - u], axis=-1), -1.0, 1.0)
 
 
@@ -211,8 +285,8 @@ def load_pid(path: str | Path = PID_FILE) -> PIDGains:
 # ---------------------------------------------------------------------- tuning
 #: The documented search: every combination of these (duty/m, duty s/m, duty/(m s), s).
 GRID: dict[str, tuple[float, ...]] = {
-    "kp": (0.75, 1.0, 1.5, 2.0, 2.5, 3.0),
-    "kd": (0.02, 0.05, 0.1, 0.15, 0.2, 0.3),
+    "kp": (0.75, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0),
+    "kd": (0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5),
     "ki": (0.0, 0.2, 0.5),
     "derivative_tau_s": (0.0, 0.05, 0.1, 0.2),
 }
@@ -220,11 +294,92 @@ GRID: dict[str, tuple[float, ...]] = {
 #: heading mean square at most these multiples of the 5-mode's.
 COMFORT_LIMIT = 1.0
 HEADING_LIMIT = 1.0
+#: The lost-line rules (s, s, m) while the gains are searched. The gap time covers the competition
+#: preset's longest gap (1.2 m) at cruise speed (~0.97 m/s); the branch memory about as far (the
+#: array runs ~0.2 m ahead of the axle); the branch error turns harder than the edge's 0.39 m.
+RULE_START: dict[str, float | None] = {"gap_straight_s": 1.5, "branch_memory_s": 0.6, "branch_error_m": 1.0}
+#: The second stage: every combination of these, on :data:`RULE_TUNING_SEEDS` (None: lost_error_m).
+RULE_GRID: dict[str, tuple[float | None, ...]] = {
+    "gap_straight_s": (0.0, 1.0, 1.5),
+    "branch_memory_s": (0.0, 0.3, 0.6, 1.0),
+    "branch_error_m": (None, 1.0, 2.0),
+}
 
 
-def grid_candidates(grid: dict[str, Iterable[float]] = GRID) -> list[PIDGains]:
+def grid_candidates(grid: dict[str, Iterable[Any]] = GRID, fixed: dict[str, Any] | None = None) -> list[PIDGains]:
+    """Every combination of ``grid``'s values, each with the ``fixed`` fields too."""
     names = list(grid)
-    return [PIDGains(**dict(zip(names, values, strict=True))) for values in itertools.product(*grid.values())]
+    return [
+        PIDGains(**(fixed or {}), **dict(zip(names, values, strict=True)))
+        for values in itertools.product(*grid.values())
+    ]
+
+
+def _drive_all(
+    candidates: Sequence[PIDGains], routes: Sequence[Any], robot: RobotParams, chunk: int
+) -> list[list[dict]]:
+    """Each candidate's rows on ``routes`` (candidates x routes robots, ``chunk`` robots a batch)."""
+    from .evaluate import evaluate_batch
+
+    per_chunk = max(1, chunk // len(routes))
+    out = []
+    for first in range(0, len(candidates), per_chunk):
+        group = candidates[first : first + per_chunk]
+        rows = evaluate_batch(PIDPolicy([g for g in group for _ in routes], robot), list(routes) * len(group), robot)
+        out += [rows[k * len(routes) : (k + 1) * len(routes)] for k in range(len(group))]
+    return out
+
+
+def tune_lost_line_rules(
+    gains: PIDGains,
+    seeds: Sequence[int] = RULE_TUNING_SEEDS,
+    paper_seeds: Sequence[int] = TUNING_SEEDS,
+    grid: dict[str, Iterable[Any]] = RULE_GRID,
+    robot: RobotParams | None = None,
+    chunk: int = 4096,
+) -> dict[str, Any]:
+    """The second stage of :func:`tune_pid`: the lost-line rules for ``gains``.
+
+    Every combination of ``grid`` drives the competition-preset routes of ``seeds``; the most
+    completed wins, ties to the least lateral RMSE ratio to the 5-mode over the paper-preset
+    routes of ``paper_seeds`` (inf where one of those is not completed). Returns the chosen
+    gains and the record (every candidate's completion and tie-break score)."""
+    from .evaluate import HandCodedPolicy, evaluate_batch
+
+    robot = robot or default_robot()
+    seeds, paper_seeds = list(seeds), list(paper_seeds)
+    names = list(grid)
+    base = {k: v for k, v in gains.to_dict().items() if k not in names}
+    candidates = grid_candidates(grid, base)
+    config = RouteGeneratorConfig.competition(1.0)
+    routes = [random_route(np.random.default_rng(s), config, robot, name=f"competition1:{s}") for s in seeds]
+    completed = [sum(bool(r["completed"]) for r in rows) for rows in _drive_all(candidates, routes, robot, chunk)]
+    top = [k for k, c in enumerate(completed) if c == max(completed)]
+    paper = [f"random:{s}" for s in paper_seeds]
+    reference = evaluate_batch(HandCodedPolicy(5), paper, robot)
+    tied = _drive_all([candidates[k] for k in top], paper, robot, chunk)
+    lateral = dict.fromkeys(range(len(candidates)), math.nan)
+    for k, rows in zip(top, tied, strict=True):
+        lateral[k] = score(candidates[k], rows, reference)["lateral_ratio"]
+    best = min(top, key=lambda k: lateral[k])
+    return {
+        "gains": candidates[best],
+        "record": {
+            "objective": "most competition-preset routes completed; ties: least lateral RMSE ratio to the "
+            "5-manoeuvre mode over the paper-preset tuning driving",
+            "grid": {k: list(v) for k, v in grid.items()},
+            "seeds": [seeds[0], seeds[-1]],
+            "routes": len(seeds),
+            "generator": "linefollow_env.generator.random_route, RouteGeneratorConfig.competition(1.0)",
+            "candidates": {
+                "columns": [*names, "completed", "paper_lateral_ratio"],
+                "rows": [
+                    [c.to_dict()[k] for k in names] + [completed[k], round(lateral[k], 4)]
+                    for k, c in enumerate(candidates)
+                ],
+            },
+        },
+    }
 
 
 def tune_pid(
@@ -234,8 +389,12 @@ def tune_pid(
     heading_limit: float = HEADING_LIMIT,
     robot: RobotParams | None = None,
     chunk: int = 2048,
+    rule_seeds: Sequence[int] = RULE_TUNING_SEEDS,
+    rule_grid: dict[str, Iterable[Any]] = RULE_GRID,
+    rule_start: dict[str, Any] = RULE_START,
 ) -> dict[str, Any]:
-    """Grid search of the PID's gains on generated routes ``seeds``.
+    """Grid search of the PID's gains on generated routes ``seeds``, then of its lost-line rules
+    on the competition-preset routes ``rule_seeds`` (:func:`tune_lost_line_rules`; none: skipped).
 
     Every candidate drives every route (one batch of candidates x routes robots), as does the
     5-manoeuvre mode. A candidate is scored over all its tuning driving at once (:func:`score`:
@@ -243,8 +402,9 @@ def tune_pid(
     hardly steers, do not drown the demanding ones): lateral RMSE, heading mean square and RMS
     wheel-speed difference, each over the 5-mode's. Feasible: every route completed, comfort
     ratio at most ``comfort_limit`` and heading ratio at most ``heading_limit``. Chosen: the
-    feasible candidate of the least lateral ratio. Returns the gains, the objective, the
-    record of the search and every candidate's score.
+    feasible candidate of the least lateral ratio. The lost-line rules are at ``rule_start``
+    meanwhile. Returns the gains, the objective, the record of the search and every candidate's
+    score.
     """
     from .evaluate import HandCodedPolicy, evaluate_batch
 
@@ -255,15 +415,11 @@ def tune_pid(
     reference = evaluate_batch(HandCodedPolicy(5), routes, robot)
     if not all(r["completed"] for r in reference):
         raise RuntimeError("the 5-manoeuvre mode fails a tuning route: the ratios would mean nothing")
-    candidates = grid_candidates(grid)
-    per_chunk = max(1, chunk // len(routes))
-    scores = []
-    for first in range(0, len(candidates), per_chunk):
-        group = candidates[first : first + per_chunk]
-        gains = [g for g in group for _ in routes]
-        rows = evaluate_batch(PIDPolicy(gains, robot), routes * len(group), robot)
-        for k, candidate in enumerate(group):
-            scores.append(score(candidate, rows[k * len(routes) : (k + 1) * len(routes)], reference))
+    candidates = grid_candidates(grid, rule_start)
+    scores = [
+        score(c, rows, reference)
+        for c, rows in zip(candidates, _drive_all(candidates, routes, robot, chunk), strict=True)
+    ]
     feasible = [
         s
         for s in scores
@@ -276,8 +432,13 @@ def tune_pid(
         )
     best = min(feasible, key=lambda s: s["lateral_ratio"])
     names = list(grid)
+    chosen = PIDGains.from_dict(best["gains"])
+    rules = None
+    if len(rule_seeds):
+        stage = tune_lost_line_rules(chosen, rule_seeds, seeds, rule_grid, robot, 2 * chunk)
+        chosen, rules = stage["gains"], stage["record"]
     return {
-        "gains": best["gains"],
+        "gains": chosen.to_dict(),
         "objective": "least lateral RMSE ratio to the 5-manoeuvre mode over all the tuning driving, every route "
         f"completed, RMS wheel-speed difference ratio <= {comfort_limit}, heading mean square ratio "
         f"<= {heading_limit}; base duty = cruise duty (the 5-mode's speed)",
@@ -292,8 +453,10 @@ def tune_pid(
             "generator": "linefollow_env.generator.random_route, default RouteGeneratorConfig",
             "comfort_limit": comfort_limit,
             "heading_limit": heading_limit,
+            "lost_line_rules_meanwhile": dict(rule_start),
             "wall_s": round(time.perf_counter() - started, 1),
         },
+        "lost_line_rules": rules,
         "candidates": {
             "columns": [*names, "completed", "lateral_ratio", "heading_ratio", "comfort_ratio", "speed_ratio"],
             "rows": [
@@ -337,11 +500,16 @@ __all__ = [
     "GRID",
     "HEADING_LIMIT",
     "PID_FILE",
+    "RULE_GRID",
+    "RULE_START",
+    "RULE_TUNING_SEEDS",
     "TUNING_SEEDS",
     "BatchPIDController",
     "PIDGains",
     "PIDPolicy",
     "centroid_table",
     "load_pid",
+    "reading_classes",
+    "tune_lost_line_rules",
     "tune_pid",
 ]

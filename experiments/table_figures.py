@@ -29,7 +29,7 @@ BASELINE_STYLE = {
 #: Markers of the shipped learned policies (any other name: grey).
 LEARNED_STYLE = {
     "ppo_steer": ("tab:purple", "P", "ppo_steer (at cruise)"),
-    "ppo_pwm": ("tab:brown", "v", "ppo_pwm (1.4-1.6x speed)"),
+    "ppo_pwm": ("tab:brown", "v", "ppo_pwm (1.03-1.05x speed)"),
     "dqn_manoeuvre5": ("tab:olive", "X", "dqn_manoeuvre5"),
 }
 

@@ -5,12 +5,14 @@ Examples::
     linefollow tune-pid --force                   # redo the shipped agents/policies/pid.json
     linefollow tune-pid --out runs/pid.json --routes 16
 
-The search (:func:`linefollow_agents.pid.tune_pid`): every combination of
-:data:`~linefollow_agents.pid.GRID` (kp, kd, ki, derivative filter) at the cruise duty, on the
+The search (:func:`linefollow_agents.pid.tune_pid`), in two stages. The gains: every combination
+of :data:`~linefollow_agents.pid.GRID` (kp, kd, ki, derivative filter) at the cruise duty, on the
 generated routes of :data:`~linefollow_agents.pid.TUNING_SEEDS` (never a held-out or paper
 route), each beside the 5-manoeuvre mode; the feasible candidate (every route completed, RMS
 wheel-speed difference and heading mean square over all the tuning driving no worse than the
-5-mode's) of the least lateral RMSE ratio wins.
+5-mode's) of the least lateral RMSE ratio wins. The lost-line rules (gap, branch): every
+combination of :data:`~linefollow_agents.pid.RULE_GRID` on the competition-preset routes of
+:data:`~linefollow_agents.pid.RULE_TUNING_SEEDS`; the most completed wins.
 The file records the gains, the search and the chosen gains' metrics on the paper's four
 routes and the 100 held-out routes (what ``tests/test_pid.py`` re-evaluates).
 """

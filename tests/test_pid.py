@@ -15,6 +15,7 @@ from linefollow_agents.pid import (
     PIDPolicy,
     centroid_table,
     load_pid,
+    reading_classes,
     tune_pid,
 )
 from linefollow_env import BatchSimulator
@@ -94,17 +95,65 @@ def test_lost_line_turns_toward_the_side_last_seen():
     assert custom[1, 0] - 0.6 == pytest.approx(-0.25, abs=1e-12)
 
 
+def test_reading_classes_by_hand():
+    """Centred: only sensors 3 and 4 lit (one or both). A branch: the leftmost (-1) or the rightmost
+    (+1) sensor lit and not the other (both: a crossing, no side)."""
+    centred, branch = reading_classes(ROBOT)
+    assert {r for r in range(256) if centred[r]} == {reading("00010000"), reading("00001000"), reading("00011000")}
+    sides = {"10000000": -1, "11100000": -1, "00000001": 1, "00000111": 1, "10000001": 0, "11111111": 0}
+    for bits, side in {**sides, "00011000": 0, "01000000": 0, "00000000": 0}.items():
+        assert branch[reading(bits)] == side, bits
+
+
+def test_gap_rule_drives_straight_then_turns_toward_the_last_side():
+    """gap_straight_s = 0.05: lost after a centred reading, the duties are the cruise duty on both wheels
+    for two steps (0.02 s, 0.04 s lost) with the integral held; at 0.06 s the last side's rule turns
+    right (the 00000011 sighting; a centred reading keeps its side): u = kp x 0.4 + ki x integral.
+    kp = 0.5, ki = 1.
+    Lost after an off-centre reading, it turns at once."""
+    gains = PIDGains(kp=0.5, ki=1.0, gap_straight_s=0.05)
+    pid = BatchPIDController(1, gains, ROBOT, dt_s=DT)
+    out = np.array([pid(np.array([reading(r)]))[0] for r in ["00000011", "00011000", *["00000000"] * 3]])
+    integral = 0.3 * DT  # 00000011 (e = 0.3 m) once; the centred reading adds 0
+    np.testing.assert_allclose(out[1], [0.6 + integral, 0.6 - integral], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(out[2:4], [[0.6, 0.6], [0.6, 0.6]])
+    u = 0.5 * 0.4 + integral + 0.4 * DT
+    np.testing.assert_allclose(out[4], [0.6 + u, 0.6 - u], rtol=0, atol=1e-12)
+    off_centre = duties(PIDGains(kp=1.0, gap_straight_s=0.05), ["00001100", "00000000"])
+    assert off_centre[1, 0] - 0.6 == pytest.approx(0.4, abs=1e-12)
+
+
+def test_branch_rule_turns_toward_an_edge_sighting_within_its_memory():
+    """branch_memory_s = 0.05, branch_error_m = 2: the rightmost sensor lit, then the line centred, then
+    lost 0.04 s after the sighting: u = kp x 2 = 0.2 to the right; at 0.06 s the memory is over and the
+    gap rule (the last reading was centred) drives straight. A left sighting turns left; a crossing
+    (both edges lit) is no sighting."""
+    gains = PIDGains(kp=0.1, gap_straight_s=1.0, branch_memory_s=0.05, branch_error_m=2.0)
+    out = duties(gains, ["00000001", "00011000", "00000000", "00000000"])
+    np.testing.assert_allclose(out[2:] - 0.6, [[0.2, -0.2], [0.0, 0.0]], rtol=0, atol=1e-12)
+    left = duties(gains, ["10000000", "00011000", "00000000"])
+    assert left[2, 0] - 0.6 == pytest.approx(-0.2, abs=1e-12)
+    crossing = duties(gains, ["10000001", "00011000", "00000000"])
+    np.testing.assert_array_equal(crossing[2], [0.6, 0.6])
+    default_error = duties(PIDGains(kp=0.1, branch_memory_s=0.05), ["00000001", "00000000"])
+    assert default_error[1, 0] - 0.6 == pytest.approx(0.04, abs=1e-12)  # branch_error_m None: lost_error_m
+
+
 def test_duties_clip_to_the_pwm_range():
     out = duties(PIDGains(kp=10.0), ["00000001", "10000000"])  # u = +-3.5
     np.testing.assert_array_equal(out, [[1.0, -1.0], [-1.0, 1.0]])
 
 
 def test_per_robot_gains_in_one_batch_equal_separate_controllers():
-    gains = [PIDGains(kp=1.0, kd=0.05), PIDGains(kp=2.0, ki=1.0, derivative_tau_s=0.1), PIDGains(kp=0.5)]
+    gains = [
+        PIDGains(kp=1.0, kd=0.05),
+        PIDGains(kp=2.0, ki=1.0, derivative_tau_s=0.1, gap_straight_s=0.1, branch_memory_s=0.06),
+        PIDGains(kp=0.5, gap_straight_s=0.04, branch_memory_s=0.1, branch_error_m=1.0),
+    ]
     batch = BatchPIDController(3, gains, ROBOT, dt_s=DT)
     singles = [BatchPIDController(1, g, ROBOT, dt_s=DT) for g in gains]
     rng = np.random.default_rng(0)
-    choices = np.array([0, 0b00011000, 0b00000011, 0b11000000, 0b00100000, 0b00000100])
+    choices = np.array([0, 0, 0b00011000, 0b00000011, 0b11000000, 0b00100000, 0b00000100, 0b10000000, 0b00000001])
     for _ in range(200):
         readings = rng.choice(choices, size=3)
         together = batch(readings)
@@ -142,25 +191,51 @@ def test_the_pid_drives_the_batch_simulator_as_the_vector_env_evaluates():
 
 
 def test_tuning_picks_the_feasible_candidate_of_least_lateral_ratio():
-    """A two-route, three-candidate search against each candidate scored on its own (the comfort limit
-    is loosened to 1.45 so that, on these two gentle routes, more than one candidate is feasible)."""
+    """A two-route, three-candidate search (the lost-line rules at RULE_START, no rule stage) against each
+    candidate scored on its own (the comfort limit is loosened to 1.2 so that, on these two gentle
+    routes, more than one candidate is feasible: comfort 0.84, 0.92, 1.34)."""
     from linefollow_agents.evaluate import HandCodedPolicy, evaluate_batch
-    from linefollow_agents.pid import score
+    from linefollow_agents.pid import RULE_START, score
 
     seeds = [900_000, 900_001]
     grid = {"kp": (0.75, 1.5, 3.0), "kd": (0.05,)}
-    result = tune_pid(seeds, grid, comfort_limit=1.45, heading_limit=math.inf)
+    result = tune_pid(seeds, grid, comfort_limit=1.2, heading_limit=math.inf, rule_seeds=())
     routes = [f"random:{s}" for s in seeds]
     reference = evaluate_batch(HandCodedPolicy(5), routes)
-    alone = [
-        score(PIDGains(kp=kp, kd=0.05), evaluate_batch(PIDPolicy(PIDGains(kp=kp, kd=0.05)), routes), reference)
-        for kp in grid["kp"]
-    ]
-    feasible = [s for s in alone if s["completed"] == 2 and s["comfort_ratio"] <= 1.45]
+    candidates = [PIDGains(kp=kp, kd=0.05, **RULE_START) for kp in grid["kp"]]  # the rules as the search has them
+    alone = [score(g, evaluate_batch(PIDPolicy(g), routes), reference) for g in candidates]
+    feasible = [s for s in alone if s["completed"] == 2 and s["comfort_ratio"] <= 1.2]
     assert 1 < len(feasible) < len(alone), alone  # the constraint bites, and there is a choice
     assert result["gains"] == min(feasible, key=lambda s: s["lateral_ratio"])["gains"]
     assert len(result["candidates"]["rows"]) == 3
     assert result["search"]["candidates"] == 3 and result["search"]["feasible"] == len(feasible)
+
+
+def test_the_rule_stage_picks_the_most_completed_then_the_least_lateral_ratio():
+    """Four lost-line rule sets on six competition routes, each scored on its own: the most completed
+    wins, ties to the least lateral RMSE ratio on two paper-preset routes."""
+    from linefollow_agents.evaluate import HandCodedPolicy, evaluate_batch
+    from linefollow_agents.pid import score, tune_lost_line_rules
+    from linefollow_agents.table_search import make_route
+
+    seeds, paper = range(900_100, 900_106), [900_000, 900_001]
+    grid = {"gap_straight_s": (0.0, 1.5), "branch_memory_s": (0.0, 0.6)}
+    gains = PIDGains(kp=1.5, kd=0.2, ki=0.5, derivative_tau_s=0.2, branch_error_m=1.0)
+    stage = tune_lost_line_rules(gains, seeds, paper, grid)
+    routes = [make_route(s, 1.0) for s in seeds]
+    reference = evaluate_batch(HandCodedPolicy(5), [f"random:{s}" for s in paper])
+    alone = {}
+    for gap in grid["gap_straight_s"]:
+        for memory in grid["branch_memory_s"]:
+            g = PIDGains(**{**gains.to_dict(), "gap_straight_s": gap, "branch_memory_s": memory})
+            done = sum(r["completed"] for r in evaluate_batch(PIDPolicy(g), routes))
+            lateral = score(g, evaluate_batch(PIDPolicy(g), [f"random:{s}" for s in paper]), reference)["lateral_ratio"]
+            alone[(gap, memory)] = (done, lateral)
+    assert len({done for done, _ in alone.values()}) > 1, alone  # the routes tell the rules apart
+    best = max(alone, key=lambda k: (alone[k][0], -alone[k][1]))
+    assert (stage["gains"].gap_straight_s, stage["gains"].branch_memory_s) == best
+    rows = {tuple(r[:2]): r[2] for r in stage["record"]["candidates"]["rows"]}
+    assert rows == {k: v[0] for k, v in alone.items()}
 
 
 def test_the_shipped_gains_reproduce_their_recorded_metrics():
@@ -183,6 +258,27 @@ def test_the_shipped_gains_reproduce_their_recorded_metrics():
         ):
             assert now[key] == pytest.approx(recorded[key], rel=1e-9), (now["route"], key)
     assert record["heldout"]["completed"] == record["heldout"]["n"] == 100
+
+
+def test_the_shipped_pid_completes_competition_routes_it_was_not_tuned_on():
+    """Gaps, dashes, crossings and acute corners: the lost-line rules were chosen on competition-preset
+    seeds 900_100.., the 200 held-out ones (1_000_000..) are >= 95 % completed, as are the shipped
+    competition tracks; without the rules the same gains complete far fewer."""
+    pytest.importorskip("stable_baselines3")
+    from linefollow_agents.evaluate import evaluate_batch
+    from linefollow_agents.pid import RULE_TUNING_SEEDS
+    from linefollow_agents.table_search import HELDOUT_SEEDS, heldout_routes
+    from linefollow_env.scenario import COMPETITION_ROUTES
+
+    assert RULE_TUNING_SEEDS[-1] < HELDOUT_SEEDS.start
+    gains = load_pid()
+    assert gains.gap_straight_s > 0 and gains.branch_memory_s > 0
+    routes = heldout_routes("competition", HELDOUT_SEEDS)
+    completed = sum(r["completed"] for r in evaluate_batch(PIDPolicy(gains), routes))
+    assert completed >= 0.95 * len(routes)
+    assert all(r["completed"] for r in evaluate_batch(PIDPolicy(gains), list(COMPETITION_ROUTES)))
+    no_rules = PIDGains(**{**gains.to_dict(), "gap_straight_s": 0.0, "branch_memory_s": 0.0})
+    assert sum(r["completed"] for r in evaluate_batch(PIDPolicy(no_rules), routes)) < completed - 20
 
 
 def test_evaluate_cli_runs_the_shipped_pid(capsys):
