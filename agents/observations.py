@@ -19,6 +19,10 @@ option        what the policy gets (concatenated, in this order, as float32)    
               duties for ``pwm``, the steering for ``steer`` (the cruise command at
               the start)
 ``wheel_speeds``  the two wheel speeds from the encoders, divided by the cruise speed   2
+``edge``      the side of the last reading that lit one outermost sensor and not the   2
+              other (-1 left, +1 right, 0 none yet) and the steps since it,
+              ``min(steps, age_max) / age_max``: an acute corner's outgoing line crosses
+              the array's edge just before the line ends under it (the PID's branch rule)
 ============  =======================================================================  ==========
 
 Three more options are no inputs but part of the policy, rules a line follower's firmware has
@@ -78,6 +82,7 @@ class ObservationConfig:
     age_max: int = 100
     last_action: bool = False
     wheel_speeds: bool = False
+    edge: bool = False
     hold_when_lost: bool = False
     straight_when_lost_centred: bool = False
     snap_at_edge: bool = False
@@ -115,7 +120,7 @@ class ObservationConfig:
         n = BITS * self.stack + BITS * self.previous + int(self.age)
         if self.last_action:
             n += action_width(action_mode)
-        return n + 2 * self.wheel_speeds
+        return n + 2 * self.wheel_speeds + 2 * self.edge
 
     def describe(self, action_mode: str) -> str:
         """One line saying what the policy sees (for the metadata JSON and the docs)."""
@@ -133,6 +138,10 @@ class ObservationConfig:
             parts.append(f"the last command ({kind})")
         if self.wheel_speeds:
             parts.append("both wheel encoder speeds / cruise speed")
+        if self.edge:
+            parts.append(
+                f"the side of the last outermost-sensor sighting and min(steps since, {self.age_max}) / {self.age_max}"
+            )
         rules = "; reading 0: the last command is repeated" if self.hold_when_lost else ""
         rules += "; reading 0 after a centred reading: straight" if self.straight_when_lost_centred else ""
         rules += "; line at an outermost sensor alone: the hardest turn toward it" if self.snap_at_edge else ""
@@ -193,6 +202,8 @@ class FeatureBuilder:
         self.age = np.zeros(n, dtype=np.int64)
         self.action = np.zeros((n, action_width(action_mode)), dtype=np.float32)
         self.speeds = np.zeros((n, 2), dtype=np.float32)
+        self.edge_side = np.zeros(n, dtype=np.float32)
+        self.edge_age = np.full(n, config.age_max, dtype=np.int64)
 
     @property
     def space(self) -> spaces.Box:
@@ -224,7 +235,18 @@ class FeatureBuilder:
         self.action[idx] = self._start_action()
         if speeds is not None:
             self.speeds[idx] = speeds[idx]
+        self.edge_side[idx] = 0.0
+        self.edge_age[idx] = self.config.age_max
+        self._see_edges(bits.astype(np.float32), idx)
         return self.features()
+
+    def _see_edges(self, bits: np.ndarray, rows: np.ndarray | None = None) -> None:
+        """Record the robots (of ``rows``, default all) whose reading lights one outermost sensor alone."""
+        rows = np.arange(self.num_envs) if rows is None else rows
+        side = bits[rows, -1] - bits[rows, 0]  # sensor 0 is the leftmost
+        seen = rows[side != 0]
+        self.edge_side[seen] = side[side != 0]
+        self.edge_age[seen] = 0
 
     def executed(self, actions: Any) -> Any:
         """The actions the robots execute: ``actions``, except where a rule of the config applies
@@ -266,6 +288,8 @@ class FeatureBuilder:
         self.age[~changed] += 1
         self.history[:, 1:] = self.history[:, :-1]
         self.history[:, 0] = bits
+        self.edge_age += 1
+        self._see_edges(bits)
         actions = np.asarray(actions)
         if self.levels:
             self.action[:] = 0.0
@@ -287,11 +311,17 @@ class FeatureBuilder:
             parts.append(self.action)
         if c.wheel_speeds:
             parts.append(self.speeds / self.cruise_speed)
+        if c.edge:
+            age = (np.minimum(self.edge_age, c.age_max) / c.age_max).astype(np.float32)
+            parts.append(np.stack([self.edge_side, age], axis=1))
         return np.concatenate(parts, axis=1).astype(np.float32)
 
     def snapshot(self, index: int) -> dict[str, np.ndarray]:
         """Robot ``index``'s memory (to compute its terminal features before it is reset)."""
-        return {name: getattr(self, name)[index].copy() for name in ("history", "previous", "age", "action", "speeds")}
+        return {
+            name: getattr(self, name)[index].copy()
+            for name in ("history", "previous", "age", "action", "speeds", "edge_side", "edge_age")
+        }
 
 
 class FeatureVecEnv(VecEnvWrapper):

@@ -177,6 +177,32 @@ def test_feature_builder_layout():
     assert ObservationConfig().reading_only and not FULL.reading_only
 
 
+def test_edge_feature_remembers_the_last_outermost_sighting_and_its_age():
+    """``edge``: (side, min(steps since, age_max) / age_max) of the last reading that lit one outermost
+    sensor alone; both outermost sensors lit (a crossing) is no sighting; none yet: (0, 1)."""
+    config = ObservationConfig(edge=True, age_max=4)
+    builder = FeatureBuilder(config, "manoeuvre5", 2)
+    assert config.size("manoeuvre5") == 8 + 2
+
+    def bits(*readings: str) -> np.ndarray:
+        return np.array([[int(c) for c in r] for r in readings], dtype=np.int8)
+
+    f = builder.reset(bits("00011000", "00000011"))
+    np.testing.assert_array_equal(f[:, -2:], [[0.0, 1.0], [1.0, 0.0]])
+    seen = [("00000000", "10000001"), ("11000000", "00011000"), ("00011000", "00000000"), ("00000000", "00000000")]
+    expected = [
+        [[0.0, 1.0], [1.0, 0.25]],
+        [[-1.0, 0.0], [1.0, 0.5]],
+        [[-1.0, 0.25], [1.0, 0.75]],
+        [[-1.0, 0.5], [1.0, 1.0]],
+    ]
+    for (left, right), want in zip(seen, expected, strict=True):
+        f = builder.step(np.array([5, 5]), bits(left, right))
+        np.testing.assert_array_equal(f[:, -2:], want)
+    builder.reset(bits("00000000", "00000000"), np.array([0]))
+    np.testing.assert_array_equal(builder.features()[:, -2:], [[0.0, 1.0], [1.0, 1.0]])
+
+
 def test_hand_coded_evaluation_equals_rollout():
     env = LineFollowEnv(route="route3", action_mode="manoeuvre5")
     expected = rollout(env, ManoeuvreController(5)).metrics

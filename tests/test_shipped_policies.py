@@ -89,7 +89,7 @@ LATERAL_MISSES = {
     ("ppo_pwm", "route2"): "0.72x at the 5-mode's speed (0.59x at 1.6x cruise, before the speed term): the centred "
     "reading's +-0.026 m band again",
     ("ppo_steer", "route2"): "1.04x: inside the centred reading's +-0.026 m band the reading says nothing",
-    ("ppo_steer", "route3"): "0.86x: cuts Route-3's 90 deg corners wide at cruise speed (the PID: 0.28x)",
+    ("ppo_steer", "route3"): "0.86x: cuts Route-3's 90 deg corners wide at cruise speed (the PID: 0.15x)",
 }
 #: The equal-speed bar: a policy's mean speed within this fraction of the 5-mode's on every paper route.
 SPEED_TOLERANCE = 0.05
