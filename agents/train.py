@@ -7,7 +7,8 @@ Why it is built this way:
   algorithm's keyword arguments, the observation features (:mod:`linefollow_agents.observations`),
   the reward weights (``[episode]``, :class:`~linefollow_env.parameters.EpisodeParams`), the
   domain randomisation (``[randomize]``), the route generator's bounds (``[routes]``,
-  :class:`~linefollow_env.generator.RouteGeneratorConfig`) and which checkpoint ships (``[selection]``,
+  :class:`~linefollow_env.generator.RouteGeneratorConfig`), a curriculum over them
+  (``[curriculum]``, :class:`CurriculumConfig`) and which checkpoint ships (``[selection]``,
   :mod:`linefollow_agents.selection`). Code holds no tuned numbers.
 * **Never the paper's routes.** Training routes are procedurally generated; env ``i``'s
   ``k``-th episode drives the route of seed ``route_seed_start + (k-th new route overall)``,
@@ -32,7 +33,8 @@ import shlex
 import tempfile
 import time
 import tomllib
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -103,6 +105,48 @@ class SelectionConfig:
         return {"every": self.every, "routes": self.routes}
 
 
+@dataclass(frozen=True)
+class CurriculumConfig:
+    """``[curriculum]`` of a hyper-parameter file: the run's ``k``-th route is generated with
+    ``RouteGeneratorConfig.competition(d_k)`` (the ``[routes]`` fields over it), ``d_k`` moving
+    linearly from ``difficulty[0]`` to ``difficulty[1]`` over the first ``routes`` routes and
+    staying there: corner sharpness, crossings, gaps and tight arcs grow with the run."""
+
+    difficulty: tuple[float, float] = (0.0, 1.0)
+    routes: int = 500
+
+    def __post_init__(self) -> None:
+        d = self.difficulty
+        if (
+            not isinstance(d, (list, tuple))
+            or len(d) != 2
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and 0.0 <= v <= 1.0 for v in d)
+        ):
+            raise ValueError(f"[curriculum] difficulty={d!r} is invalid: expected [start, end], each in [0, 1]")
+        if isinstance(self.routes, bool) or not isinstance(self.routes, int) or self.routes < 1:
+            raise ValueError(f"[curriculum] routes={self.routes!r} is invalid: expected an integer >= 1")
+        object.__setattr__(self, "difficulty", (float(d[0]), float(d[1])))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any] | None, source: str = "<memory>") -> CurriculumConfig | None:
+        if not data:
+            return None
+        unknown = sorted(set(data) - {"difficulty", "routes"})
+        if unknown:
+            raise ValueError(
+                f"{source}: unknown [curriculum] key(s) {unknown}: expected any of ['difficulty', 'routes']"
+            )
+        return cls(**data)
+
+    def difficulty_of(self, index: int) -> float:
+        """``d_k`` of the run's route ``index`` (0: its first)."""
+        start, end = self.difficulty
+        return start + (end - start) * min(1.0, index / self.routes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"difficulty": list(self.difficulty), "routes": self.routes}
+
+
 @dataclass
 class TrainConfig:
     """One training run, as read from a hyper-parameter file (see the module docstring)."""
@@ -123,6 +167,7 @@ class TrainConfig:
     route_seed_start: int = 0
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
     selection: SelectionConfig | None = None
+    curriculum: CurriculumConfig | None = None
     source: str = "<memory>"
 
     def __post_init__(self) -> None:
@@ -149,7 +194,20 @@ class TrainConfig:
 
     @property
     def generator_config(self) -> RouteGeneratorConfig:
-        return RouteGeneratorConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in self.routes.items()})
+        """The route generator's config (with a curriculum: its last routes')."""
+        if self.curriculum is not None:
+            return self.route_config_of(self.curriculum.routes)
+        return RouteGeneratorConfig(**self._route_fields())
+
+    def _route_fields(self) -> dict[str, Any]:
+        return {k: tuple(v) if isinstance(v, list) else v for k, v in self.routes.items()}
+
+    def route_config_of(self, index: int) -> RouteGeneratorConfig:
+        """The generator config of the run's route ``index`` (0: its first; see :class:`CurriculumConfig`)."""
+        if self.curriculum is None:
+            return self.generator_config
+        base = RouteGeneratorConfig.competition(self.curriculum.difficulty_of(index))
+        return replace(base, **self._route_fields())
 
     def env_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of the env (without route), as in training; evaluation uses them too."""
@@ -178,6 +236,7 @@ class TrainConfig:
             "route_seed_start": self.route_seed_start,
             "algo_kwargs": self.algo_kwargs,
             **({"selection": self.selection.to_dict()} if self.selection else {}),
+            **({"curriculum": self.curriculum.to_dict()} if self.curriculum else {}),
             "source": self.source,
         }
 
@@ -186,6 +245,7 @@ class TrainConfig:
         data = dict(data)
         data["observation"] = ObservationConfig.from_dict(data.get("observation"))
         data["selection"] = SelectionConfig.from_dict(data.get("selection"), source)
+        data["curriculum"] = CurriculumConfig.from_dict(data.get("curriculum"), source)
         data.setdefault("source", source)
         known = set(cls.__dataclass_fields__)
         unknown = sorted(set(data) - known)
@@ -244,14 +304,16 @@ class RandomRouteVecEnv(LineFollowSB3VecEnv):
     def __init__(
         self,
         num_envs: int,
-        route_config: RouteGeneratorConfig | None = None,
+        route_config: RouteGeneratorConfig | Callable[[int], RouteGeneratorConfig] | None = None,
         route_seed_start: int = 0,
         robot: RobotParams | None = None,
         lateral_abs_weight: float = 0.0,
         steer_rate_weight: float = 0.0,
         **env_kwargs: Any,
     ) -> None:
+        # A callable maps the run's route index (0: its first) to its config: a curriculum.
         self.route_config = route_config
+        self.route_seed_start = int(route_seed_start)
         self.lateral_abs_weight = float(lateral_abs_weight)
         self.steer_rate_weight = float(steer_rate_weight)
         self.route_robot = robot or default_robot()
@@ -266,7 +328,8 @@ class RandomRouteVecEnv(LineFollowSB3VecEnv):
         if seed >= HELDOUT_SEED_START:
             raise RuntimeError(f"training used every route seed below {HELDOUT_SEED_START}: the held-out seeds begin")
         self.next_route_seed += 1
-        return generated_route(seed, self.route_config, self.route_robot)
+        config = self.route_config(seed - self.route_seed_start) if callable(self.route_config) else self.route_config
+        return generated_route(seed, config, self.route_robot)
 
     def step_wait(self) -> Any:
         duty_before = self.venv.sim.duty.copy() if self.steer_rate_weight else None
@@ -349,8 +412,9 @@ def make_training_env(config: TrainConfig, robot: RobotParams | None = None) -> 
     features of ``config.observation``, episode statistics (``VecMonitor``) for the logs."""
     from stable_baselines3.common.vec_env import VecMonitor
 
+    routes = config.route_config_of if config.curriculum is not None else config.generator_config
     venv: Any = RandomRouteVecEnv(
-        config.n_envs, config.generator_config, config.route_seed_start, robot, **config.shaping, **config.env_kwargs()
+        config.n_envs, routes, config.route_seed_start, robot, **config.shaping, **config.env_kwargs()
     )
     if config.action_repeat > 1:
         venv = ActionRepeatVecEnv(venv, config.action_repeat)

@@ -124,6 +124,10 @@ class ActionRepeat(gym.Wrapper):
 
 def zoo_hyperparams(config: TrainConfig) -> dict[str, Any]:
     """One env id's entry of an rl-zoo3 hyper-parameter file, translated from a TOML recipe."""
+    if config.curriculum is not None:
+        raise ValueError(
+            f"{config.source}: rl-zoo3 cannot express a [curriculum] (the env's routes change with the run)"
+        )
     algo_kwargs = dict(config.algo_kwargs)
     policy_kwargs = algo_kwargs.pop("policy_kwargs", None)
     entry: dict[str, Any] = {"n_envs": config.n_envs, "n_timesteps": config.total_timesteps, "policy": config.policy}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -139,6 +140,43 @@ def test_training_routes_are_generated_never_paper_or_heldout():
     names = [s.name for s in env.venv.scenarios]
     assert all(name.startswith("random:") and int(name.split(":")[1]) < HELDOUT_SEED_START for name in names)
     assert env.routes_used > 3  # random actions leave the route: new episodes got new routes
+
+
+def test_a_curriculum_generates_route_k_at_its_difficulty():
+    """[curriculum] difficulty = [0, 1] over 4 routes: the run's routes 0..5 are the generated routes of
+    their seeds under competition(0, 0.25, 0.5, 0.75, 1, 1), the [routes] fields over each."""
+    from dataclasses import replace
+
+    from linefollow_agents.train import generated_route
+    from linefollow_env.generator import RouteGeneratorConfig
+
+    data = {"name": "c", "algo": "ppo", "action_mode": "pwm", "total_timesteps": 1, "route_seed_start": 10}
+    data |= {"routes": {"corner_probability": 0.5}, "curriculum": {"difficulty": [0.0, 1.0], "routes": 4}}
+    config = TrainConfig.from_dict(data)
+    env = RandomRouteVecEnv(2, config.route_config_of, config.route_seed_start, action_mode="pwm")
+    drawn = [env.venv.scenarios[0], env.venv.scenarios[1]] + [env._new_route() for _ in range(4)]
+    for k, (scenario, d) in enumerate(zip(drawn, (0.0, 0.25, 0.5, 0.75, 1.0, 1.0), strict=True)):
+        expected = replace(RouteGeneratorConfig.competition(d), corner_probability=0.5)
+        assert config.route_config_of(k) == expected
+        assert scenario.route_spec == generated_route(10 + k, expected).route_spec, k
+    assert drawn[0].route_spec != generated_route(10, RouteGeneratorConfig.competition(1.0)).route_spec
+    assert config.generator_config == config.route_config_of(4)  # the last routes' config
+    assert TrainConfig.from_dict(config.to_dict()).curriculum == config.curriculum
+
+
+@pytest.mark.parametrize(
+    ("curriculum", "message"),
+    [
+        ({"difficulty": [0.0, 1.5]}, "difficulty=[0.0, 1.5] is invalid"),
+        ({"difficulty": [0.5]}, "expected [start, end]"),
+        ({"routes": 0}, "routes=0 is invalid"),
+        ({"route": 5}, "unknown [curriculum] key(s) ['route']"),
+    ],
+)
+def test_a_bad_curriculum_names_the_value(curriculum, message):
+    data = {"name": "c", "algo": "ppo", "action_mode": "pwm", "total_timesteps": 1, "curriculum": curriculum}
+    with pytest.raises(ValueError, match=re.escape(message)):
+        TrainConfig.from_dict(data, source="c.toml")
 
 
 def test_feature_vec_env_matches_the_single_env_wrapper():
