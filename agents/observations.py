@@ -235,9 +235,10 @@ class FeatureBuilder:
         self.action[idx] = self._start_action()
         if speeds is not None:
             self.speeds[idx] = speeds[idx]
-        self.edge_side[idx] = 0.0
-        self.edge_age[idx] = self.config.age_max
-        self._see_edges(bits.astype(np.float32), idx)
+        if self.config.edge:
+            self.edge_side[idx] = 0.0
+            self.edge_age[idx] = self.config.age_max
+            self._see_edges(bits.astype(np.float32), idx)
         return self.features()
 
     def _see_edges(self, bits: np.ndarray, rows: np.ndarray | None = None) -> None:
@@ -288,8 +289,9 @@ class FeatureBuilder:
         self.age[~changed] += 1
         self.history[:, 1:] = self.history[:, :-1]
         self.history[:, 0] = bits
-        self.edge_age += 1
-        self._see_edges(bits)
+        if self.config.edge:
+            self.edge_age += 1
+            self._see_edges(bits)
         actions = np.asarray(actions)
         if self.levels:
             self.action[:] = 0.0

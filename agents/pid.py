@@ -57,7 +57,6 @@ from typing import Any
 
 import numpy as np
 
-from linefollow_env.generator import RouteGeneratorConfig, random_route
 from linefollow_env.parameters import TIME_STEP_S, RobotParams, default_robot
 from linefollow_env.sensors import unpack_reading
 
@@ -345,14 +344,14 @@ def tune_lost_line_rules(
     routes of ``paper_seeds`` (inf where one of those is not completed). Returns the chosen
     gains and the record (every candidate's completion and tie-break score)."""
     from .evaluate import HandCodedPolicy, evaluate_batch
+    from .table_search import make_route  # table_search imports this module
 
     robot = robot or default_robot()
     seeds, paper_seeds = list(seeds), list(paper_seeds)
     names = list(grid)
     base = {k: v for k, v in gains.to_dict().items() if k not in names}
     candidates = grid_candidates(grid, base)
-    config = RouteGeneratorConfig.competition(1.0)
-    routes = [random_route(np.random.default_rng(s), config, robot, name=f"competition1:{s}") for s in seeds]
+    routes = [make_route(s, 1.0, robot) for s in seeds]
     completed = [sum(bool(r["completed"]) for r in rows) for rows in _drive_all(candidates, routes, robot, chunk)]
     top = [k for k, c in enumerate(completed) if c == max(completed)]
     paper = [f"random:{s}" for s in paper_seeds]

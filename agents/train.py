@@ -195,19 +195,14 @@ class TrainConfig:
     @property
     def generator_config(self) -> RouteGeneratorConfig:
         """The route generator's config (with a curriculum: its last routes')."""
-        if self.curriculum is not None:
-            return self.route_config_of(self.curriculum.routes)
-        return RouteGeneratorConfig(**self._route_fields())
-
-    def _route_fields(self) -> dict[str, Any]:
-        return {k: tuple(v) if isinstance(v, list) else v for k, v in self.routes.items()}
+        return self.route_config_of(self.curriculum.routes if self.curriculum else 0)
 
     def route_config_of(self, index: int) -> RouteGeneratorConfig:
         """The generator config of the run's route ``index`` (0: its first; see :class:`CurriculumConfig`)."""
+        given = {k: tuple(v) if isinstance(v, list) else v for k, v in self.routes.items()}
         if self.curriculum is None:
-            return self.generator_config
-        base = RouteGeneratorConfig.competition(self.curriculum.difficulty_of(index))
-        return replace(base, **self._route_fields())
+            return RouteGeneratorConfig(**given)
+        return replace(RouteGeneratorConfig.competition(self.curriculum.difficulty_of(index)), **given)
 
     def env_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of the env (without route), as in training; evaluation uses them too."""

@@ -56,7 +56,7 @@ def build_parser() -> Parser:
         "--heldout",
         type=int_in(1, MAX_BATCH_ROUTES),
         metavar="N",
-        help="instead: the first N (1..100000) held-out generated routes (seeds 1_000_000..), summarised",
+        help=f"instead: the first N (1..{MAX_BATCH_ROUTES}) held-out generated routes (seeds 1_000_000..), summarised",
     )
     parser.add_argument(
         "--address",

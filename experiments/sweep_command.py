@@ -50,7 +50,7 @@ def build_parser() -> Parser:
     parser.add_argument(
         "--heldout",
         type=int_in(0, MAX_BATCH_ROUTES),
-        help="override the number of held-out routes each trial is evaluated on (0..100000)",
+        help=f"override the number of held-out routes each trial is evaluated on (0..{MAX_BATCH_ROUTES})",
     )
     parser.add_argument(
         "--resume",
