@@ -43,7 +43,7 @@ from .observations import FeatureBuilder, ObservationConfig
 from .train import HELDOUT_SEEDS, POLICIES_DIR, generated_route, sha256_of
 
 #: The shipped policies the main job evaluates (files ``agents/policies/<name>.zip`` + ``.json``).
-SHIPPED_POLICIES = ("ppo_pwm", "ppo_steer", "dqn_manoeuvre5", "dqn_manoeuvre5_gaps")
+SHIPPED_POLICIES = ("ppo_pwm", "ppo_steer", "dqn_manoeuvre5", "dqn_manoeuvre5_gaps", "ppo_residual")
 HAND_CODED = {"manoeuvre5": 5, "manoeuvre3": 3}
 #: Metric keys copied into table rows.
 ROW_METRICS = (

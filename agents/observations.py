@@ -23,7 +23,17 @@ option        what the policy gets (concatenated, in this order, as float32)    
               other (-1 left, +1 right, 0 none yet) and the steps since it,
               ``min(steps, age_max) / age_max``: an acute corner's outgoing line crosses
               the array's edge just before the line ends under it (the PID's branch rule)
+(residual)    with ``pid_residual`` > 0: the two duties the PID base controller         2
+              commands for the current reading (below)
 ============  =======================================================================  ==========
+
+**A residual policy** (``pid_residual`` > 0, ``pwm`` only, ``action_repeat`` 1): the robot runs
+the PID of :mod:`linefollow_agents.pid` (its gains ``pid_gains``, a :class:`PIDGains` dict;
+training fills in the shipped ``pid.json``'s and records them) and the network adds a correction:
+executed duties = clip(PID duties + ``pid_residual`` x action, -1, 1), the action in [-1, 1].
+Residual policy learning (Silver et al. 2018, "Residual Policy Learning"): the network starts
+from a controller that already follows every track, with its turning authority and lost-line
+rules, and learns only what improves on it; at action 0 it is the PID exactly.
 
 Three more options are no inputs but part of the policy, rules a line follower's firmware has
 around the network (all default false): ``hold_when_lost`` makes a robot whose current reading
@@ -58,7 +68,7 @@ sees when evaluated.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 import gymnasium as gym
@@ -68,8 +78,13 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from linefollow_env.action_modes import ACTION_MODES, CONTINUOUS_WIDTHS
 from linefollow_env.parameters import RobotParams, default_robot
+from linefollow_env.sensors import BIT_WEIGHTS
+
+from .pid import BatchPIDController, PIDGains, load_pid
 
 BITS = 8
+#: The largest residual scale: a full action then moves a duty across the whole PWM range.
+MAX_PID_RESIDUAL = 2.0
 
 
 @dataclass(frozen=True)
@@ -86,12 +101,24 @@ class ObservationConfig:
     hold_when_lost: bool = False
     straight_when_lost_centred: bool = False
     snap_at_edge: bool = False
+    pid_residual: float = 0.0
+    pid_gains: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.stack, int) or self.stack < 1:
             raise ValueError(f"observation.stack={self.stack!r} is invalid: expected an integer >= 1")
         if not isinstance(self.age_max, int) or self.age_max < 1:
             raise ValueError(f"observation.age_max={self.age_max!r} is invalid: expected an integer >= 1")
+        r = self.pid_residual
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0.0 <= r <= MAX_PID_RESIDUAL:
+            raise ValueError(
+                f"observation.pid_residual={r!r} is invalid: expected a number in [0, {MAX_PID_RESIDUAL}] "
+                "(0: no PID base controller; the duty range is [-1, 1])"
+            )
+        if self.pid_gains is not None:
+            if not isinstance(self.pid_gains, dict):
+                raise ValueError(f"observation.pid_gains={self.pid_gains!r} is invalid: expected a table of PID gains")
+            PIDGains.from_dict(self.pid_gains)  # names a bad gain
 
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None) -> ObservationConfig:
@@ -120,7 +147,14 @@ class ObservationConfig:
         n = BITS * self.stack + BITS * self.previous + int(self.age)
         if self.last_action:
             n += action_width(action_mode)
-        return n + 2 * self.wheel_speeds + 2 * self.edge
+        return n + 2 * self.wheel_speeds + 2 * self.edge + 2 * (self.pid_residual > 0)
+
+    def resolved(self) -> ObservationConfig:
+        """This config with the PID base controller's gains written in (the shipped ``pid.json``'s
+        when a residual policy names none), so a policy's metadata pins what it was trained over."""
+        if self.pid_residual > 0 and self.pid_gains is None:
+            return replace(self, pid_gains=load_pid().to_dict())
+        return self
 
     def describe(self, action_mode: str) -> str:
         """One line saying what the policy sees (for the metadata JSON and the docs)."""
@@ -142,9 +176,13 @@ class ObservationConfig:
             parts.append(
                 f"the side of the last outermost-sensor sighting and min(steps since, {self.age_max}) / {self.age_max}"
             )
+        if self.pid_residual > 0:
+            parts.append("the PID base controller's two duties")
         rules = "; reading 0: the last command is repeated" if self.hold_when_lost else ""
         rules += "; reading 0 after a centred reading: straight" if self.straight_when_lost_centred else ""
         rules += "; line at an outermost sensor alone: the hardest turn toward it" if self.snap_at_edge else ""
+        if self.pid_residual > 0:
+            rules += f"; duties: the PID's + {self.pid_residual:g} x the action (a residual policy)"
         return "; ".join(parts) + f": {self.size(action_mode)} floats" + rules
 
 
@@ -204,6 +242,17 @@ class FeatureBuilder:
         self.speeds = np.zeros((n, 2), dtype=np.float32)
         self.edge_side = np.zeros(n, dtype=np.float32)
         self.edge_age = np.full(n, config.age_max, dtype=np.int64)
+        #: The PID base controller of a residual policy and its duties for the current readings.
+        self.pid: BatchPIDController | None = None
+        self.pid_duties = np.zeros((n, 2))  # float64: at action 0 the duties are the PID's to the bit
+        if config.pid_residual > 0:
+            if action_mode != "pwm":
+                raise ValueError(
+                    f"observation.pid_residual={config.pid_residual} needs action_mode='pwm' "
+                    f"(the PID commands two duties), got {action_mode!r}"
+                )
+            gains = PIDGains.from_dict(config.resolved().pid_gains)
+            self.pid = BatchPIDController(n, gains, robot)
 
     @property
     def space(self) -> spaces.Box:
@@ -239,7 +288,15 @@ class FeatureBuilder:
             self.edge_side[idx] = 0.0
             self.edge_age[idx] = self.config.age_max
             self._see_edges(bits.astype(np.float32), idx)
+        if self.pid is not None:
+            self.pid.reset(np.isin(np.arange(self.num_envs), idx))
+            self.pid_duties[idx] = self.pid.step_rows(self._readings(bits[idx]), idx)
         return self.features()
+
+    @staticmethod
+    def _readings(bits: np.ndarray) -> np.ndarray:
+        """Integer readings (sensor 0 the most significant bit) of rows of bits."""
+        return (np.asarray(bits) > 0.5).astype(np.int64) @ BIT_WEIGHTS
 
     def _see_edges(self, bits: np.ndarray, rows: np.ndarray | None = None) -> None:
         """Record the robots (of ``rows``, default all) whose reading lights one outermost sensor alone."""
@@ -254,6 +311,9 @@ class FeatureBuilder:
         (``hold_when_lost``, ``straight_when_lost_centred``, ``snap_at_edge``; a copy is changed,
         never ``actions``)."""
         c = self.config
+        if self.pid is not None:
+            actions = self.pid_duties + c.pid_residual * np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
+            actions = np.clip(actions, -1.0, 1.0)
         if not (c.hold_when_lost or c.straight_when_lost_centred or c.snap_at_edge):
             return actions
         reading = self.history[:, 0]
@@ -292,6 +352,8 @@ class FeatureBuilder:
         if self.config.edge:
             self.edge_age += 1
             self._see_edges(bits)
+        if self.pid is not None:
+            self.pid_duties[:] = self.pid(self._readings(bits))
         actions = np.asarray(actions)
         if self.levels:
             self.action[:] = 0.0
@@ -316,6 +378,8 @@ class FeatureBuilder:
         if c.edge:
             age = (np.minimum(self.edge_age, c.age_max) / c.age_max).astype(np.float32)
             parts.append(np.stack([self.edge_side, age], axis=1))
+        if self.pid is not None:
+            parts.append(self.pid_duties)
         return np.concatenate(parts, axis=1).astype(np.float32)
 
     def snapshot(self, index: int) -> dict[str, np.ndarray]:

@@ -233,6 +233,27 @@ class BatchPIDController:
         lost = np.where(branch, self.branch_side * self.branch_error_m, self.last_side * self.lost_error_m)
         return np.where(seen, position, np.where(self.straight, 0.0, lost))
 
+    #: The per-robot arrays (gains and memory): what a subset of robots is made of.
+    _ROW_ARRAYS = (
+        "kp", "kd", "ki", "alpha", "integral_limit", "lost_error_m", "base", "gap_straight_s",
+        "branch_memory_s", "branch_error_m", "error", "integral", "derivative", "last_side",
+        "last_centred", "lost_s", "branch_side", "since_branch_s", "straight", "_fresh",
+    )  # fmt: skip
+
+    def step_rows(self, readings: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """The duties ``(len(rows), 2)`` of robots ``rows`` alone for their ``readings``; the
+        other robots' memory is untouched (robots that restart while the rest drive on)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        subset = object.__new__(BatchPIDController)
+        subset.__dict__.update(self.__dict__)
+        subset.num_robots = len(rows)
+        for name in self._ROW_ARRAYS:
+            setattr(subset, name, getattr(self, name)[rows].copy())
+        duties = subset(readings)
+        for name in self._ROW_ARRAYS:
+            getattr(self, name)[rows] = getattr(subset, name)
+        return duties
+
     def __call__(self, readings: np.ndarray) -> np.ndarray:
         error = self.errors(readings)
         previous = np.where(self._fresh, error, self.error)  # no derivative kick at the start

@@ -185,6 +185,13 @@ class TrainConfig:
         unknown = sorted(set(self.shaping) - set(SHAPING_TERMS))
         if unknown:
             raise ValueError(f"unknown shaping term(s) {unknown}: expected any of {list(SHAPING_TERMS)}")
+        if self.observation.pid_residual > 0 and (self.action_mode != "pwm" or self.action_repeat != 1):
+            raise ValueError(
+                f"{self.source}: observation.pid_residual={self.observation.pid_residual} needs action_mode='pwm' "
+                f"and action_repeat=1 (the PID runs every step), got {self.action_mode!r} and {self.action_repeat}"
+            )
+        # A residual policy's metadata pins the PID it was trained over.
+        self.observation = self.observation.resolved()
         if not 0 <= self.route_seed_start < HELDOUT_SEED_START:
             raise ValueError(f"route_seed_start={self.route_seed_start} must lie in [0, {HELDOUT_SEED_START})")
 

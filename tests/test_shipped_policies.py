@@ -90,6 +90,8 @@ LATERAL_MISSES = {
     "reading's +-0.026 m band again",
     ("ppo_steer", "route2"): "1.04x: inside the centred reading's +-0.026 m band the reading says nothing",
     ("ppo_steer", "route3"): "0.86x: cuts Route-3's 90 deg corners wide at cruise speed (the PID: 0.15x)",
+    ("ppo_residual", "route2"): "0.85x (its PID alone: 0.71x): the kept 0.5 M-step candidate's correction costs "
+    "Route-2 precision inside the centred reading's band",
 }
 #: The equal-speed bar: a policy's mean speed within this fraction of the 5-mode's on every paper route.
 SPEED_TOLERANCE = 0.05
