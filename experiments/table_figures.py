@@ -31,6 +31,7 @@ LEARNED_STYLE = {
     "ppo_steer": ("tab:purple", "P", "ppo_steer (at cruise)"),
     "ppo_pwm": ("tab:brown", "v", "ppo_pwm (1.03-1.05x speed)"),
     "dqn_manoeuvre5": ("tab:olive", "X", "dqn_manoeuvre5"),
+    "ppo_residual": ("tab:cyan", "D", "ppo_residual (PID + PPO, 1.01-1.04x)"),
 }
 
 
