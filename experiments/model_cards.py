@@ -42,12 +42,20 @@ from typing import Any
 
 from linefollow_agents.evaluate import LearnedPolicy, evaluate_batch, load_policy
 from linefollow_agents.train import POLICIES_DIR
+from linefollow_agents.zoo import ZOO_RECIPES
 from linefollow_env.scenario import PAPER_ROUTES
 
 from .cli import Parser
 
 #: The shipped policies with a card (every model in agents/policies/).
-CARD_POLICIES = ("ppo_pwm", "ppo_steer", "dqn_manoeuvre5", "dqn_manoeuvre5_gaps", "dqn_manoeuvre5_reading")
+CARD_POLICIES = (
+    "ppo_pwm",
+    "ppo_steer",
+    "dqn_manoeuvre5",
+    "dqn_manoeuvre5_gaps",
+    "dqn_manoeuvre5_reading",
+    "ppo_residual",
+)
 #: Episodes per paper route, seeded 0 .. N-1.
 EPISODES_PER_ROUTE = 10
 #: What varies between a route's episodes: the start (see the module docstring).
@@ -193,6 +201,13 @@ def _front_matter(results: dict[str, Any]) -> str:
     return "\n".join([*lines, "---", ""])
 
 
+def zoo_form(name: str, algo: str) -> str:
+    """Where a recipe's rl-zoo3 translation is, or that it has none (not every recipe is translated)."""
+    if name in ZOO_RECIPES.get(algo, {}).values():
+        return f"rl-zoo3 form: `agents/hyperparams/rl_zoo3/{algo}.yml`"
+    return "no rl-zoo3 form: `linefollow train` only"
+
+
 def card_text(policy: LearnedPolicy, results: dict[str, Any], with_model: bool) -> str:
     meta = policy.metadata
     env_id, algo, name = results["env_id"], ALGO_NAMES[results["algo"]], policy.name
@@ -221,8 +236,7 @@ def card_text(policy: LearnedPolicy, results: dict[str, Any], with_model: bool) 
             f"- **Sees**: {meta['observation']['description']} (observation_mode `{policy.observation_mode}` through "
             "`linefollow_agents.observations.FeatureObservation`)",
             f"- **env_kwargs** (evaluation): `{json.dumps(card_env_kwargs(policy))}` (`env_kwargs.yml`)",
-            "- **Hyper-parameters**: `hyperparams.toml` (rl-zoo3 form: `agents/hyperparams/rl_zoo3/"
-            f"{results['algo']}.yml`)",
+            f"- **Hyper-parameters**: `hyperparams.toml` ({zoo_form(policy.name, results['algo'])})",
             "",
             f"## Evaluation: {results['n_eval_episodes']} deterministic episodes per paper route",
             "",

@@ -65,7 +65,10 @@ def test_the_command_writes_the_committed_card(tmp_path):
     assert (folder / "README.md").read_text() == card_text(policy, results, with_model=True)
 
 
-@pytest.mark.parametrize(("name", "route", "seed"), [("ppo_pwm", "route2", 3), ("dqn_manoeuvre5", "route1", 7)])
+@pytest.mark.parametrize(
+    ("name", "route", "seed"),
+    [("ppo_pwm", "route2", 3), ("dqn_manoeuvre5", "route1", 7), ("ppo_residual", "route3", 2)],
+)
 def test_card_episodes_are_single_env_episodes(name, route, seed):
     """One episode of a card, replayed on a single env with the card's env_kwargs and seed."""
     policy = load_policy(POLICIES_DIR / f"{name}.zip", shipped_only=True)
