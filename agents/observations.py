@@ -78,7 +78,7 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from linefollow_env.action_modes import ACTION_MODES, CONTINUOUS_WIDTHS
 from linefollow_env.parameters import RobotParams, default_robot
-from linefollow_env.sensors import BIT_WEIGHTS
+from linefollow_env.sensors import pack_reading
 
 from .pid import BatchPIDController, PIDGains, load_pid
 
@@ -290,13 +290,8 @@ class FeatureBuilder:
             self._see_edges(bits.astype(np.float32), idx)
         if self.pid is not None:
             self.pid.reset(np.isin(np.arange(self.num_envs), idx))
-            self.pid_duties[idx] = self.pid.step_rows(self._readings(bits[idx]), idx)
+            self.pid_duties[idx] = self.pid.step_rows(pack_reading(bits[idx]), idx)
         return self.features()
-
-    @staticmethod
-    def _readings(bits: np.ndarray) -> np.ndarray:
-        """Integer readings (sensor 0 the most significant bit) of rows of bits."""
-        return (np.asarray(bits) > 0.5).astype(np.int64) @ BIT_WEIGHTS
 
     def _see_edges(self, bits: np.ndarray, rows: np.ndarray | None = None) -> None:
         """Record the robots (of ``rows``, default all) whose reading lights one outermost sensor alone."""
@@ -353,7 +348,7 @@ class FeatureBuilder:
             self.edge_age += 1
             self._see_edges(bits)
         if self.pid is not None:
-            self.pid_duties[:] = self.pid(self._readings(bits))
+            self.pid_duties[:] = self.pid(pack_reading(bits))
         actions = np.asarray(actions)
         if self.levels:
             self.action[:] = 0.0

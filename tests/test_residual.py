@@ -15,7 +15,7 @@ from linefollow_agents.observations import FeatureBuilder, ObservationConfig
 from linefollow_agents.pid import BatchPIDController, PIDGains, PIDPolicy, load_pid
 from linefollow_agents.table_search import HELDOUT_SEEDS, heldout_routes
 from linefollow_agents.train import POLICIES_DIR, TrainConfig, load_config, make_training_env
-from linefollow_env.sensors import BIT_WEIGHTS
+from linefollow_env.sensors import pack_reading
 
 COMPETITION_TRACKS = ["competition1", "competition2", "competition3", "competition4"]
 
@@ -65,7 +65,7 @@ def test_builder_adds_the_scaled_clipped_action_to_the_pid_duties():
     bits = np.array([[0, 0, 0, 0, 1, 1, 0, 0], [0, 0, 0, 1, 1, 0, 0, 0]], dtype=np.int8)
     features = builder.reset(bits)
     pid = BatchPIDController(2, PIDGains(kp=3.0))
-    duties = pid(bits @ BIT_WEIGHTS)
+    duties = pid(pack_reading(bits))
     np.testing.assert_array_equal(features[:, -2:], duties.astype(np.float32))
     # Actions beyond [-1, 1] are taken at the box's edge, and the duties stay in the PWM range.
     executed = builder.executed(np.array([[0.4, -3.0], [2.0, 2.0]]))
@@ -86,7 +86,7 @@ def test_training_env_runs_the_pid_through_episode_ends():
     actions[1::2] = (1.0, 0.0)
     ends = np.zeros(config.n_envs, dtype=int)
     for _ in range(400):
-        expected = np.clip(pid((features[:, :8] > 0.5).astype(np.int64) @ BIT_WEIGHTS) + 2.0 * actions, -1.0, 1.0)
+        expected = np.clip(pid(pack_reading(features[:, :8])) + 2.0 * actions, -1.0, 1.0)
         env.step_async(actions)
         np.testing.assert_array_equal(feature_env._actions, expected)
         features, _, dones, _ = env.step_wait()
