@@ -27,6 +27,7 @@ from .evaluate import (
     route_rows,
 )
 from .memory_export import MemoryTablePolicy, load_memory_table
+from .observer import OBSERVER_FILE, ObserverPolicy, load_observer
 from .pid import PID_FILE, PIDPolicy, load_pid
 from .table_policy import TABLE_FILE, TablePolicy, load_table
 
@@ -52,11 +53,14 @@ def baseline_rows(
     pid: bool = True,
     routes: Sequence[str] = COMPARISON_ROUTES,
 ) -> list[dict[str, Any]]:
-    """Rows of the 3-mode, the 5-mode and (when ``pid`` and shipped) the tuned PID."""
+    """Rows of the 3-mode, the 5-mode and (when ``pid`` and shipped) the tuned PID and the tuned
+    observer controller (``policies/observer.json``)."""
     baseline = baseline or manoeuvre5_baseline(robot, routes)
     policies: list[Any] = [HandCodedPolicy(3), HandCodedPolicy(5)]
     if pid and PID_FILE.is_file():
         policies.append(PIDPolicy(load_pid(), robot))
+    if pid and OBSERVER_FILE.is_file():
+        policies.append(ObserverPolicy(load_observer(), robot))
     return [row for policy in policies for row in route_rows(policy, routes, baseline, robot)]
 
 

@@ -23,8 +23,10 @@ option        what the policy gets (concatenated, in this order, as float32)    
               other (-1 left, +1 right, 0 none yet) and the steps since it,
               ``min(steps, age_max) / age_max``: an acute corner's outgoing line crosses
               the array's edge just before the line ends under it (the PID's branch rule)
-(residual)    with ``pid_residual`` > 0: the two duties the PID base controller         2
-              commands for the current reading (below)
+(residual)    with ``pid_residual`` > 0: the two duties the base controller commands   2 or 5
+              for the current reading (below); with the observer base also its
+              estimates: line offset / sensor pitch, heading (rad), curvature x the
+              array's arm (dimensionless; zeros while the line is lost)
 ============  =======================================================================  ==========
 
 **A residual policy** (``pid_residual`` > 0, ``pwm`` only, ``action_repeat`` 1): the robot runs
@@ -34,6 +36,11 @@ executed duties = clip(PID duties + ``pid_residual`` x action, -1, 1), the actio
 Residual policy learning (Silver et al. 2018, "Residual Policy Learning"): the network starts
 from a controller that already follows every track, with its turning authority and lost-line
 rules, and learns only what improves on it; at action 0 it is the PID exactly.
+``residual_base = "observer"`` puts the observer controller of :mod:`linefollow_agents.observer`
+(a Kalman estimate of the line inside the reading's band, state feedback on it; its gains
+``observer_gains``, an :class:`ObserverGains` dict, the shipped ``observer.json``'s by default)
+under the network instead: it is told the executed duties, so its dead-reckoning follows what
+the robot really drove.
 
 Three more options are no inputs but part of the policy, rules a line follower's firmware has
 around the network (all default false): ``hold_when_lost`` makes a robot whose current reading
@@ -80,11 +87,14 @@ from linefollow_env.action_modes import ACTION_MODES, CONTINUOUS_WIDTHS
 from linefollow_env.parameters import RobotParams, default_robot
 from linefollow_env.sensors import pack_reading
 
+from .observer import BatchObserverController, ObserverGains, load_observer
 from .pid import BatchPIDController, PIDGains, load_pid
 
 BITS = 8
 #: The largest residual scale: a full action then moves a duty across the whole PWM range.
 MAX_PID_RESIDUAL = 2.0
+#: The base controllers a residual policy can correct.
+RESIDUAL_BASES = ("pid", "observer")
 
 
 @dataclass(frozen=True)
@@ -103,6 +113,8 @@ class ObservationConfig:
     snap_at_edge: bool = False
     pid_residual: float = 0.0
     pid_gains: dict[str, Any] | None = None
+    residual_base: str = "pid"
+    observer_gains: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.stack, int) or self.stack < 1:
@@ -119,6 +131,25 @@ class ObservationConfig:
             if not isinstance(self.pid_gains, dict):
                 raise ValueError(f"observation.pid_gains={self.pid_gains!r} is invalid: expected a table of PID gains")
             PIDGains.from_dict(self.pid_gains)  # names a bad gain
+        if self.residual_base not in RESIDUAL_BASES:
+            raise ValueError(
+                f"observation.residual_base={self.residual_base!r} is invalid: expected one of {list(RESIDUAL_BASES)}"
+            )
+        if self.residual_base == "observer" and self.pid_gains is not None:
+            raise ValueError(
+                "observation.pid_gains is the PID base's: with residual_base='observer' give the lost-line PID "
+                "as observation.observer_gains.pid"
+            )
+        if self.observer_gains is not None:
+            if self.residual_base != "observer":
+                raise ValueError(
+                    f"observation.observer_gains needs residual_base='observer', got {self.residual_base!r}"
+                )
+            if not isinstance(self.observer_gains, dict):
+                raise ValueError(
+                    f"observation.observer_gains={self.observer_gains!r} is invalid: expected a table of observer gains"
+                )
+            ObserverGains.from_dict(self.observer_gains)  # names a bad gain
 
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None) -> ObservationConfig:
@@ -147,12 +178,19 @@ class ObservationConfig:
         n = BITS * self.stack + BITS * self.previous + int(self.age)
         if self.last_action:
             n += action_width(action_mode)
-        return n + 2 * self.wheel_speeds + 2 * self.edge + 2 * (self.pid_residual > 0)
+        residual = (5 if self.residual_base == "observer" else 2) if self.pid_residual > 0 else 0
+        return n + 2 * self.wheel_speeds + 2 * self.edge + residual
 
     def resolved(self) -> ObservationConfig:
-        """This config with the PID base controller's gains written in (the shipped ``pid.json``'s
-        when a residual policy names none), so a policy's metadata pins what it was trained over."""
-        if self.pid_residual > 0 and self.pid_gains is None:
+        """This config with the base controller's gains written in (the shipped ``pid.json``'s or
+        ``observer.json``'s when a residual policy names none; the observer's lost-line PID too),
+        so a policy's metadata pins what it was trained over."""
+        if self.pid_residual <= 0:
+            return self
+        if self.residual_base == "observer":
+            gains = load_observer() if self.observer_gains is None else ObserverGains.from_dict(self.observer_gains)
+            return replace(self, observer_gains=gains.resolved().to_dict())
+        if self.pid_gains is None:
             return replace(self, pid_gains=load_pid().to_dict())
         return self
 
@@ -176,13 +214,16 @@ class ObservationConfig:
             parts.append(
                 f"the side of the last outermost-sensor sighting and min(steps since, {self.age_max}) / {self.age_max}"
             )
-        if self.pid_residual > 0:
+        if self.pid_residual > 0 and self.residual_base == "observer":
+            parts.append("the observer base controller's two duties and its estimates (offset, heading, curvature)")
+        elif self.pid_residual > 0:
             parts.append("the PID base controller's two duties")
         rules = "; reading 0: the last command is repeated" if self.hold_when_lost else ""
         rules += "; reading 0 after a centred reading: straight" if self.straight_when_lost_centred else ""
         rules += "; line at an outermost sensor alone: the hardest turn toward it" if self.snap_at_edge else ""
         if self.pid_residual > 0:
-            rules += f"; duties: the PID's + {self.pid_residual:g} x the action (a residual policy)"
+            base = "observer" if self.residual_base == "observer" else "PID"
+            rules += f"; duties: the {base}'s + {self.pid_residual:g} x the action (a residual policy)"
         return "; ".join(parts) + f": {self.size(action_mode)} floats" + rules
 
 
@@ -242,17 +283,22 @@ class FeatureBuilder:
         self.speeds = np.zeros((n, 2), dtype=np.float32)
         self.edge_side = np.zeros(n, dtype=np.float32)
         self.edge_age = np.full(n, config.age_max, dtype=np.int64)
-        #: The PID base controller of a residual policy and its duties for the current readings.
-        self.pid: BatchPIDController | None = None
-        self.pid_duties = np.zeros((n, 2))  # float64: at action 0 the duties are the PID's to the bit
+        #: The base controller of a residual policy (the PID or the observer) and its duties for
+        #: the current readings.
+        self.pid: BatchPIDController | BatchObserverController | None = None
+        self.pid_duties = np.zeros((n, 2))  # float64: at action 0 the duties are the base's to the bit
+        self.pitch_m, self.arm_m = robot.sensors.pitch_m, robot.sensors.offset_m
         if config.pid_residual > 0:
             if action_mode != "pwm":
                 raise ValueError(
                     f"observation.pid_residual={config.pid_residual} needs action_mode='pwm' "
-                    f"(the PID commands two duties), got {action_mode!r}"
+                    f"(the base controller commands two duties), got {action_mode!r}"
                 )
-            gains = PIDGains.from_dict(config.resolved().pid_gains)
-            self.pid = BatchPIDController(n, gains, robot)
+            resolved = config.resolved()
+            if config.residual_base == "observer":
+                self.pid = BatchObserverController(n, ObserverGains.from_dict(resolved.observer_gains), robot)
+            else:
+                self.pid = BatchPIDController(n, PIDGains.from_dict(resolved.pid_gains), robot)
 
     @property
     def space(self) -> spaces.Box:
@@ -292,6 +338,10 @@ class FeatureBuilder:
             self.pid.reset(np.isin(np.arange(self.num_envs), idx))
             self.pid_duties[idx] = self.pid.step_rows(pack_reading(bits[idx]), idx)
         return self.features()
+
+    @property
+    def observer(self) -> bool:
+        return isinstance(self.pid, BatchObserverController)
 
     def _see_edges(self, bits: np.ndarray, rows: np.ndarray | None = None) -> None:
         """Record the robots (of ``rows``, default all) whose reading lights one outermost sensor alone."""
@@ -347,9 +397,12 @@ class FeatureBuilder:
         if self.config.edge:
             self.edge_age += 1
             self._see_edges(bits)
-        if self.pid is not None:
-            self.pid_duties[:] = self.pid(pack_reading(bits))
         actions = np.asarray(actions)
+        if self.observer:
+            # The observer dead-reckons from the duties the robots drove (the residual's included).
+            self.pid_duties[:] = self.pid(pack_reading(bits), executed=actions.reshape(self.num_envs, 2))
+        elif self.pid is not None:
+            self.pid_duties[:] = self.pid(pack_reading(bits))
         if self.levels:
             self.action[:] = 0.0
             self.action[np.arange(self.num_envs), actions.reshape(-1).astype(np.int64)] = 1.0
@@ -375,6 +428,10 @@ class FeatureBuilder:
             parts.append(np.stack([self.edge_side, age], axis=1))
         if self.pid is not None:
             parts.append(self.pid_duties)
+        if self.observer:
+            estimate = self.pid.estimates()
+            scale = np.array([1.0 / self.pitch_m, 1.0, self.arm_m])  # offset in pitches, rad, curvature x arm
+            parts.append(estimate * scale)
         return np.concatenate(parts, axis=1).astype(np.float32)
 
     def snapshot(self, index: int) -> dict[str, np.ndarray]:

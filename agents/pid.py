@@ -143,6 +143,18 @@ def reading_classes(robot: RobotParams) -> tuple[np.ndarray, np.ndarray]:
     return centred, branch_side
 
 
+def per_robot_gains(num_robots: object, gains: Any, kind: type) -> list[Any]:
+    """One gain set per robot: ``gains`` (a ``kind``) for all, or a sequence of one per robot; checked."""
+    if isinstance(num_robots, bool) or not isinstance(num_robots, (int, np.integer)) or num_robots < 1:
+        raise ValueError(f"num_robots={num_robots!r} is invalid: expected an integer >= 1")
+    per_robot = [gains] * int(num_robots) if isinstance(gains, kind) else list(gains)
+    if len(per_robot) != num_robots:
+        raise ValueError(
+            f"got {len(per_robot)} gain sets for {num_robots} robots: expected one for all or one per robot"
+        )
+    return per_robot
+
+
 class BatchPIDController:
     """The PID rule for ``num_robots`` robots: readings ``(N,)`` -> duties ``(N, 2)``.
 
@@ -158,13 +170,9 @@ class BatchPIDController:
         robot: RobotParams | None = None,
         dt_s: float | None = None,
     ) -> None:
-        if isinstance(num_robots, bool) or not isinstance(num_robots, (int, np.integer)) or num_robots < 1:
-            raise ValueError(f"num_robots={num_robots!r} is invalid: expected an integer >= 1")
+        per_robot = per_robot_gains(num_robots, gains, PIDGains)
         n = self.num_robots = int(num_robots)
         robot = robot or default_robot()
-        per_robot = [gains] * n if isinstance(gains, PIDGains) else list(gains)
-        if len(per_robot) != n:
-            raise ValueError(f"got {len(per_robot)} gain sets for {n} robots: expected one for all or one per robot")
         self.dt_s = TIME_STEP_S if dt_s is None else float(dt_s)
         sensors = robot.sensors
         edge_m = (sensors.count / 2.0) * sensors.pitch_m  # half a pitch beyond the outermost sensor
@@ -240,18 +248,28 @@ class BatchPIDController:
         "last_centred", "lost_s", "branch_side", "since_branch_s", "straight", "_fresh",
     )  # fmt: skip
 
-    def step_rows(self, readings: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """The duties ``(len(rows), 2)`` of robots ``rows`` alone for their ``readings``; the
-        other robots' memory is untouched (robots that restart while the rest drive on)."""
+    def take_rows(self, rows: np.ndarray) -> BatchPIDController:
+        """A controller of robots ``rows`` alone (copies of their gains and memory)."""
         rows = np.asarray(rows, dtype=np.int64)
         subset = object.__new__(BatchPIDController)
         subset.__dict__.update(self.__dict__)
         subset.num_robots = len(rows)
         for name in self._ROW_ARRAYS:
             setattr(subset, name, getattr(self, name)[rows].copy())
-        duties = subset(readings)
+        return subset
+
+    def put_rows(self, rows: np.ndarray, subset: BatchPIDController) -> None:
+        """Write back the memory of :meth:`take_rows`' controller into robots ``rows``."""
+        rows = np.asarray(rows, dtype=np.int64)
         for name in self._ROW_ARRAYS:
             getattr(self, name)[rows] = getattr(subset, name)
+
+    def step_rows(self, readings: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """The duties ``(len(rows), 2)`` of robots ``rows`` alone for their ``readings``; the
+        other robots' memory is untouched (robots that restart while the rest drive on)."""
+        subset = self.take_rows(rows)
+        duties = subset(readings)
+        self.put_rows(rows, subset)
         return duties
 
     def __call__(self, readings: np.ndarray) -> np.ndarray:
@@ -270,24 +288,24 @@ class BatchPIDController:
         return np.clip(np.stack([self.base + u, self.base - u], axis=-1), -1.0, 1.0)
 
 
-class PIDPolicy:
-    """The PID as a batch policy of :func:`linefollow_agents.evaluate.evaluate_batch` (``pwm`` actions)."""
+class ControllerPolicy:
+    """A batched hand-coded controller (``controller_class(num_robots, gains, robot)``, called with
+    the readings) as a batch policy of :func:`linefollow_agents.evaluate.evaluate_batch` (``pwm`` actions)."""
 
     observation_mode = "index"
     action_mode = "pwm"
+    controller_class: Any = None
 
-    def __init__(
-        self, gains: PIDGains | Sequence[PIDGains], robot: RobotParams | None = None, name: str = "pid"
-    ) -> None:
+    def __init__(self, gains: Any, robot: RobotParams | None = None, name: str = "controller") -> None:
         self.gains = gains
         self.robot = robot or default_robot()
         self.name = name
-        self._controller: BatchPIDController | None = None
+        self._controller: Any = None
         self._readings = np.zeros(0, dtype=np.int64)
 
     def begin(self, observation: np.ndarray) -> None:
         self._readings = np.asarray(observation, dtype=np.int64)
-        self._controller = BatchPIDController(len(self._readings), self.gains, self.robot)
+        self._controller = self.controller_class(len(self._readings), self.gains, self.robot)
 
     def act(self) -> np.ndarray:
         assert self._controller is not None
@@ -295,6 +313,17 @@ class PIDPolicy:
 
     def observe(self, actions: np.ndarray, observation: np.ndarray) -> None:
         self._readings = np.asarray(observation, dtype=np.int64)
+
+
+class PIDPolicy(ControllerPolicy):
+    """The PID as a batch policy of :func:`linefollow_agents.evaluate.evaluate_batch` (``pwm`` actions)."""
+
+    controller_class = BatchPIDController
+
+    def __init__(
+        self, gains: PIDGains | Sequence[PIDGains], robot: RobotParams | None = None, name: str = "pid"
+    ) -> None:
+        super().__init__(gains, robot, name)
 
 
 def load_pid(path: str | Path = PID_FILE) -> PIDGains:
@@ -525,6 +554,7 @@ __all__ = [
     "RULE_TUNING_SEEDS",
     "TUNING_SEEDS",
     "BatchPIDController",
+    "ControllerPolicy",
     "PIDGains",
     "PIDPolicy",
     "centroid_table",

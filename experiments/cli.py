@@ -264,6 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("train", help="train PPO or DQN on generated routes (needs the [train] extra)")
     sub.add_parser("evaluate", help="evaluate a policy (learned or hand-coded) on a route; --json prints metrics")
     sub.add_parser("tune-pid", help="grid-search the PID baseline's gains on generated routes")
+    sub.add_parser("tune-observer", help="grid-search the observer baseline on generated routes")
     sub.add_parser("learning-curve", help="a training run's checkpoints on fixed held-out routes, as a PNG")
     sub.add_parser("learn-table", help="learn the memory lookup-table controller on generated routes; exports C")
     sub.add_parser("export", help="export a discrete policy as a lookup table and C (reading-only or with memory)")
@@ -283,6 +284,7 @@ FORWARDED = {
     "train": "train_command",
     "evaluate": "evaluate_command",
     "tune-pid": "tune_pid_command",
+    "tune-observer": "tune_observer_command",
     "learning-curve": "learning_curve_command",
     "learn-table": "learn_table_command",
     "export": "export_command",

@@ -61,7 +61,9 @@ def write_report(
         from linefollow_agents.compare import markdown_comparison
 
         lines += [
-            "The 3- and 5-manoeuvre modes, the tuned PID (`agents/policies/pid.json`) and the shipped learned "
+            "The 3- and 5-manoeuvre modes, the tuned PID (`agents/policies/pid.json`), the observer controller "
+            "(`agents/policies/observer.json`: a Kalman estimate of the line inside the reading's band) and the "
+            "shipped learned "
             "policies (trained on procedurally generated routes only, never on these), on the paper's four "
             "routes and the shipped competition tracks; x 5-mode = the value over the 5-manoeuvre mode's on the "
             "same route (over the part it drove where it did not complete); speed = route progress / time "

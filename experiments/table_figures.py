@@ -1,7 +1,7 @@
 """The trade-off figure of the memory lookup tables: lateral RMSE against RMS wheel-speed difference.
 
-:func:`pareto_figure` draws, per paper route, the 3-mode, the 5-mode and the tuned PID as
-points and the family of learned tables of the comfort-weight sweep
+:func:`pareto_figure` draws, per paper route, the 3-mode, the 5-mode, the tuned PID and the
+observer controller as points and the family of learned tables of the comfort-weight sweep
 (``agents/policies/table_sweep.json``, written by :func:`linefollow_agents.table_search.summarise`
 from ``linefollow learn-table --comfort-weight W`` runs) as a line, the shipped table as a star,
 the shipped learned policies (PPO, DQN) as points when the comparison's rows are given, and the
@@ -25,6 +25,7 @@ BASELINE_STYLE = {
     "manoeuvre3": ("tab:orange", "s", "3-manoeuvre"),
     "manoeuvre5": ("tab:blue", "o", "5-manoeuvre"),
     "pid": ("tab:green", "^", "PID"),
+    "observer": ("tab:red", "h", "observer (Kalman + state feedback)"),
 }
 #: Markers of the shipped learned policies (any other name: grey).
 LEARNED_STYLE = {

@@ -28,16 +28,12 @@ from linefollow_env.jsonio import dumps
 from .cli import CliError, Parser, int_in, writable_dir, writable_file
 
 
-def build_parser() -> Parser:
-    from linefollow_agents.pid import PID_FILE, TUNING_SEEDS
+def tuning_parser(prog: str, description: str, default_out: Path) -> Parser:
+    """The parser of a tuning command: ``--out``, ``--routes N`` (the first N tuning routes), ``--force``."""
+    from linefollow_agents.pid import TUNING_SEEDS
 
-    parser = Parser(
-        prog="linefollow tune-pid",
-        description="Grid-search the PID line follower's "
-        "gains on generated routes (comfort- and heading-constrained, at cruise "
-        "duty) and write them with their metrics.",
-    )
-    parser.add_argument("--out", default=str(PID_FILE), help="result file")
+    parser = Parser(prog=prog, description=description)
+    parser.add_argument("--out", default=str(default_out), help="result file")
     parser.add_argument(
         "--routes",
         type=int_in(1, len(TUNING_SEEDS)),
@@ -45,6 +41,26 @@ def build_parser() -> Parser:
     )
     parser.add_argument("--force", action="store_true", help="overwrite an existing result file")
     return parser
+
+
+def build_parser() -> Parser:
+    from linefollow_agents.pid import PID_FILE
+
+    return tuning_parser(
+        "linefollow tune-pid",
+        "Grid-search the PID line follower's gains on generated routes (comfort- and heading-constrained, at "
+        "cruise duty) and write them with their metrics.",
+        PID_FILE,
+    )
+
+
+def output_file(out: str, force: bool) -> Path:
+    """The result file, checked: writable, ``.json``, not overwritten unless ``force``."""
+    writable_dir(Path(out).parent)
+    path = writable_file(out, suffix=".json")
+    if path.exists() and not force:
+        raise CliError(f"{path} exists: give --force to overwrite it (or --out FILE)")
+    return path
 
 
 def compact_json(data: object) -> str:
@@ -59,10 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     from linefollow_agents.evaluate import evaluate_heldout, paper_route_rows
     from linefollow_agents.pid import TUNING_SEEDS, PIDGains, PIDPolicy, tune_pid
 
-    writable_dir(Path(args.out).parent)
-    out = writable_file(args.out, suffix=".json")
-    if out.exists() and not args.force:
-        raise CliError(f"{out} exists: give --force to overwrite it (or --out FILE)")
+    out = output_file(args.out, args.force)
     seeds = TUNING_SEEDS if args.routes is None else TUNING_SEEDS[: args.routes]
     result = tune_pid(seeds)
     policy = PIDPolicy(PIDGains.from_dict(result["gains"]))

@@ -19,7 +19,7 @@ def rows():
 
 def test_every_baseline_has_a_row_per_paper_route(rows):
     assert [(r["policy"], r["route"]) for r in rows] == [
-        (p, route) for p in ("manoeuvre3", "manoeuvre5", "pid") for route in PAPER_ROUTES
+        (p, route) for p in ("manoeuvre3", "manoeuvre5", "pid", "observer") for route in PAPER_ROUTES
     ]
 
 

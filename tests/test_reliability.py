@@ -324,7 +324,7 @@ def test_shipped_robot_scenarios_and_hyperparameters_are_inside_the_ranges():
     for path in sorted(ROUTES_DIR.glob("*.xml")):
         load_scenario(path)
     names = sorted(p.stem for p in HYPERPARAMS_DIR.glob("*.toml"))
-    assert len(names) == 15
+    assert len(names) == 16
     for name in names:
         config = load_config(name)
         config.episode_params  # noqa: B018 - constructing is the check

@@ -12,6 +12,7 @@ import pytest
 
 from linefollow_agents.evaluate import LearnedPolicy, evaluate_batch, load_policy
 from linefollow_agents.observations import FeatureBuilder, ObservationConfig
+from linefollow_agents.observer import BatchObserverController, ObserverGains, ObserverPolicy, load_observer
 from linefollow_agents.pid import BatchPIDController, PIDGains, PIDPolicy, load_pid
 from linefollow_agents.table_search import HELDOUT_SEEDS, heldout_routes
 from linefollow_agents.train import POLICIES_DIR, TrainConfig, load_config, make_training_env
@@ -29,6 +30,14 @@ class FixedResidual(LearnedPolicy):
 
     def predict_features(self, features: np.ndarray) -> np.ndarray:
         return np.tile(self.fixed, (len(features), 1))
+
+
+def assert_same_episodes(expected: list[dict], got: list[dict]) -> None:
+    """Every metric of each episode equal (the return aside: the residual's reward terms differ)."""
+    for want, row in zip(expected, got, strict=True):
+        assert {k: row[k] for k in want if k != "episode_return"} == {
+            k: v for k, v in want.items() if k != "episode_return"
+        }
 
 
 def test_step_rows_drives_those_robots_as_a_controller_of_their_own():
@@ -50,10 +59,7 @@ def test_zero_residual_is_the_pid_to_the_bit_and_a_residual_adds_to_its_duties()
     routes = ["route1", "route3", "random:1000001", "competition3"]
     pid_rows = evaluate_batch(PIDPolicy(PIDGains.from_dict(config.pid_gains)), routes)
     zero_rows = evaluate_batch(FixedResidual(config, (0.0, 0.0)), routes)
-    for pid_row, zero_row in zip(pid_rows, zero_rows, strict=True):
-        assert {k: zero_row[k] for k in pid_row if k != "episode_return"} == {
-            k: v for k, v in pid_row.items() if k != "episode_return"
-        }
+    assert_same_episodes(pid_rows, zero_rows)
     # A constant residual (+0.1, -0.1 duty: a right turn added) changes the driving.
     shifted = evaluate_batch(FixedResidual(config, (0.5, -0.5)), routes[:1])[0]
     assert shifted["lateral_mse_m2"] != pid_rows[0]["lateral_mse_m2"]
@@ -112,6 +118,54 @@ def test_residual_options_are_checked_and_named():
     # A recipe that names no gains records the shipped PID's in its config (the policy's metadata).
     assert TrainConfig.from_dict(base).observation.pid_gains == load_pid().to_dict()
     assert ObservationConfig(pid_residual=0.2).size("pwm") == 8 + 2
+
+
+def test_zero_residual_on_the_observer_is_the_observer_to_the_bit():
+    """The observer base: at action 0 the episodes are the observer controller's own (every metric),
+    on routes ending at different times; a constant residual changes the driving, and the observer
+    is told it (its dead-reckoning follows the executed duties, not its own)."""
+    config = ObservationConfig(stack=2, edge=True, pid_residual=0.2, residual_base="observer").resolved()
+    assert config.observer_gains == load_observer().resolved().to_dict()
+    routes = ["route2", "route3", "random:1000001", "competition3"]
+    own = evaluate_batch(ObserverPolicy(ObserverGains.from_dict(config.observer_gains)), routes)
+    zero = evaluate_batch(FixedResidual(config, (0.0, 0.0)), routes)
+    assert_same_episodes(own, zero)
+    turned = evaluate_batch(FixedResidual(config, (0.3, -0.3)), routes[:1])[0]
+    assert turned["lateral_mse_m2"] != own[0]["lateral_mse_m2"]
+
+
+def test_builder_feeds_the_observer_the_executed_duties_and_shows_its_estimates():
+    config = ObservationConfig(pid_residual=0.5, residual_base="observer").resolved()
+    gains = ObserverGains.from_dict(config.observer_gains)
+    builder = FeatureBuilder(config, "pwm", 2)
+    bits = np.array([[0, 0, 0, 0, 1, 1, 0, 0], [0, 0, 0, 1, 1, 0, 0, 0]], dtype=np.int8)
+    observer = BatchObserverController(2, gains)
+    features = builder.reset(bits)
+    duties = observer(pack_reading(bits))
+    np.testing.assert_array_equal(features[:, -5:-3], duties.astype(np.float32))
+    scale = np.array([1.0 / builder.pitch_m, 1.0, builder.arm_m])
+    np.testing.assert_allclose(features[:, -3:], (observer.estimates() * scale).astype(np.float32), rtol=1e-6)
+    for action in ([0.4, -1.0], [1.0, 0.2], [0.0, 0.0]):
+        executed = builder.executed(np.array([action, action]))
+        features = builder.step(executed, bits)
+        duties = observer(pack_reading(bits), executed=executed)
+        np.testing.assert_array_equal(features[:, -5:-3], duties.astype(np.float32))
+    assert ObservationConfig(pid_residual=0.2, residual_base="observer").size("pwm") == 8 + 5
+
+
+def test_observer_base_options_are_checked_and_named():
+    with pytest.raises(ValueError, match="residual_base='kalman'"):
+        ObservationConfig(pid_residual=0.2, residual_base="kalman")
+    with pytest.raises(ValueError, match=r"observer_gains\.pid"):
+        ObservationConfig(pid_residual=0.2, residual_base="observer", pid_gains={"kp": 1.0})
+    with pytest.raises(ValueError, match="needs residual_base='observer'"):
+        ObservationConfig(pid_residual=0.2, observer_gains={"offset_gain_rad_s_per_m": 1.0, "heading_gain_per_s": 1.0})
+    with pytest.raises(ValueError, match="heading_gain_per_s=-1"):
+        ObservationConfig(
+            pid_residual=0.2,
+            residual_base="observer",
+            observer_gains={"offset_gain_rad_s_per_m": 1.0, "heading_gain_per_s": -1},
+        )
 
 
 #: The generalisation bar: held-out competition-preset routes completed (of 200).
