@@ -105,7 +105,7 @@ def pareto_figure(
         ax.grid(alpha=0.3)
     handles, labels = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=8)
-    fig.suptitle("Precision against comfort: paper modes, PID, learned memory tables and shipped policies")
+    fig.suptitle("Precision against comfort: paper modes, PID, observer, learned memory tables and shipped policies")
     path = out / "pareto.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
