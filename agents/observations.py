@@ -434,13 +434,6 @@ class FeatureBuilder:
             parts.append(estimate * scale)
         return np.concatenate(parts, axis=1).astype(np.float32)
 
-    def snapshot(self, index: int) -> dict[str, np.ndarray]:
-        """Robot ``index``'s memory (to compute its terminal features before it is reset)."""
-        return {
-            name: getattr(self, name)[index].copy()
-            for name in ("history", "previous", "age", "action", "speeds", "edge_side", "edge_age")
-        }
-
 
 class FeatureVecEnv(VecEnvWrapper):
     """An SB3 ``VecEnvWrapper`` giving a vector env's policy the features of ``config``.
