@@ -287,7 +287,8 @@ class FeatureBuilder:
         #: the current readings.
         self.pid: BatchPIDController | BatchObserverController | None = None
         self.pid_duties = np.zeros((n, 2))  # float64: at action 0 the duties are the base's to the bit
-        self.pitch_m, self.arm_m = robot.sensors.pitch_m, robot.sensors.offset_m
+        #: The observer's estimates as features: offset in sensor pitches, heading (rad), curvature x the array's arm.
+        self.estimate_scale = np.array([1.0 / robot.sensors.pitch_m, 1.0, robot.sensors.offset_m])
         if config.pid_residual > 0:
             if action_mode != "pwm":
                 raise ValueError(
@@ -429,9 +430,7 @@ class FeatureBuilder:
         if self.pid is not None:
             parts.append(self.pid_duties)
         if self.observer:
-            estimate = self.pid.estimates()
-            scale = np.array([1.0 / self.pitch_m, 1.0, self.arm_m])  # offset in pitches, rad, curvature x arm
-            parts.append(estimate * scale)
+            parts.append(self.pid.estimates() * self.estimate_scale)
         return np.concatenate(parts, axis=1).astype(np.float32)
 
 

@@ -72,6 +72,8 @@ from .pid import (
     BatchPIDController,
     ControllerPolicy,
     PIDGains,
+    RowSubsets,
+    drive_candidates,
     load_pid,
     per_robot_gains,
 )
@@ -172,7 +174,7 @@ def band_table(robot: RobotParams, line_width_m: float = PAPER_LINE_WIDTH_M) -> 
     return low, high
 
 
-class BatchObserverController:
+class BatchObserverController(RowSubsets):
     """The observer controller for ``num_robots`` robots: readings ``(N,)`` -> duties ``(N, 2)``.
 
     Call it once per step with the step's readings; ``executed`` (``(N, 2)``, optional) gives the
@@ -319,20 +321,21 @@ class BatchObserverController:
         "tracking", "_fresh",
     )  # fmt: skip
 
+    def take_rows(self, rows: np.ndarray) -> BatchObserverController:
+        subset = super().take_rows(rows)
+        subset.pid = self.pid.take_rows(rows)  # the lost-line PID's memory goes with its robots
+        return subset
+
+    def put_rows(self, rows: np.ndarray, subset: BatchObserverController) -> None:
+        super().put_rows(rows, subset)
+        self.pid.put_rows(rows, subset.pid)
+
     def step_rows(self, readings: np.ndarray, rows: np.ndarray, executed: np.ndarray | None = None) -> np.ndarray:
         """The duties ``(len(rows), 2)`` of robots ``rows`` alone (``executed``: theirs, as in a
         call); the other robots' memory is untouched (robots that restart while the rest drive on)."""
-        rows = np.asarray(rows, dtype=np.int64)
-        subset = object.__new__(BatchObserverController)
-        subset.__dict__.update(self.__dict__)
-        subset.num_robots = len(rows)
-        for name in self._ROW_ARRAYS:
-            setattr(subset, name, getattr(self, name)[rows].copy())
-        subset.pid = self.pid.take_rows(rows)
+        subset = self.take_rows(rows)
         duties = subset(readings, executed)
-        for name in self._ROW_ARRAYS:
-            getattr(self, name)[rows] = getattr(subset, name)
-        self.pid.put_rows(rows, subset.pid)
+        self.put_rows(rows, subset)
         return duties
 
     def estimates(self) -> np.ndarray:
@@ -413,22 +416,17 @@ def tune_observer(
         ObserverGains(**dict(zip(names, values, strict=True)), pid=lost_line)
         for values in itertools.product(*grid.values())
     ]
-    per_chunk = max(1, chunk // len(routes))
     scores = []
-    for first in range(0, len(candidates), per_chunk):
-        group = candidates[first : first + per_chunk]
-        rows = evaluate_batch(ObserverPolicy([g for g in group for _ in routes], robot), routes * len(group), robot)
-        for k, gains in enumerate(group):
-            mine = rows[k * len(routes) : (k + 1) * len(routes)]
-            worst = [worst_ratio(r, ref) for r, ref in zip(mine, reference, strict=True)]
-            scores.append(
-                {
-                    "gains": gains,
-                    "inside_bar": sum(w <= 1.0 for w in worst),
-                    "completed": sum(math.isfinite(w) for w in worst),
-                    "median_worst_ratio": float(np.median(worst)),
-                }
-            )
+    for gains, rows in zip(candidates, drive_candidates(candidates, routes, robot, chunk, ObserverPolicy), strict=True):
+        worst = [worst_ratio(r, ref) for r, ref in zip(rows, reference, strict=True)]
+        scores.append(
+            {
+                "gains": gains,
+                "inside_bar": sum(w <= 1.0 for w in worst),
+                "completed": sum(math.isfinite(w) for w in worst),
+                "median_worst_ratio": float(np.median(worst)),
+            }
+        )
     best = max(scores, key=lambda s: (s["inside_bar"], -s["median_worst_ratio"]))
     return {
         "gains": best["gains"].to_dict(),

@@ -155,7 +155,31 @@ def per_robot_gains(num_robots: object, gains: Any, kind: type) -> list[Any]:
     return per_robot
 
 
-class BatchPIDController:
+class RowSubsets:
+    """Controllers batched over robots whose per-robot arrays are named in ``_ROW_ARRAYS``: a
+    controller of some robots alone, and its memory written back (robots that restart alone)."""
+
+    _ROW_ARRAYS: tuple[str, ...] = ()
+    num_robots: int
+
+    def take_rows(self, rows: np.ndarray) -> Any:
+        """A controller of robots ``rows`` alone (copies of their parameters and memory)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        subset = object.__new__(type(self))
+        subset.__dict__.update(self.__dict__)
+        subset.num_robots = len(rows)
+        for name in self._ROW_ARRAYS:
+            setattr(subset, name, getattr(self, name)[rows].copy())
+        return subset
+
+    def put_rows(self, rows: np.ndarray, subset: Any) -> None:
+        """Write back the memory of :meth:`take_rows`' controller into robots ``rows``."""
+        rows = np.asarray(rows, dtype=np.int64)
+        for name in self._ROW_ARRAYS:
+            getattr(self, name)[rows] = getattr(subset, name)
+
+
+class BatchPIDController(RowSubsets):
     """The PID rule for ``num_robots`` robots: readings ``(N,)`` -> duties ``(N, 2)``.
 
     ``gains``: one :class:`PIDGains` for all robots or one per robot (a tuning search runs
@@ -247,22 +271,6 @@ class BatchPIDController:
         "branch_memory_s", "branch_error_m", "error", "integral", "derivative", "last_side",
         "last_centred", "lost_s", "branch_side", "since_branch_s", "straight", "_fresh",
     )  # fmt: skip
-
-    def take_rows(self, rows: np.ndarray) -> BatchPIDController:
-        """A controller of robots ``rows`` alone (copies of their gains and memory)."""
-        rows = np.asarray(rows, dtype=np.int64)
-        subset = object.__new__(BatchPIDController)
-        subset.__dict__.update(self.__dict__)
-        subset.num_robots = len(rows)
-        for name in self._ROW_ARRAYS:
-            setattr(subset, name, getattr(self, name)[rows].copy())
-        return subset
-
-    def put_rows(self, rows: np.ndarray, subset: BatchPIDController) -> None:
-        """Write back the memory of :meth:`take_rows`' controller into robots ``rows``."""
-        rows = np.asarray(rows, dtype=np.int64)
-        for name in self._ROW_ARRAYS:
-            getattr(self, name)[rows] = getattr(subset, name)
 
     def step_rows(self, readings: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """The duties ``(len(rows), 2)`` of robots ``rows`` alone for their ``readings``; the
@@ -364,17 +372,19 @@ def grid_candidates(grid: dict[str, Iterable[Any]] = GRID, fixed: dict[str, Any]
     ]
 
 
-def _drive_all(
-    candidates: Sequence[PIDGains], routes: Sequence[Any], robot: RobotParams, chunk: int
+def drive_candidates(
+    candidates: Sequence[Any], routes: Sequence[Any], robot: RobotParams, chunk: int, policy: type | None = None
 ) -> list[list[dict]]:
-    """Each candidate's rows on ``routes`` (candidates x routes robots, ``chunk`` robots a batch)."""
+    """Each candidate's rows on ``routes`` (candidates x routes robots, ``chunk`` robots a batch);
+    ``policy``: the batch policy class taking one gain set per robot (default :class:`PIDPolicy`)."""
     from .evaluate import evaluate_batch
 
+    policy = policy or PIDPolicy
     per_chunk = max(1, chunk // len(routes))
     out = []
     for first in range(0, len(candidates), per_chunk):
         group = candidates[first : first + per_chunk]
-        rows = evaluate_batch(PIDPolicy([g for g in group for _ in routes], robot), list(routes) * len(group), robot)
+        rows = evaluate_batch(policy([g for g in group for _ in routes], robot), list(routes) * len(group), robot)
         out += [rows[k * len(routes) : (k + 1) * len(routes)] for k in range(len(group))]
     return out
 
@@ -402,11 +412,11 @@ def tune_lost_line_rules(
     base = {k: v for k, v in gains.to_dict().items() if k not in names}
     candidates = grid_candidates(grid, base)
     routes = [make_route(s, 1.0, robot) for s in seeds]
-    completed = [sum(bool(r["completed"]) for r in rows) for rows in _drive_all(candidates, routes, robot, chunk)]
+    completed = [sum(bool(r["completed"]) for r in rows) for rows in drive_candidates(candidates, routes, robot, chunk)]
     top = [k for k, c in enumerate(completed) if c == max(completed)]
     paper = [f"random:{s}" for s in paper_seeds]
     reference = evaluate_batch(HandCodedPolicy(5), paper, robot)
-    tied = _drive_all([candidates[k] for k in top], paper, robot, chunk)
+    tied = drive_candidates([candidates[k] for k in top], paper, robot, chunk)
     lateral = dict.fromkeys(range(len(candidates)), math.nan)
     for k, rows in zip(top, tied, strict=True):
         lateral[k] = score(candidates[k], rows, reference)["lateral_ratio"]
@@ -467,7 +477,7 @@ def tune_pid(
     candidates = grid_candidates(grid, rule_start)
     scores = [
         score(c, rows, reference)
-        for c, rows in zip(candidates, _drive_all(candidates, routes, robot, chunk), strict=True)
+        for c, rows in zip(candidates, drive_candidates(candidates, routes, robot, chunk), strict=True)
     ]
     feasible = [
         s
@@ -557,7 +567,9 @@ __all__ = [
     "ControllerPolicy",
     "PIDGains",
     "PIDPolicy",
+    "RowSubsets",
     "centroid_table",
+    "drive_candidates",
     "load_pid",
     "reading_classes",
     "tune_lost_line_rules",

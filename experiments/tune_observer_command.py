@@ -17,12 +17,8 @@ the 100 held-out routes (what ``tests/test_observer.py`` re-evaluates).
 
 from __future__ import annotations
 
-import sys
-
-from linefollow_env.jsonio import dumps
-
 from .cli import Parser
-from .tune_pid_command import compact_json, output_file, tuning_parser
+from .tune_pid_command import output_file, tuning_parser, write_result
 
 
 def build_parser() -> Parser:
@@ -50,9 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     policy = ObserverPolicy(ObserverGains.from_dict(result["gains"]))
     result["comparison_routes"] = route_rows(policy, COMPARISON_ROUTES)
     result["heldout"] = evaluate_heldout(policy)
-    result["command"] = "linefollow tune-observer " + " ".join(argv if argv is not None else sys.argv[1:])
-    out.write_text(compact_json(result) + "\n")
-    print(dumps({k: result[k] for k in ("gains", "tuning", "search")}, indent=2))
+    write_result(out, result, "linefollow tune-observer", argv)
     return 0
 
 

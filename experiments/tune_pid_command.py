@@ -69,6 +69,13 @@ def compact_json(data: object) -> str:
     return re.sub(r"\[\s+([^\[\]{}]*?)\s+\]", lambda m: "[" + " ".join(m.group(1).split()) + "]", text)
 
 
+def write_result(out: Path, result: dict, prog: str, argv: list[str] | None) -> None:
+    """Record the full command line in ``result``, write it to ``out`` and print its summary."""
+    result["command"] = f"{prog} " + " ".join(argv if argv is not None else sys.argv[1:])
+    out.write_text(compact_json(result) + "\n")
+    print(dumps({k: result[k] for k in ("gains", "tuning", "search")}, indent=2))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Tune, evaluate, write the file; print its summary. Returns 0 (bad input: CliError)."""
     args = build_parser().parse_args(argv)
@@ -81,9 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     policy = PIDPolicy(PIDGains.from_dict(result["gains"]))
     result["paper_routes"] = paper_route_rows(policy)
     result["heldout"] = evaluate_heldout(policy)
-    result["command"] = "linefollow tune-pid " + " ".join(argv if argv is not None else sys.argv[1:])
-    out.write_text(compact_json(result) + "\n")
-    print(dumps({k: result[k] for k in ("gains", "tuning", "search")}, indent=2))
+    write_result(out, result, "linefollow tune-pid", argv)
     return 0
 
 

@@ -16,6 +16,7 @@ from linefollow_agents.observer import BatchObserverController, ObserverGains, O
 from linefollow_agents.pid import BatchPIDController, PIDGains, PIDPolicy, load_pid
 from linefollow_agents.table_search import HELDOUT_SEEDS, heldout_routes
 from linefollow_agents.train import POLICIES_DIR, TrainConfig, load_config, make_training_env
+from linefollow_env.parameters import default_robot
 from linefollow_env.sensors import pack_reading
 
 COMPETITION_TRACKS = ["competition1", "competition2", "competition3", "competition4"]
@@ -143,7 +144,8 @@ def test_builder_feeds_the_observer_the_executed_duties_and_shows_its_estimates(
     features = builder.reset(bits)
     duties = observer(pack_reading(bits))
     np.testing.assert_array_equal(features[:, -5:-3], duties.astype(np.float32))
-    scale = np.array([1.0 / builder.pitch_m, 1.0, builder.arm_m])
+    sensors = default_robot().sensors  # the builder's robot: offset in pitches, heading, curvature x arm
+    scale = np.array([1.0 / sensors.pitch_m, 1.0, sensors.offset_m])
     np.testing.assert_allclose(features[:, -3:], (observer.estimates() * scale).astype(np.float32), rtol=1e-6)
     for action in ([0.4, -1.0], [1.0, 0.2], [0.0, 0.0]):
         executed = builder.executed(np.array([action, action]))
