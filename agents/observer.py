@@ -190,7 +190,9 @@ class BatchObserverController(RowSubsets):
         robot: RobotParams | None = None,
         dt_s: float | None = None,
     ) -> None:
-        per_robot = [g.resolved() for g in per_robot_gains(num_robots, gains, ObserverGains)]
+        given = per_robot_gains(num_robots, gains, ObserverGains)
+        resolved = {g: g.resolved() for g in set(given)}  # pid.json read once, not once a robot
+        per_robot = [resolved[g] for g in given]
         n = self.num_robots = int(num_robots)
         robot = self.robot = robot or default_robot()
         if any(g.pid is None for g in per_robot):

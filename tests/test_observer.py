@@ -133,6 +133,26 @@ def test_batches_do_not_change_a_robot():
     np.testing.assert_array_equal(together(sequence[0])[0], alone[0](sequence[0][:1])[0])
 
 
+def test_gains_without_a_pid_read_the_shipped_one_once(monkeypatch):
+    """Gains that name no lost-line PID get the shipped pid.json's, read once per distinct gain set,
+    not once a robot (4096 robots had read it 4096 times: 11.6 s to build the controller)."""
+    import linefollow_agents.observer as observer
+
+    reads = []
+
+    def counting_load_pid() -> object:
+        reads.append(1)
+        return load_pid()
+
+    monkeypatch.setattr(observer, "load_pid", counting_load_pid)
+    plain = ObserverGains(offset_gain_rad_s_per_m=6.0, heading_gain_per_s=6.0)
+    other = ObserverGains(offset_gain_rad_s_per_m=3.0, heading_gain_per_s=6.0)
+    controller = BatchObserverController(512, [plain, other] * 256, ROBOT)
+    assert len(reads) == 2
+    np.testing.assert_array_equal(controller.k_offset[:4], [6.0, 3.0, 6.0, 3.0])
+    assert controller.pid.num_robots == 512
+
+
 def test_executed_duties_move_the_estimate():
     """Told the robot drove other duties than its own (a residual policy), the dead-reckoning follows
     them: turning right moves the line left under the array (e falls); its own duties are the default."""
