@@ -6,6 +6,7 @@ Examples::
     linefollow evaluate --policy manoeuvre5 --route random:1000000 --json
     linefollow evaluate --policy runs/dqn_manoeuvre5.zip --trust --route my_route.xml
     linefollow evaluate --policy dqn_manoeuvre5 --heldout 100 --json
+    linefollow evaluate --policy observer --route route2 --randomize motor_gain_spread=0.05 --episodes 10
 
 ``--policy``: ``manoeuvre5`` / ``manoeuvre3`` (the paper's hand-coded modes), ``pid`` (the tuned
 PID baseline), a shipped policy's name (``ppo_pwm``, ``dqn_manoeuvre5``) or a path to a model
@@ -17,16 +18,25 @@ never a file in the working directory.
 ``--route``: a paper route (``route1`` .. ``route4``), a scenario file, or ``random:SEED``.
 The metrics are those of the hand-coded controllers (lateral and heading MSE/RMSE, max |e_y|,
 completion, time, comfort as RMS wheel-speed difference, manoeuvre changes, ...).
+``--randomize KEY=VALUE`` (repeatable: the env's domain randomisation, e.g. ``motor_gain_spread``,
+``sensor_noise_std_max``, ``actuator_latency_steps_max``): instead of one nominal episode, each
+route is driven ``--episodes`` times (default 10) on robots drawn by seeds 0, 1, .., and the
+5-manoeuvre mode on the same robots; printed per route: episodes completed, median errors and
+the median (min..max) ratios to the 5-mode (``linefollow_agents.robustness``).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+from linefollow_agents.robustness import MAX_EPISODES
 from linefollow_env.generator import MAX_BATCH_ROUTES
 from linefollow_env.jsonio import dumps
 
 from .cli import CliError, Parser, int_in
+
+#: Episodes a route under ``--randomize`` when ``--episodes`` is not given.
+DEFAULT_EPISODES = 10
 
 
 def build_parser() -> Parser:
@@ -63,8 +73,51 @@ def build_parser() -> Parser:
         help="with --heldout: evaluate on Ray (auto, ray://HOST:PORT; the [sweep] "
         "extra); without it Ray is used, locally, from 2000 routes on",
     )
+    parser.add_argument(
+        "--randomize",
+        action="append",
+        metavar="KEY=VALUE",
+        help="domain randomisation (repeatable), e.g. motor_gain_spread=0.05: each route driven --episodes "
+        "times on randomised robots, beside the 5-manoeuvre mode on the same robots",
+    )
+    parser.add_argument(
+        "--episodes",
+        type=int_in(1, MAX_EPISODES),
+        metavar="N",
+        help=f"with --randomize: episodes a route, seeds 0..N-1 (1..{MAX_EPISODES}; {DEFAULT_EPISODES} if not given)",
+    )
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     return parser
+
+
+def parse_randomize(items: list[str]) -> dict[str, Any]:
+    """``--randomize`` items ``KEY=VALUE`` as the env's ``randomize`` table (checked by the env's own rules)."""
+    from linefollow_agents.robustness import randomization_keys
+    from linefollow_env.randomization import DomainRandomization
+
+    keys = randomization_keys()
+    spreads: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise CliError(f"--randomize {item!r}: expected KEY=VALUE, e.g. motor_gain_spread=0.05")
+        if key not in keys:
+            raise CliError(f"--randomize {item!r}: unknown key {key!r}: expected one of {sorted(keys)}")
+        if key in spreads:
+            raise CliError(f"--randomize {item!r}: {key} given twice")
+        try:
+            spreads[key] = keys[key](text)
+        except ValueError:
+            kind = "an integer" if keys[key] is int else "a number"
+            raise CliError(f"--randomize {item!r}: {text!r} is not {kind}") from None
+    try:
+        variation = DomainRandomization.coerce(spreads)
+    except ValueError as exc:
+        raise CliError(f"--randomize: {exc}") from None
+    if variation is None or not variation.enabled:
+        raise CliError(f"--randomize {' '.join(items)}: every spread is 0: expected at least one > 0")
+    return spreads
 
 
 def _fmt(value: Any) -> str:
@@ -84,6 +137,12 @@ def main(argv: list[str] | None = None) -> int:
         raise CliError(f"--policy {args.policy!r}: {exc}") from None
     if args.address and args.heldout is None:
         raise CliError("--address needs --heldout N (mass evaluation)")
+    if args.episodes is not None and not args.randomize:
+        raise CliError("--episodes needs --randomize KEY=VALUE (nominal episodes are deterministic: one a route)")
+    if args.randomize:
+        if args.heldout is not None:
+            raise CliError("give either --randomize or --heldout, not both")
+        return _randomized(policy, args)
     if args.heldout is not None:
         # The distribution lives in linefollow_agents.distributed: same numbers, spread over Ray.
         from linefollow_agents.distributed import evaluate_heldout_auto, heldout_seeds
@@ -95,6 +154,41 @@ def main(argv: list[str] | None = None) -> int:
     rows = evaluate_routes(policy, routes)
     print_rows(rows, policy.name, args.json)
     return 0 if all(row["completed"] for row in rows) else 1
+
+
+def _randomized(policy: Any, args: Any) -> int:
+    from linefollow_agents.robustness import evaluate_randomized
+
+    spreads = parse_randomize(args.randomize)
+    episodes = args.episodes or DEFAULT_EPISODES
+    routes = args.route or ["route1"]
+    rows = evaluate_randomized(policy, routes, spreads, episodes)
+    if args.json:
+        print(dumps({"policy": policy.name, "randomize": spreads, "episodes": episodes, "routes": rows}))
+    else:
+        shown = ", ".join(f"{k}={v}" for k, v in spreads.items())
+        print(
+            f"{policy.name} under {shown}: {episodes} episodes a route (seeds 0..{episodes - 1}); medians over the "
+            "completed episodes, ratios to the 5-manoeuvre mode on the same robots: median (min..max)"
+        )
+        for row in rows:
+            print(
+                f"{row['route']}: completed {row['completed']} of {row['episodes']}"
+                f" (5-mode {row['manoeuvre5_completed']})"
+            )
+            for key, label in (
+                ("lateral_rmse", "lateral RMSE"),
+                ("heading_mse", "heading MSE"),
+                ("rms_wheel_speed_difference", "RMS wheel-speed difference"),
+                ("mean_speed", "mean speed"),
+            ):
+                median = row[f"{key}_ratio_to_manoeuvre5_median"]
+                if median is None:
+                    print(f"  {label}: no episode both completed")
+                    continue
+                low, high = row[f"{key}_ratio_to_manoeuvre5_min"], row[f"{key}_ratio_to_manoeuvre5_max"]
+                print(f"  {label}: {median:.3f}x ({low:.3f}..{high:.3f})")
+    return 0 if all(row["completed"] == row["episodes"] for row in rows) else 1
 
 
 def print_rows(rows: list[dict[str, Any]], policy_name: str, as_json: bool) -> None:
