@@ -236,3 +236,53 @@ def test_the_shipped_observer_reproduces_its_record():
             assert now[key] == pytest.approx(recorded[key], rel=1e-9), (now["route"], key)
     assert all(r["completed"] for r in rows[:4])
     assert record["heldout"]["completed"] == record["heldout"]["n"] == 100
+
+
+def _route2_with_curvature_known(lag_m: float) -> tuple[float, float, float]:
+    """Route-2 driven by the shipped observer whose curvature estimate is overwritten before every
+    step by the route's true curvature ``lag_m`` behind the array (from the route's pieces, not the
+    simulator): (lateral, heading, comfort) over the 5-mode's."""
+    from linefollow_agents.evaluate import HandCodedPolicy, evaluate_batch
+    from linefollow_env.route import Arc
+
+    robot = default_robot()
+    scenario = resolve_scenario("route2")
+    pieces, start_m = [], 0.0
+    for piece in scenario.route.pieces:  # (from, to, curvature turning right, 1/m)
+        if isinstance(piece, Arc):
+            length, right = piece.radius_m * abs(piece.angle_rad), -math.copysign(1.0 / piece.radius_m, piece.angle_rad)
+        else:
+            length, right = piece.length_m, 0.0
+        pieces.append((start_m, start_m + length, right))
+        start_m += length
+    sim = BatchSimulator(scenario.route, robot, 1, scenario.floor)
+    sim.reset(np.arange(1), scenario.start)
+    controller = BatchObserverController(1, load_observer(), robot)
+    for _ in range(10_000):
+        if controller.tracking[0]:
+            s = sim.progress_m[0] + robot.sensors.offset_m - lag_m
+            controller.state[0, 2] = next((k for lo, hi, k in pieces if lo <= s < hi), 0.0)
+            controller.covariance[0, 2, :] = controller.covariance[0, :, 2] = 0.0
+        out = sim.step(controller(sim.reading.copy()))
+        if out["terminated"][0] or out["truncated"][0]:
+            break
+    metrics, reference = sim.episode_metrics(0), evaluate_batch(HandCodedPolicy(5), ["route2"], robot)[0]
+    assert metrics["completed"]
+    return tuple(
+        metrics[k] / reference[k] for k in ("lateral_rmse_m", "heading_mse_rad2", "rms_wheel_speed_difference_m_s")
+    )
+
+
+def test_route2_needs_the_curvature_within_a_metre():
+    """Why Route-2 resists the dominance bar: the observer lacks only the line's curvature, and only
+    early enough. Told the true curvature under its array, it is deep inside the box (measured 0.42 /
+    0.01 / 0.37); told it 0.5 m late, still inside (0.48 / 0.30 / 0.60); 3 m late, outside on lateral
+    (0.79, as its own estimate). A 50 m bend moves the line to the centred band's edge (0.026 m) only
+    sqrt(2 x 0.026 x 50) = 1.6 m after it begins (1.1 m from bend to reverse bend): the first evidence
+    any controller on the reading gets."""
+    lateral, heading, comfort = _route2_with_curvature_known(0.0)
+    assert lateral < 0.5 and heading < 0.1 and comfort < 0.5
+    lateral, heading, comfort = _route2_with_curvature_known(0.5)
+    assert lateral < 0.6 and heading < 0.5 and comfort < 0.8
+    lateral, _, _ = _route2_with_curvature_known(3.0)
+    assert lateral > 0.7
