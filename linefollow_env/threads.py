@@ -23,6 +23,11 @@ THREAD_PROBE_EVERY = 32
 THREAD_PROBE_MAX = 1024
 #: Weight of a new timing in the running mean time per call of the build in use.
 THREAD_TIMING_WEIGHT = 0.25
+#: Timed calls of a trial; the trial's figure is their median. On a shared host one call in ten or
+#: so runs 1.5-3x long (the other core taken for a moment); a single timed call that fell on one
+#: kept the serial build in use at N = 16384 for a quarter of the benchmark's steps, where two
+#: threads ran 1.8x faster in every call around it.
+THREAD_TRIAL_CALLS = 3
 #: ``ThreadChoice.policy`` values: "auto" (the faster build lately), "parallel" (always on all
 #: numba threads), "serial" (always one thread); the benchmark sets them to show thread scaling.
 THREAD_POLICIES = ("auto", "parallel", "serial")
@@ -72,14 +77,15 @@ class ThreadChoice:
     ~1.8x faster. Results never depend on the choice (every robot's step is the same operations
     on its own rows); only the time does.
 
-    The build in use keeps a running mean of its time per call. The other one is tried once after
+    The build in use keeps a running mean of its time per call. The other one is tried after
     :data:`THREAD_PROBE_EVERY` calls, and that trial's time *replaces* its figure (a figure from
     long ago says nothing of the load now: blended into a mean, one slow early timing kept the
     parallel build out for thousands of calls after the load had gone); the faster figure then
-    decides (a trial of the parallel build is two calls, the first one untimed: it wakes the
-    worker threads). While trials confirm the choice they come ever more rarely (a trial of the
-    slow build costs up to ~10 serial steps on a busy machine), up to every
-    :data:`THREAD_PROBE_MAX` calls. ``calls_on`` counts the calls run on each build (the benchmark
+    decides. A trial is :data:`THREAD_TRIAL_CALLS` timed calls in a row, its figure their median
+    (one call that a moment's load made slow does not decide); a trial of the parallel build starts
+    with one more call, untimed: it wakes the worker threads. While trials confirm the choice they
+    come ever more rarely (a call of the slow build costs up to ~10 serial steps on a busy
+    machine), up to every :data:`THREAD_PROBE_MAX` calls. ``calls_on`` counts the calls run on each build (the benchmark
     reports the share).
     """
 
@@ -93,6 +99,7 @@ class ThreadChoice:
         self.calls = 0  # calls since the last trial
         self.interval = THREAD_PROBE_EVERY  # calls until the next trial of the build not in use
         self.warmed = False  # the parallel trial's untimed first call has run
+        self.trial_times: list[float] = []  # the timed calls of the trial under way
 
     def run(self, arguments: tuple, kernels: tuple[Any, Any] | None = None) -> Any:
         """Run ``kernels`` (serial build, parallel build; default the step kernel's) on
@@ -106,7 +113,7 @@ class ThreadChoice:
             return self._run(PARALLEL, builds, arguments)[1]
         untimed = [k for k in (SERIAL, PARALLEL) if self.seconds[k] == 0.0]
         self.calls += 1
-        trial = not untimed and self.calls >= self.interval
+        trial = not untimed and (bool(self.trial_times) or self.calls >= self.interval)
         if trial and self.use == SERIAL and not self.warmed:
             # A parallel trial's first call wakes the worker threads and moves their half of the
             # state into their core's cache: timed, it lost to the serial build even where two
@@ -115,14 +122,19 @@ class ThreadChoice:
             self.warmed = True
             self.calls -= 1  # the timed trial is the next call
             return self._run(PARALLEL, builds, arguments)[1]
-        self.warmed = False
         build = untimed[0] if untimed else (1 - self.use if trial else self.use)
         elapsed, result = self._run(build, builds, arguments)
         self.runs[build] += 1
         if self.runs[build] == 1:
             return result
         mean = self.seconds[build]
-        if mean == 0.0 or build != self.use:  # a first timing, or a trial: a fresh figure
+        if trial:  # a fresh figure: the median of the trial's calls
+            self.trial_times.append(elapsed)
+            if len(self.trial_times) < THREAD_TRIAL_CALLS:
+                return result
+            self.seconds[build] = sorted(self.trial_times)[len(self.trial_times) // 2]
+            self.trial_times, self.warmed = [], False
+        elif mean == 0.0:  # a first timing
             self.seconds[build] = elapsed
         else:
             self.seconds[build] = mean + THREAD_TIMING_WEIGHT * (elapsed - mean)

@@ -82,7 +82,8 @@ def test_thread_choice_takes_the_parallel_build_when_it_is_faster(monkeypatch):
     builds = FakeBuilds(monkeypatch)
     choice = threads.ThreadChoice()
     serial, _ = builds.run(choice, 1000)
-    assert serial <= 2 + 1000 // threads.THREAD_PROBE_MAX + 6  # two first runs, then rare trials
+    # two first runs, then rare trials of THREAD_TRIAL_CALLS calls each
+    assert serial <= 2 + threads.THREAD_TRIAL_CALLS * (1000 // threads.THREAD_PROBE_MAX + 6)
     assert choice.use == threads.PARALLEL
 
 
@@ -110,9 +111,9 @@ def test_thread_choice_leaves_the_parallel_build_when_the_load_comes(monkeypatch
     builds.run(choice, 2)
     assert choice.use == threads.SERIAL
     # On the busy machine, the trials of the slow build stay rare: a few percent of the calls
-    # (two calls each: the first wakes the worker threads, untimed).
+    # (THREAD_TRIAL_CALLS timed calls each, after one that wakes the worker threads, untimed).
     _, parallel = builds.run(choice, 10_000)
-    assert parallel <= 2 * (10_000 // threads.THREAD_PROBE_MAX + 8)
+    assert parallel <= (1 + threads.THREAD_TRIAL_CALLS) * (10_000 // threads.THREAD_PROBE_MAX + 8)
 
 
 def test_a_parallel_trial_is_timed_on_its_second_call(monkeypatch):
@@ -137,6 +138,29 @@ def test_a_parallel_trial_is_timed_on_its_second_call(monkeypatch):
     assert choice.use == threads.PARALLEL
     _, parallel = builds.run(choice, 300)
     assert parallel >= 300 - 300 // threads.THREAD_PROBE_EVERY - 1
+
+
+def test_one_slow_call_in_a_trial_does_not_decide(monkeypatch):
+    # Serial in use after a slow start; the machine idle again, but the trial's first timed parallel
+    # call falls on a moment's load (5x its time). The trial's median decides: two threads taken at
+    # once, not the serial build kept for the next, doubled interval.
+    builds = FakeBuilds(monkeypatch)
+    choice = threads.ThreadChoice()
+    builds.cost[threads.PARALLEL] = 10.0
+    builds.run(choice, 4)
+    assert choice.use == threads.SERIAL
+    builds.cost[threads.PARALLEL] = 0.5
+    parallel_calls = [0]
+
+    def spend(build):
+        if build == threads.PARALLEL:
+            parallel_calls[0] += 1  # the first wakes the threads (untimed), the second is timed
+        slow = build == threads.PARALLEL and parallel_calls[0] == 2
+        builds.now += 2.5 if slow else builds.cost[build]
+
+    builds.spend = spend
+    builds.run(choice, choice.interval + 1 + threads.THREAD_TRIAL_CALLS)
+    assert parallel_calls[0] >= 1 + threads.THREAD_TRIAL_CALLS and choice.use == threads.PARALLEL
 
 
 def test_thread_choice_rejects_an_unknown_policy(policy):
