@@ -272,7 +272,8 @@ def load_policy(path: str | Path, shipped_only: bool = False, trust: bool = Fals
 
 def resolve_policy(spec: str | Path, shipped_only: bool = False, trust: bool = False) -> Any:
     """``manoeuvre5`` / ``manoeuvre3``, ``pid`` (the tuned PID, ``policies/pid.json``), ``observer``
-    (the tuned observer controller, ``policies/observer.json``),
+    (the tuned observer controller, ``policies/observer.json``), ``observer_encoders`` (the same on the
+    wheel encoders, its wheels' gains estimated),
     ``table_memory`` (the learnt memory table), a shipped memory table (``dqn_manoeuvre5_memory``),
     a shipped policy's name (``ppo_pwm``) or a model path.
 
@@ -286,10 +287,10 @@ def resolve_policy(spec: str | Path, shipped_only: bool = False, trust: bool = F
         from .pid import PIDPolicy, load_pid
 
         return PIDPolicy(load_pid())
-    if spec == "observer":
+    if spec in ("observer", "observer_encoders"):
         from .observer import ObserverPolicy, load_observer
 
-        return ObserverPolicy(load_observer())
+        return ObserverPolicy(load_observer(), name=spec, encoders=spec == "observer_encoders")
     if spec == "table_memory":
         from .table_policy import TABLE_FILE, TablePolicy, load_table
 
@@ -307,6 +308,7 @@ def resolve_policy(spec: str | Path, shipped_only: bool = False, trust: bool = F
             *sorted(HAND_CODED),
             "pid",
             "observer",
+            "observer_encoders",
             "table_memory",
             *memory,
             *sorted(p.stem for p in POLICIES_DIR.glob("*.zip")),

@@ -40,6 +40,13 @@ turned into duties ``base +- w* W / (2 r K)`` (the wheel-speed difference that y
 steady state; ``W`` track width, ``r`` wheel radius, ``K`` motor gain), clipped to [-1, 1]; the
 mean duty is the cruise duty, as the PID's and the 5-mode's.
 
+**With wheel encoders** (``wheel_speeds_m_s`` given to each call; :class:`ObserverPolicy` with
+``encoders=True``, ``--policy observer_encoders``): the dead-reckoning takes the measured wheel
+speeds instead of the motor copy's, so it follows the robot's real wheels, and each wheel's gain
+is estimated as the running ratio (time constant ``wheel_gain_time_constant_s``) of its measured
+speed to the motor copy's, the duties then divided by it (times the two gains' mean, so the speed
+stays the uncorrected robot's): a robot whose wheels differ drives as a matched one.
+
 **Tuning** (:func:`tune_observer`, ``linefollow tune-observer``): a grid on the generated
 routes of :data:`~linefollow_agents.pid.TUNING_SEEDS` (never a paper or held-out route), every
 candidate beside the 5-manoeuvre mode on each route, scored by the dominance bar route by route:
@@ -64,7 +71,7 @@ import numpy as np
 
 from linefollow_env.motor import DiscreteMotor, wheel_speeds_rad_s
 from linefollow_env.parameters import TIME_STEP_S, RobotParams, default_robot
-from linefollow_env.sensors import unpack_reading
+from linefollow_env.sensors import pack_reading, unpack_reading
 
 from .pid import (
     PID_FILE,
@@ -84,6 +91,9 @@ OBSERVER_FILE = Path(__file__).resolve().parent / "policies" / "observer.json"
 PAPER_LINE_WIDTH_M = 0.15
 #: The dominance bar the tuning scores each route by (ratios to the 5-manoeuvre mode).
 BAR_LATERAL, BAR_HEADING, BAR_COMFORT = 0.7, 1.0, 1.0
+#: Below this model wheel speed (m/s) a measured-to-model ratio says little of the wheel's gain
+#: (a wheel nearly at rest): the estimate is held.
+GAIN_MIN_SPEED_M_S = 0.05
 
 
 @dataclass(frozen=True)
@@ -91,7 +101,9 @@ class ObserverGains:
     """Parameters of the observer and its feedback (see the module docstring); SI units.
 
     ``pid``: the PID whose lost-line rules drive while the line is lost (None: the shipped
-    ``pid.json``'s, resolved when a controller is built).
+    ``pid.json``'s, resolved when a controller is built). ``wheel_gain_time_constant_s``: with
+    encoders only, how fast the wheel-gain estimates follow (0: no gain correction; 0.5 s chosen
+    a priori, not tuned).
     """
 
     offset_gain_rad_s_per_m: float
@@ -105,6 +117,7 @@ class ObserverGains:
     heading_std_rad: float = 0.1
     curvature_std_per_m: float = 0.01
     line_width_m: float = PAPER_LINE_WIDTH_M
+    wheel_gain_time_constant_s: float = 0.5
     pid: PIDGains | None = None
 
     def __post_init__(self) -> None:
@@ -219,6 +232,9 @@ class BatchObserverController(RowSubsets):
         self.base = np.full(n, robot.manoeuvres.cruise_duty)
         #: Duty per rad/s of yaw rate to the right (steady state: w = 2 u r K / W).
         self.duty_per_yaw_rate = robot.track_width_m / (2.0 * robot.wheel_radius_m * self.motor.wheel_gains_rad_s)
+        gain_time_s = column("wheel_gain_time_constant_s")  # each step moves a gain this share toward its ratio
+        self.gain_rate = np.minimum(np.divide(self.dt_s, gain_time_s, out=np.zeros(n), where=gain_time_s > 0), 1.0)
+        self.wheel_gain = np.ones((n, 2))  # estimated gain of each wheel over the nominal (encoders only)
         self.state = np.zeros((n, 3))
         self.covariance = np.zeros((n, 3, 3))
         self.motor_state = np.zeros((n, 2, 3))
@@ -237,11 +253,18 @@ class BatchObserverController(RowSubsets):
         self.duties[rows] = cruise
         self.tracking[rows] = False
         self._fresh[rows] = True
+        self.wheel_gain[rows] = 1.0
 
-    def _predict(self, executed: np.ndarray) -> None:
-        """Advance the motor copy under ``executed`` and the estimate by one step."""
+    def _predict(self, executed: np.ndarray, measured: np.ndarray | None) -> None:
+        """Advance the motor copy under ``executed`` and the estimate by one step (on the
+        ``measured`` wheel speeds when given, else on the motor copy's)."""
         self.motor.step(self.motor_state, executed, out=self.motor_state)
-        wheels = wheel_speeds_rad_s(self.motor_state) * self.robot.wheel_radius_m
+        modelled = wheel_speeds_rad_s(self.motor_state) * self.robot.wheel_radius_m
+        if measured is not None:
+            steady = np.abs(modelled) > GAIN_MIN_SPEED_M_S
+            ratio = np.where(steady, measured / np.where(steady, modelled, 1.0), self.wheel_gain)
+            self.wheel_gain += self.gain_rate[:, None] * (ratio - self.wheel_gain)
+        wheels = modelled if measured is None else measured
         v = 0.5 * (wheels[:, 0] + wheels[:, 1])
         yaw_right = (wheels[:, 0] - wheels[:, 1]) / self.robot.track_width_m
         dt, arm = self.dt_s, self.robot.sensors.offset_m
@@ -291,18 +314,37 @@ class BatchObserverController(RowSubsets):
             self.covariance[update] = p - gain[:, :, None] * p[:, 0, :][:, None, :]
         self.previous = np.where(readings == 0, self.previous, readings)
 
-    def __call__(self, readings: np.ndarray, executed: np.ndarray | None = None) -> np.ndarray:
+    def __call__(
+        self, readings: np.ndarray, executed: np.ndarray | None = None, wheel_speeds_m_s: np.ndarray | None = None
+    ) -> np.ndarray:
+        """The duties ``(N, 2)`` for this step's ``readings``; ``wheel_speeds_m_s`` ``(N, 2)``: the
+        encoders' left and right wheel speeds now (module docstring), None without encoders."""
         readings = np.asarray(readings, dtype=np.int64)
         if readings.shape != (self.num_robots,):
             raise ValueError(f"readings of shape {readings.shape} are invalid: expected ({self.num_robots},)")
+        measured = None
+        if wheel_speeds_m_s is not None:
+            measured = np.asarray(wheel_speeds_m_s, dtype=float)
+            if measured.shape != (self.num_robots, 2) or not np.isfinite(measured).all():
+                raise ValueError(
+                    f"wheel_speeds_m_s of shape {measured.shape} are invalid: expected finite ({self.num_robots}, 2)"
+                )
         fresh = self._fresh.copy()  # a fresh robot's motors are the env's start: nothing to advance
         applied = self.duties if executed is None else np.clip(np.asarray(executed, dtype=float), -1.0, 1.0)
-        kept = (self.motor_state[fresh].copy(), self.state[fresh].copy(), self.covariance[fresh].copy())
-        self._predict(applied)
+        kept = (
+            self.motor_state[fresh].copy(),
+            self.state[fresh].copy(),
+            self.covariance[fresh].copy(),
+            self.wheel_gain[fresh].copy(),
+        )
+        self._predict(applied, measured)
         if fresh.any():
-            self.motor_state[fresh], self.state[fresh], self.covariance[fresh] = kept
+            self.motor_state[fresh], self.state[fresh], self.covariance[fresh], self.wheel_gain[fresh] = kept
         self._fresh[:] = False
-        speed_m_s = 0.5 * self.robot.wheel_radius_m * wheel_speeds_rad_s(self.motor_state).sum(axis=1)
+        if measured is None:
+            speed_m_s = 0.5 * self.robot.wheel_radius_m * wheel_speeds_rad_s(self.motor_state).sum(axis=1)
+        else:
+            speed_m_s = 0.5 * measured.sum(axis=1)
         self._update(readings)
         lost_line = self.pid(readings)  # the PID's memory runs on; its duties drive while the line is lost
         yaw_right = (
@@ -313,6 +355,8 @@ class BatchObserverController(RowSubsets):
         u = yaw_right[:, None] * self.duty_per_yaw_rate[None, :] * np.array([1.0, -1.0])
         seen = (readings != 0) & self.tracking
         duties = np.where(seen[:, None], np.clip(self.base[:, None] + u, -1.0, 1.0), lost_line)
+        if measured is not None:  # each wheel's duty over its gain, the mean gain kept: matched wheels
+            duties = np.clip(duties * (self.wheel_gain.mean(axis=1, keepdims=True) / self.wheel_gain), -1.0, 1.0)
         self.duties = duties
         return duties
 
@@ -320,7 +364,7 @@ class BatchObserverController(RowSubsets):
     _ROW_ARRAYS = (
         "k_offset", "k_heading", "k_curvature", "process_variance", "edge_variance", "band_variance",
         "start_variance", "low", "high", "base", "state", "covariance", "motor_state", "duties", "previous",
-        "tracking", "_fresh",
+        "tracking", "_fresh", "gain_rate", "wheel_gain",
     )  # fmt: skip
 
     def take_rows(self, rows: np.ndarray) -> BatchObserverController:
@@ -332,11 +376,18 @@ class BatchObserverController(RowSubsets):
         super().put_rows(rows, subset)
         self.pid.put_rows(rows, subset.pid)
 
-    def step_rows(self, readings: np.ndarray, rows: np.ndarray, executed: np.ndarray | None = None) -> np.ndarray:
-        """The duties ``(len(rows), 2)`` of robots ``rows`` alone (``executed``: theirs, as in a
-        call); the other robots' memory is untouched (robots that restart while the rest drive on)."""
+    def step_rows(
+        self,
+        readings: np.ndarray,
+        rows: np.ndarray,
+        executed: np.ndarray | None = None,
+        wheel_speeds_m_s: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """The duties ``(len(rows), 2)`` of robots ``rows`` alone (``executed``, ``wheel_speeds_m_s``:
+        theirs, as in a call); the other robots' memory is untouched (robots that restart while the
+        rest drive on)."""
         subset = self.take_rows(rows)
-        duties = subset(readings, executed)
+        duties = subset(readings, executed, wheel_speeds_m_s)
         self.put_rows(rows, subset)
         return duties
 
@@ -346,7 +397,9 @@ class BatchObserverController(RowSubsets):
 
 
 class ObserverPolicy(ControllerPolicy):
-    """The observer controller as a batch policy of :func:`linefollow_agents.evaluate.evaluate_batch`."""
+    """The observer controller as a batch policy of :func:`linefollow_agents.evaluate.evaluate_batch`;
+    ``encoders=True``: it sees the wheel encoders too (observation ``reading+speeds``) and drives
+    on them (module docstring)."""
 
     controller_class = BatchObserverController
 
@@ -355,8 +408,31 @@ class ObserverPolicy(ControllerPolicy):
         gains: ObserverGains | Sequence[ObserverGains],
         robot: RobotParams | None = None,
         name: str = "observer",
+        encoders: bool = False,
     ) -> None:
         super().__init__(gains, robot, name)
+        self.encoders = bool(encoders)
+        self.observation_mode = "reading+speeds" if self.encoders else "index"
+        self._speeds: np.ndarray | None = None
+
+    def _take(self, observation: Any) -> None:
+        if self.encoders:
+            self._readings = pack_reading(np.asarray(observation["reading"], dtype=bool)).astype(np.int64)
+            self._speeds = np.asarray(observation["wheel_speeds"], dtype=float)
+        else:
+            self._readings = np.asarray(observation, dtype=np.int64)
+
+    def begin(self, observation: Any) -> None:
+        self._take(observation)
+        self._speeds = None  # the first step's motors are the env's start: nothing measured moved yet
+        self._controller = self.controller_class(len(self._readings), self.gains, self.robot)
+
+    def act(self) -> np.ndarray:
+        assert self._controller is not None
+        return self._controller(self._readings, wheel_speeds_m_s=self._speeds)
+
+    def observe(self, actions: np.ndarray, observation: Any) -> None:
+        self._take(observation)
 
 
 def load_observer(path: str | Path = OBSERVER_FILE) -> ObserverGains:

@@ -49,7 +49,7 @@ def build_parser() -> Parser:
     parser.add_argument(
         "--policy",
         required=True,
-        help="manoeuvre5, manoeuvre3, pid, observer, a shipped policy name "
+        help="manoeuvre5, manoeuvre3, pid, observer, observer_encoders, a shipped policy name "
         "(ppo_pwm, dqn_manoeuvre5) or a path to a model .zip (needs --trust)",
     )
     parser.add_argument(

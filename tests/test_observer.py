@@ -23,6 +23,7 @@ from linefollow_agents.observer import (
 from linefollow_agents.pid import BatchPIDController, centroid_table, load_pid
 from linefollow_env import BatchSimulator
 from linefollow_env.floor import floor_brightness
+from linefollow_env.motor import wheel_speeds_rad_s
 from linefollow_env.parameters import RobotParams, default_robot
 from linefollow_env.scenario import resolve_scenario
 from linefollow_env.sensors import detect_line, pack_reading
@@ -286,3 +287,71 @@ def test_route2_needs_the_curvature_within_a_metre():
     assert lateral < 0.6 and heading < 0.5 and comfort < 0.8
     lateral, _, _ = _route2_with_curvature_known(3.0)
     assert lateral > 0.7
+
+
+def test_encoders_reading_the_motor_copys_own_speeds_change_nothing():
+    """Wheel speeds equal to the motor copy's: the dead-reckoning is the same, every gain estimate
+    stays 1 and the duties are the motor-model observer's, bit for bit."""
+    rng = np.random.default_rng(5)
+    sequence = rng.choice([0, 0b00011000, 0b00001000, 0b00010000, 0b00001100, 0b00110000], size=(80, 2))
+    plain, encoders = BatchObserverController(2, GAINS, ROBOT), BatchObserverController(2, GAINS, ROBOT)
+    speeds = None
+    for step in sequence:
+        np.testing.assert_array_equal(encoders(step, wheel_speeds_m_s=speeds), plain(step))
+        speeds = ROBOT.wheel_radius_m * wheel_speeds_rad_s(plain.motor.step(plain.motor_state.copy(), plain.duties))
+    np.testing.assert_array_equal(encoders.wheel_gain, np.ones((2, 2)))
+
+
+def _drive_with_encoders(seed: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Route-2 on a robot whose wheels differ (5 % spread): the observer's wheel-gain estimates
+    after ``steps`` and the simulator's gain factors."""
+    from linefollow_env.vector import LineFollowVectorEnv
+
+    env = LineFollowVectorEnv(
+        1, route="route2", action_mode="pwm", observation_mode="reading+speeds", randomize={"motor_gain_spread": 0.05}
+    )
+    observation, _ = env.reset(seed=seed)
+    policy = ObserverPolicy(load_observer(), encoders=True)
+    policy.begin(observation)
+    for _ in range(steps):
+        actions = policy.act()
+        observation, *_ = env.step(actions)
+        policy.observe(actions, observation)
+    return policy._controller.wheel_gain[0], env.sim.wheel_gain_scale[0]
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_encoders_learn_each_wheels_gain(seed):
+    """The measured-to-modelled speed ratio finds the simulator's own wheel-gain factors (drawn
+    by the domain randomisation) within 0.1 % in 6 s of driving."""
+    estimate, truth = _drive_with_encoders(seed, 300)
+    assert np.abs(truth - 1.0).max() > 0.005  # the wheels do differ
+    np.testing.assert_allclose(estimate, truth, rtol=1e-3)
+
+
+def test_encoders_keep_the_nominal_errors_on_unmatched_wheels():
+    """Route-2, four robots with 5 % wheel-gain spread: on its encoders the observer drives them as
+    the nominal robot (heading mean square 1.18x its nominal, comfort 1.01x), the motor-model observer
+    does not (2.05x, 1.23x)."""
+    from linefollow_agents.evaluate import evaluate_batch
+    from linefollow_agents.robustness import evaluate_randomized
+
+    spread = {"motor_gain_spread": 0.05}
+    for encoders, heading_bound, comfort_bound in ((True, 1.35, 1.1), (False, None, None)):
+        policy = ObserverPolicy(load_observer(), encoders=encoders)
+        nominal = evaluate_batch(policy, ["route2"])[0]
+        (varied,) = evaluate_randomized(policy, ["route2"], spread, episodes=4)
+        heading = varied["median_heading_mse_rad2"] / nominal["heading_mse_rad2"]
+        comfort = varied["median_rms_wheel_speed_difference_m_s"] / nominal["rms_wheel_speed_difference_m_s"]
+        if encoders:
+            assert varied["completed"] == 4 and heading < heading_bound and comfort < comfort_bound
+        else:
+            assert heading > 1.6 and comfort > 1.15
+
+
+def test_bad_wheel_speeds_are_named():
+    controller = BatchObserverController(2, GAINS, ROBOT)
+    with pytest.raises(ValueError, match=r"wheel_speeds_m_s of shape \(2,\) are invalid"):
+        controller(np.array([24, 24]), wheel_speeds_m_s=np.zeros(2))
+    with pytest.raises(ValueError, match="expected finite"):
+        controller(np.array([24, 24]), wheel_speeds_m_s=np.array([[0.9, np.nan], [0.9, 0.9]]))
