@@ -94,6 +94,9 @@ BAR_LATERAL, BAR_HEADING, BAR_COMFORT = 0.7, 1.0, 1.0
 #: Below this model wheel speed (m/s) a measured-to-model ratio says little of the wheel's gain
 #: (a wheel nearly at rest): the estimate is held.
 GAIN_MIN_SPEED_M_S = 0.05
+#: The wheel-gain estimates' range (x nominal): a measured-to-model ratio outside it is a transient
+#: (a late motor, a wheel reversing), not a gain, and a gain near 0 would divide the duties by it.
+WHEEL_GAIN_BOUNDS = (0.5, 2.0)
 
 
 @dataclass(frozen=True)
@@ -263,6 +266,7 @@ class BatchObserverController(RowSubsets):
         if measured is not None:
             steady = np.abs(modelled) > GAIN_MIN_SPEED_M_S
             ratio = np.where(steady, measured / np.where(steady, modelled, 1.0), self.wheel_gain)
+            ratio = np.clip(ratio, *WHEEL_GAIN_BOUNDS)
             self.wheel_gain += self.gain_rate[:, None] * (ratio - self.wheel_gain)
         wheels = modelled if measured is None else measured
         v = 0.5 * (wheels[:, 0] + wheels[:, 1])

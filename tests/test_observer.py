@@ -349,6 +349,22 @@ def test_encoders_keep_the_nominal_errors_on_unmatched_wheels():
             assert heading > 1.6 and comfort > 1.15
 
 
+def test_wheel_gain_estimates_stay_in_their_bounds():
+    """Encoders that contradict the model (a wheel running backwards, or stalled, against its duty)
+    move the gain estimates only as far as WHEEL_GAIN_BOUNDS; the duties stay finite PWM values."""
+    from linefollow_agents.observer import WHEEL_GAIN_BOUNDS
+
+    controller = BatchObserverController(2, GAINS, ROBOT)
+    controller(np.array([24, 24]))
+    for _ in range(500):
+        duties = controller(np.array([24, 24]), wheel_speeds_m_s=np.array([[-0.9, 0.9], [0.0, 5.0]]))
+    assert np.isfinite(duties).all() and np.abs(duties).max() <= 1.0
+    low, high = WHEEL_GAIN_BOUNDS
+    assert ((controller.wheel_gain >= low) & (controller.wheel_gain <= high)).all()
+    # backwards and stalled: at the lower bound; five times the cruise speed: at the upper one
+    np.testing.assert_allclose(controller.wheel_gain[[0, 1, 1], [0, 0, 1]], [low, low, high], rtol=1e-6)
+
+
 def test_bad_wheel_speeds_are_named():
     controller = BatchObserverController(2, GAINS, ROBOT)
     with pytest.raises(ValueError, match=r"wheel_speeds_m_s of shape \(2,\) are invalid"):
