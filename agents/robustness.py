@@ -27,8 +27,10 @@ from linefollow_env.parameters import RobotParams, default_robot
 from linefollow_env.randomization import DomainRandomization
 from linefollow_env.scenario import Scenario
 
-#: The most episodes a route of one call (every episode of every route is one robot of one batch).
+#: The most episodes a route of one call, and in all (every episode of every route is one robot of
+#: one batch, and a policy's memory grows with the batch: the observer holds 4 KB of bands a robot).
 MAX_EPISODES = 1000
+MAX_EPISODES_TOTAL = 10_000
 #: The errors summarised per route (medians over its episodes), as the comparison tables show them.
 SUMMARY_METRICS = ("lateral_rmse_m", "heading_mse_rad2", "rms_wheel_speed_difference_m_s", "mean_speed_m_s")
 
@@ -66,6 +68,11 @@ def evaluate_randomized(
     routes = list(routes)
     if not routes:
         raise ValueError("no routes given: expected at least one")
+    if len(routes) * int(episodes) > MAX_EPISODES_TOTAL:
+        raise ValueError(
+            f"{len(routes)} routes x {episodes} episodes = {len(routes) * int(episodes)} episodes in one batch: "
+            f"expected at most {MAX_EPISODES_TOTAL} (fewer routes or episodes)"
+        )
     seeds = [int(first_seed) + k for k in range(int(episodes))]
     batch_routes = [route for route in routes for _ in seeds]
     batch_seeds = seeds * len(routes)
@@ -105,4 +112,4 @@ def _summary(
     return summary
 
 
-__all__ = ["MAX_EPISODES", "SUMMARY_METRICS", "evaluate_randomized", "randomization_keys"]
+__all__ = ["MAX_EPISODES", "MAX_EPISODES_TOTAL", "SUMMARY_METRICS", "evaluate_randomized", "randomization_keys"]

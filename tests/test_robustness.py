@@ -73,6 +73,7 @@ def test_keys_and_their_types_are_the_randomisations():
         ({"randomize": {"wheel_slip": 0.1}}, "wheel_slip"),
         ({"randomize": {"motor_gain_spread": 1.0}}, r"motor_gain_spread=1(\.0)? is invalid"),
         ({"routes": []}, "no routes"),
+        ({"routes": ["route1"] * 11, "episodes": MAX_EPISODES}, "11 routes x 1000 episodes = 11000 episodes"),
     ],
 )
 def test_bad_arguments_are_named(kwargs, match):
