@@ -228,8 +228,11 @@ class BatchObserverController(RowSubsets):
         widths = sorted({g.line_width_m for g in per_robot})
         tables = {w: band_table(robot, w) for w in widths}
         index = np.array([widths.index(g.line_width_m) for g in per_robot])
-        self.low = np.stack([tables[w][0] for w in widths])[index]  # (N, 256)
-        self.high = np.stack([tables[w][1] for w in widths])[index]
+        #: The bands of each line width (W, 256), and each robot's row of them: one table a width, not
+        #: a robot (4 KB a robot at N = 10,000 was 40 MB of copies).
+        self.band_low = np.stack([tables[w][0] for w in widths])
+        self.band_high = np.stack([tables[w][1] for w in widths])
+        self.band_row = index
         self.pid = BatchPIDController(n, [g.pid for g in per_robot], robot, self.dt_s)  # type: ignore[misc]
         self.motor = DiscreteMotor.from_params(robot.motor, self.dt_s)
         self.base = np.full(n, robot.manoeuvres.cruise_duty)
@@ -282,8 +285,7 @@ class BatchObserverController(RowSubsets):
 
     def _update(self, readings: np.ndarray) -> None:
         """Correct the estimate with this step's readings (module docstring's measurements)."""
-        rows = np.arange(self.num_robots)
-        low, high = self.low[rows, readings], self.high[rows, readings]
+        low, high = self.band_low[self.band_row, readings], self.band_high[self.band_row, readings]
         known = ~np.isnan(low)
         start = known & ~self.tracking
         if start.any():
@@ -294,7 +296,8 @@ class BatchObserverController(RowSubsets):
             self.covariance[start, 1, 1] = self.start_variance[start, 0]
             self.covariance[start, 2, 2] = self.start_variance[start, 1]
         self.tracking = np.where(readings == 0, False, self.tracking | start)
-        before_low, before_high = self.low[rows, self.previous], self.high[rows, self.previous]
+        before_low = self.band_low[self.band_row, self.previous]
+        before_high = self.band_high[self.band_row, self.previous]
         steady = known & ~start
         changed = steady & (readings != self.previous)
         measured = np.full(self.num_robots, np.nan)
@@ -367,7 +370,7 @@ class BatchObserverController(RowSubsets):
     #: The per-robot arrays (parameters and memory): what a subset of robots is made of.
     _ROW_ARRAYS = (
         "k_offset", "k_heading", "k_curvature", "process_variance", "edge_variance", "band_variance",
-        "start_variance", "low", "high", "base", "state", "covariance", "motor_state", "duties", "previous",
+        "start_variance", "band_row", "base", "state", "covariance", "motor_state", "duties", "previous",
         "tracking", "_fresh", "gain_rate", "wheel_gain",
     )  # fmt: skip
 

@@ -28,7 +28,7 @@ from linefollow_env.randomization import DomainRandomization
 from linefollow_env.scenario import Scenario
 
 #: The most episodes a route of one call, and in all (every episode of every route is one robot of
-#: one batch, and a policy's memory grows with the batch: the observer holds 4 KB of bands a robot).
+#: one batch, and the env's and the policy's memory grow with the batch).
 MAX_EPISODES = 1000
 MAX_EPISODES_TOTAL = 10_000
 #: The errors summarised per route (medians over its episodes), as the comparison tables show them.
