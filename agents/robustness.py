@@ -40,6 +40,17 @@ def randomization_keys() -> dict[str, type]:
     return {f.name: int if f.type in (int, "int") else float for f in fields(DomainRandomization)}
 
 
+def checked_randomization(randomize: Mapping[str, Any]) -> DomainRandomization:
+    """``randomize`` as the env's domain randomisation, checked by its own rules, with at least one
+    spread > 0 (ValueError naming the problem otherwise)."""
+    variation = DomainRandomization.coerce(dict(randomize))
+    if variation is None or not variation.enabled:
+        raise ValueError(
+            f"randomize={dict(randomize)!r} sets no spread (every spread is 0): expected at least one of them > 0"
+        )
+    return variation
+
+
 def evaluate_randomized(
     policy: Any,
     routes: Sequence[str | Path | Scenario],
@@ -61,9 +72,7 @@ def evaluate_randomized(
         raise ValueError(f"episodes={episodes!r} is invalid: expected an integer 1..{MAX_EPISODES}")
     if isinstance(first_seed, bool) or not isinstance(first_seed, (int, np.integer)) or first_seed < 0:
         raise ValueError(f"first_seed={first_seed!r} is invalid: expected an integer >= 0")
-    variation = DomainRandomization.coerce(dict(randomize))
-    if variation is None or not variation.enabled:
-        raise ValueError(f"randomize={dict(randomize)!r} sets no spread: expected at least one of them > 0")
+    checked_randomization(randomize)
     robot = robot or default_robot()
     routes = list(routes)
     if not routes:
@@ -112,4 +121,11 @@ def _summary(
     return summary
 
 
-__all__ = ["MAX_EPISODES", "MAX_EPISODES_TOTAL", "SUMMARY_METRICS", "evaluate_randomized", "randomization_keys"]
+__all__ = [
+    "MAX_EPISODES",
+    "MAX_EPISODES_TOTAL",
+    "SUMMARY_METRICS",
+    "checked_randomization",
+    "evaluate_randomized",
+    "randomization_keys",
+]

@@ -92,8 +92,7 @@ def build_parser() -> Parser:
 
 def parse_randomize(items: list[str]) -> dict[str, Any]:
     """``--randomize`` items ``KEY=VALUE`` as the env's ``randomize`` table (checked by the env's own rules)."""
-    from linefollow_agents.robustness import randomization_keys
-    from linefollow_env.randomization import DomainRandomization
+    from linefollow_agents.robustness import checked_randomization, randomization_keys
 
     keys = randomization_keys()
     spreads: dict[str, Any] = {}
@@ -112,11 +111,9 @@ def parse_randomize(items: list[str]) -> dict[str, Any]:
             kind = "an integer" if keys[key] is int else "a number"
             raise CliError(f"--randomize {item!r}: {text!r} is not {kind}") from None
     try:
-        variation = DomainRandomization.coerce(spreads)
+        checked_randomization(spreads)
     except ValueError as exc:
         raise CliError(f"--randomize: {exc}") from None
-    if variation is None or not variation.enabled:
-        raise CliError(f"--randomize {' '.join(items)}: every spread is 0: expected at least one > 0")
     return spreads
 
 
