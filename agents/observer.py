@@ -423,23 +423,18 @@ class ObserverPolicy(ControllerPolicy):
         self._speeds: np.ndarray | None = None
 
     def _take(self, observation: Any) -> None:
-        if self.encoders:
-            self._readings = pack_reading(np.asarray(observation["reading"], dtype=bool)).astype(np.int64)
-            self._speeds = np.asarray(observation["wheel_speeds"], dtype=float)
-        else:
-            self._readings = np.asarray(observation, dtype=np.int64)
+        if not self.encoders:
+            return super()._take(observation)
+        self._readings = pack_reading(np.asarray(observation["reading"], dtype=bool)).astype(np.int64)
+        self._speeds = np.asarray(observation["wheel_speeds"], dtype=float)
 
     def begin(self, observation: Any) -> None:
-        self._take(observation)
+        super().begin(observation)
         self._speeds = None  # the first step's motors are the env's start: nothing measured moved yet
-        self._controller = self.controller_class(len(self._readings), self.gains, self.robot)
 
     def act(self) -> np.ndarray:
         assert self._controller is not None
         return self._controller(self._readings, wheel_speeds_m_s=self._speeds)
-
-    def observe(self, actions: np.ndarray, observation: Any) -> None:
-        self._take(observation)
 
 
 def load_observer(path: str | Path = OBSERVER_FILE) -> ObserverGains:

@@ -311,16 +311,20 @@ class ControllerPolicy:
         self._controller: Any = None
         self._readings = np.zeros(0, dtype=np.int64)
 
-    def begin(self, observation: np.ndarray) -> None:
+    def _take(self, observation: Any) -> None:
+        """Keep what the controller needs of an observation (the readings, ``index`` mode)."""
         self._readings = np.asarray(observation, dtype=np.int64)
+
+    def begin(self, observation: Any) -> None:
+        self._take(observation)
         self._controller = self.controller_class(len(self._readings), self.gains, self.robot)
 
     def act(self) -> np.ndarray:
         assert self._controller is not None
         return self._controller(self._readings)
 
-    def observe(self, actions: np.ndarray, observation: np.ndarray) -> None:
-        self._readings = np.asarray(observation, dtype=np.int64)
+    def observe(self, actions: np.ndarray, observation: Any) -> None:
+        self._take(observation)
 
 
 class PIDPolicy(ControllerPolicy):
