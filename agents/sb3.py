@@ -52,8 +52,22 @@ class LineFollowSB3VecEnv(VecEnv):
     def reset(self) -> Any:
         self.episode_returns[:] = 0
         self.episode_lengths[:] = 0
-        observations, infos = self.venv.reset(seed=list(self._seeds), options=self._options[0] or None)
-        self.reset_infos = [self._env_info(infos, i) if self.full_info else {} for i in range(self.num_envs)]
+        seeds = list(self._seeds)
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        # ``set_options`` may give each env its own: one reset per distinct options, of their envs.
+        groups: dict[str, list[int]] = {}
+        for i, options in enumerate(self._options):
+            groups.setdefault(repr(sorted((options or {}).items())), []).append(i)
+        for envs in groups.values():
+            options = dict(self._options[envs[0]] or {})
+            if len(groups) > 1:
+                mask = np.zeros(self.num_envs, dtype=bool)
+                mask[envs] = True
+                options["reset_mask"] = mask
+            observations, infos = self.venv.reset(seed=seeds, options=options or None)
+            if self.full_info:
+                for i in envs:
+                    self.reset_infos[i] = self._env_info(infos, i)
         self._reset_seeds()
         self._reset_options()
         return observations

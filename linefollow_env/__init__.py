@@ -60,7 +60,8 @@ __all__ = [
 ]
 
 #: Registered ids and the arguments each fixes. Every episode also ends by itself after 3x the
-#: route's cruise time + 10 s; MAX_EPISODE_STEPS (600 s) is a TimeLimit above that for the paper's routes.
+#: route's cruise time + 10 s; MAX_EPISODE_STEPS (30,000 steps: 600 s at the paper's 20 ms, less for a scenario with a
+#: shorter time step) is a TimeLimit above that for the paper's routes.
 MAX_EPISODE_STEPS = 30_000
 REGISTERED_IDS = {
     "LineFollow-v0": {},

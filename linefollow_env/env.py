@@ -8,6 +8,7 @@ from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.error import ResetNeeded
 
 from . import state
 from .action_modes import ActionDecoder
@@ -15,7 +16,7 @@ from .collisions import Footprint, obstacle_hits
 from .generator import RouteGeneratorConfig, random_route
 from .infos import INFO_FLOAT_COLUMNS, INFO_FLOAT_KEYS, INFO_KEYS, single_info
 from .observation_modes import ObservationBuilder
-from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, coerce_params
+from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, checked_robot, coerce_params, shown
 from .randomization import DomainRandomization
 from .rendering import VIEWS, Renderer
 from .resets import RANDOM_ROUTE, apply_randomization, start_from_options
@@ -109,7 +110,8 @@ class LineFollowEnv(gym.Env):
     registry's ``TimeLimit`` of 30 000 steps, 600 s). A ``TimeLimit`` truncates outside the env,
     which never learns of it: wrap :class:`~linefollow_env.wrappers.EpisodeEndInfo` around it
     (``EpisodeEndInfo(gym.make(..., max_episode_steps=N))``) to end such an episode with
-    ``is_success`` and ``episode_metrics`` too.
+    ``is_success`` and ``episode_metrics`` too. ``step()`` before the first ``reset()``, or after
+    the env itself ended the episode, raises Gymnasium's ``ResetNeeded``.
 
     ## Arguments
 
@@ -178,6 +180,7 @@ class LineFollowEnv(gym.Env):
     ) -> None:
         # Dicts too (YAML, JSON, rl-zoo3's env_kwargs): EpisodeParams / RouteGeneratorConfig fields.
         episode = coerce_params(EpisodeParams, episode, "episode")
+        robot = checked_robot(robot)
         if not isinstance(route_config, str):  # a preset name is resolved by RouteGeneratorConfig.coerce
             route_config = coerce_params(RouteGeneratorConfig, route_config, "route_config")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -192,6 +195,11 @@ class LineFollowEnv(gym.Env):
         self._trail: list[tuple[float, float]] = []
         self.route_config = route_config
         self.random_routes = isinstance(route, str) and route == RANDOM_ROUTE
+        if route_config is not None and not self.random_routes:
+            raise ValueError(
+                f"route_config is for generated routes (route='random'), got route={shown(route)}: "
+                "drop route_config or drive route='random'"
+            )
         if self.random_routes:
             self.route_config = RouteGeneratorConfig.coerce(route_config)
             # A placeholder until reset() draws the first route from the seeded generator.
@@ -201,7 +209,9 @@ class LineFollowEnv(gym.Env):
         self.robot = robot or self.scenario.robots[0].params
         self.action_mode = action_mode
         self._actions = ActionDecoder(action_mode, self.robot)
-        self._observations = ObservationBuilder(observation_mode, self.robot)
+        self.randomize = DomainRandomization.coerce(randomize)
+        spread = self.randomize.motor_gain_spread if self.randomize is not None else 0.0
+        self._observations = ObservationBuilder(observation_mode, self.robot, spread)
         self.levels = self._actions.levels
         scenario = self.scenario
         self.sim = BatchSimulator(
@@ -216,13 +226,18 @@ class LineFollowEnv(gym.Env):
         )
         self.action_space = self._actions.space
         self.observation_space = self._observations.space
+        # A frame per simulation step: a video plays in real time whatever the scenario's time step.
+        self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / scenario.time_step_s))}
         self._omega = 0.0
-        self.randomize = DomainRandomization.coerce(randomize)
         if self.randomize is not None:
-            self.randomize.check(self.robot, self.scenario.floor)
+            bound = self.sim.episode.off_route_lateral_m
+            self.randomize.check(self.robot, self.scenario.floor, self.scenario.start, bound)
         # Obstacles end the episode only when the scenario enables object collisions.
         self._obstacles = self.scenario.objects if self.scenario.collisions.objects else ()
         self._body = self.scenario.robots[0].footprint or Footprint.default(self.robot)
+        #: No episode to step: before the first reset, and once the env ended one (a step would
+        #: drive on from a zeroed state or past the end, and ``terminated`` would flip back).
+        self._episode_over = True
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -231,10 +246,12 @@ class LineFollowEnv(gym.Env):
             self.scenario = random_route(self.np_random, self.route_config, self.robot)
             self.sim.set_route(0, self.scenario.route, self.scenario.floor, self.scenario.ground)
             self.close()  # a renderer draws one route: the next render() builds one for the new route
-        start = start_from_options(self.scenario.start, options, self.sim.route, self.sim.episode.off_route_lateral_m)
+        bound, offset = self.sim.episode.off_route_lateral_m, self.robot.sensors.offset_m
+        start = start_from_options(self.scenario.start, options, self.sim.route, bound, offset)
         self.sim.rng = self.np_random
         start = apply_randomization(self.sim, 0, self.randomize, self.np_random, self.scenario.floor, start)
         self.sim.reset(np.array([0]), start)
+        self._episode_over = False
         self._omega = 0.0
         self._trail = [(float(self.sim.pose[0, 0]), float(self.sim.pose[0, 1]))]
         if self.render_mode == "human":
@@ -242,6 +259,8 @@ class LineFollowEnv(gym.Env):
         return self._observations.single(self.sim), single_info(self.sim, self._omega)
 
     def step(self, action: Any):
+        if self._episode_over:
+            raise ResetNeeded(_RESET_NEEDED[int(self.sim.steps[0] > 0)])
         reward, omega, terminated, truncated = self.sim.step_one(self._actions.decode_one(action))
         self._omega = omega
         info = self._step_info(omega)
@@ -255,6 +274,7 @@ class LineFollowEnv(gym.Env):
                 terminated, truncated = True, False
         if terminated or truncated:
             info.update(self.episode_end_info())
+            self._episode_over = True
         if self.render_mode is not None:
             self._trail.append((info["x"], info["y"]))
             if self.render_mode == "human":
@@ -302,4 +322,9 @@ class LineFollowEnv(gym.Env):
 #: omega, the reading and line_lost (indices len(FLOATS) .. len(FLOATS) + 2).
 _EXTRA = {"omega": len(state.FLOATS), "reading": len(state.FLOATS) + 1, "line_lost": len(state.FLOATS) + 2}
 _FLOAT_COLUMN = dict(zip(INFO_FLOAT_KEYS, INFO_FLOAT_COLUMNS.tolist(), strict=True))
+#: Why a step is refused: (no step yet: before the first reset, some steps: after the episode's end).
+_RESET_NEEDED = (
+    "step() called before reset(): call reset() to start an episode",
+    "step() called after the episode ended (terminated or truncated): call reset() to start the next one",
+)
 _PICK_INFO = itemgetter(*(_EXTRA[key] if key in _EXTRA else _FLOAT_COLUMN[key] for key in INFO_KEYS))

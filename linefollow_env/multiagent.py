@@ -39,8 +39,8 @@ except ModuleNotFoundError as error:  # pragma: no cover - exercised without the
 from .action_modes import ActionDecoder
 from .infos import info_arrays
 from .observation_modes import ObservationBuilder
-from .parameters import EpisodeParams
-from .scenario import Scenario, example_path, resolve_scenario
+from .parameters import EpisodeParams, coerce_params
+from .scenario import Scenario, resolve_scenario
 from .scene import Scene
 
 #: The shipped example with several robots, the default scenario.
@@ -75,15 +75,13 @@ class LineFollowParallelEnv(ParallelEnv):
         scenario: str | Path | Scenario = DEFAULT_SCENARIO,
         action_mode: str = "manoeuvre5",
         observation_mode: str = "reading",
-        episode: EpisodeParams | None = None,
+        episode: EpisodeParams | dict[str, Any] | None = None,
         render_mode: str | None = None,
     ) -> None:
         if render_mode is not None:
             raise ValueError(f"render_mode={render_mode!r} is invalid: the parallel env does not render (use None)")
         self.render_mode = render_mode
-        if isinstance(scenario, str) and not scenario.endswith(".xml") and "/" not in scenario:
-            scenario = example_path(scenario)
-        self.scene = Scene(resolve_scenario(scenario), episode)
+        self.scene = Scene(resolve_scenario(scenario), coerce_params(EpisodeParams, episode, "episode"))
         robots = self.scene.scenario.robots
         self.possible_agents = [agent_name(i) for i in range(len(robots))]
         self.agents: list[str] = []
@@ -114,7 +112,8 @@ class LineFollowParallelEnv(ParallelEnv):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
-        """Every robot to its start (``options`` are accepted and ignored: starts come from the file)."""
+        """Every robot to its start (``options`` are accepted and ignored: starts come from the file;
+        PettingZoo's API test asks that any be accepted)."""
         if seed is not None:
             self._np_random = np.random.default_rng(seed)
         self.scene.reset(int(self._np_random.integers(2**63)))

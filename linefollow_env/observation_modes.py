@@ -27,7 +27,9 @@ SPEED_BOUND_MARGIN = 1.01
 class ObservationBuilder:
     """The observation of an observation mode, for a batch of robots."""
 
-    def __init__(self, observation_mode: str, robot: RobotParams) -> None:
+    def __init__(self, observation_mode: str, robot: RobotParams, motor_gain_spread: float = 0.0) -> None:
+        """``motor_gain_spread``: the domain randomisation's (a wheel's gain up to ``1 + spread`` x
+        its own), which the wheel-speed bound takes in."""
         if observation_mode not in OBSERVATION_MODES:
             raise ValueError(
                 f"observation_mode={observation_mode!r} is invalid: expected one of {list(OBSERVATION_MODES)}"
@@ -46,6 +48,7 @@ class ObservationBuilder:
                 robot.wheel_radius_m
                 * motor.gain_rad_s_per_duty
                 * max(motor.gain_left_scale, motor.gain_right_scale)
+                * (1.0 + motor_gain_spread)
                 * SPEED_BOUND_MARGIN
             )
             self.space = spaces.Dict(

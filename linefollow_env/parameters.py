@@ -457,6 +457,18 @@ def shipped_robot(name: str = "default") -> RobotParams:
     return RobotParams.from_dict(json.loads(text)["robot"])
 
 
+def checked_robot(robot: Any) -> RobotParams | None:
+    """An env's ``robot=`` argument: None (the scenario's robot) or a :class:`RobotParams`; anything
+    else, a dict included (a partial dict would silently take the reference robot's other fields),
+    raises :class:`ParameterError` naming it."""
+    if robot is None or isinstance(robot, RobotParams):
+        return robot
+    raise ParameterError(
+        f"robot={shown(robot)} is invalid: expected None (the scenario's robot) or a RobotParams "
+        "(linefollow_env.default_robot(), RobotParams.from_dict(...), dataclasses.replace(...))"
+    )
+
+
 def default_robot() -> RobotParams:
     """The shipped robot: the calibrated parameters in ``data/robot_default.json``."""
     return shipped_robot("default")

@@ -77,8 +77,13 @@ class DomainRandomization:
     def enabled(self) -> bool:
         return any(getattr(self, item.name) for item in fields(self))
 
-    def check(self, robot: RobotParams, floor: Floor) -> None:
-        """Every possible draw must leave a valid floor the sensors can read; say which would not."""
+    def check(
+        self, robot: RobotParams, floor: Floor, start: StartPose | None = None, off_route_m: float | None = None
+    ) -> None:
+        """Every possible draw must leave a valid floor the sensors can read and, given the
+        scenario's ``start`` and the env's off-route bound, start the robot on the route; say which would not."""
+        if start is not None and off_route_m is not None:
+            self._check_start(robot, start, off_route_m)
         sensors = robot.sensors
         light = self.ambient_light
         line_lo = floor.line_brightness - light - self.line_brightness_spread
@@ -96,6 +101,28 @@ class DomainRandomization:
             raise ParameterError(
                 f"randomize: with threshold {sensors.threshold} +/- {self.threshold_drift} some draws could not tell "
                 f"the line (brightness {line_lo:.2f}..{line_hi:.2f}) from the ground ({ground_lo:.2f}..{ground_hi:.2f})"
+            )
+
+    def _check_start(self, robot: RobotParams, start: StartPose, off_route_m: float) -> None:
+        """The farthest off the route a drawn start can put the axle (on a straight: the start's
+        lateral offset, its spread, and the array's offset times the sine of the heading when the
+        robot turns about its sensors) must lie within the off-route bound, or that episode ends
+        at its first step."""
+        low, high = start.heading_offset_rad - self.start_heading_rad, start.heading_offset_rad + self.start_heading_rad
+        if start.pivot != "sensors":
+            swing = 0.0
+        elif math.floor((high - math.pi / 2) / math.pi) != math.floor((low - math.pi / 2) / math.pi):
+            swing = robot.sensors.offset_m  # the range holds a quarter turn: |sin| reaches 1
+        else:
+            swing = robot.sensors.offset_m * max(abs(math.sin(low)), abs(math.sin(high)))
+        farthest = abs(start.lateral_offset_m) + self.start_lateral_m + swing
+        if farthest > off_route_m:
+            raise ParameterError(
+                f"randomize: start_lateral_m={shown(self.start_lateral_m)} and start_heading_rad="
+                f"{shown(self.start_heading_rad)} can start the axle {farthest:.3f} m off the route (the start's "
+                f"lateral offset {start.lateral_offset_m:g} m, heading offset {start.heading_offset_rad:.3f} rad about "
+                f"its {start.pivot}): beyond the off-route bound {off_route_m:g} m, such an episode ends at its "
+                "first step"
             )
 
     def _sample_timing(self, rng: np.random.Generator, timing: TimingParams) -> dict[str, TimingParams]:

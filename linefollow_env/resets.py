@@ -69,13 +69,18 @@ def _option(key: str, value: Any, low: float, high: float, high_open: bool, unit
     return float(value)
 
 
-def start_from_options(start: StartPose, options: Any, route: Route, off_route_m: float) -> StartPose:
+def start_from_options(
+    start: StartPose, options: Any, route: Route, off_route_m: float, sensor_offset_m: float = 0.0
+) -> StartPose:
     """The scenario's start with ``reset(options=...)`` overrides, validated.
 
     ``progress`` in [0, route length) m; ``lateral_offset`` within the env's off-route bound
     ``off_route_m`` (as the scenario loader bounds a file's start: a start beyond it would end the
     episode at once); ``heading_offset`` in [-pi, pi] rad. Each a real number (Python or numpy,
     not a bool); anything else raises ``ValueError`` naming the option, its value and the range.
+    A start turned about its sensors (``sensor_offset_m`` ahead of the axle) moves the axle by
+    ``-sensor_offset_m sin(heading_offset)`` sideways: options that put the axle itself beyond the
+    bound are refused too.
     """
     options = check_options(options)
     if not options:
@@ -101,4 +106,13 @@ def start_from_options(start: StartPose, options: Any, route: Route, off_route_m
             "heading_offset", options.get("heading_offset", start.heading_offset_rad), -math.pi, math.pi, False, "rad"
         ),
     }
+    if start.pivot == "sensors" and ("lateral_offset" in options or "heading_offset" in options):
+        lateral, heading = values["lateral_offset_m"], values["heading_offset_rad"]
+        axle = lateral - sensor_offset_m * math.sin(heading)
+        if abs(axle) > off_route_m:
+            raise ValueError(
+                f"options lateral_offset={lateral:g} m with heading_offset={heading:.4g} rad (turned about the "
+                f"sensor array, {sensor_offset_m:g} m ahead of the axle) puts the axle {axle:+.3f} m off the route: "
+                f"expected the axle within the off-route bound +-{off_route_m:g} m (the episode would end at once)"
+            )
     return StartPose(pivot=start.pivot, **values)

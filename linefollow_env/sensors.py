@@ -1,6 +1,7 @@
 """The downward IR array: where the sensors are, which see the line, the 8-bit reading.
 
-(What brightness the floor has under them is :mod:`linefollow_env.floor`.)
+(What brightness the floor has under them is :mod:`linefollow_env.floor`; the sensors' Gaussian noise on it
+is drawn here.)
 
 Sensor 0 is the leftmost (of the direction of travel) and the reading's most significant bit,
 so ``0b00011000`` is the line under the two middle sensors, ``0b00000001`` the line under the
@@ -8,6 +9,8 @@ rightmost sensor (the robot is far left of the line), ``0b10000000`` the opposit
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 
@@ -54,3 +57,26 @@ def unpack_reading(reading: int | np.ndarray) -> np.ndarray:
 def format_reading(reading: int) -> str:
     """The paper's notation: ``'00011000'``."""
     return format(int(reading), "08b")
+
+
+def brightness_noise(
+    robots: np.ndarray,
+    std: np.ndarray,
+    count: int,
+    rng: np.random.Generator,
+    robot_rngs: Any = None,
+    quiet: np.ndarray | None = None,
+) -> np.ndarray:
+    """Gaussian brightness noise ``(len(robots), count)`` of robots ``robots`` with deviations
+    ``std``: one block from ``rng``, or each noisy robot's row from its own generator
+    ``robot_rngs[robot]`` (the values a one-robot simulator drawing from that generator gets: a
+    ``(1, count)`` block is that row), but for the robots of the bool mask ``quiet``, which draw none."""
+    if robot_rngs is None:
+        return rng.standard_normal((len(robots), count)) * std[:, None]
+    noise = np.zeros((len(robots), count))
+    drawing = std > 0.0
+    if quiet is not None:
+        drawing &= ~quiet[robots]
+    for row in np.flatnonzero(drawing):
+        noise[row] = robot_rngs[int(robots[row])].standard_normal(count) * std[row]
+    return noise

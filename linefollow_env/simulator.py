@@ -32,7 +32,7 @@ from .parameters import (
     TimingParams,
 )
 from .route import Route, RouteBank
-from .sensors import detect_line, pack_reading, sensor_positions
+from .sensors import brightness_noise, detect_line, pack_reading, sensor_positions
 from .start import StartPose, placement_arrays, start_pose_on_route
 from .timing import DelayLine
 
@@ -132,6 +132,11 @@ class BatchSimulator:
             self._set_route_properties(index)
         #: Draws sensor noise; the envs seed it from their own seeded generators.
         self.rng = np.random.default_rng(0)
+        #: One generator per robot (anything indexable by robot), or None: ``rng`` draws for all.
+        #: The vector env sets its envs' own generators here, so that a robot's noise is the one its
+        #: single env would draw, whatever the batch beside it (one draw per noisy robot a step).
+        self.noise_rngs: Any = None
+        self._quiet: np.ndarray | None = None  # robots that draw no noise in the current step
         # Textured ground (noise, patches: floor.Ground, anything with .textured and
         # .brightness_at(points)), one shared or one per robot; None or untextured: plain ground.
         grounds = ground if isinstance(ground, (list, tuple)) else [ground] * n
@@ -373,27 +378,33 @@ class BatchSimulator:
         )
         noise_std = self.noise_std[indices]
         if noise_std.any():
-            brightness = brightness + self.rng.standard_normal(brightness.shape) * noise_std[:, None]
+            brightness = brightness + self._draw_noise(np.arange(self.num_robots)[indices], noise_std)
         bits = detect_line(brightness, self.robot.sensors, self.threshold[indices, None])
         self.bits[indices] = bits
         self.reading[indices] = pack_reading(bits)
 
-    def step(self, duty: np.ndarray) -> dict[str, np.ndarray]:
+    def step(self, duty: np.ndarray, quiet: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Advance every robot by one step under wheel duties ``(N, 2)`` (validated by the caller).
 
         Returns the step's per-robot reward and episode-end flags. With latency or a sensor
         period (:class:`~linefollow_env.timing.DelayLine`) the duties reach the motors late and
-        ``reading``/``bits`` are what the robot reads, not what its sensors see now.
+        ``reading``/``bits`` are what the robot reads, not what its sensors see now. With
+        ``noise_rngs``, the robots of the bool mask ``quiet`` draw no sensor noise: a step the
+        caller discards (the vector env resets them instead, as a single env would, without a draw).
         """
         # The one check kept here: the compiled kernel reads one duty row per robot, so a batch of
         # another shape would be read out of bounds (the envs' action decoders check the rest).
         if not isinstance(duty, np.ndarray) or duty.shape != (self.num_robots, 2):
             raise ValueError(f"duty of shape {np.shape(duty)} is invalid: expected ({self.num_robots}, 2) wheel duties")
-        if self.delays is None:
-            return self._step(duty)
-        result = self._step(self.delays.actuate(np.asarray(duty, dtype=np.float64)))
-        self.reading[:], self.bits[:] = self.delays.sense(self.reading, self.bits)
-        return result
+        self._quiet = quiet
+        try:
+            if self.delays is None:
+                return self._step(duty)
+            result = self._step(self.delays.actuate(np.asarray(duty, dtype=np.float64)))
+            self.reading[:], self.bits[:] = self.delays.sense(self.reading, self.bits)
+            return result
+        finally:
+            self._quiet = None
 
     def _step(self, duty: np.ndarray) -> dict[str, np.ndarray]:
         if self.backend == "numba" and not self.textured:  # the kernel knows plain ground only
@@ -496,8 +507,10 @@ class BatchSimulator:
         if indices is not None and not self.noise_std[indices].any():
             return zeros
         std = self.noise_std if indices is None else self.noise_std[indices]
-        rows = self.num_robots if indices is None else len(indices)
-        return self.rng.standard_normal((rows, self.robot.sensors.count)) * std[:, None]
+        return self._draw_noise(np.arange(self.num_robots) if indices is None else indices, std)
+
+    def _draw_noise(self, robots: np.ndarray, std: np.ndarray) -> np.ndarray:
+        return brightness_noise(robots, std, self.robot.sensors.count, self.rng, self.noise_rngs, self._quiet)
 
     def _step_numba(self, duty: np.ndarray) -> dict[str, np.ndarray]:
         n, motor = self.num_robots, self.motor
@@ -611,7 +624,12 @@ class BatchSimulator:
         if self.noisy_robots:  # a bad duty row: refused before any draw
             if duty_rows.min() < 0 or duty_rows.max() >= len(duty):
                 return -1, out_f, out_b, (info, readings), ends
-            noise = self._noise(None, zeros)
+            # Robots ``pending`` reset instead of stepping: with a generator each, they draw only their reset's noise.
+            self._quiet = pending if self.noise_rngs is not None else None
+            try:
+                noise = self._noise(None, zeros)
+            finally:
+                self._quiet = None
             indices = np.flatnonzero(pending)
             drawn = self._noise(indices, zeros) if indices.size else zeros
             if drawn is not zeros:

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
+from gymnasium.error import ResetNeeded
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -17,7 +18,7 @@ from .action_modes import ActionDecoder
 from .generator import RouteGeneratorConfig, random_route
 from .infos import INFO_FLOAT_KEYS, INFO_KEYS, info_arrays
 from .observation_modes import ObservationBuilder
-from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, coerce_params, shown
+from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, checked_robot, coerce_params, shown
 from .randomization import DomainRandomization
 from .rendering import VIEWS, Renderer
 from .resets import RANDOM_ROUTE, apply_randomization, check_options, start_from_options
@@ -37,9 +38,8 @@ class LineFollowVectorEnv(VectorEnv):
     ``final_info`` in the infos). Infos are dicts of arrays with ``_key`` masks. Env ``i`` is
     seeded with ``seed + i``, as ``SyncVectorEnv`` seeds its envs. ``max_episode_steps`` (set by
     ``gym.make_vec`` from the registry) truncates as Gymnasium's ``TimeLimit`` does. With
-    ``randomize``, env i draws its variations from its own generator, as a single env would; the
-    sensor noise (if any) comes from the vector env's generator, so only noise-free runs are
-    step-identical to single envs.
+    ``randomize``, env i draws its variations and its sensor noise from its own generator, as a
+    single env would, so a robot's trajectory never depends on the batch it is in.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -66,6 +66,7 @@ class LineFollowVectorEnv(VectorEnv):
     ) -> None:
         # Dicts too (YAML, JSON, rl-zoo3's env_kwargs): EpisodeParams / RouteGeneratorConfig fields.
         episode = coerce_params(EpisodeParams, episode, "episode")
+        robot = checked_robot(robot)
         if not isinstance(route_config, str):  # a preset name is resolved by RouteGeneratorConfig.coerce
             route_config = coerce_params(RouteGeneratorConfig, route_config, "route_config")
         autoreset_mode = AutoresetMode(autoreset_mode)
@@ -82,10 +83,15 @@ class LineFollowVectorEnv(VectorEnv):
         self.num_envs = int(num_envs)
         self.render_mode = render_mode
         self.view = view
-        if max_episode_steps is not None and (not isinstance(max_episode_steps, int) or max_episode_steps < 1):
+        if max_episode_steps is not None and (not _is_natural(max_episode_steps) or max_episode_steps < 1):
             raise ValueError(f"max_episode_steps={max_episode_steps!r} is invalid: expected None or an integer >= 1")
-        self.max_episode_steps = max_episode_steps
+        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.random_routes = isinstance(route, str) and route == RANDOM_ROUTE
+        if route_config is not None and not self.random_routes:
+            raise ValueError(
+                f"route_config is for generated routes (route='random'), got route={shown(route)}: "
+                "drop route_config or drive route='random'"
+            )
         self.route_config = RouteGeneratorConfig.coerce(route_config) if self.random_routes else route_config
         per_env = isinstance(route, (list, tuple)) or self.random_routes
         if isinstance(route, (list, tuple)) and len(route) != self.num_envs:
@@ -103,10 +109,13 @@ class LineFollowVectorEnv(VectorEnv):
                 "scenarios with object collisions are not supported by the vector env yet: use LineFollowEnv "
                 "(or linefollow_env.Scene for several robots)"
             )
+        _check_one_robot_and_time_step(self.scenarios, robot)
         self.robot = robot or self.scenarios[0].robots[0].params
         self.action_mode = action_mode
         self._actions = ActionDecoder(action_mode, self.robot)
-        self._observations = ObservationBuilder(observation_mode, self.robot)
+        self.randomize = DomainRandomization.coerce(randomize)
+        spread = self.randomize.motor_gain_spread if self.randomize is not None else 0.0
+        self._observations = ObservationBuilder(observation_mode, self.robot, spread)
         first = self.scenarios[0]
         self.sim = BatchSimulator(
             [s.route for s in self.scenarios] if per_env else first.route,
@@ -118,10 +127,10 @@ class LineFollowVectorEnv(VectorEnv):
             ground=[s.ground for s in self.scenarios] if per_env else first.ground,
             backend=backend,
         )
-        self.randomize = DomainRandomization.coerce(randomize)
         if self.randomize is not None:
             for scenario in self.scenarios:
-                self.randomize.check(self.robot, scenario.floor)
+                self.randomize.check(self.robot, scenario.floor, scenario.start, self.sim.episode.off_route_lateral_m)
+        self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / first.time_step_s))}
         self.single_action_space = self._actions.space
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.single_observation_space = self._observations.space
@@ -132,9 +141,13 @@ class LineFollowVectorEnv(VectorEnv):
         # none, and a Generator per env would cost more memory than the robot's whole state.
         self._env_seeds: list[int | None] = [None] * self.num_envs
         self._env_rngs: dict[int, np.random.Generator] = {}
+        # Each robot's sensor noise from its env's generator: what its single env draws, in any batch.
+        self.sim.noise_rngs = _EnvGenerators(self)
         self._renderers: list[Any] | None = None
         #: The one-call step's reset placements (sim.reset_plan) and the route layout they are of.
         self._plan: tuple[int, tuple[np.ndarray, ...]] | None = None
+        #: Envs never reset: a step would drive their zeroed robots.
+        self._never_reset = np.ones(self.num_envs, dtype=bool)
 
     def scenario_of(self, index: int) -> Scenario:
         return self.scenarios[index if len(self.scenarios) > 1 else 0]
@@ -158,7 +171,9 @@ class LineFollowVectorEnv(VectorEnv):
                     self._renderers[i] = None
             scenario = self.scenario_of(i)
             bound = self.sim.episode.off_route_lateral_m
-            start = start_from_options(scenario.start, options, self.sim.route_of(i), bound)
+            start = start_from_options(
+                scenario.start, options, self.sim.route_of(i), bound, self.robot.sensors.offset_m
+            )
             if self.randomize is not None and self.randomize.enabled:
                 start = apply_randomization(self.sim, i, self.randomize, self.env_rng(i), scenario.floor, start)
             starts.append(start)
@@ -169,7 +184,8 @@ class LineFollowVectorEnv(VectorEnv):
     def reset(
         self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
-        super().reset(seed=seed if isinstance(seed, (int, type(None))) else None)
+        seeds = _checked_seeds(seed, self.num_envs)
+        super().reset(seed=int(seed) if isinstance(seed, (int, np.integer)) else None)
         options = dict(check_options(options, extra=("reset_mask",)))
         mask = options.pop("reset_mask", None)
         if mask is None:
@@ -182,26 +198,24 @@ class LineFollowVectorEnv(VectorEnv):
                     f"with at least one True, got {mask!r}"
                 )
             indices = np.flatnonzero(mask)
-        seeds: list[int | None]
-        if seed is None:
-            seeds = [None] * self.num_envs
-        elif isinstance(seed, (int, np.integer)):
-            seeds = [int(seed) + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"got {len(seeds)} seeds for num_envs={self.num_envs}")
         for i in indices:
             if seeds[i] is not None:
                 self._env_seeds[i] = seeds[i]
                 self._env_rngs.pop(int(i), None)
         self.sim.rng = self.np_random
         self._reset_envs(indices, options)
+        self._never_reset[indices] = False
         infos = _with_masks(info_arrays(self.sim, self._omega), indices, self.num_envs)
         return self._observations.batch(self.sim), infos
 
     # ------------------------------------------------------------------ step
     def step(self, actions: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if self._never_reset.any():
+            envs = np.flatnonzero(self._never_reset)
+            raise ResetNeeded(
+                f"step() called before reset() of env(s) {shown(envs.tolist())}: call reset() to start every "
+                "env's episode"
+            )
         randomized = self.randomize is not None and self.randomize.enabled
         plain = not (self.random_routes or randomized)  # resets at the scenarios' own starts
         if plain and self.autoreset_mode == AutoresetMode.NEXT_STEP and self.sim.can_step_autoreset:
@@ -209,7 +223,7 @@ class LineFollowVectorEnv(VectorEnv):
         duties = self._actions.decode_batch(actions, self.num_envs)
         sim = self.sim
         pending = np.flatnonzero(self._autoreset)  # NEXT_STEP: reset instead of stepping these
-        result = sim.step(duties)
+        result = sim.step(duties, quiet=self._autoreset if pending.size else None)
         self._omega[:] = result["omega"]
         # The step's outputs are fresh arrays (the simulator never reuses them): returned as they are.
         rewards, terminated, truncated = result["reward"], result["terminated"], result["truncated"]
@@ -321,6 +335,71 @@ class LineFollowVectorEnv(VectorEnv):
 
 
 _INFO_MASK_KEYS = tuple(f"_{key}" for key in INFO_KEYS)
+
+
+class _EnvGenerators:
+    """The vector env's per-env generators by robot index (``BatchSimulator.noise_rngs``), made on
+    first use (:meth:`LineFollowVectorEnv.env_rng`)."""
+
+    def __init__(self, env: LineFollowVectorEnv) -> None:
+        self.env = env
+
+    def __getitem__(self, index: int) -> np.random.Generator:
+        return self.env.env_rng(index)
+
+
+def _is_natural(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)) and value >= 0
+
+
+def _checked_seeds(seed: Any, num_envs: int) -> list[int | None]:
+    """Each env's seed: ``seed + i`` for an int, a list's entries (None: unseeded), or all None."""
+    if seed is None:
+        return [None] * num_envs
+    if _is_natural(seed):
+        return [int(seed) + i for i in range(num_envs)]
+    if not isinstance(seed, (list, tuple, np.ndarray)):
+        raise ValueError(f"seed={shown(seed)} is invalid: expected None, an integer >= 0 or one per env")
+    seeds = list(seed)
+    if len(seeds) != num_envs:
+        raise ValueError(f"got {len(seeds)} seeds for num_envs={num_envs}: expected one per env")
+    for index, value in enumerate(seeds):
+        if value is not None and not _is_natural(value):
+            raise ValueError(f"seed[{index}]={shown(value)} is invalid: expected None or an integer >= 0")
+    return [None if value is None else int(value) for value in seeds]
+
+
+def _check_one_robot_and_time_step(scenarios: Sequence[Scenario], robot: RobotParams | None) -> None:
+    """One batched simulator steps every robot with one time step and one robot model: per-env
+    scenarios that differ in either (without ``robot=``, which drives that robot on all) are
+    refused by env index and field, rather than run with env 0's."""
+    first = scenarios[0]
+    for index, scenario in enumerate(scenarios[1:], start=1):
+        if scenario.time_step_s != first.time_step_s:
+            raise ValueError(
+                f"route[{index}] ({scenario.name!r}) has time_step_s={scenario.time_step_s:g} but route[0] "
+                f"({first.name!r}) has {first.time_step_s:g}: the vector env steps all envs with one time step "
+                "(use routes of one time step, or a SyncVectorEnv of LineFollowEnv)"
+            )
+        if robot is None and scenario.robots[0].params != first.robots[0].params:
+            fields = _differing_fields(first.robots[0].params.to_dict(), scenario.robots[0].params.to_dict())
+            raise ValueError(
+                f"route[{index}] ({scenario.name!r}) describes another robot than route[0] ({first.name!r}) "
+                f"(differing: {', '.join(fields)}): the vector env drives one robot model; pass robot=... to "
+                "drive one on all routes, or use a SyncVectorEnv of LineFollowEnv"
+            )
+
+
+def _differing_fields(a: dict[str, Any], b: dict[str, Any], prefix: str = "") -> list[str]:
+    """Dotted names of the leaves where the nested dicts ``a`` and ``b`` differ."""
+    names: list[str] = []
+    for key in sorted(set(a) | set(b)):
+        x, y = a.get(key), b.get(key)
+        if isinstance(x, dict) and isinstance(y, dict):
+            names += _differing_fields(x, y, f"{prefix}{key}.")
+        elif x != y:
+            names.append(f"{prefix}{key}")
+    return names
 
 
 def _take(observations: Any, index: int) -> Any:

@@ -175,7 +175,7 @@ def test_debug_shows_the_exception_instead(tmp_path):
         main(["view", "route1", "--dpi", "0", "--debug"])
     from linefollow_env.scenario import ScenarioError
 
-    with pytest.raises(ScenarioError, match="Is a directory"):
+    with pytest.raises(ScenarioError, match="is a directory"):
         main(["--debug", "view", str(tmp_path)])
 
 
@@ -334,7 +334,7 @@ def test_the_benchmark_times_vector_envs_with_episodes_ending_at_their_steady_ra
     [
         (["--steps", "-5"], "argument --steps: -5 is out of range: expected an integer >= 0"),
         (["--steps", "x"], "'x' is not an integer"),
-        (["--route", "nosuch"], "nosuch: neither a shipped route nor an existing file"),
+        (["--route", "nosuch"], "nosuch: neither a shipped scenario nor an existing file"),
     ],
 )
 def test_the_docs_frames_script_refuses_bad_arguments_in_one_line(argv, message, capsys):

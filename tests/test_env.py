@@ -191,6 +191,9 @@ def test_determinism_same_seed_same_actions(make_env):
         for action in actions:
             observation, reward, terminated, truncated, info = env.step(int(action))
             record.append((observation.tobytes(), repr(sorted(info.items())), reward, terminated, truncated))
+            if terminated or truncated:
+                observation, info = env.reset()
+                record.append((observation.tobytes(), repr(sorted(info.items()))))
         runs.append(record)
     assert runs[0] == runs[1]
 
@@ -308,3 +311,127 @@ def test_reset_progress_with_zero_heading_offset_is_aligned_at_that_progress(mak
     assert info["progress"] == pytest.approx(progress, abs=1e-9)
     assert info["lateral_error"] == pytest.approx(0.0, abs=1e-9)
     assert info["heading_error"] == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("spread", [0.0, 0.3, 0.9])
+def test_wheel_speeds_stay_inside_the_space_with_randomised_wheel_gains(spread):
+    # The motor is a cascade of first-order lags (a positive impulse response), so a wheel's
+    # speed never exceeds r K x (its gain factor) x the largest |duty|, 1; the randomisation draws
+    # a gain factor up to 1 + spread: the Box bound must hold that (plus its float32 margin).
+    from linefollow_env import LineFollowEnv, default_robot
+
+    robot = default_robot()
+    motor = robot.motor
+    top = robot.wheel_radius_m * motor.gain_rad_s_per_duty * max(motor.gain_left_scale, motor.gain_right_scale)
+    randomize = {"motor_gain_spread": spread} if spread else None
+    env = LineFollowEnv(action_mode="pwm", observation_mode="reading+speeds", randomize=randomize)
+    box = env.observation_space["wheel_speeds"]
+    assert box.high[0] == pytest.approx(top * (1.0 + spread) * 1.01)
+    fastest = 0.0
+    for seed in range(8):
+        env.reset(seed=seed)
+        for _ in range(100):
+            observation, *_ = env.step(np.array([1.0, -1.0], dtype=np.float32))
+            assert env.observation_space.contains(observation), (seed, observation["wheel_speeds"])
+            fastest = max(fastest, float(np.abs(observation["wheel_speeds"]).max()))
+    assert fastest > 0.99 * top * (1.0 + 0.5 * spread), "a draw must drive a wheel near its randomised top speed"
+
+
+def test_step_needs_a_reset_first_and_after_the_episode_ended():
+    from gymnasium.error import ResetNeeded
+
+    from linefollow_env import LineFollowEnv
+
+    env = LineFollowEnv(route="route1")
+    with pytest.raises(ResetNeeded, match=r"before reset\(\)"):
+        env.step(5)
+    env.reset(seed=0)
+    steps = 0
+    while True:  # hard left: off the route within seconds
+        steps += 1
+        _, _, terminated, truncated, _ = env.step(0)
+        if terminated or truncated:
+            break
+    assert terminated and steps < 500
+    with pytest.raises(ResetNeeded, match="after the episode ended"):
+        env.step(5)
+    env.reset(seed=0)
+    assert env.step(5)[2] is False  # a new episode steps again
+
+
+def test_vector_env_step_needs_every_env_reset_first():
+    from gymnasium.error import ResetNeeded
+
+    from linefollow_env import LineFollowVectorEnv
+
+    vec = LineFollowVectorEnv(3, route="route1")
+    with pytest.raises(ResetNeeded, match=r"env\(s\) \[0, 1, 2\]"):
+        vec.step(np.full(3, 5))
+    vec.reset(seed=0, options={"reset_mask": np.array([True, False, True])})
+    with pytest.raises(ResetNeeded, match=r"env\(s\) \[1\]"):
+        vec.step(np.full(3, 5))
+    vec.reset(seed=0, options={"reset_mask": np.array([False, True, False])})
+    vec.step(np.full(3, 5))
+
+
+def test_starts_that_put_the_axle_off_the_route_are_refused():
+    # The paper's start turns the robot 35 deg about its array, 0.2 m ahead of the axle: the axle
+    # sits 0.2 sin(35 deg) = 0.115 m to the right of the array's lateral offset. An option offset
+    # of -0.9 m is inside the 1 m bound, its axle (-1.015 m) is not.
+    from linefollow_env import LineFollowEnv
+    from linefollow_env.parameters import ParameterError
+
+    env = LineFollowEnv(route="route1")
+    offset, heading = env.robot.sensors.offset_m, env.scenario.start.heading_offset_rad
+    axle = -0.9 - offset * math.sin(heading)
+    assert axle < -1.0
+    with pytest.raises(ValueError, match=rf"lateral_offset=-0.9 m .* puts the axle {axle:+.3f} m off the route: exp"):
+        env.reset(seed=0, options={"lateral_offset": -0.9})
+    _, info = env.reset(seed=0, options={"lateral_offset": -0.8})  # axle -0.915 m: accepted, and on the route
+    assert info["lateral_error"] == pytest.approx(-0.8 - offset * math.sin(heading), abs=0.01)
+    assert env.step(5)[2] is False
+    # A randomised start that can reach beyond the bound is refused when the env is built.
+    with pytest.raises(ParameterError, match=r"start_lateral_m=5.0 .* 5\.\d+ m off the route"):
+        LineFollowEnv(route="route1", randomize={"start_lateral_m": 5.0})
+    # 0.85 m + 0.2 sin(35 deg) = 0.965 m: inside; a heading spread reaching 90 deg swings the axle 0.2 m: 1.05 m.
+    LineFollowEnv(route="route1", randomize={"start_lateral_m": 0.85})
+    with pytest.raises(ParameterError, match=r"start_heading_rad=1.0 can start the axle 1\.05\d m off"):
+        LineFollowEnv(route="route1", randomize={"start_lateral_m": 0.85, "start_heading_rad": 1.0})
+
+
+@pytest.mark.parametrize("robot", ["x", 5, {}, {"wheel_radius_m": 0.05}, []])
+def test_a_robot_that_is_not_robot_params_is_named(robot):
+    from linefollow_env import LineFollowEnv, LineFollowVectorEnv
+    from linefollow_env.parameters import ParameterError
+
+    for make in (lambda: LineFollowEnv(robot=robot), lambda: LineFollowVectorEnv(2, robot=robot)):
+        with pytest.raises(ParameterError, match=r"robot=.* is invalid: expected None .* or a RobotParams"):
+            make()
+
+
+def test_every_shipped_scenario_resolves_by_name_and_an_empty_name_is_refused():
+    from linefollow_env.scenario import ScenarioError
+    from linefollow_env.scenario.lookup import shipped_scenarios
+
+    names = shipped_scenarios()
+    assert {"two_robots", "textured_ground", "route2_gentle"} <= set(names)
+    for name in names:
+        env = gym.make("LineFollowManoeuvre5-v0", route=name)
+        assert env.unwrapped.scenario.name, name
+    with pytest.raises(ScenarioError, match=r"'': neither a shipped scenario .*'two_robots'"):
+        gym.make("LineFollowManoeuvre5-v0", route="")
+    with pytest.raises(ScenarioError, match="is a directory"):
+        gym.make("LineFollowManoeuvre5-v0", route=".")
+
+
+def test_render_fps_is_one_frame_per_step_of_the_scenario(tmp_path):
+    from linefollow_env import LineFollowEnv, LineFollowVectorEnv
+
+    path = tmp_path / "fine.xml"
+    path.write_text(
+        '<scenario name="fine" format_version="2"><simulation time_step_s="0.005"/>'
+        '<route><start x_m="0" y_m="0" heading_deg="90"/><straight length_m="20"/></route></scenario>'
+    )
+    assert LineFollowEnv(route="route1").metadata["render_fps"] == 50
+    assert LineFollowEnv(route=str(path)).metadata["render_fps"] == 200
+    assert LineFollowVectorEnv(2, route=str(path)).metadata["render_fps"] == 200

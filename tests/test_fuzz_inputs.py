@@ -167,6 +167,14 @@ def options_are_valid(options) -> bool:
         low, high, closed = OPTION_RANGES[key]
         if not (low <= value and (value <= high if closed else value < high)):
             return False
+    if "lateral_offset" in options or "heading_offset" in options:
+        # Route-1's start turns the robot about its array, ahead of the axle: the axle moves
+        # sideways by -offset sin(heading), and must stay within the off-route bound too.
+        env = single_env("manoeuvre5")
+        heading = options.get("heading_offset", env.scenario.start.heading_offset_rad)
+        axle = options.get("lateral_offset", 0.0) - env.robot.sensors.offset_m * math.sin(heading)
+        if abs(axle) > OFF_ROUTE_M:
+            return False
     return True
 
 

@@ -96,3 +96,19 @@ def test_the_completion_study_command_refuses_a_route_count_out_of_its_range(n, 
         main([n])
     assert stop.value.code == 2
     assert f"N={n!r} is invalid: expected an integer 1..100000 (routes)" in capsys.readouterr().err
+
+
+def test_bad_generator_inputs_are_named_at_once():
+    import gymnasium as gym
+
+    from linefollow_env.generator import RouteGeneratorConfig, random_route
+    from linefollow_env.parameters import ParameterError
+
+    for value in (-5, (-5.0, 10.0), (1e7, 2e7), (20.0, 10.0)):
+        with pytest.raises(ParameterError, match=r"route_config.total_length_m=.* is invalid"):
+            RouteGeneratorConfig(total_length_m=value)
+    for rng in (7, None, "seed"):
+        with pytest.raises(TypeError, match=r"rng=.* is invalid: expected a numpy Generator"):
+            random_route(rng)
+    with pytest.raises(ValueError, match=r"route_config is for generated routes \(route='random'\), got route='route1"):
+        gym.make("LineFollow-v0", route="route1", route_config="competition")

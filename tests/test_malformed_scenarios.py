@@ -61,6 +61,7 @@ EDITS = {
     "infinite": (ROUTE_START, '<start x_m="0" y_m="inf" heading_deg="90"/>', "y_m", '"inf"'),
     "overflow_to_infinity": (STRAIGHT, '<straight length_m="1e999"/>', "length_m", "1e999"),
     "underscore_number": (STRAIGHT, '<straight length_m="1_0"/>', "length_m", "1_0"),
+    "arabic_indic_digits": (STRAIGHT, '<straight length_m="\u0661\u0660"/>', "length_m", "length_m"),
     "negative_length": (STRAIGHT, '<straight length_m="-5"/>', "length_m", '"-5"'),
     "negative_radius": (ARC, '<arc radius_m="-5" angle_deg="90" direction="right"/>', "radius_m", '"-5"'),
     "zero_radius_arc": (ARC, '<arc radius_m="0" angle_deg="90" direction="right"/>', "radius_m", 'radius_m="0"'),

@@ -19,7 +19,8 @@ from test_scene import scene_text  # a 30 m straight with robots and objects, co
 from linefollow_agents.manoeuvre import ManoeuvreController
 from linefollow_env import LineFollowEnv
 from linefollow_env.multiagent import LineFollowParallelEnv, parallel_env
-from linefollow_env.scenario import Collisions, example_path, load_scenario, parse_scenario
+from linefollow_env.parameters import ParameterError
+from linefollow_env.scenario import Collisions, ScenarioError, example_path, load_scenario, parse_scenario
 
 MODES = [("manoeuvre5", "reading"), ("pwm", "reading+speeds"), ("manoeuvre3", "index")]
 
@@ -163,6 +164,13 @@ def test_bad_actions_and_arguments_are_named():
         env.observation_space("robot_9")
     with pytest.raises(ValueError, match="render_mode"):
         parallel_env(render_mode="human")
+    with pytest.raises(ScenarioError, match=r"expected one of \[.*'two_robots'"):
+        parallel_env(scenario="nope")
+    with pytest.raises(ParameterError, match="unknown episode key"):
+        parallel_env(episode={"off_route": 0.5})
+    # An episode as a dict, as the single env takes one: its bound ends the episode sooner.
+    near = parallel_env(episode={"off_route_lateral_m": 0.3})
+    assert near.scene.episode.off_route_lateral_m == 0.3
 
 
 def test_missing_pettingzoo_names_the_extra(monkeypatch):

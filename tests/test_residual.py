@@ -87,6 +87,7 @@ def test_training_env_runs_the_pid_through_episode_ends():
     config = replace(config, n_envs=8, observation=replace(config.observation, pid_residual=2.0))
     env = make_training_env(config)
     feature_env = env.venv
+    env.seed(0)  # the randomised starts: a fixed draw (unseeded, a circling robot may stay on its route)
     features = env.reset()
     pid = BatchPIDController(config.n_envs, PIDGains.from_dict(config.observation.pid_gains))
     actions = np.zeros((config.n_envs, 2), dtype=np.float32)

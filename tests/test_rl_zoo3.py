@@ -93,7 +93,10 @@ def test_features_wrapper_is_the_feature_observation():
     ref = FeatureObservation(gym.make("LineFollowManoeuvre5-v0", route="route3"), ObservationConfig(**kwargs))
     np.testing.assert_array_equal(ours.reset(seed=0)[0], ref.reset(seed=0)[0])
     for action in [5, 0, 10, 6] * 30:
-        np.testing.assert_array_equal(ours.step(action)[0], ref.step(action)[0])
+        mine, theirs = ours.step(action), ref.step(action)
+        np.testing.assert_array_equal(mine[0], theirs[0])
+        if mine[2] or mine[3]:  # through an episode's end: both start the next alike
+            np.testing.assert_array_equal(ours.reset()[0], ref.reset()[0])
 
 
 @pytest.mark.filterwarnings(r"ignore:`n_steps=\d+` is ignored")  # loading an n-step DQN (as evaluate.py does)

@@ -30,6 +30,27 @@ def test_sb3_check_env_passes_without_warnings(env_id, observation_mode):
         check_env(gym.make(env_id, observation_mode=observation_mode), warn=True)
 
 
+@pytest.mark.parametrize(
+    "options",
+    [[{"progress": 10.0}, {"progress": 50.0}, None], [{"lateral_offset": 0.05}] * 3],
+    ids=["per_env", "shared"],
+)
+def test_set_options_gives_each_env_its_own_like_dummy_vec_env(options):
+    kwargs = {"route": "route3", "randomize": {"sensor_noise_std_max": 0.4}}
+    ours = LineFollowSB3VecEnv(3, full_info=True, monitor=False, **kwargs)
+    ref = DummyVecEnv([lambda: LineFollowEnv(**kwargs) for _ in range(3)])
+    for env in (ours, ref):
+        env.seed(2)
+        env.set_options(options)
+    np.testing.assert_equal(ours.reset(), ref.reset())
+    assert ours.reset_infos == ref.reset_infos
+    progress = [info["progress"] for info in ours.reset_infos]
+    assert len(set(progress)) == (3 if options[0] != options[1] else 1)
+    for _ in range(50):  # and the noisy steps after them (each env's noise its own generator's)
+        for a, b in zip(ours.step(np.full(3, 5))[:3], ref.step(np.full(3, 5))[:3], strict=True):
+            np.testing.assert_equal(a, b)
+
+
 @pytest.mark.parametrize(("action_mode", "monitor"), [("pwm", False), ("manoeuvre3", False), ("pwm", True)])
 def test_adapter_equals_dummy_vec_env(action_mode, monitor):
     """Step for step a DummyVecEnv of single envs; with ``monitor`` (the default) also its VecMonitor's

@@ -366,7 +366,8 @@ def test_route4_rejoin_is_allowed_but_a_second_lap_is_not(write):
 
 @pytest.mark.parametrize("route", ["route9", "Route3", "competition5", "no/such/route.xml", "x" * 5000])
 def test_an_unknown_route_name_is_refused_with_the_shipped_names(route):
-    with pytest.raises(ScenarioError, match=r"neither a shipped route nor an existing file.*'route1'.*'competition4'"):
+    names = r"neither a shipped scenario nor an existing file.*'route1'.*'competition4'.*'two_robots'"
+    with pytest.raises(ScenarioError, match=names):
         resolve_scenario(route)
     with pytest.raises(ScenarioError, match=f"^{route[:100]}.*: neither"):
         gym.make("LineFollowManoeuvre5-v0", route=route)

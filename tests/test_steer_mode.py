@@ -57,10 +57,13 @@ def test_constant_steering_settles_at_the_cruise_speed():
     data = robot_file()
     cruise_speed = data["wheel_radius_m"] * data["motor"]["gain_rad_s_per_duty"] * data["manoeuvres"]["cruise_duty"]
     for value in (-0.8, 0.0, 0.3):
-        env = LineFollowEnv(route="route1", action_mode="steer", observation_mode="reading+speeds")
+        # Off the route is 10 m away: no steering ends the episode within the 2 s.
+        far = {"off_route_lateral_m": 10.0}
+        env = LineFollowEnv(route="route1", action_mode="steer", observation_mode="reading+speeds", episode=far)
         env.reset(seed=0)
         for _ in range(100):  # 2 s: ten times the motor's slowest time constant
-            observation, *_ = env.step([value])
+            observation, _, terminated, truncated, _ = env.step([value])
+            assert not (terminated or truncated)
         assert float(np.mean(observation["wheel_speeds"])) == pytest.approx(cruise_speed, rel=1e-6)
 
 

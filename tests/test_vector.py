@@ -50,19 +50,26 @@ def random_actions(rng, action_mode, n):
 )
 def test_vector_env_equals_sync_vector_env(autoreset_mode, action_mode, observation_mode):
     kwargs = {"action_mode": action_mode, "observation_mode": observation_mode, "episode": SHORT}
+    ends = assert_equals_sync_vector_env(kwargs, autoreset_mode, seed=11, steps=400, action_mode=action_mode)
+    assert ends >= 2 * len(ROUTES), "episodes too long to exercise the autoreset"
+
+
+def assert_equals_sync_vector_env(kwargs, autoreset_mode, seed, steps, action_mode="manoeuvre5", action_seed=0):
+    """A native vector env and a SyncVectorEnv of single envs on ROUTES with ``kwargs``, the same
+    random actions: every output equal, bit for bit. Returns the count of episode ends seen."""
     vec = LineFollowVectorEnv(len(ROUTES), route=ROUTES, autoreset_mode=autoreset_mode, **kwargs)
     sync = SyncVectorEnv([lambda r=r: LineFollowEnv(route=r, **kwargs) for r in ROUTES], autoreset_mode=autoreset_mode)
-    for a, b in zip(vec.reset(seed=11), sync.reset(seed=11), strict=True):
+    for a, b in zip(vec.reset(seed=seed), sync.reset(seed=seed), strict=True):
         assert_same(a, b, "reset")
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(action_seed)
     ends = 0
-    for step in range(400):
+    for step in range(steps):
         actions = random_actions(rng, action_mode, len(ROUTES))
         ours, theirs = vec.step(actions), sync.step(actions)
         for name, a, b in zip(("obs", "reward", "terminated", "truncated", "info"), ours, theirs, strict=True):
             assert_same(a, b, f"step {step} {name}")
         ends += int(np.sum(ours[2] | ours[3]))
-    assert ends >= 2 * len(ROUTES), "episodes too long to exercise the autoreset"
+    return ends
 
 
 def test_make_vec_builds_the_native_vector_env():
@@ -126,6 +133,35 @@ def test_per_env_routes_and_route_count_check():
     assert infos["route_length"].tolist() == pytest.approx([60.0, 50.0 + 20.0 * np.pi])
     with pytest.raises(ValueError, match="routes for num_envs"):
         LineFollowVectorEnv(3, route=["route1", "route4"])
+
+
+STRAIGHT = '<route><start x_m="0" y_m="0" heading_deg="90"/><straight length_m="60"/></route>'
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        ('<simulation time_step_s="0.01"/>', r"route\[1\] \('other'\) has time_step_s=0.01 but route\[0\]"),
+        ('<robot name="s" wheel_radius_m="0.03"/>', r"route\[1\] \('other'\) describes another robot.*wheel_radius_m"),
+    ],
+)
+def test_per_env_scenarios_of_another_time_step_or_robot_are_refused(tmp_path, extra, message):
+    # One batched simulator has one time step and one robot model: a scenario that asks for
+    # another is named, not run with env 0's (its single env would drive it otherwise).
+    if extra.startswith("<simulation"):
+        text = f'<scenario name="other" format_version="2">{extra}{STRAIGHT}</scenario>'
+    else:
+        text = f'<scenario name="other" format_version="2">{STRAIGHT}{extra}</scenario>'
+    path = tmp_path / "other.xml"
+    path.write_text(text)
+    same = tmp_path / "same.xml"
+    same.write_text(f'<scenario name="same" format_version="2">{STRAIGHT}</scenario>')
+    LineFollowVectorEnv(2, route=[str(same), str(same)])  # one robot, one time step: accepted
+    with pytest.raises(ValueError, match=message):
+        LineFollowVectorEnv(2, route=[str(same), str(path)])
+    if "robot" in extra:  # one robot given for all: the files' robots are not used
+        env = LineFollowVectorEnv(2, route=[str(same), str(path)], robot=linefollow_env.default_robot())
+        assert env.robot == linefollow_env.default_robot()
 
 
 def test_render_returns_one_frame_per_env(monkeypatch):
@@ -203,9 +239,69 @@ def test_the_one_call_step_equals_the_general_path(route, noise_std):
 def test_an_action_out_of_range_changes_nothing_in_the_one_call_step(noise_std):
     pytest.importorskip("numba")
     env, _ = vector_run("numba", "route3", noise_std, steps=5)
-    state, generator = env.sim.float_state.copy(), env.sim.rng.bit_generator.state
+    state = env.sim.float_state.copy()
+    generators = [env.env_rng(i).bit_generator.state for i in range(env.num_envs)]
     for bad in (np.array([0, 11, 0]), np.array([-1, 0, 0]), np.array([0, 0, 2**63], dtype=np.uint64)):
         with pytest.raises(ValueError, match=r"outside Discrete\(11\)"):
             env.step(bad)
     np.testing.assert_array_equal(env.sim.float_state, state)
-    assert env.sim.rng.bit_generator.state == generator, "no noise drawn for a refused batch"
+    assert [env.env_rng(i).bit_generator.state for i in range(env.num_envs)] == generators, "no noise drawn"
+
+
+NOISES = [{"robot": noisy_robot(0.3)}, {"randomize": {"sensor_noise_std_max": 0.4, "start_heading_rad": 0.2}}]
+
+
+@pytest.mark.parametrize("autoreset_mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+@pytest.mark.parametrize("noise", NOISES, ids=["robot_noise", "randomized_noise"])
+def test_sensor_noise_equals_sync_vector_env(autoreset_mode, noise):
+    # Each robot draws its noise from its own env's generator, as its single env does: a noisy
+    # run is still the SyncVectorEnv's, bit for bit, through the resets of both autoreset modes.
+    ends = assert_equals_sync_vector_env({"episode": SHORT, **noise}, autoreset_mode, seed=3, steps=300, action_seed=4)
+    assert ends >= len(ROUTES), "episodes too long to exercise the autoreset"
+
+
+def _noisy_readings(num_envs, seed, steps=200):
+    env = LineFollowVectorEnv(num_envs, route="route3", randomize={"sensor_noise_std_max": 0.4})
+    readings = [env.reset(seed=seed)[0]]
+    readings += [env.step(np.full(num_envs, 5))[0] for _ in range(steps)]
+    return np.array(readings)
+
+
+def test_noisy_runs_do_not_depend_on_the_batch_and_seed_lists_repeat():
+    alone, beside = _noisy_readings(1, 0), _noisy_readings(3, 0)
+    quiet = LineFollowVectorEnv(1, route="route3")  # constant actions: the same motion, without noise
+    clean = np.array([quiet.reset(seed=0)[0]] + [quiet.step(np.full(1, 5))[0] for _ in range(200)])
+    assert (alone != clean).any(axis=-1).sum() > 10, "the noise must change readings"
+    np.testing.assert_array_equal(alone[:, 0], beside[:, 0])
+    # A list of seeds (what SB3's adapter passes) seeds every env's noise: the same list, the same run.
+    np.testing.assert_array_equal(_noisy_readings(3, [0, 1, 2]), _noisy_readings(3, [0, 1, 2]))
+    np.testing.assert_array_equal(_noisy_readings(3, [0, 1, 2]), beside)
+
+
+@pytest.mark.parametrize(
+    ("seed", "message"),
+    [
+        (["a", "b", "c"], r"seed\[0\]='a' is invalid"),
+        ([1, -1, 3], r"seed\[1\]=-1 is invalid"),
+        ([1.5, 2, 3], r"seed\[0\]=1.5 is invalid"),
+        ([True, 2, 3], r"seed\[0\]=True is invalid"),
+        ([1, 2], "got 2 seeds for num_envs=3"),
+        (1.5, "seed=1.5 is invalid"),
+        (-4, "seed=-4 is invalid"),
+        ("7", "seed='7' is invalid"),
+    ],
+)
+def test_bad_seeds_are_named_before_anything_is_reset(seed, message):
+    for route in ("route1", "random"):
+        vec = LineFollowVectorEnv(3, route=route)
+        with pytest.raises(ValueError, match=message):
+            vec.reset(seed=seed)
+    vec = LineFollowVectorEnv(3, route="random")
+    first = vec.reset(seed=[np.int64(4), None, 6])[1]["route_length"]
+    assert vec.reset(seed=[4, 5, 6])[1]["route_length"][[0, 2]].tolist() == first[[0, 2]].tolist()
+
+
+def test_max_episode_steps_takes_numpy_integers_not_bools():
+    assert LineFollowVectorEnv(2, max_episode_steps=np.int64(5)).max_episode_steps == 5
+    with pytest.raises(ValueError, match="max_episode_steps=True is invalid"):
+        LineFollowVectorEnv(2, max_episode_steps=True)

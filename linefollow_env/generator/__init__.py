@@ -144,6 +144,9 @@ class RouteGeneratorConfig:
     dash_probability: float = 0.5
     tight_arc_factor: float = 1.0
 
+    def __post_init__(self) -> None:
+        self.check(derived=False)  # at construction, as every parameter set: the given fields' ranges
+
     @classmethod
     def paper(cls) -> RouteGeneratorConfig:
         """The first release's routes (straights, arcs, corners up to 90 deg), bit for bit."""
@@ -419,6 +422,8 @@ def random_route(
     properties of its own and starts aligned at progress 0 (pivot "sensors"). Lengths are drawn
     to the millimetre and angles to 0.01 deg, so the route saves to a file and loads back equal.
     """
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng={shown(rng)} is invalid: expected a numpy Generator, e.g. np.random.default_rng(seed)")
     c = (config or RouteGeneratorConfig()).resolve(robot)
     assert c.total_length_m and c.straight_length_m and c.arc_radius_m and c.lead_in_m and c.corner_straight_m
     assert c.clearance_m and c.line_width_m

@@ -21,12 +21,19 @@ def paper_route_path(name: str) -> Path:
     return Path(str(resources.files("linefollow_env.routes").joinpath(f"{name}.xml")))
 
 
+def shipped_scenarios() -> list[str]:
+    """The names (stems) of every shipped scenario file: the paper's and the competition routes
+    first, then the examples (``'two_robots'``, ``'textured_ground'``, ..)."""
+    folder = resources.files("linefollow_env.routes")
+    stems = sorted(Path(entry.name).stem for entry in folder.iterdir() if entry.name.endswith(".xml"))
+    return [*NAMED_ROUTES, *(stem for stem in stems if stem not in NAMED_ROUTES)]
+
+
 def example_path(name: str) -> Path:
     """Path of any shipped scenario file by stem (``'route3'``, ``'two_robots'``)."""
-    path = Path(str(resources.files("linefollow_env.routes").joinpath(f"{name}.xml")))
-    if not path.is_file():
-        raise ScenarioError(f"no shipped scenario {name!r}")
-    return path
+    if not isinstance(name, str) or name not in shipped_scenarios():
+        raise ScenarioError(f"no shipped scenario {name!r}: expected one of {shipped_scenarios()}")
+    return Path(str(resources.files("linefollow_env.routes").joinpath(f"{name}.xml")))
 
 
 def _exists(path: Path) -> bool:
@@ -43,15 +50,18 @@ def resolve_scenario(route: str | Path | Scenario) -> Scenario:
         return route
     if isinstance(route, str) and route in PAPER_ROUTES:
         return load_scenario(paper_route_path(route))
-    if isinstance(route, str) and route in COMPETITION_ROUTES:
+    if isinstance(route, str) and route in shipped_scenarios() and not _exists(Path(route)):
         return load_scenario(example_path(route))
     if isinstance(route, (str, Path)):
-        if not _exists(Path(route)):
-            # A name, most likely (a typo of "route3"): the reader's "cannot read" would not say which are valid.
+        # "" is the current folder to Path: a name, most likely, as is a path to nothing (a typo of
+        # "route3"): the reader's "cannot read" would not say which are valid.
+        if str(route) == "" or not _exists(Path(route)):
             raise ScenarioError(
-                f"neither a shipped route nor an existing file: expected one of {list(NAMED_ROUTES)} "
+                f"neither a shipped scenario nor an existing file: expected one of {shipped_scenarios()} "
                 "or a path to a scenario XML file",
-                str(route),
+                str(route) or "''",
             )
+        if Path(route).is_dir():
+            raise ScenarioError("is a directory: expected a scenario XML file or a shipped scenario's name", str(route))
         return load_scenario(route)
-    raise ScenarioError(f"route={route!r} is invalid: expected one of {list(NAMED_ROUTES)}, a path or a Scenario")
+    raise ScenarioError(f"route={route!r} is invalid: expected one of {shipped_scenarios()}, a path or a Scenario")

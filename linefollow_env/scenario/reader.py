@@ -64,8 +64,9 @@ from .schema import (
 
 #: Encodings a file may declare (expat reads these itself; anything else would go through
 #: Python's codec registry, where an unknown or text-transform codec is no XML encoding).
-_DECIMAL = re.compile(r"[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?")
-_INTEGER = re.compile(r"[+-]?\d+")
+# ASCII digits only: Python's \d (and float()) also take other scripts' digits ("١٠" is 10).
+_DECIMAL = re.compile(r"[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?", re.ASCII)
+_INTEGER = re.compile(r"[+-]?\d+", re.ASCII)
 #: Extra distance (m), beyond the line width, that non-neighbouring parts of a route keep apart.
 CLEARANCE_MARGIN_M = 0.10
 
