@@ -33,12 +33,13 @@ import csv
 import json
 import math
 import sys
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from linefollow_env.parameters import ParameterError, RobotParams, default_robot
+from linefollow_env.parameters import ParameterError, Range, RobotParams, default_robot
 from linefollow_env.wrappers import metadata_path
 
 from .cli import Parser
@@ -52,6 +53,8 @@ STEP_TOLERANCE = 1e-3
 STEP_PLOT_TIME_CONSTANTS = 6.0
 #: Time around the log's largest duty step drawn against the data (s, before and after).
 STEP_WINDOW_S = (0.2, 1.0)
+#: The wheel radii a robot file may hold (``RobotParams.wheel_radius_m``), hence ``--wheel-radius-m``'s.
+WHEEL_RADIUS_RANGE: Range = next(f.metadata["range"] for f in fields(RobotParams) if f.name == "wheel_radius_m")
 
 
 class LogError(ValueError):
@@ -83,7 +86,10 @@ def _step_of(path: Path, t: np.ndarray) -> float:
             f"{path}: column 't' is not a constant step: t[{i}]={t[i]:g}, t[{i + 1}]={t[i + 1]:g} "
             f"(median step {dt:g} s); expected a log sampled at one fixed step"
         )
-    return dt
+    # Every t, hence every difference, carries the rounding of its magnitude (1e-14 s at t ~ 100 s), so
+    # the median step would change with where the clock started; the mean step over the whole log
+    # divides that rounding by the number of steps, leaving dt (and the fit) independent of t[0].
+    return float((t[-1] - t[0]) / (len(t) - 1))
 
 
 def _read_csv(path: Path) -> tuple[list[str], dict[str, list[str]], dict[str, Any]]:
@@ -203,14 +209,26 @@ def identify_log(
     base: RobotParams | None = None,
     dead_band: bool = False,
     saturation: bool = False,
+    wheel_radius_m: float | None = None,
 ) -> tuple[dict[str, MotorFit], RobotParams]:
-    """Per-wheel fits (and the joint one, key ``"joint"``, when there are two wheels) and the identified robot."""
+    """Per-wheel fits (and the joint one, key ``"joint"``, when there are two wheels) and the identified robot.
+
+    ``wheel_radius_m``: the radius the log's speeds were divided by (``read_log``'s), which the
+    identified robot then has; otherwise it keeps the base robot's.
+    """
     fits = {log.name: identify_motor([log], dead_band, saturation) for log in logs}
     joint = identify_motor(logs, dead_band, saturation) if len(logs) > 1 else fits[logs[0].name]
     fits["joint"] = joint
     if base is None:
         base = RobotParams.from_dict(meta["robot"]) if "robot" in meta else default_robot()
-    return fits, base.with_changes(motor=joint.motor_params(base.motor))
+    changes: dict[str, Any] = {"motor": joint.motor_params(base.motor)}
+    if wheel_radius_m is not None:
+        # K is in rad/s of that wheel: with another radius the robot would drive at another speed in m/s.
+        changes["wheel_radius_m"] = wheel_radius_m
+    try:
+        return fits, base.with_changes(**changes)
+    except ParameterError as exc:
+        raise IdentificationError(f"the identified robot is invalid: {exc}") from None
 
 
 def robot_file(robot: RobotParams, fits: dict[str, MotorFit], source: str, command: str) -> dict[str, Any]:
@@ -327,7 +345,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--wheel-radius-m",
         type=float,
-        help="wheel radius: a plain log's speed is then in m/s (a travel log's recorded radius is used otherwise)",
+        help=f"wheel radius, {WHEEL_RADIUS_RANGE}: a plain log's speed is then in m/s (a travel log's "
+        "recorded radius is used otherwise); the robot file gets this radius",
     )
     parser.add_argument("--dead-band", action="store_true", help="fit the drive's dead band too")
     parser.add_argument("--saturation", action="store_true", help="fit the drive's saturation too")
@@ -340,11 +359,14 @@ def main(argv: list[str] | None = None) -> int:
     """Print the fits and write the robot file; 0 on success, 2 on bad input or an unidentifiable log."""
     args = build_parser().parse_args(argv)
     try:
-        if args.wheel_radius_m is not None and not (math.isfinite(args.wheel_radius_m) and args.wheel_radius_m > 0):
-            raise LogError(f"--wheel-radius-m={args.wheel_radius_m} is invalid: expected a radius > 0 in metres")
+        if args.wheel_radius_m is not None and not WHEEL_RADIUS_RANGE.contains(args.wheel_radius_m):
+            raise LogError(
+                f"--wheel-radius-m={args.wheel_radius_m:g} is invalid: expected {WHEEL_RADIUS_RANGE} "
+                "(a robot file's wheel_radius_m)"
+            )
         base = read_robot_file(args.base) if args.base else None
         logs, meta = read_log(args.log, args.wheel_radius_m)
-        fits, robot = identify_log(logs, meta, base, args.dead_band, args.saturation)
+        fits, robot = identify_log(logs, meta, base, args.dead_band, args.saturation, args.wheel_radius_m)
     except (LogError, IdentificationError) as exc:
         print(f"linefollow identify: {exc}", file=sys.stderr)
         return 2

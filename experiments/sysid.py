@@ -364,6 +364,27 @@ def identify_motor(logs: Sequence[WheelLog], fit_dead_band: bool = False, fit_sa
     return _summarise(result, layout, logs, dead_band, band_interval)
 
 
+def _standard_errors(jac: np.ndarray, residual_variance: float) -> np.ndarray:
+    """Each parameter's standard error: the square root of ``s^2 (J^T J)^-1``'s diagonal, from J's SVD.
+
+    Inverting ``J^T J`` squares J's condition number: when two parameters are interchangeable (two
+    time constants pinned together at the lower bound) it passes 1/eps, and the inverse's diagonal
+    is rounding noise whose sign flips with the last bits of the data or of dt; a negative variance
+    clipped to zero then passed as a zero-width interval. ``sum_j (V_ij / s_j)^2`` is never negative.
+    """
+    _, singular, vt = np.linalg.svd(jac, full_matrices=False)
+    if not singular[0] > 0.0:
+        raise IdentificationError(
+            "the fit's Jacobian is singular: the log does not identify every parameter "
+            "(more varied excitation, e.g. a PRBS with steps of several lengths)"
+        )
+    # Below J's rounding (numpy.linalg.matrix_rank's tolerance) a singular value carries no information:
+    # flooring it there keeps the parameters along it unidentified without dividing by rounding, whose
+    # direction would otherwise leak an unbounded error into the parameters the log does identify.
+    floor = singular[0] * max(jac.shape) * np.finfo(float).eps
+    return np.sqrt(residual_variance * ((vt / np.maximum(singular, floor)[:, None]) ** 2).sum(axis=0))
+
+
 def _summarise(
     result: optimize.OptimizeResult,
     layout: _Layout,
@@ -373,16 +394,8 @@ def _summarise(
 ) -> MotorFit:
     n, p = len(result.fun), layout.size
     residual_sq = float(result.fun @ result.fun)
-    jac = result.jac
     notes: list[str] = []
-    try:
-        covariance = np.linalg.inv(jac.T @ jac) * residual_sq / max(n - p, 1)
-    except np.linalg.LinAlgError:
-        raise IdentificationError(
-            "the fit's Jacobian is singular: the log does not identify every parameter "
-            "(more varied excitation, e.g. a PRBS with steps of several lengths)"
-        ) from None
-    std = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
+    std = _standard_errors(result.jac, residual_sq / max(n - p, 1))
     quantile = float(stats.t.ppf(0.5 + CONFIDENCE / 2.0, max(n - p, 1)))
     estimates = [
         Estimate(float(v), float(v - quantile * s), float(v + quantile * s)) for v, s in zip(result.x, std, strict=True)

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import csv
 import json
+import re
+from dataclasses import fields
 from pathlib import Path
 
 import gymnasium as gym
@@ -19,6 +21,7 @@ import pytest
 import linefollow_env  # noqa: F401  (registers the ids)
 from linefollow_env import EpisodeParams, MotorParams, RobotParams, load_scenario
 from linefollow_env.motor import DiscreteMotor
+from linefollow_env.parameters import MAX_WHEEL_SPEED_M_S, Range
 from linefollow_env.scenario import paper_route_path, parse_scenario
 from linefollow_env.wrappers import TravelLog
 from linefollow_experiments.identify import main, read_log, read_robot_file
@@ -242,3 +245,101 @@ def test_parquet_travel_log_reads_as_its_csv(tmp_path: Path) -> None:
         assert a.name == b.name and a.dt_s == b.dt_s
         np.testing.assert_allclose(a.duty, b.duty, rtol=0, atol=1e-15)
         np.testing.assert_allclose(a.speed_rad_s, b.speed_rad_s, rtol=1e-15)
+
+
+def field_range(params: type, name: str) -> Range:
+    """The valid values of one parameter field, as its parameter module declares them."""
+    return next(f.metadata["range"] for f in fields(params) if f.name == name)
+
+
+def test_wheel_radius_given_is_the_robot_files_and_an_invalid_one_is_refused(
+    travel_log: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    left = read_log(travel_log)[0][0]  # noise-free, so the fit is exact
+    true_gain = TRUTH.motor.gain_rad_s_per_duty * TRUTH.motor.gain_left_scale
+    t = np.arange(len(left.duty)) * left.dt_s
+
+    def run(radius: float | str, name: str) -> tuple[int, Path]:
+        # The speeds a wheel of ``radius`` runs at, in m/s, as a real robot's log has them.
+        plain = write_plain(tmp_path / f"{name}.csv", t, left.duty, left.speed_rad_s * float(radius))
+        robot_path = tmp_path / f"{name}.json"
+        args = [str(plain), "--out", str(tmp_path / "out"), "--robot-out", str(robot_path), "--no-figure"]
+        return main([*args, "--wheel-radius-m", str(radius)]), robot_path
+
+    radius = 0.033  # the README's example; the base robot's is another
+    assert radius != TRUTH.wheel_radius_m
+    code, robot_path = run(radius, "small")
+    assert code == 0
+    robot = read_robot_file(robot_path)
+    assert robot.wheel_radius_m == radius
+    # Driven from the file, the robot's wheels run at the logged m/s per duty.
+    assert robot.wheel_radius_m * robot.motor.gain_rad_s_per_duty == pytest.approx(radius * true_gain, rel=1e-8)
+    capsys.readouterr()
+
+    valid = field_range(RobotParams, "wheel_radius_m")
+    for bad in ("3", "1e300", f"{valid.low / 2:g}", "-0.033", "nan", "inf"):
+        code, robot_path = run(bad, "bad")
+        err = capsys.readouterr().err
+        assert code == 2 and not robot_path.exists(), bad
+        assert err.count("\n") == 1 and err.startswith("linefollow identify: --wheel-radius-m="), err
+        assert f"{float(bad):g}" in err and str(valid) in err, err
+
+    # In range, but that wheel at the identified gain would pass the top wheel speed a robot may have.
+    assert valid.high * true_gain > MAX_WHEEL_SPEED_M_S
+    code, robot_path = run(valid.high, "large")
+    err = capsys.readouterr().err
+    assert code == 2 and not robot_path.exists()
+    assert err.count("\n") == 1 and "robot.wheel_radius_m=" in err, err
+
+
+#: Where a log's clock may start: at 0, as a microcontroller's after reset, or hours into a run.
+START_TIMES_S = (0.0, 1.0, 10.0, 100.0, -100.0, 1000.0)
+
+
+def shifted_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], duty: np.ndarray, speed: np.ndarray
+) -> list[tuple[int, str, str]]:
+    """``(exit code, stdout, stderr)`` of the command on the same plain log with its clock started at each t0."""
+    runs = []
+    for k, t0 in enumerate(START_TIMES_S):
+        plain = write_plain(tmp_path / f"t0_{k}.csv", t0 + np.arange(len(duty)) * 0.02, duty, speed)
+        code = main([str(plain), "--out", str(tmp_path / f"out_{k}"), "--no-figure", "--json"])
+        runs.append((code, *capsys.readouterr()))
+    return runs
+
+
+def test_the_verdict_on_a_first_order_motor_does_not_depend_on_where_the_clock_starts(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # Two of the three time constants at the shortest the simulator takes: a first-order motor, whose
+    # log cannot tell those two apart; at some t0 the old fit passed them as known to 0 s.
+    shortest = field_range(MotorParams, "time_constants_s").low
+    motor = MotorParams(gain_rad_s_per_duty=33.0, time_constants_s=(0.09, shortest, shortest))
+    rng = np.random.default_rng(3)
+    duty = prbs_duty(rng, 1500, -1.0, 1.0, 5)
+    speed = motor_speeds(motor, duty) + rng.normal(0.0, NOISE_RAD_S / 4, len(duty))
+    verdicts = set()
+    for code, out, err in shifted_runs(tmp_path, capsys, duty, speed):
+        assert code == 2 and out == "" and err.count("\n") == 1, (code, err)
+        verdicts.add(re.sub(r": [-+.e\d]+ \+- .*", "", err.strip()))
+    assert verdicts == {"linefollow identify: the log does not identify tau_2"}
+
+
+def test_the_fit_does_not_depend_on_where_the_clock_starts(
+    travel_log: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    left = noisy(read_log(travel_log)[0], seed=7)[0]
+    runs = shifted_runs(tmp_path, capsys, left.duty, left.speed_rad_s)
+    assert all(code == 0 for code, _, _ in runs), runs
+    fits = [json.loads(out)["fits"]["joint"] for _, out, _ in runs]
+    first = fits[0]
+    assert first["gain_rad_s_per_duty"][0]["value"] == pytest.approx(
+        TRUTH.motor.gain_rad_s_per_duty * TRUTH.motor.gain_left_scale, rel=TOLERANCE
+    )
+    # dt may still differ in its last bit or two between clocks, and the optimiser stops within ~1e-7 of
+    # the optimum; both are a few thousandths of the intervals' width (~1e-3 of each value).
+    for fit in fits[1:]:
+        assert fit["dt_s"] == pytest.approx(first["dt_s"], rel=1e-14)
+        for key in ("gain_rad_s_per_duty", "time_constants_s"):
+            for a, b in zip(fit[key], first[key], strict=True):
+                assert [a["value"], a["low"], a["high"]] == pytest.approx([b["value"], b["low"], b["high"]], rel=1e-6)
