@@ -18,7 +18,7 @@ from typing import Any
 
 from .evaluate import HandCodedPolicy, LearnedPolicy, evaluate_batch, evaluate_heldout, heldout_summary, resolve_policy
 from .ray_session import cluster_cpus, ray_session
-from .train import HELDOUT_SEED_START
+from .train_config import HELDOUT_SEED_START
 
 #: From this many held-out routes on, ``linefollow evaluate --heldout N`` spreads them over Ray
 #: (below it one batched process takes seconds and Ray's start-up would dominate).

@@ -12,13 +12,9 @@ Routes (``ROUTE`` of ``linefollow evaluate``): a paper route's name (``route1`` 
 a scenario file, or ``random:SEED`` (the generator's route of that seed; training uses seeds
 below 1_000_000, the held-out set is :data:`~linefollow_agents.train.HELDOUT_SEEDS`).
 
-**Security** (``docs/security.md``). An SB3 model file is a zip whose ``data`` entry holds
-cloudpickled Python objects (the policy class, spaces, schedules): loading one runs whatever
-code its pickles name. So :func:`load_policy` loads silently only this package's shipped
-policies (inside its ``policies`` folder, SHA-256 equal to the one in the shipped metadata);
-any other model file needs ``trust=True`` (``linefollow evaluate --trust``), and a shipped file
-whose hash differs is refused even then. A recorded hash beside a file of unknown origin proves
-nothing (whoever wrote the file wrote its metadata), so it is never taken as trust.
+**Security** (``docs/security.md``). Model files are pickles: :func:`load_policy` unpickles only
+what :mod:`linefollow_agents.policy_files` lets through (this package's shipped policies, or a file
+given ``trust=True``), after it has checked the metadata and the archive.
 """
 
 from __future__ import annotations
@@ -40,7 +36,20 @@ from linefollow_env.scenario import COMPETITION_ROUTES, PAPER_ROUTES, Scenario, 
 from linefollow_env.vector import LineFollowVectorEnv
 
 from .observations import FeatureBuilder, ObservationConfig
-from .train import HELDOUT_SEEDS, POLICIES_DIR, generated_route, sha256_of
+from .policy_files import (
+    PolicyFileError,
+    UntrustedModelError,
+    algorithms,
+    check_archive,
+    check_metadata,
+    check_spaces,
+    check_trust,
+    is_shipped,
+    metadata_of,
+    one_line,
+)
+from .train_config import HELDOUT_SEEDS, POLICIES_DIR
+from .training_env import generated_route
 
 #: The shipped policies the main job evaluates (files ``agents/policies/<name>.zip`` + ``.json``).
 SHIPPED_POLICIES = ("ppo_pwm", "ppo_steer", "dqn_manoeuvre5", "dqn_manoeuvre5_gaps", "ppo_residual")
@@ -63,11 +72,6 @@ ROW_METRICS = (
     "progress_m",
     "mean_speed_m_s",
 )
-
-
-class UntrustedModelError(RuntimeError):
-    """A model file failed the trust check (not a shipped policy and not trusted, or its SHA-256
-    differs from the recorded one)."""
 
 
 # ---------------------------------------------------------------------- policies
@@ -210,16 +214,6 @@ def greedy_network(policy: Any) -> Any:
     return network
 
 
-def _metadata_of(path: Path) -> dict[str, Any] | None:
-    meta = path.with_suffix(".json")
-    return json.loads(meta.read_text()) if meta.is_file() else None
-
-
-def is_shipped(path: str | Path) -> bool:
-    """Whether ``path`` lies inside this package's ``policies`` folder (symlinks resolved)."""
-    return POLICIES_DIR.resolve() in Path(path).resolve().parents
-
-
 def load_policy(path: str | Path, shipped_only: bool = False, trust: bool = False) -> LearnedPolicy:
     """Load a model file (``.zip``) and its metadata (``.json`` beside it).
 
@@ -229,45 +223,40 @@ def load_policy(path: str | Path, shipped_only: bool = False, trust: bool = Fals
     yourself); otherwise :class:`UntrustedModelError` is raised before anything is unpickled.
     A recorded SHA-256 that differs is refused in every case (a tampered or damaged file);
     ``shipped_only`` refuses anything not shipped, trusted or not.
+
+    Bad files raise :class:`PolicyFileError` (a ``ValueError``) naming the file: metadata that is no
+    JSON or fails :func:`check_metadata` (checked first, before the trust check), an archive that
+    fails :func:`check_archive` (no SB3 zip, or another algorithm's model; checked before loading),
+    a trusted file SB3 fails to load, a model whose spaces are not its metadata's (:func:`check_spaces`).
     """
     path = Path(path).resolve()
     if path.suffix != ".zip":
         path = path.with_suffix(".zip")
     if not path.is_file():
         raise FileNotFoundError(f"no model file {path}")
-    metadata = _metadata_of(path)
+    metadata = metadata_of(path)
     if metadata is None:
         raise FileNotFoundError(
             f"{path}: no metadata file {path.with_suffix('.json').name} beside it (what the "
             "policy sees and how it acts is recorded there)"
         )
-    shipped = is_shipped(path)
-    if not shipped and (shipped_only or not trust):
-        why = (
-            "only shipped policies are allowed here"
-            if shipped_only
-            else ("pass --trust (trust=True) only if you trust its source")
-        )
-        raise UntrustedModelError(
-            f"{path} is not a shipped policy (not in {POLICIES_DIR}): model files are pickles, "
-            f"loading one runs code it names; refusing to unpickle it ({why})"
-        )
-    recorded = metadata.get("sha256")
-    if recorded is None and shipped:
-        raise UntrustedModelError(f"{path}: no SHA-256 recorded in its metadata: refusing to unpickle it")
-    if recorded is not None and sha256_of(path) != recorded:
-        raise UntrustedModelError(
-            f"{path}: SHA-256 differs from the one recorded in its metadata (tampered or damaged): refusing to load it"
-        )
-    from stable_baselines3 import DQN, PPO
-
-    algo = {"ppo": PPO, "dqn": DQN}[metadata["algo"]]
-    with warnings.catch_warnings():
-        # An n-step DQN saves its replay buffer class (NStepReplayBuffer); on loading SB3 then warns
-        # that n_steps "is ignored". Evaluation never touches the replay buffer: nothing is lost.
-        warnings.filterwarnings("ignore", message=r"`n_steps=\d+` is ignored", category=UserWarning)
-        model = algo.load(path, device="cpu")
-    return LearnedPolicy(model, metadata, path)
+    check_trust(path, metadata, shipped_only, trust)
+    check_archive(path, metadata["algo"])
+    algo = algorithms()[metadata["algo"]]
+    try:
+        with warnings.catch_warnings():
+            # An n-step DQN saves its replay buffer class (NStepReplayBuffer); on loading SB3 then warns
+            # that n_steps "is ignored". Evaluation never touches the replay buffer: nothing is lost.
+            warnings.filterwarnings("ignore", message=r"`n_steps=\d+` is ignored", category=UserWarning)
+            model = algo.load(path, device="cpu")
+    except Exception as exc:  # a trusted file SB3 cannot load: say which, and why (--debug: the traceback)
+        raise PolicyFileError(
+            f"{path}: cannot load it as the {metadata['algo'].upper()} model its metadata says "
+            f"({type(exc).__name__}: {one_line(str(exc), 200)})"
+        ) from exc
+    policy = LearnedPolicy(model, metadata, path)
+    check_spaces(policy)
+    return policy
 
 
 def resolve_policy(spec: str | Path, shipped_only: bool = False, trust: bool = False) -> Any:
@@ -303,21 +292,24 @@ def resolve_policy(spec: str | Path, shipped_only: bool = False, trust: bool = F
         shipped = POLICIES_DIR / f"{spec}.zip"
         if spec.isidentifier() and shipped.is_file():
             return load_policy(shipped, shipped_only=True)
-        memory = sorted(p.stem for p in POLICIES_DIR.glob("*_memory.json") if p.stem != "table_memory")
-        names = [
-            *sorted(HAND_CODED),
-            "pid",
-            "observer",
-            "observer_encoders",
-            "table_memory",
-            *memory,
-            *sorted(p.stem for p in POLICIES_DIR.glob("*.zip")),
-        ]
+        names = [*controller_names(), *learned_policy_names()]
         raise ValueError(
             f"--policy {spec!r} is not a hand-coded mode or shipped policy: expected one of {names}, "
             "or a path to a model .zip (e.g. ./model.zip, with --trust)"
         )
     return load_policy(spec, shipped_only=shipped_only, trust=trust)
+
+
+def controller_names() -> list[str]:
+    """The names :func:`resolve_policy` takes that are no learned model: the hand-coded modes, the
+    tuned baselines and the lookup tables."""
+    memory = sorted(p.stem for p in POLICIES_DIR.glob("*_memory.json") if p.stem != "table_memory")
+    return [*sorted(HAND_CODED), "pid", "observer", "observer_encoders", "table_memory", *memory]
+
+
+def learned_policy_names() -> list[str]:
+    """The shipped learned policies' names (``policies/<name>.zip``)."""
+    return sorted(p.stem for p in POLICIES_DIR.glob("*.zip"))
 
 
 # ---------------------------------------------------------------------- routes
@@ -552,13 +544,18 @@ __all__ = [
     "SHIPPED_POLICIES",
     "HandCodedPolicy",
     "LearnedPolicy",
+    "PolicyFileError",
     "UntrustedModelError",
+    "check_archive",
+    "check_metadata",
+    "controller_names",
     "evaluate_batch",
     "evaluate_heldout",
     "evaluate_routes",
     "evaluate_shipped_on_paper_routes",
     "heldout_summary",
     "is_shipped",
+    "learned_policy_names",
     "load_policy",
     "paper_route_rows",
     "resolve_policy",

@@ -22,7 +22,7 @@ import numpy as np
 from linefollow_env.parameters import RobotParams
 
 from .evaluate import evaluate_batch, load_policy
-from .train import HELDOUT_SEEDS
+from .train_config import HELDOUT_SEEDS
 
 #: The fixed evaluation set: the first 20 held-out routes (seeds 1_000_000 ..), never trained on.
 CURVE_SEEDS = range(HELDOUT_SEEDS.start, HELDOUT_SEEDS.start + 20)

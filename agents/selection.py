@@ -33,7 +33,8 @@ from linefollow_env.scenario import Scenario
 from .evaluate import HandCodedPolicy, evaluate_batch, load_policy
 from .learning_curve import checkpoint_files
 from .table_search import make_route, route_preset, score
-from .train import SelectionConfig, TrainConfig, update_metadata
+from .train import update_metadata
+from .train_config import SelectionConfig, TrainConfig
 
 #: First seed of the validation routes (route i: seed VALIDATION_SEED_START + i).
 VALIDATION_SEED_START = 2_000_000

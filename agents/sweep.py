@@ -45,7 +45,8 @@ from linefollow_env.jsonio import to_jsonable, write_json
 
 from .evaluate import evaluate_heldout, load_policy, paper_route_rows
 from .sweep_config import ALL_METRICS, PAPER_ROUTE_METRICS, Sweep, SweepError, trial_config
-from .train import HELDOUT_SEED_START, TrainConfig, train, update_metadata
+from .train import train, update_metadata
+from .train_config import HELDOUT_SEED_START, TrainConfig
 
 TUNE_DIR = "tune"
 

@@ -47,7 +47,7 @@ from linefollow_env.parameters import EpisodeParams
 from linefollow_env.randomization import DomainRandomization
 
 from .observations import ObservationConfig
-from .train import SHAPING_TERMS, TrainConfig, config_path, load_config, named_toml
+from .train_config import SHAPING_TERMS, TrainConfig, config_path, load_config, named_toml
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 SWEEPS_DIR = PACKAGE_DIR / "sweeps"

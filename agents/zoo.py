@@ -51,7 +51,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .observations import FeatureObservation, ObservationConfig
-from .train import HYPERPARAMS_DIR, TrainConfig, load_config
+from .train_config import HYPERPARAMS_DIR, TrainConfig, load_config
 
 #: rl-zoo3 files (``agents/hyperparams/rl_zoo3/<algo>.yml``): env id -> the TOML recipe translated.
 ZOO_DIR = HYPERPARAMS_DIR / "rl_zoo3"

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import sys
 
+from linefollow_env.action_modes import ACTION_MODES
 from linefollow_env.jsonio import dumps
 
 from .cli import CliError, Parser, writable_dir
@@ -50,18 +51,44 @@ def build_parser() -> Parser:
     return parser
 
 
+def check_policy_name(spec: str) -> None:
+    """A bare name (no folder, no ``.zip``) must be a shipped learned policy's, else :class:`CliError`
+    naming the positional ``policy`` and listing what export takes (a path is checked on loading)."""
+    from pathlib import Path
+
+    from linefollow_agents.evaluate import controller_names, learned_policy_names, shipped_metadata
+
+    learned = learned_policy_names()
+    if Path(spec).name != spec or spec.endswith(".zip") or spec in learned:
+        return
+
+    def discrete(name: str) -> bool:
+        try:
+            return bool(ACTION_MODES.get(shipped_metadata(name).get("action_mode"), 0))
+        except (OSError, ValueError, AttributeError, TypeError):
+            return False
+
+    names = [name for name in learned if discrete(name)] or learned
+    takes = f"export takes a shipped discrete policy {names} or a path to a model .zip (e.g. ./model.zip, with --trust)"
+    if spec in controller_names():
+        kind = "an exported lookup table" if spec.endswith("_memory") else "a hand-coded controller"
+        raise CliError(f"policy {spec!r} is {kind}, not a learned policy: {takes}")
+    raise CliError(f"policy {spec!r} is not a shipped learned policy: {takes}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Export; print what was written (and a memory table's bars). Returns 0 (bad input: CliError)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
-    from linefollow_agents.evaluate import LearnedPolicy, resolve_policy
+    from linefollow_agents.evaluate import LearnedPolicy, UntrustedModelError, resolve_policy
     from linefollow_agents.export import NotExportableError, export_policy
     from linefollow_agents.memory_export import check_exportable, export_memory_policy
     from linefollow_agents.table_export import check_c_name
 
+    check_policy_name(args.policy)
     try:
         policy = resolve_policy(args.policy, trust=args.trust)
-    except (ValueError, FileNotFoundError) as exc:
+    except (ValueError, FileNotFoundError, UntrustedModelError) as exc:
         raise CliError(str(exc)) from None
     if not isinstance(policy, LearnedPolicy):
         raise CliError(f"{args.policy!r} is a hand-coded controller: expected a learned policy (a model .zip)")

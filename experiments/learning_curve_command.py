@@ -114,7 +114,9 @@ def main(argv: list[str] | None = None) -> int:
     except NoCheckpointsError as exc:
         raise CliError(str(exc)) from None
     except UntrustedModelError as exc:
-        raise CliError(f"{exc} (give --trust for a run you made yourself)") from None
+        # The hint only where trusting would load the file (a hash that differs loads in no case).
+        hint = " (give --trust for a run you made yourself)" if exc.needs_trust and not args.trust else ""
+        raise CliError(f"{exc}{hint}") from None
     if args.final is not None:
         curve["selected_steps"] = _selected_steps(Path(args.final))
     plot_curve(curve, out)

@@ -41,7 +41,7 @@ from pathlib import Path
 from typing import Any
 
 from linefollow_agents.evaluate import LearnedPolicy, evaluate_batch, load_policy
-from linefollow_agents.train import POLICIES_DIR
+from linefollow_agents.train_config import POLICIES_DIR
 from linefollow_agents.zoo import ZOO_RECIPES
 from linefollow_env.scenario import PAPER_ROUTES
 

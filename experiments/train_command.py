@@ -90,7 +90,8 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
     from linefollow_agents.evaluate import record_evaluation
-    from linefollow_agents.train import POLICIES_DIR, config_path, load_config, train
+    from linefollow_agents.train import train
+    from linefollow_agents.train_config import POLICIES_DIR, config_path, load_config
 
     if args.config is None:
         if not (args.algo and args.action_mode):

@@ -15,7 +15,8 @@ pytest.importorskip("stable_baselines3")
 from linefollow_agents.evaluate import load_policy
 from linefollow_agents.export import NotExportableError, check_table, export_policy, policy_table
 from linefollow_agents.observations import ObservationConfig
-from linefollow_agents.train import TrainConfig, train
+from linefollow_agents.train import train
+from linefollow_agents.train_config import TrainConfig
 from linefollow_env.parameters import default_robot
 from linefollow_env.sensors import unpack_reading
 

@@ -21,15 +21,15 @@ from linefollow_agents.evaluate import (
 from linefollow_agents.manoeuvre import ManoeuvreController
 from linefollow_agents.observations import FeatureBuilder, FeatureObservation, FeatureVecEnv, ObservationConfig
 from linefollow_agents.rollout import rollout
-from linefollow_agents.train import (
+from linefollow_agents.train import train
+from linefollow_agents.train_config import (
     ALGO_ACTION_MODES,
     HELDOUT_SEED_START,
     HYPERPARAMS_DIR,
-    RandomRouteVecEnv,
     TrainConfig,
     load_config,
-    train,
 )
+from linefollow_agents.training_env import RandomRouteVecEnv
 from linefollow_env.env import LineFollowEnv
 from linefollow_env.jsonio import loads_strict
 from linefollow_env.parameters import default_robot
@@ -147,7 +147,7 @@ def test_a_curriculum_generates_route_k_at_its_difficulty():
     their seeds under competition(0, 0.25, 0.5, 0.75, 1, 1), the [routes] fields over each."""
     from dataclasses import replace
 
-    from linefollow_agents.train import generated_route
+    from linefollow_agents.training_env import generated_route
     from linefollow_env.generator import RouteGeneratorConfig
 
     data = {"name": "c", "algo": "ppo", "action_mode": "pwm", "total_timesteps": 1, "route_seed_start": 10}

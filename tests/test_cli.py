@@ -123,7 +123,7 @@ def _bad_cases(tmp: Path) -> list[tuple[list[str], str]]:
         (["learn-table", "--comfort-limit", "-1"], "-1 is invalid"),
         (["learn-table", "--summarise", str(tmp / "none.json"), "--out", str(tmp / "s.json")], "none.json"),
         (["export"], "policy"),
-        (["export", "nosuch"], "is not a hand-coded mode or shipped policy"),
+        (["export", "nosuch"], "is not a shipped learned policy"),
         (["export", "ppo_pwm", "--out", str(tmp)], "a memory table needs"),
         (["export", "dqn_manoeuvre5"], "--force"),
         (["export", "dqn_manoeuvre5", "--name", "1x", "--out", str(tmp)], "C identifier"),

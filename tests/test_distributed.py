@@ -8,7 +8,7 @@ import pytest
 pytest.importorskip("stable_baselines3", reason="needs the [train] extra")
 
 from linefollow_agents.distributed import heldout_seeds, split
-from linefollow_agents.train import HELDOUT_SEEDS
+from linefollow_agents.train_config import HELDOUT_SEEDS
 
 
 def test_split_keeps_order_and_covers_every_seed_once():

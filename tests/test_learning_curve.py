@@ -14,7 +14,8 @@ from test_training_contract import tiny_config
 
 from linefollow_agents.evaluate import evaluate_batch, load_policy
 from linefollow_agents.learning_curve import CURVE_SEEDS, checkpoint_files, curve_point, learning_curve
-from linefollow_agents.train import HELDOUT_SEEDS, train
+from linefollow_agents.train import train
+from linefollow_agents.train_config import HELDOUT_SEEDS
 from linefollow_experiments.cli import main as cli_main
 
 

@@ -12,7 +12,7 @@ pytest.importorskip("stable_baselines3")
 
 from linefollow_agents.evaluate import load_policy
 from linefollow_agents.observations import FeatureObservation
-from linefollow_agents.train import POLICIES_DIR
+from linefollow_agents.train_config import POLICIES_DIR
 from linefollow_env.scenario import PAPER_ROUTES
 from linefollow_experiments.model_cards import (
     CARD_POLICIES,

@@ -22,7 +22,8 @@ from ray import tune  # noqa: E402
 from linefollow_agents.evaluate import evaluate_heldout, load_policy, resolve_policy  # noqa: E402
 from linefollow_agents.sweep import format_table, run_sweep, trial_metrics  # noqa: E402
 from linefollow_agents.sweep_config import parse_sweep, trial_config  # noqa: E402
-from linefollow_agents.train import HELDOUT_SEEDS, sha256_of, train  # noqa: E402
+from linefollow_agents.train import sha256_of, train  # noqa: E402
+from linefollow_agents.train_config import HELDOUT_SEEDS  # noqa: E402
 
 TIMESTEPS = 3200  # a multiple of the recipe's 16 envs: SB3 counts whole vector steps
 GOOD_RATES = [2.5e-4, 5e-4]

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import linefollow_env
-from linefollow_agents.train import load_config
+from linefollow_agents.train_config import load_config
 from linefollow_env import EpisodeParams, LineFollowEnv, RobotParams, default_robot
 from linefollow_env.generator import RouteGeneratorConfig, random_route
 from linefollow_env.parameters import ManoeuvreTable, MotorParams, ParameterError, SensorParams

@@ -15,7 +15,8 @@ from linefollow_agents.observations import FeatureBuilder, ObservationConfig
 from linefollow_agents.observer import BatchObserverController, ObserverGains, ObserverPolicy, load_observer
 from linefollow_agents.pid import BatchPIDController, PIDGains, PIDPolicy, load_pid
 from linefollow_agents.table_search import HELDOUT_SEEDS, heldout_routes
-from linefollow_agents.train import POLICIES_DIR, TrainConfig, load_config, make_training_env
+from linefollow_agents.train_config import POLICIES_DIR, TrainConfig, load_config
+from linefollow_agents.training_env import make_training_env
 from linefollow_env.parameters import default_robot
 from linefollow_env.sensors import pack_reading
 

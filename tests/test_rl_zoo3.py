@@ -17,7 +17,7 @@ from stable_baselines3 import DQN, PPO
 
 import linefollow_env
 from linefollow_agents.observations import FeatureObservation, ObservationConfig
-from linefollow_agents.train import load_config
+from linefollow_agents.train_config import load_config
 from linefollow_agents.zoo import ZOO_DIR, ZOO_RECIPES, ActionRepeat, LateralAbsShaping, zoo_file_text
 
 

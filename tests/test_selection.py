@@ -15,7 +15,8 @@ from linefollow_agents.evaluate import HandCodedPolicy, evaluate_batch, load_pol
 from linefollow_agents.selection import VALIDATION_SEED_START, select_checkpoint, validation_routes
 from linefollow_agents.table_search import HELDOUT_SEEDS as TABLE_HELDOUT_SEEDS
 from linefollow_agents.table_search import SCORE_KEYS, TRAINING_SEED_START, score
-from linefollow_agents.train import HELDOUT_SEED_START, POLICIES_DIR, SelectionConfig, TrainConfig, load_config, train
+from linefollow_agents.train import train
+from linefollow_agents.train_config import HELDOUT_SEED_START, POLICIES_DIR, SelectionConfig, TrainConfig, load_config
 from linefollow_experiments.cli import main as cli_main
 
 ROUTES = 3

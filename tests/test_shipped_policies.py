@@ -11,7 +11,8 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from linefollow_agents.evaluate import SHIPPED_POLICIES, evaluate_shipped_on_paper_routes, load_policy
-from linefollow_agents.train import HELDOUT_SEED_START, POLICIES_DIR, sha256_of
+from linefollow_agents.train import sha256_of
+from linefollow_agents.train_config import HELDOUT_SEED_START, POLICIES_DIR
 from linefollow_env.parameters import EpisodeParams, RobotParams, default_robot
 from linefollow_env.scenario import PAPER_ROUTES, resolve_scenario
 
@@ -129,7 +130,7 @@ def test_shipped_policies_complete_the_heldout_routes(name):
     HELDOUT_SAMPLE routes and every recorded failure (all 100 with LINEFOLLOW_FULL_EVAL=1, also
     checking the recorded count); the record meets the completion bar."""
     from linefollow_agents.evaluate import evaluate_heldout
-    from linefollow_agents.train import HELDOUT_SEEDS
+    from linefollow_agents.train_config import HELDOUT_SEEDS
 
     meta = json.loads((POLICIES_DIR / f"{name}.json").read_text())["heldout"]
     assert meta["n"] == 100 and meta["seeds"] == [HELDOUT_SEEDS[0], HELDOUT_SEEDS[-1]]

@@ -17,7 +17,7 @@ from linefollow_agents.sweep_config import (
     parse_sweep,
     trial_config,
 )
-from linefollow_agents.train import load_config
+from linefollow_agents.train_config import load_config
 
 pytest.importorskip("stable_baselines3", reason="needs the [train] extra")
 

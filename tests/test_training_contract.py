@@ -15,7 +15,8 @@ pytest.importorskip("stable_baselines3")
 import torch
 
 from linefollow_agents.evaluate import evaluate_routes, greedy_network, load_policy, resolve_policy
-from linefollow_agents.train import POLICIES_DIR, TrainConfig, rounded_timesteps, sha256_of, train
+from linefollow_agents.train import rounded_timesteps, sha256_of, train
+from linefollow_agents.train_config import POLICIES_DIR, TrainConfig
 from linefollow_experiments import evaluate_command as evaluate_cli
 from linefollow_experiments import train_command as train_cli
 from linefollow_experiments.cli import main as cli_main
@@ -146,12 +147,12 @@ def test_ship_refuses_to_overwrite_a_shipped_policy_without_force(tmp_path, monk
     assert "--force" in err and "ppo_pwm.zip" in err and len(err.strip().splitlines()) == 1
     assert sha256_of(shipped) == before
     # With --force it overwrites: shown on a stand-in policies folder, never the real one.
-    import linefollow_agents.train as train_module
+    import linefollow_agents.train_config as train_config
 
     folder = tmp_path / "policies"
     folder.mkdir()
     (folder / "tiny.zip").write_bytes(b"an older model")
-    monkeypatch.setattr(train_module, "POLICIES_DIR", folder)
+    monkeypatch.setattr(train_config, "POLICIES_DIR", folder)
     recipe = tmp_path / "tiny.toml"
     recipe.write_text(TINY_TOML)
     assert cli_main(["train", str(recipe), "--ship", "--no-progress", "--no-eval"]) == 2
@@ -167,7 +168,8 @@ def test_training_keeps_torch_on_its_threads_once_the_kernel_starts_numbas(tmp_p
     # the process's OpenMP thread count to all cores, which torch shares (2x-10x slower updates).
     script = f"""
 import torch
-from linefollow_agents.train import TrainConfig, train
+from linefollow_agents.train import train
+from linefollow_agents.train_config import TrainConfig
 config = TrainConfig(name="t", algo="ppo", action_mode="steer", total_timesteps=128, n_envs=2,
                      algo_kwargs={{"n_steps": 64, "batch_size": 64, "n_epochs": 1}})
 train(config, {str(tmp_path)!r}, progress=False, threads=1)

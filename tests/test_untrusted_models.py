@@ -20,8 +20,9 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from linefollow_agents import evaluate as evaluate_module
+from linefollow_agents import policy_files
 from linefollow_agents.evaluate import LearnedPolicy, UntrustedModelError, load_policy, resolve_policy
-from linefollow_agents.train import POLICIES_DIR
+from linefollow_agents.train_config import POLICIES_DIR
 from linefollow_experiments import evaluate_command
 from linefollow_experiments.cli import main as cli_main
 
@@ -120,7 +121,8 @@ def fake_shipped(tmp_path, monkeypatch):
     folder.mkdir()
     for suffix in (".zip", ".json"):
         (folder / f"{SHIPPED}{suffix}").write_bytes((POLICIES_DIR / f"{SHIPPED}{suffix}").read_bytes())
-    monkeypatch.setattr(evaluate_module, "POLICIES_DIR", folder)
+    for module in (evaluate_module, policy_files):  # names resolve in the one, trust is decided in the other
+        monkeypatch.setattr(module, "POLICIES_DIR", folder)
     return folder
 
 
