@@ -77,15 +77,22 @@ exactly; the final fit is re-checked with them.
 ``--line-width 0.15`` fixes the line width to the shipped route files' value instead of fitting it
 (the line width is a property of the route files, not of ``robot_default.json``: a fitted width
 other than 0.15 m is recorded as ``calibration.line_width_m`` and needs the route files to follow).
+A fixed width must be one the bounds above allow (0.05-0.297 m: :func:`line_width_bounds`) and,
+unless ``--from-scratch``, one the shipped robot's sensor pitch fits (the search starts from it).
+``--workers`` is 1 to the machine's CPU count (the simulations are CPU-bound: more processes
+would not be faster).
 ``--json FILE`` writes the fit in the defaults' layout to FILE (any run, ``--quick`` included).
 """
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import math
 import multiprocessing as mp
+import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -129,6 +136,7 @@ from .calibration_space import (
     Tables,
     cruise_from_unit,
     deltas_from_unit,
+    line_width_bounds,
     physical_from_unit,
     robot_params,
     unit_of_robot,
@@ -539,8 +547,31 @@ def _same(a: Any, b: Any) -> bool:
     return a == b or (math.isnan(a) and math.isnan(b))
 
 
+def line_width_in(low: float, high: float) -> Callable[[str], float]:
+    """An argparse ``type``: a line width (m) in ``[low, high]`` (:func:`line_width_bounds`)."""
+    from .cli import float_in
+
+    positive = float_in(0.0, low_open=True, unit=" m")
+
+    def parse(text: str) -> float:
+        value = positive(text)
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(
+                f"{text} is out of range: expected a finite number in [{low:g}, {high:g}] m "
+                "(the calibration's pitch and width-ratio bounds)"
+            )
+        return value
+
+    parse.__name__ = "number"
+    return parse
+
+
 def main(argv: list[str] | None = None) -> int:
-    from .cli import Parser, float_in, int_in, writable_file
+    from .cli import CliError, Parser, float_in, int_in, writable_file
+
+    # The simulations are CPU-bound numpy: a process per CPU is the most that helps.
+    max_workers = os.cpu_count() or 1
+    width_low, width_high = line_width_bounds()
 
     parser = Parser(prog="linefollow calibrate", description=__doc__.split("\n\n")[0].replace("``", ""))
     parser.add_argument("--seed", type=int_in(0), default=0, help="random seed")
@@ -548,7 +579,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--random-share", type=float_in(0.0, 1.0), default=0.3, help="share of the budget spent on random search, 0..1"
     )
-    parser.add_argument("--workers", type=int_in(1), default=2, help="parallel processes")
+    parser.add_argument(
+        "--workers",
+        type=int_in(1, max_workers),
+        default=min(2, max_workers),
+        help=f"parallel processes, 1..{max_workers} (this machine's CPU count)",
+    )
     parser.add_argument(
         "--text-weight",
         type=float,
@@ -574,9 +610,10 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument(
         "--line-width",
-        type=float_in(0.0, low_open=True, unit=" m"),
+        type=line_width_in(width_low, width_high),
         default=None,
-        help="fix the line width (m, e.g. 0.15 of the shipped route files) instead of fitting it",
+        help=f"fix the line width (m, {width_low:g}..{width_high:g}, e.g. 0.15 of the shipped route files) instead "
+        "of fitting it; unless --from-scratch, also within 1-1.98 of the shipped robot's sensor pitch",
     )
     parser.add_argument("--quick", action="store_true", help="a tiny smoke run (well under a minute)")
     parser.add_argument("--no-check", action="store_true", help="skip the single-env re-check of the fit")
@@ -586,6 +623,16 @@ def main(argv: list[str] | None = None) -> int:
     if not (math.isfinite(args.text_weight) and args.text_weight >= 0.0):
         parser.error(f"--text-weight {args.text_weight!r} is invalid: expected a finite number >= 0")
     evaluations, minutes = parse_budget(args.budget)
+    if args.line_width is not None and not args.from_scratch and not args.quick:
+        # Phase 0 starts from the shipped robot: its sensor pitch must fit the fixed line width.
+        pitch = default_robot().sensors.pitch_m
+        low, high = line_width_bounds(pitch)
+        if not low <= args.line_width <= high:
+            raise CliError(
+                f"--line-width {args.line_width:g} does not fit the shipped robot the search starts from: "
+                f"its sensor pitch {pitch:.4g} m allows [{low:.4g}, {high:.4g}] m; add --from-scratch to search "
+                "without it"
+            )
     started = time.monotonic()
     rng = np.random.default_rng(args.seed)
     if args.quick:

@@ -39,6 +39,27 @@ TABLE3_DIM = 3
 TABLE5_DIM = 5
 
 
+def _bounds(name: str) -> tuple[float, float]:
+    """``(low, high)`` of the physical parameter ``name`` in :data:`PHYSICAL_BOUNDS`."""
+    return next((lo, hi) for key, lo, hi, _ in PHYSICAL_BOUNDS if key == name)
+
+
+def pitch_bounds(fixed_width: float) -> tuple[float, float]:
+    """The sensor pitch's range on a line ``fixed_width`` wide: the pitch's bounds, and the line
+    ``width_ratio`` pitches wide (``p <= w <= 1.98 p``: at most two sensors on the line)."""
+    lo, hi = _bounds("pitch")
+    ratio_lo, ratio_hi = _bounds("width_ratio")
+    return max(lo, fixed_width / ratio_hi), min(hi, fixed_width / ratio_lo)
+
+
+def line_width_bounds(pitch: float | None = None) -> tuple[float, float]:
+    """The line widths a fit may fix (``--line-width``), closed: those that some pitch within the
+    bounds fits (a non-empty :func:`pitch_bounds`), or with ``pitch`` those that this pitch fits."""
+    lo, hi = _bounds("pitch") if pitch is None else (pitch, pitch)
+    ratio_lo, ratio_hi = _bounds("width_ratio")
+    return lo * ratio_lo, hi * ratio_hi
+
+
 # ---------------------------------------------------------------------------- parameters
 @dataclass(frozen=True)
 class Physical:
@@ -68,7 +89,7 @@ def physical_from_unit(u: np.ndarray, fixed_width: float | None = None) -> Physi
     values = {}
     for x, (name, lo, hi, log) in zip(np.clip(u, 0.0, 1.0), PHYSICAL_BOUNDS, strict=True):
         if name == "pitch" and fixed_width is not None:
-            lo, hi = max(lo, fixed_width / PHYSICAL_BOUNDS[-1][2]), min(hi, fixed_width)
+            lo, hi = pitch_bounds(fixed_width)
         values[name] = float(math.exp(math.log(lo) + x * (math.log(hi) - math.log(lo))) if log else lo + x * (hi - lo))
     ratio = values.pop("width_ratio")
     width = values["pitch"] * ratio if fixed_width is None else float(fixed_width)
@@ -144,7 +165,7 @@ def unit_of_robot(
     phys_u = []
     for name, lo, hi, log in PHYSICAL_BOUNDS:
         if name == "pitch" and fixed_width is not None:
-            lo, hi = max(lo, fixed_width / PHYSICAL_BOUNDS[-1][2]), min(hi, fixed_width)
+            lo, hi = pitch_bounds(fixed_width)
         phys_u.append(0.5 if name == "width_ratio" and fixed_width is not None else _unit(values[name], lo, hi, log))
     phys = physical_from_unit(np.array(phys_u), fixed_width)
     table = robot.manoeuvres
