@@ -33,7 +33,6 @@ import statistics
 import time
 import tracemalloc
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -392,7 +391,7 @@ def format_results(results: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .cli import Parser, float_in, int_in, writable_dir, writable_file
+    from .cli import Parser, float_in, int_in, writable_file
 
     parser = Parser(prog="linefollow benchmark", description=__doc__)
     parser.add_argument("--repeats", type=int_in(1), default=5, help="timed repetitions per figure")
@@ -406,8 +405,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--out", default="results/benchmark.json", help="JSON output")
     args = parser.parse_args(argv)
-    writable_dir(Path(args.out).parent or ".")
-    out = writable_file(args.out, suffix=".json")
+    out = writable_file(args.out, suffix=".json", make_folder=True)
     results = run_benchmark(args.repeats, args.quick, args.gym_seconds)
     text = format_results(results)
     print(text)

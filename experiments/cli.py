@@ -13,6 +13,7 @@ import math
 import os
 import re
 import sys
+import tempfile
 import textwrap
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -56,7 +57,9 @@ class HelpFormatter(argparse.HelpFormatter):
 
     def _get_help_string(self, action: argparse.Action) -> str:
         text = action.help or ""
-        shown = action.default not in (None, False, argparse.SUPPRESS) and "%(default)" not in text
+        # By identity: a default of 0 or 0.0 equals False, and is a default worth showing.
+        unset = action.default is None or action.default is False or action.default is argparse.SUPPRESS
+        shown = not unset and "%(default)" not in text and "(default:" not in text
         if shown and (action.option_strings or action.nargs in ("?", "*")):
             text += " (default: %(default)s)"
         return text
@@ -131,31 +134,54 @@ def float_in(low: float, high: float = math.inf, low_open: bool = False, unit: s
 
 
 def writable_dir(path: str | Path, option: str = "--out") -> Path:
-    """``path`` as a folder we can write into (created if missing), else :class:`CliError`."""
+    """``path`` as a folder we can write into (created if missing), else :class:`CliError`, before any
+    work: a file is made in it and removed (``os.access`` says yes to root in ``/proc``)."""
     folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise CliError(f"{option} {str(path)!r} is a file: give a folder")
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise CliError(
             f"{option} {str(path)!r}: cannot create the folder ({exc.strerror}); give a folder you can write to"
         ) from None
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise CliError(f"{option} {str(path)!r}: the folder is not writable; give a folder you can write to")
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise CliError(
+            f"{option} {str(path)!r}: cannot write into the folder ({exc.strerror}); give a folder you can write to"
+        ) from None
     return folder
 
 
-def writable_file(path: str | Path, option: str = "--out", suffix: str | None = None) -> Path:
-    """``path`` as a file we may create or replace (its folder must exist), else :class:`CliError`."""
+def writable_file(
+    path: str | Path, option: str = "--out", suffix: str | None = None, make_folder: bool = False
+) -> Path:
+    """``path`` as a file we may create or replace (its folder must exist, or is made with
+    ``make_folder``), else :class:`CliError`, found before any work: the file is opened for
+    appending (created and removed if it was not there)."""
     out = Path(path)
     if suffix is not None and out.suffix.lower() != suffix:
         raise CliError(f"{option} {str(path)!r}: expected a {suffix} file name")
     if out.is_dir():
         raise CliError(f"{option} {str(path)!r} is a folder: give a file name")
     parent = out.parent if str(out.parent) else Path(".")
+    if make_folder:
+        try:
+            parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise CliError(f"{option} {str(path)!r}: cannot create its folder ({exc.strerror})") from None
     if not parent.is_dir():
         raise CliError(f"{option} {str(path)!r}: the folder {str(parent)!r} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK) or (out.exists() and not os.access(out, os.W_OK)):
-        raise CliError(f"{option} {str(path)!r}: not writable; give a path you can write to")
+    existed = out.exists()
+    try:
+        with out.open("a"):  # appends nothing: an existing file is left as it is
+            pass
+    except OSError as exc:
+        raise CliError(f"{option} {str(path)!r}: not writable ({exc.strerror}); give a path you can write to") from None
+    if not existed:
+        out.unlink()
     return out
 
 

@@ -192,12 +192,18 @@ def read_robot_file(path: str | Path) -> RobotParams:
     """The robot of a robot file (``{"robot": {...}, ...}``, the format of ``robot_default.json``)."""
     path = Path(path)
     try:
-        data = json.loads(path.read_text())
-        return RobotParams.from_dict(data["robot"])
+        data = json.loads(path.read_bytes().decode("utf-8"))
     except FileNotFoundError:
         raise LogError(f"{path}: no such robot file") from None
-    except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as exc:
-        raise LogError(f"{path}: not a robot file ({exc!r}): expected JSON with a 'robot' object") from None
+    except IsADirectoryError:
+        raise LogError(f"{path} is a directory: expected a robot file (JSON)") from None
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        why = f"not valid JSON ({exc})" if isinstance(exc, json.JSONDecodeError) else "not UTF-8 JSON text"
+        raise LogError(f"{path}: not a robot file: {why}") from None
+    if not isinstance(data, dict) or not isinstance(data.get("robot"), dict):
+        raise LogError(f"{path}: not a robot file: expected a JSON object with a 'robot' object (robot_default.json's)")
+    try:
+        return RobotParams.from_dict(data["robot"])
     except ParameterError as exc:
         raise LogError(f"{path}: {exc}") from None
 

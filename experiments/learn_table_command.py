@@ -28,7 +28,7 @@ from typing import Any
 
 from linefollow_env.jsonio import write_json
 
-from .cli import CliError, Parser, int_in, writable_dir, writable_file
+from .cli import CliError, Parser, int_in, writable_file
 
 
 def non_negative(text: str) -> float:
@@ -154,8 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     from linefollow_agents.table_search import heldout_completion, learn_table
     from linefollow_env.scenario import COMPETITION_ROUTES, PAPER_ROUTES
 
-    writable_dir(Path(args.out).parent)
-    out = writable_file(args.out, suffix=".json")
+    out = writable_file(args.out, suffix=".json", make_folder=True)
     if out.exists() and not args.force:
         raise CliError(f"{out} exists: give --force to overwrite it (or --out FILE)")
     if args.summarise:

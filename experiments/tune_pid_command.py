@@ -25,7 +25,7 @@ from pathlib import Path
 
 from linefollow_env.jsonio import dumps
 
-from .cli import CliError, Parser, int_in, writable_dir, writable_file
+from .cli import CliError, Parser, int_in, writable_file
 
 
 def tuning_parser(prog: str, description: str, default_out: Path) -> Parser:
@@ -56,8 +56,7 @@ def build_parser() -> Parser:
 
 def output_file(out: str, force: bool) -> Path:
     """The result file, checked: writable, ``.json``, not overwritten unless ``force``."""
-    writable_dir(Path(out).parent)
-    path = writable_file(out, suffix=".json")
+    path = writable_file(out, suffix=".json", make_folder=True)
     if path.exists() and not force:
         raise CliError(f"{path} exists: give --force to overwrite it (or --out FILE)")
     return path

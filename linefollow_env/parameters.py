@@ -358,10 +358,16 @@ class RobotParams:
         if not isinstance(data, dict):
             raise ParameterError(f"robot parameters {data!r} are invalid: expected a dict")
         data = dict(data)
-        parts = {name: data.pop(name, {}) for name in ("motor", "sensors", "manoeuvres")}
+        kinds = {"motor": MotorParams, "sensors": SensorParams, "manoeuvres": ManoeuvreTable, "timing": TimingParams}
+        parts = {name: data.pop(name, {}) for name in kinds}
         for name, part in parts.items():
             if not isinstance(part, dict):
-                raise ParameterError(f"robot.{name}={part!r} is invalid: expected a dict of its parameters")
+                raise ParameterError(f"robot.{name}={shown(part)} is invalid: expected a dict of its parameters")
+        for prefix, given, kind in (("robot", data, cls), *((f"robot.{n}", parts[n], kinds[n]) for n in kinds)):
+            known = [f.name for f in fields(kind)]
+            unknown = sorted(map(str, set(given) - set(known)))
+            if unknown:
+                raise ParameterError(f"unknown {prefix} key(s) {unknown}: expected any of {known}")
         motor = parts["motor"]
         if isinstance(motor.get("time_constants_s"), list):
             motor = {**motor, "time_constants_s": tuple(motor["time_constants_s"])}
@@ -371,7 +377,7 @@ class RobotParams:
                 motor=MotorParams(**motor),
                 sensors=SensorParams(**parts["sensors"]),
                 manoeuvres=ManoeuvreTable(**manoeuvres),
-                timing=TimingParams(**data.pop("timing", {})),
+                timing=TimingParams(**parts["timing"]),
                 **data,
             )
         except TypeError as exc:  # an unknown key: name it rather than show a constructor error

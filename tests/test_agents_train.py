@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -105,6 +106,8 @@ def test_shipped_hyperparameter_files_train_as_written(tmp_path, name):
     config = load_config(name)
     if config.algo == "dqn":  # start learning within the short run; everything else as in the file
         config.algo_kwargs = {**config.algo_kwargs, "learning_starts": 256, "buffer_size": 10_000}
+    if config.selection is not None:  # the selection runs as written, on 2 of its validation routes (40: ~2 min)
+        config.selection = replace(config.selection, routes=2)
     result = train(config, tmp_path, total_timesteps=config.n_envs * 256, progress=False)
     meta = json.loads(result.metadata_path.read_text())
     assert meta["config"]["episode"] == config.episode and meta["config"]["shaping"] == config.shaping

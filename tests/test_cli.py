@@ -141,7 +141,7 @@ def _bad_cases(tmp: Path) -> list[tuple[list[str], str]]:
         (["benchmark", "--out", str(tmp)], "expected a .json"),
         (["benchmark", "--out", unwritable + "/b.json"], "cannot create"),
         (["sil", str(tmp / "missing.c"), "--route", "route1"], "missing.c"),
-        (["sil", "/etc/passwd", "--route", "route1"], "compiling failed"),
+        (["sil", "/etc/passwd", "--route", "route1"], "expected a C source file named"),
         (["identify", str(tmp / "missing.csv")], "missing.csv"),
         (["model-cards", "--policy", "nope"], "'nope'"),
     ]
@@ -353,3 +353,36 @@ def test_ctrl_c_stops_without_a_traceback(monkeypatch, capsys):
     monkeypatch.setattr("linefollow_experiments.view_scenario.main", interrupted)
     assert main(["view", "route1"]) == cli.INTERRUPTED_EXIT
     assert "Traceback" not in capsys.readouterr().err
+
+
+def test_outputs_are_tried_before_any_work(tmp_path, capsys):
+    # os.access says yes to root for /proc, where nothing can be created: the file itself is tried.
+    for target in ("/proc/linefollow-test.json", "/proc/linefollow-test/x.json"):
+        with pytest.raises(CliError, match=r"not writable|cannot create its folder"):
+            cli.writable_file(target, suffix=".json", make_folder=True)
+    with pytest.raises(CliError, match="cannot create the folder"):
+        cli.writable_dir("/proc/linefollow-test")
+    with pytest.raises(CliError, match="cannot write into the folder"):
+        cli.writable_dir("/proc/self")  # a folder that exists, where no file can be made
+    existing = tmp_path / "kept.json"
+    existing.write_text("{}")
+    assert cli.writable_file(existing, suffix=".json") == existing and existing.read_text() == "{}"
+    fresh = tmp_path / "new" / "out.json"
+    assert cli.writable_file(fresh, suffix=".json", make_folder=True) == fresh and not fresh.exists()
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    with pytest.raises(CliError, match="is a file: give a folder"):
+        cli.writable_dir(a_file)
+    assert main(["benchmark", "--quick", "--out", "/proc/linefollow-test.json"]) == 2
+    assert "not writable" in capsys.readouterr().err
+
+
+def test_help_shows_zero_defaults_once():
+    parser = cli.Parser(prog="x", formatter_class=cli.HelpFormatter)
+    parser.add_argument("--seed", type=int, default=0, help="a seed")
+    parser.add_argument("--weight", type=float, default=0.0, help="a weight")
+    parser.add_argument("--out", default="here", help="a folder (default: here)")
+    parser.add_argument("--flag", action="store_true", help="a flag")
+    text = parser.format_help()
+    assert "a seed (default: 0)" in text and "a weight (default: 0.0)" in text
+    assert text.count("(default: here)") == 1 and "a flag (default" not in text

@@ -228,3 +228,20 @@ def test_command_runs_a_robot_file(tmp_path: Path, capsys: pytest.CaptureFixture
     (expected,) = evaluate_routes(HandCodedPolicy(5), ["route2"], robot)
     assert without_host_keys(ours) == without_host_keys(expected)
     assert ours["lateral_rmse_m"] != evaluate_routes(HandCodedPolicy(5), ["route2"])[0]["lateral_rmse_m"]
+
+
+def test_a_controller_source_that_is_no_c_file_is_named(tmp_path):
+    with pytest.raises(FirmwareError, match="is a directory: expected a controller's C source file"):
+        compile_controller(tmp_path, tmp_path)
+    text = tmp_path / "controller.txt"  # cc would read another suffix as a linker script
+    text.write_text("int x;\n")
+    with pytest.raises(FirmwareError, match=r"controller.txt: expected a C source file named \*.c"):
+        compile_controller(text, tmp_path)
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
+def test_a_controller_without_its_functions_is_named_by_its_source(tmp_path):
+    source = tmp_path / "empty.c"
+    source.write_text("int unused;\n")
+    with pytest.raises(FirmwareError, match=rf"^{source}: the library does not define lf_init and lf_step"):
+        run_firmware(source, ["route1"])

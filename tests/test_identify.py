@@ -343,3 +343,26 @@ def test_the_fit_does_not_depend_on_where_the_clock_starts(
         for key in ("gain_rad_s_per_duty", "time_constants_s"):
             for a, b in zip(fit[key], first[key], strict=True):
                 assert [a["value"], a["low"], a["high"]] == pytest.approx([b["value"], b["low"], b["high"]], rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("garbage{", "not a robot file: not valid JSON"),
+        ("[1, 2]", "expected a JSON object with a 'robot' object"),
+        ("{}", "expected a JSON object with a 'robot' object"),
+        ('{"robot": {"trackwidth_m": 0.6}}', r"unknown robot key\(s\) \['trackwidth_m'\]: expected any of \['track_w"),
+        ('{"robot": {"motor": {"gain": 3}}}', r"unknown robot.motor key\(s\) \['gain'\]: expected any of"),
+        ('{"robot": {"motor": null}}', "robot.motor=None is invalid"),
+    ],
+)
+def test_a_bad_robot_file_is_named_with_what_is_wrong(tmp_path, text, message):
+    from linefollow_experiments.identify import LogError, read_robot_file
+
+    path = tmp_path / "robot.json"
+    path.write_text(text)
+    with pytest.raises(LogError, match=rf"^{re.escape(str(path))}: .*{message}") as info:
+        read_robot_file(path)
+    assert "Error(" not in str(info.value), "a Python exception's repr is no message"
+    with pytest.raises(LogError, match="is a directory"):
+        read_robot_file(tmp_path)

@@ -76,8 +76,12 @@ def compile_controller(
     """Compile ``source`` against the shipped header into ``out_dir/<stem>.so``; raises :class:`FirmwareError`.
     ``warnings_as_errors``: add ``-Werror`` (for C this project writes itself, e.g. an exported table)."""
     source = Path(source)
+    if source.is_dir():
+        raise FirmwareError(f"{source} is a directory: expected a controller's C source file (.c)")
     if not source.is_file():
         raise FirmwareError(f"{source}: no such controller source file")
+    if source.suffix != ".c":  # the compiler would take another name for a linker script or an object
+        raise FirmwareError(f"{source}: expected a C source file named *.c")
     if shutil.which(compiler) is None:
         raise FirmwareError(f"no C compiler {compiler!r} on PATH: firmware in the loop needs one")
     library = Path(out_dir) / f"{source.stem}.so"
@@ -279,7 +283,11 @@ def run_firmware(
         for spec in routes:
             scenario = resolve_route(spec, robot)
             config = (scenario.time_step_s, robot.wheel_radius_m, robot.track_width_m, robot.manoeuvres.cruise_duty)
-            with FirmwareProcess(library, config, budget_s, hang_timeout_s) as process:
+            try:
+                process = FirmwareProcess(library, config, budget_s, hang_timeout_s)
+            except FirmwareError as exc:  # it knows the library, not the source the user named
+                raise FirmwareError(f"{source}: {exc}") from None
+            with process:
                 policy = FirmwarePolicy(process, f"sil:{Path(source).name}", scenario.time_step_s)
                 try:
                     (row,) = evaluate_routes(policy, [scenario], robot)
