@@ -84,7 +84,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from linefollow_env.action_modes import ACTION_MODES, CONTINUOUS_WIDTHS
-from linefollow_env.parameters import RobotParams, default_robot
+from linefollow_env.parameters import TIME_STEP_S, RobotParams, default_robot
 from linefollow_env.sensors import pack_reading
 
 from .observer import BatchObserverController, ObserverGains, load_observer
@@ -95,6 +95,13 @@ BITS = 8
 MAX_PID_RESIDUAL = 2.0
 #: The base controllers a residual policy can correct.
 RESIDUAL_BASES = ("pid", "observer")
+#: The longest reading history: 2 s at the 20 ms step, far past the lateral dynamics' ~0.7 s (the
+#: shipped recipes stack 4). Every robot keeps it and every replay-buffer entry holds it, so a
+#: mistyped stack must fail when the file is read rather than as a TiB allocation.
+MAX_STACK = round(2.0 / TIME_STEP_S)
+#: The longest ``age_max`` (steps): an hour at the 20 ms step, the longest line-lost timeout and
+#: time-limit margin EpisodeParams accepts; a longer timer could never reach its cap.
+MAX_AGE_STEPS = round(3600.0 / TIME_STEP_S)
 
 
 @dataclass(frozen=True)
@@ -117,10 +124,16 @@ class ObservationConfig:
     observer_gains: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.stack, int) or self.stack < 1:
-            raise ValueError(f"observation.stack={self.stack!r} is invalid: expected an integer >= 1")
-        if not isinstance(self.age_max, int) or self.age_max < 1:
-            raise ValueError(f"observation.age_max={self.age_max!r} is invalid: expected an integer >= 1")
+        for name, high in (("stack", MAX_STACK), ("age_max", MAX_AGE_STEPS)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= high:
+                raise ValueError(f"observation.{name}={value!r} is invalid: expected an integer 1..{high}")
+        for item in fields(self):
+            # A TOML string or number for a switch would pass as truthy and silently turn the feature on.
+            if item.type == "bool" and not isinstance(getattr(self, item.name), bool):
+                raise ValueError(
+                    f"observation.{item.name}={getattr(self, item.name)!r} is invalid: expected true or false"
+                )
         r = self.pid_residual
         if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0.0 <= r <= MAX_PID_RESIDUAL:
             raise ValueError(
@@ -153,6 +166,8 @@ class ObservationConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any] | None) -> ObservationConfig:
+        if data is not None and not isinstance(data, dict):
+            raise ValueError(f"observation={data!r} is invalid: expected an [observation] table")
         data = dict(data or {})
         names = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - names)

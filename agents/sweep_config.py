@@ -34,7 +34,6 @@ Every value is checked against the recipe before anything starts: a fault raises
 
 from __future__ import annotations
 
-import inspect
 import itertools
 import math
 import tomllib
@@ -47,7 +46,7 @@ from linefollow_env.parameters import EpisodeParams
 from linefollow_env.randomization import DomainRandomization
 
 from .observations import ObservationConfig
-from .train_config import SHAPING_TERMS, TrainConfig, config_path, load_config, named_toml
+from .train_config import SHAPING_TERMS, TrainConfig, algo_arguments, config_path, load_config, named_toml
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 SWEEPS_DIR = PACKAGE_DIR / "sweeps"
@@ -88,11 +87,7 @@ def _section_names(section: str, algo: str) -> list[str]:
         return [f.name for f in fields(ObservationConfig)]
     if section == "shaping":
         return list(SHAPING_TERMS)
-    from stable_baselines3 import DQN, PPO  # algo_kwargs: the algorithm's own keyword arguments
-
-    params = inspect.signature({"ppo": PPO, "dqn": DQN}[algo].__init__).parameters
-    fixed = {"self", "policy", "env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model"}
-    return sorted(set(params) - fixed)
+    return list(algo_arguments(algo))  # algo_kwargs: the algorithm's own keyword arguments, as a recipe's
 
 
 SECTIONS = ("episode", "shaping", "randomize", "routes", "observation", "algo_kwargs")

@@ -7,18 +7,25 @@ A file holds the algorithm's keyword arguments, the observation features
 route generator's bounds (``[routes]``, :class:`~linefollow_env.generator.RouteGeneratorConfig`), a
 curriculum over them (``[curriculum]``, :class:`CurriculumConfig`) and which checkpoint ships
 (``[selection]``, :class:`SelectionConfig`). Every field is checked when the file is read, with the
-file and the field named; nothing here needs stable-baselines3 or torch.
+file and the field named: the sections through the env's own parameter classes, ``[algo_kwargs]``
+against the SB3 algorithm's constructor (imported only for that check, so importing this module
+needs neither stable-baselines3's algorithms nor torch), and every size that becomes memory
+(``n_envs``, the observation, the rollout or replay buffer, the network) against a bound.
 """
 
 from __future__ import annotations
 
+import inspect
+import itertools
+import math
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from linefollow_env.generator import RouteGeneratorConfig
-from linefollow_env.parameters import EpisodeParams
+from linefollow_env.generator import MAX_BATCH_ROUTES, RouteGeneratorConfig
+from linefollow_env.parameters import MAX_WEIGHT, EpisodeParams, Range, coerce_params, shown
+from linefollow_env.randomization import DomainRandomization
 
 from .observations import ObservationConfig
 
@@ -39,6 +46,28 @@ HELDOUT_SEEDS = range(HELDOUT_SEED_START, HELDOUT_SEED_START + 100)
 #: dithering (what the comfort metric sees on a straight road) that a held turn pays only once,
 #: where the env's comfort term charges a sharp corner's whole, unavoidable turn.
 SHAPING_TERMS = ("lateral_abs_weight", "steer_rate_weight")
+#: A shaping weight's range: the env's own reward weights' (EpisodeParams).
+SHAPING_RANGE = Range(0.0, MAX_WEIGHT)
+#: The most envs of a run: each generates and holds its own route, so the route-batch bound applies.
+MAX_N_ENVS = MAX_BATCH_ROUTES
+#: SB3 constructor arguments the run passes itself, so a recipe's ``[algo_kwargs]`` may not (with
+#: where each comes from); ``_init_setup_model`` is SB3's own.
+ALGO_ARGS_SET_BY_RUN = {
+    "policy": "the recipe's top-level 'policy'",
+    "env": "the run (generated routes)",
+    "seed": "the recipe's top-level 'seed' or --seed",
+    "device": "the run (cpu)",
+    "verbose": "the run",
+    "tensorboard_log": "--tensorboard",
+    "_init_setup_model": "SB3",
+}
+#: The most observation floats a rollout buffer (PPO: ``n_steps`` x ``n_envs``) or replay buffer
+#: (DQN: ``buffer_size``) may hold: 4 GiB of float32 (a replay buffer keeps the next observations
+#: too), ~100x the shipped recipes' largest (500_000 x 27 floats).
+MAX_BUFFER_FLOATS = 2**30
+#: The most weights one network of ``policy_kwargs.net_arch`` may have (40 MB of float32; the
+#: shipped 128 x 128 nets have ~20_000): torch would otherwise abort on the allocation.
+MAX_NETWORK_WEIGHTS = 10**7
 
 
 #: The most validation routes a run's ``[selection]`` may ask for (each candidate drives them all).
@@ -143,20 +172,35 @@ class TrainConfig:
     source: str = "<memory>"
 
     def __post_init__(self) -> None:
-        if self.algo not in ALGOS:
-            raise ValueError(f"algo={self.algo!r} is invalid: expected one of {list(ALGOS)}")
-        if self.action_mode not in ALGO_ACTION_MODES[self.algo]:
+        source = self.source
+        if not isinstance(self.algo, str) or self.algo not in ALGOS:
+            raise ValueError(f"{source}: algo={shown(self.algo)} is invalid: expected one of {list(ALGOS)}")
+        if not isinstance(self.action_mode, str) or self.action_mode not in ALGO_ACTION_MODES[self.algo]:
             raise ValueError(
-                f"{self.algo} cannot drive action_mode={self.action_mode!r}: expected one of "
+                f"{source}: {self.algo} cannot drive action_mode={shown(self.action_mode)}: expected one of "
                 f"{list(ALGO_ACTION_MODES[self.algo])}"
             )
-        for name, low in (("total_timesteps", 1), ("seed", 0), ("n_envs", 1), ("action_repeat", 1)):
+        for name, low, high in (
+            ("total_timesteps", 1, None),
+            ("seed", 0, None),
+            ("n_envs", 1, MAX_N_ENVS),
+            ("action_repeat", 1, None),
+        ):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise ValueError(f"{self.source}: {name}={value!r} is invalid: expected an integer >= {low}")
+            if isinstance(value, bool) or not isinstance(value, int) or value < low or (high and value > high):
+                valid = f"{low}..{high}" if high else f">= {low}"
+                raise ValueError(f"{source}: {name}={shown(value)} is invalid: expected an integer {valid}")
+        for section in ("episode", "randomize", "routes", "shaping", "algo_kwargs"):
+            if not isinstance(getattr(self, section), dict):
+                raise ValueError(f"{source}: {section}={shown(getattr(self, section))} is invalid: expected a table")
         unknown = sorted(set(self.shaping) - set(SHAPING_TERMS))
         if unknown:
-            raise ValueError(f"unknown shaping term(s) {unknown}: expected any of {list(SHAPING_TERMS)}")
+            raise ValueError(f"{source}: unknown shaping term(s) {unknown}: expected any of {list(SHAPING_TERMS)}")
+        for name, value in self.shaping.items():
+            try:
+                SHAPING_RANGE.check(f"shaping.{name}", value)
+            except ValueError as exc:
+                raise ValueError(f"{source}: {exc}") from None
         if self.observation.pid_residual > 0 and (self.action_mode != "pwm" or self.action_repeat != 1):
             raise ValueError(
                 f"{self.source}: observation.pid_residual={self.observation.pid_residual} needs action_mode='pwm' "
@@ -164,8 +208,26 @@ class TrainConfig:
             )
         # A residual policy's metadata pins the PID it was trained over.
         self.observation = self.observation.resolved()
-        if not 0 <= self.route_seed_start < HELDOUT_SEED_START:
-            raise ValueError(f"route_seed_start={self.route_seed_start} must lie in [0, {HELDOUT_SEED_START})")
+        start = self.route_seed_start
+        if isinstance(start, bool) or not isinstance(start, int) or not 0 <= start < HELDOUT_SEED_START:
+            raise ValueError(
+                f"{source}: route_seed_start={shown(start)} is invalid: expected an integer in "
+                f"[0, {HELDOUT_SEED_START}) (the held-out routes' seeds start there)"
+            )
+        self._check_sections()
+        check_algo_kwargs(self)
+
+    def _check_sections(self) -> None:
+        """What training builds from ``[episode]``, ``[randomize]`` and ``[routes]``, built now, so a
+        bad key or value fails when the file is read, named, instead of as a TypeError at training."""
+        try:
+            coerce_params(EpisodeParams, self.episode, "episode")
+            DomainRandomization.coerce(self.randomize or None)
+            coerce_params(RouteGeneratorConfig, self.routes, "routes")
+            # A curriculum puts the given fields over its presets: both of its ends must take them.
+            _ = self.route_config_of(0), self.generator_config
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{self.source}: {exc}") from None
 
     @property
     def episode_params(self) -> EpisodeParams:
@@ -217,7 +279,10 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any], source: str = "<memory>") -> TrainConfig:
         data = dict(data)
-        data["observation"] = ObservationConfig.from_dict(data.get("observation"))
+        try:
+            data["observation"] = ObservationConfig.from_dict(data.get("observation"))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{source}: {exc}") from None
         data["selection"] = SelectionConfig.from_dict(data.get("selection"), source)
         data["curriculum"] = CurriculumConfig.from_dict(data.get("curriculum"), source)
         data.setdefault("source", source)
@@ -229,6 +294,98 @@ class TrainConfig:
         if missing:
             raise ValueError(f"{source}: missing key(s) {missing}")
         return cls(**data)
+
+
+def _algo_class(algo: str) -> Any:
+    from stable_baselines3 import DQN, PPO  # here, not at import: reading a recipe's other fields needs no SB3
+
+    return {"ppo": PPO, "dqn": DQN}[algo]
+
+
+def algo_arguments(algo: str) -> dict[str, Any]:
+    """The SB3 constructor arguments a recipe's ``[algo_kwargs]`` may set for ``algo`` (name ->
+    SB3's default): every one except those the run passes itself (:data:`ALGO_ARGS_SET_BY_RUN`)."""
+    params = inspect.signature(_algo_class(algo).__init__).parameters
+    return {name: p.default for name, p in sorted(params.items()) if name not in ("self", *ALGO_ARGS_SET_BY_RUN)}
+
+
+def _non_finite(value: Any, path: str) -> tuple[str, Any] | None:
+    """(path, value) of the first NaN or infinity in a nested TOML value, else None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return path, value
+    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list) else ()
+    for key, item in items:
+        found = _non_finite(item, f"{path}[{key}]" if isinstance(key, int) else f"{path}.{key}")
+        if found:
+            return found
+    return None
+
+
+def _layer_lists(net_arch: Any) -> list[list[Any]] | None:
+    """The layer-width lists of an SB3 ``net_arch`` (a list, or a table of lists such as pi / vf), None if neither."""
+    if isinstance(net_arch, list):
+        return [net_arch]
+    if isinstance(net_arch, dict) and all(isinstance(v, list) for v in net_arch.values()):
+        return list(net_arch.values())
+    return None
+
+
+def check_algo_kwargs(config: TrainConfig) -> None:
+    """``[algo_kwargs]`` of a recipe: SB3 arguments of its algorithm, finite, and buffers and
+    networks within :data:`MAX_BUFFER_FLOATS` and :data:`MAX_NETWORK_WEIGHTS`; raises ValueError
+    naming the file, the key and the value."""
+    source, kwargs, algo = config.source, config.algo_kwargs, config.algo
+    where = f"{source}: [algo_kwargs]"
+    known = algo_arguments(algo)
+    for key in kwargs:
+        if key in ALGO_ARGS_SET_BY_RUN:
+            raise ValueError(f"{where} {key} is set by {ALGO_ARGS_SET_BY_RUN[key]}, not in [algo_kwargs]")
+        if key not in known:
+            raise ValueError(f"{where} {key} is not a {algo.upper()} argument: expected one of {sorted(known)}")
+    found = _non_finite(kwargs, "")
+    if found:
+        raise ValueError(f"{where} {found[0].lstrip('.')}={found[1]!r} is invalid: expected a finite number")
+    policies = sorted(_algo_class(algo).policy_aliases)
+    if config.policy not in policies:
+        raise ValueError(f"{source}: policy={shown(config.policy)} is invalid: expected one of {policies}")
+    counts = {key: kwargs.get(key, known[key]) for key in ("n_steps", "buffer_size") if key in known}
+    for key, value in counts.items():
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"{where} {key}={shown(value)} is invalid: expected an integer >= 1")
+    floats = config.observation.size(config.action_mode)
+    # PPO's rollout holds n_steps per env; DQN's n_steps is its n-step return, its memory the replay buffer.
+    key, per_key = ("buffer_size", 1) if algo == "dqn" else ("n_steps", config.n_envs)
+    if counts[key] * per_key * floats > MAX_BUFFER_FLOATS:
+        limit = MAX_BUFFER_FLOATS // (per_key * floats)
+        per = f" x n_envs={config.n_envs}" if per_key > 1 else ""
+        raise ValueError(
+            f"{where} {key}={counts[key]}{per} is too large: its buffer of {floats}-float observations would exceed "
+            f"{MAX_BUFFER_FLOATS} floats; expected {key} <= {limit}"
+        )
+    policy_kwargs = kwargs.get("policy_kwargs")
+    if policy_kwargs is None:
+        return
+    if not isinstance(policy_kwargs, dict):
+        raise ValueError(f"{where} policy_kwargs={shown(policy_kwargs)} is invalid: expected a table")
+    if "net_arch" not in policy_kwargs:
+        return
+    layers = _layer_lists(policy_kwargs["net_arch"])
+    widths_ok = layers is not None and all(
+        isinstance(w, int) and not isinstance(w, bool) and w >= 1 for widths in layers for w in widths
+    )
+    if not widths_ok:
+        raise ValueError(
+            f"{where} policy_kwargs.net_arch={shown(policy_kwargs['net_arch'])} is invalid: expected a list of "
+            "layer widths (integers >= 1) or a table of them (pi, vf)"
+        )
+    for widths in layers:
+        sizes = [floats, *widths]
+        weights = sum(a * b for a, b in itertools.pairwise(sizes))
+        if weights > MAX_NETWORK_WEIGHTS:
+            raise ValueError(
+                f"{where} policy_kwargs.net_arch={shown(policy_kwargs['net_arch'])} is too large: layers {widths} "
+                f"have {weights} weights; expected at most {MAX_NETWORK_WEIGHTS}"
+            )
 
 
 def named_toml(name_or_path: str | Path, folder: Path, kind: str = "hyper-parameter file") -> Path:
@@ -263,14 +420,20 @@ def load_config(name_or_path: str | Path) -> TrainConfig:
 __all__ = [
     "ALGOS",
     "ALGO_ACTION_MODES",
+    "ALGO_ARGS_SET_BY_RUN",
     "HELDOUT_SEEDS",
     "HELDOUT_SEED_START",
     "HYPERPARAMS_DIR",
+    "MAX_BUFFER_FLOATS",
+    "MAX_NETWORK_WEIGHTS",
+    "MAX_N_ENVS",
     "POLICIES_DIR",
     "SHAPING_TERMS",
     "CurriculumConfig",
     "SelectionConfig",
     "TrainConfig",
+    "algo_arguments",
+    "check_algo_kwargs",
     "config_path",
     "load_config",
     "named_toml",

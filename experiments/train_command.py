@@ -8,11 +8,14 @@ Examples::
     linefollow train agents/hyperparams/dqn_manoeuvre3.toml --timesteps 200000 --checkpoint-every 50000
 
 Everything tuned lives in the TOML file (``agents/hyperparams/<algo>_<action_mode>.toml``); the
-flags only say where to write, how long, which seed, and what to log. ``--ship`` writes into
+flags only say where to write, how long, which seed, and what to log. ``--algo`` and
+``--action-mode`` only name a file (``<algo>_<action_mode>.toml``), so they are refused beside a
+file given by name or path (the file says its algorithm and action mode). ``--ship`` writes into
 the package's ``policies`` folder and adds the evaluation on the paper's four routes and the
 100 held-out generated routes to the metadata (and, for a reading-only discrete policy, the C
 header and JSON lookup table); it refuses to overwrite a shipped policy unless ``--force`` is
-given. ``--timesteps N`` trains N steps rounded up to the algorithm's whole collection rounds
+given (``--force`` means nothing without ``--ship``, and ``--out`` nothing with it: each such pair
+is refused). ``--timesteps N`` trains N steps rounded up to the algorithm's whole collection rounds
 (PPO: ``n_steps`` x ``n_envs``; DQN: ``train_freq`` x ``n_envs``), which is also the progress
 bar's total. ``--checkpoint-every STEPS`` writes ``<out>/checkpoints/<name>_<steps>_steps.zip``
 with its metadata JSON beside it, so ``linefollow evaluate --policy CHECKPOINT.zip`` runs it.
@@ -33,6 +36,8 @@ from .cli import CliError, Parser, int_in, writable_dir
 
 #: Seeds SB3 and numpy take (a 32-bit unsigned integer).
 SEED_RANGE = (0, 2**32 - 1)
+#: Where a run is written without --out and --ship.
+DEFAULT_OUT = "runs"
 
 
 def build_parser() -> Parser:
@@ -46,17 +51,31 @@ def build_parser() -> Parser:
         "config",
         nargs="?",
         help="hyper-parameter file: a name in agents/hyperparams (ppo_pwm, "
-        "dqn_manoeuvre5, ...) or a .toml path; or give --algo and --action-mode",
+        "dqn_manoeuvre5, ...) or a .toml path; or give --algo and --action-mode instead",
     )
-    parser.add_argument("--algo", choices=("ppo", "dqn"), help="with --action-mode: use <algo>_<action_mode>.toml")
-    parser.add_argument("--action-mode", choices=("pwm", "steer", "manoeuvre5", "manoeuvre3"))
-    parser.add_argument("--out", default="runs", help="output folder (--ship: the policies folder instead)")
+    parser.add_argument(
+        "--algo",
+        choices=("ppo", "dqn"),
+        help="instead of a file (refused beside one), with --action-mode: "
+        "use agents/hyperparams/<algo>_<action_mode>.toml",
+    )
+    parser.add_argument(
+        "--action-mode",
+        choices=("pwm", "steer", "manoeuvre5", "manoeuvre3"),
+        help="instead of a file, with --algo (see --algo)",
+    )
+    parser.add_argument(
+        "--out",
+        help=f"output folder (default: {DEFAULT_OUT}; not with --ship, which writes into the policies folder)",
+    )
     parser.add_argument(
         "--ship",
         action="store_true",
         help="write the model into agents/policies and record its evaluation in the metadata (a shipped policy)",
     )
-    parser.add_argument("--force", action="store_true", help="with --ship: overwrite a shipped policy of that name")
+    parser.add_argument(
+        "--force", action="store_true", help="only with --ship: overwrite a shipped policy of that name"
+    )
     parser.add_argument(
         "--timesteps",
         type=int_in(1),
@@ -89,23 +108,38 @@ def main(argv: list[str] | None = None) -> int:
     Returns 0; bad input (also ``--ship`` over a shipped policy without ``--force``) raises CliError."""
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
-    from linefollow_agents.evaluate import record_evaluation
-    from linefollow_agents.train import train
-    from linefollow_agents.train_config import POLICIES_DIR, config_path, load_config
-
     if args.config is None:
         if not (args.algo and args.action_mode):
             raise CliError("give a hyper-parameter file, or both --algo and --action-mode")
         args.config = f"{args.algo}_{args.action_mode}"
+    elif args.algo or args.action_mode:
+        flags = " ".join(
+            f"{flag} {value}" for flag, value in (("--algo", args.algo), ("--action-mode", args.action_mode)) if value
+        )
+        raise CliError(
+            f"{flags} name a hyper-parameter file, and {args.config!r} is given too: give one of them "
+            "(a file sets its own algo and action_mode)"
+        )
+    if args.force and not args.ship:
+        raise CliError("--force only applies with --ship (to overwrite a shipped policy): give both or neither")
+    if args.ship and args.out is not None:
+        raise CliError(
+            f"--ship writes into the policies folder, so --out {args.out!r} would be ignored: give one of them"
+        )
+    # The agents' stack loads in seconds: bad flags are refused before it.
+    from linefollow_agents.evaluate import record_evaluation
+    from linefollow_agents.train import train
+    from linefollow_agents.train_config import POLICIES_DIR, config_path, load_config
+
     try:
         config = load_config(args.config)
     except FileNotFoundError as exc:
         raise CliError(str(exc)) from None
-    out = POLICIES_DIR if args.ship else writable_dir(args.out)
+    out = POLICIES_DIR if args.ship else writable_dir(DEFAULT_OUT if args.out is None else args.out)
     if args.ship and (out / f"{config.name}.zip").exists() and not args.force:
         raise CliError(
             f"{out / (config.name + '.zip')} is a shipped policy: give --force to overwrite it "
-            "(or --out DIR to train beside it)"
+            "(or train without --ship, into --out DIR, to keep it)"
         )
     if args.tensorboard:
         import tensorboard  # noqa: F401  (a missing [tensorboard] extra is reported by the CLI)
