@@ -303,7 +303,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: Subcommands with their own argparse (so their --help is theirs): module under experiments/.
 FORWARDED = {
-    "calibrate": "calibrate",
+    "calibrate": "calibrate_command",
     "play": "play",
     "benchmark": "benchmark",
     "view": "view_scenario",

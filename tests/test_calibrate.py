@@ -12,7 +12,7 @@ from linefollow_agents.rollout import rollout
 from linefollow_env import LineFollowEnv, RobotParams, default_robot, shipped_robot
 from linefollow_env.parameters import SHIPPED_ROBOTS, ParameterError
 from linefollow_env.scenario import resolve_scenario
-from linefollow_experiments import calibrate, paper
+from linefollow_experiments import calibrate, calibrate_command, paper
 from linefollow_experiments.cli import main as cli_main
 from linefollow_experiments.reproduce import run_all
 from linefollow_experiments.text_numbers import text_targets
@@ -20,7 +20,7 @@ from linefollow_experiments.text_numbers import text_targets
 
 def run_quick(tmp_path, seed: int, name: str) -> dict:
     path = tmp_path / f"{name}.json"
-    assert calibrate.main(["--quick", "--seed", str(seed), "--workers", "1", "--json", str(path)]) == 0
+    assert calibrate_command.main(["--quick", "--seed", str(seed), "--workers", "1", "--json", str(path)]) == 0
     return json.loads(path.read_text())
 
 

@@ -11,7 +11,7 @@ import os
 import pytest
 
 from linefollow_env import default_robot
-from linefollow_experiments import calibrate, cli
+from linefollow_experiments import calibrate, calibrate_command, cli
 from linefollow_experiments.calibration_space import PHYSICAL_BOUNDS
 
 
@@ -26,7 +26,7 @@ def no_work(monkeypatch):
     def refuse(*args, **kwargs):
         raise StartedError(args)
 
-    monkeypatch.setattr(calibrate.mp, "get_context", refuse)
+    monkeypatch.setattr(calibrate_command.mp, "get_context", refuse)
     monkeypatch.setattr(calibrate, "run_designs", refuse)
     monkeypatch.setattr(calibrate, "simulate", refuse)
 
