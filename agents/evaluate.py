@@ -342,13 +342,38 @@ def evaluate_batch(
     """One deterministic episode of ``policy`` on each route (all at once): its ``episode_metrics``
     and ``episode_return`` (the sum of the env's rewards).
 
-    ``episode`` defaults to the env's (the paper's) end conditions, so the metrics compare with
-    the hand-coded controllers' whatever reward a policy was trained with. ``randomize`` (the
+    Each route is driven by the robot its scenario describes (a file's ``<robot>``, else the shipped
+    one), as ``gym.make`` drives it, unless ``robot`` is given for all. ``episode`` defaults to the
+    env's (the paper's) end conditions, so the metrics compare with the hand-coded controllers'
+    whatever reward a policy was trained with. ``randomize`` (the
     env's domain randomisation, off by default) with one seed per route (``seeds``, default 0
     for all) varies the episodes, e.g. their starts.
     """
-    robot = robot or default_robot()
-    scenarios = [resolve_route(r, robot) for r in routes]
+    scenarios = [resolve_route(r, robot or default_robot()) for r in routes]
+    if robot is not None:
+        return _evaluate_scenarios(policy, scenarios, robot, episode, randomize, seeds)
+    # Each route with the robot its scenario describes (as gym.make drives it): one batch per robot.
+    groups: dict[RobotParams, list[int]] = {}
+    for index, scenario in enumerate(scenarios):
+        groups.setdefault(scenario.robots[0].params, []).append(index)
+    rows: list[dict[str, Any] | None] = [None] * len(scenarios)
+    for params, members in groups.items():
+        chosen = None if seeds is None else [seeds[i] for i in members]
+        found = _evaluate_scenarios(policy, [scenarios[i] for i in members], params, episode, randomize, chosen)
+        for i, row in zip(members, found, strict=True):
+            rows[i] = row
+    return [row for row in rows if row is not None]
+
+
+def _evaluate_scenarios(
+    policy: HandCodedPolicy | LearnedPolicy,
+    scenarios: list[Scenario],
+    robot: RobotParams,
+    episode: EpisodeParams | None,
+    randomize: dict[str, Any] | None,
+    seeds: Sequence[int] | None,
+) -> list[dict[str, Any]]:
+    """:func:`evaluate_batch` of one robot on ``scenarios``, in one vector env."""
     n = len(scenarios)
     env = LineFollowVectorEnv(
         n,

@@ -191,6 +191,19 @@ def write_zoo_files(out_dir: str | Path = ZOO_DIR) -> list[Path]:
 __all__ = ["ZOO_RECIPES", "ActionRepeat", "Features", "LateralAbsShaping", "write_zoo_files", "zoo_hyperparams"]
 
 
-if __name__ == "__main__":
-    for written in write_zoo_files():
+def main(argv: list[str] | None = None) -> int:
+    """``python -m linefollow_agents.zoo [--out DIR]``: write the rl-zoo3 files (default: the package's)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(
+        prog="python -m linefollow_agents.zoo", description="write rl-zoo3's ppo.yml and dqn.yml from the TOML recipes"
+    )
+    parser.add_argument("--out", default=str(ZOO_DIR), help=f"folder to write them into (default: {ZOO_DIR})")
+    args = parser.parse_args(argv)
+    for written in write_zoo_files(args.out):
         print(f"wrote {written}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

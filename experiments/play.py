@@ -9,7 +9,6 @@ top/driver view, Esc or closing the window quits. Needs the [render] extra (pyga
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -57,10 +56,12 @@ def initial_action(action_mode: str, levels: int, cruise_duty: float) -> Any:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .cli import CliError, Parser
+    from .cli import Parser
 
     parser = Parser(prog="linefollow play", description=__doc__)
-    parser.add_argument("--route", default="route1", help="route1..route4 or a scenario file")
+    parser.add_argument(
+        "--route", default="route1", help="a shipped scenario's name (route1..route4, competition1..4, ..) or a file"
+    )
     parser.add_argument(
         "--mode",
         default="manoeuvre5",
@@ -74,11 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     import pygame
 
     import linefollow_env  # noqa: F401  (registers the ids)
-    from linefollow_env.scenario import COMPETITION_ROUTES, PAPER_ROUTES, resolve_scenario
+    from linefollow_env.scenario import resolve_scenario
 
-    named = (*PAPER_ROUTES, *COMPETITION_ROUTES)
-    if args.route not in named and not Path(args.route).exists():
-        raise CliError(f"--route {args.route!r}: no such file; give {', '.join(named)} or a scenario XML path")
     resolve_scenario(args.route)  # a bad file is reported before a window opens
 
     env = gym.make(

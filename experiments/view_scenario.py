@@ -207,7 +207,7 @@ def draw_scenario(scenario: Scenario, out: str | Path, dpi: int = 150) -> Path:
     )
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    textured = " (ground texture: drawn, not yet simulated)" if ground.textured else ""
+    textured = " (textured ground: the sensors read it)" if ground.textured else ""
     ax.set_title(
         f"{scenario.name}: {scenario.route.total_length_m:.1f} m, {len(scenario.robots)} robot(s), "
         f"{len(scenario.objects)} object(s){textured}",

@@ -19,7 +19,7 @@ from .observation_modes import ObservationBuilder
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, checked_robot, coerce_params, shown
 from .randomization import DomainRandomization
 from .rendering import VIEWS, Renderer
-from .resets import RANDOM_ROUTE, apply_randomization, start_from_options
+from .resets import RANDOM_ROUTE, apply_randomization, check_axle_on_route, start_from_options
 from .scenario import Scenario, resolve_scenario
 from .simulator import BatchSimulator
 
@@ -226,6 +226,9 @@ class LineFollowEnv(gym.Env):
         )
         self.action_space = self._actions.space
         self.observation_space = self._observations.space
+        if not self.random_routes:
+            bound, offset = self.sim.episode.off_route_lateral_m, self.robot.sensors.offset_m
+            check_axle_on_route(scenario.start, bound, offset, f"scenario {scenario.name!r}'s start")
         # A frame per simulation step: a video plays in real time whatever the scenario's time step.
         self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / scenario.time_step_s))}
         self._omega = 0.0

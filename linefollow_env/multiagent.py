@@ -27,6 +27,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 
 try:
     from pettingzoo import ParallelEnv
@@ -60,8 +61,8 @@ class LineFollowParallelEnv(ParallelEnv):
     observation_mode="reading", episode=None, render_mode=None)``: ``scenario`` is a shipped
     example's name (``"two_robots"``, ``"route1"`` ..), a path to a scenario file or a
     :class:`~linefollow_env.scenario.Scenario`. ``reset(seed=...)`` seeds the sensor noise (the
-    only randomness: the dynamics are deterministic); later resets without a seed continue
-    from that generator.
+    only randomness: the dynamics are deterministic): agent i's is its single env's with seed
+    ``seed + i``; later resets without a seed continue from those generators.
     """
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -93,7 +94,6 @@ class LineFollowParallelEnv(ParallelEnv):
         self.observation_spaces = {a: builder.space for a, builder in self._observers.items()}
         self.action_spaces = {a: decoder.space for a, decoder in self._decoders.items()}
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
-        self._np_random = np.random.default_rng()
         self._omega = np.zeros(len(robots))
 
     # PettingZoo requires the very same space object on every call: the dicts hold one per agent.
@@ -114,9 +114,7 @@ class LineFollowParallelEnv(ParallelEnv):
     ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
         """Every robot to its start (``options`` are accepted and ignored: starts come from the file;
         PettingZoo's API test asks that any be accepted)."""
-        if seed is not None:
-            self._np_random = np.random.default_rng(seed)
-        self.scene.reset(int(self._np_random.integers(2**63)))
+        self.scene.reset(seed)  # robot i's noise seeded seed + i, as its single env; unseeded: it goes on
         self.agents = list(self.possible_agents)
         self._omega[:] = 0.0
         collision = np.zeros(len(self.possible_agents), dtype=bool)
@@ -126,6 +124,8 @@ class LineFollowParallelEnv(ParallelEnv):
         self, actions: dict[str, Any]
     ) -> tuple[dict[str, Any], dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict[str, Any]]]:
         """One step of every live agent; ``actions`` must name each live agent exactly once."""
+        if not self.agents and not self.scene.started:
+            raise ResetNeeded("step() called before reset(): call reset() to place the agents")
         unknown = sorted(set(actions) - set(self.agents))
         if unknown:
             raise ValueError(f"actions for {unknown}, which are not live agents: live agents are {self.agents}")

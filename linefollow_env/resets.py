@@ -106,13 +106,23 @@ def start_from_options(
             "heading_offset", options.get("heading_offset", start.heading_offset_rad), -math.pi, math.pi, False, "rad"
         ),
     }
-    if start.pivot == "sensors" and ("lateral_offset" in options or "heading_offset" in options):
-        lateral, heading = values["lateral_offset_m"], values["heading_offset_rad"]
-        axle = lateral - sensor_offset_m * math.sin(heading)
-        if abs(axle) > off_route_m:
-            raise ValueError(
-                f"options lateral_offset={lateral:g} m with heading_offset={heading:.4g} rad (turned about the "
-                f"sensor array, {sensor_offset_m:g} m ahead of the axle) puts the axle {axle:+.3f} m off the route: "
-                f"expected the axle within the off-route bound +-{off_route_m:g} m (the episode would end at once)"
-            )
+    if "lateral_offset" in options or "heading_offset" in options:
+        check_axle_on_route(StartPose(pivot=start.pivot, **values), off_route_m, sensor_offset_m, "options")
     return StartPose(pivot=start.pivot, **values)
+
+
+def check_axle_on_route(start: StartPose, off_route_m: float, sensor_offset_m: float, what: str) -> None:
+    """``ValueError`` naming ``what`` (``"options"``, a scenario) if ``start`` puts the axle beyond the
+    off-route bound: the episode would end at its first step. A start turned about its sensors
+    (``sensor_offset_m`` ahead of the axle) moves the axle ``-sensor_offset_m sin(heading_offset)``
+    sideways (on a straight; the bound's check is that of the start's straight-line geometry)."""
+    lateral, heading = start.lateral_offset_m, start.heading_offset_rad
+    axle = lateral - sensor_offset_m * math.sin(heading) if start.pivot == "sensors" else lateral
+    if abs(axle) > off_route_m:
+        about = f" (turned about the sensor array, {sensor_offset_m:g} m ahead of the axle)"
+        turned = about if start.pivot == "sensors" else ""
+        raise ValueError(
+            f"{what} lateral_offset={lateral:g} m with heading_offset={heading:.4g} rad{turned} puts the axle "
+            f"{axle:+.3f} m off the route: expected the axle within the off-route bound +-{off_route_m:g} m "
+            "(the episode would end at once)"
+        )

@@ -21,10 +21,12 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from gymnasium.error import ResetNeeded
+from gymnasium.utils import seeding
 
 from .collisions import obstacle_hits, rectangles_overlap
 from .controller import BatchManoeuvreController, drive, manoeuvre_duties
-from .parameters import EpisodeParams, RobotParams
+from .parameters import EpisodeParams, RobotParams, coerce_params, shown
 from .scenario import Scenario, resolve_scenario
 from .simulator import BatchSimulator
 
@@ -36,7 +38,7 @@ class Scene:
 
     def __init__(self, scenario: Scenario | str, episode: EpisodeParams | None = None) -> None:
         self.scenario = resolve_scenario(scenario)
-        self.episode = episode or EpisodeParams()
+        self.episode = coerce_params(EpisodeParams, episode, "episode") or EpisodeParams()
         robots = self.scenario.robots
         self.num_robots = len(robots)
         self.names = tuple(r.name for r in robots)
@@ -49,7 +51,13 @@ class Scene:
         self.slot = np.zeros((self.num_robots, 2), dtype=np.int64)
         for g, (params, members) in enumerate(groups.items()):
             sim = BatchSimulator(
-                self.scenario.route, params, len(members), self.scenario.floor, self.episode, self.scenario.time_step_s
+                self.scenario.route,
+                params,
+                len(members),
+                self.scenario.floor,
+                self.episode,
+                self.scenario.time_step_s,
+                ground=self.scenario.ground,
             )
             self.groups.append((sim, np.array(members)))
             for row, index in enumerate(members):
@@ -63,8 +71,15 @@ class Scene:
         self._frozen_pose = np.zeros((self.num_robots, 3))
         self._frozen_reading = np.zeros(self.num_robots, dtype=np.int64)
         self._final_metrics: list[dict[str, Any] | None] = [None] * self.num_robots
+        #: Robot i's generator (its sensor noise), made at the first reset: None before it.
+        self._rngs: list[np.random.Generator] | None = None
 
     # ------------------------------------------------------------------ state
+    @property
+    def started(self) -> bool:
+        """Whether the scene was reset (a step before that is refused)."""
+        return self._rngs is not None
+
     def simulator_of(self, index: int) -> tuple[BatchSimulator, int]:
         """Robot ``index``'s simulator and its row there."""
         g, row = self.slot[index]
@@ -118,10 +133,17 @@ class Scene:
 
     # ------------------------------------------------------------------ episode
     def reset(self, seed: int | None = None) -> dict[str, np.ndarray]:
-        """Every robot to its start; ``seed`` seeds the sensor noise (one generator per simulator)."""
-        seeds = np.random.SeedSequence(seed).spawn(len(self.groups))
-        for (sim, members), sub in zip(self.groups, seeds, strict=True):
-            sim.rng = np.random.default_rng(sub)
+        """Every robot to its start. ``seed`` seeds the sensor noise: robot i draws from its own
+        generator, seeded ``seed + i`` as Gymnasium seeds a single env (so robot i's noise is what its
+        single env reset with that seed draws, whoever else is in the file); without a seed the
+        generators go on (fresh ones at the first reset)."""
+        whole = isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_))
+        if seed is not None and not (whole and seed >= 0):
+            raise ValueError(f"seed={shown(seed)} is invalid: expected None or an integer >= 0")
+        if seed is not None or self._rngs is None:
+            self._rngs = [seeding.np_random(None if seed is None else int(seed) + i)[0] for i in range(self.num_robots)]
+        for sim, members in self.groups:
+            sim.noise_rngs = [self._rngs[i] for i in members]
             sim.reset(np.arange(len(members)), [self.scenario.robots[i].start for i in members])
         self.done[:] = False
         self.collision[:] = False
@@ -138,6 +160,8 @@ class Scene:
         step's yaw rate, rad/s) and ``reading``, ``pose``. Robots whose episode already ended are
         not moved and report zeros/False, except ``terminated``/``truncated`` which stay as they ended.
         """
+        if self._rngs is None:
+            raise ResetNeeded("step() called before reset(): call reset() to place the robots")
         duties = np.asarray(duties, dtype=float)
         if duties.shape != (self.num_robots, 2) or not np.all(np.isfinite(duties)) or np.any(np.abs(duties) > 1):
             raise ValueError(f"duties must be finite, in [-1, 1], of shape ({self.num_robots}, 2); got {duties!r}")

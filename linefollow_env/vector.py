@@ -21,7 +21,7 @@ from .observation_modes import ObservationBuilder
 from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, checked_robot, coerce_params, shown
 from .randomization import DomainRandomization
 from .rendering import VIEWS, Renderer
-from .resets import RANDOM_ROUTE, apply_randomization, check_options, start_from_options
+from .resets import RANDOM_ROUTE, apply_randomization, check_axle_on_route, check_options, start_from_options
 from .scenario import Scenario, resolve_scenario
 from .simulator import BatchSimulator
 
@@ -113,6 +113,10 @@ class LineFollowVectorEnv(VectorEnv):
         self.robot = robot or self.scenarios[0].robots[0].params
         self.action_mode = action_mode
         self._actions = ActionDecoder(action_mode, self.robot)
+        if not self.random_routes:
+            for scenario in self.scenarios:
+                bound, offset = (episode or EpisodeParams()).off_route_lateral_m, self.robot.sensors.offset_m
+                check_axle_on_route(scenario.start, bound, offset, f"scenario {scenario.name!r}'s start")
         self.randomize = DomainRandomization.coerce(randomize)
         spread = self.randomize.motor_gain_spread if self.randomize is not None else 0.0
         self._observations = ObservationBuilder(observation_mode, self.robot, spread)

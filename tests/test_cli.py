@@ -46,7 +46,7 @@ def _bad_cases(tmp: Path) -> list[tuple[list[str], str]]:
         (["view", "route1", "--dpi", "0"], "0 is out of range"),
         (["view", "route1", "--dpi", "100000"], "100000 is out of range"),
         (["view", "route1", "--dpi", "x"], "'x'"),
-        (["play", "--route", "nope"], "'nope'"),
+        (["play", "--route", "nope"], "nope: neither a shipped scenario"),
         (["play", "--mode", "fast"], "'fast'"),
         (["train", "nonexist"], "'nonexist'"),
         (["train"], "--algo"),

@@ -435,3 +435,28 @@ def test_render_fps_is_one_frame_per_step_of_the_scenario(tmp_path):
     assert LineFollowEnv(route="route1").metadata["render_fps"] == 50
     assert LineFollowEnv(route=str(path)).metadata["render_fps"] == 200
     assert LineFollowVectorEnv(2, route=str(path)).metadata["render_fps"] == 200
+
+
+def test_a_scenario_start_with_the_axle_off_the_route_is_refused_when_the_env_is_built(tmp_path):
+    from linefollow_env import LineFollowEnv, LineFollowVectorEnv
+
+    def scenario(lateral: float, heading_deg: float) -> str:
+        path = tmp_path / f"start_{lateral}_{heading_deg}.xml"
+        path.write_text(
+            '<scenario name="s" format_version="2"><route><start x_m="0" y_m="0" heading_deg="90"/>'
+            f'<straight length_m="30"/></route><robot><start lateral_offset_m="{lateral}" '
+            f'heading_offset_deg="{heading_deg}"/></robot></scenario>'
+        )
+        return str(path)
+
+    # 0.95 m beside the line, turned 80 deg right about the array 0.2 m ahead: the axle is 1.15 m off.
+    for make in (
+        lambda r, e=None: LineFollowEnv(route=r, episode=e),
+        lambda r, e=None: LineFollowVectorEnv(2, route=r, episode=e),
+    ):
+        with pytest.raises(ValueError, match=r"scenario 's''s start lateral_offset=0.95 m .* puts the axle \+1\.1"):
+            make(scenario(0.95, -80.0))
+        # Inside the 1 m bound, but not a tighter one the env is given.
+        make(scenario(0.5, 0.0))
+        with pytest.raises(ValueError, match=r"off-route bound \+-0.3 m"):
+            make(scenario(0.5, 0.0), {"off_route_lateral_m": 0.3})

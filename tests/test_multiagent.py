@@ -183,3 +183,24 @@ def test_missing_pettingzoo_names_the_extra(monkeypatch):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert "[multi]" in out and "pip install" in out
+
+
+def test_the_parallel_env_steps_after_reset_and_seeds_each_agent_as_its_single_env(tmp_path):
+    from gymnasium.error import ResetNeeded
+
+    env = parallel_env()
+    with pytest.raises(ResetNeeded, match="before reset"):
+        env.step({"robot_0": 5, "robot_1": 5})
+    path = tmp_path / "noisy.xml"
+    path.write_text(
+        '<scenario name="noisy" format_version="2"><route><start x_m="0" y_m="0" heading_deg="90"/>'
+        '<straight length_m="30"/></route><robot name="a"><sensors noise_std="0.3"/></robot></scenario>'
+    )
+    agents, single = parallel_env(scenario=str(path)), LineFollowEnv(route=str(path))
+    ours = [agents.reset(seed=4)[0]["robot_0"]]
+    theirs = [single.reset(seed=4)[0]]
+    for _ in range(100):
+        ours.append(agents.step({"robot_0": 5})[0]["robot_0"])
+        theirs.append(single.step(5)[0])
+    np.testing.assert_array_equal(np.array(ours), np.array(theirs))
+    assert len({tuple(row) for row in theirs}) > 2, "the noise must change the readings"

@@ -147,3 +147,14 @@ def test_the_documented_rl_zoo3_command_trains(tmp_path, algo, env_id, extra):
     assert used["env_kwargs"] == entry["env_kwargs"] and used["env_wrapper"] == entry["env_wrapper"]
     monitor = (run_dir / "0.monitor.csv").read_text().splitlines()
     assert monitor[1] == "r,l,t,is_success"  # rl-zoo3's Monitor logs the success flag too
+
+
+def test_the_zoo_module_writes_only_where_it_is_told(tmp_path, capsys):
+    from linefollow_agents import zoo
+
+    with pytest.raises(SystemExit) as info:
+        zoo.main(["--help"])
+    assert info.value.code == 0 and "--out" in capsys.readouterr().out
+    assert zoo.main(["--out", str(tmp_path)]) == 0
+    for algo in ("ppo", "dqn"):
+        assert (tmp_path / f"{algo}.yml").read_text() == (zoo.ZOO_DIR / f"{algo}.yml").read_text()

@@ -371,3 +371,11 @@ def test_an_unknown_route_name_is_refused_with_the_shipped_names(route):
         resolve_scenario(route)
     with pytest.raises(ScenarioError, match=f"^{route[:100]}.*: neither"):
         gym.make("LineFollowManoeuvre5-v0", route=route)
+
+
+def test_loading_with_a_robot_that_is_not_robot_params_is_named():
+    from linefollow_env.parameters import ParameterError
+
+    for bad in ("joint_fit", {"track_width_m": 0.6}, 3, True):
+        with pytest.raises(ParameterError, match=r"robot=.* is invalid: expected None .* or a RobotParams"):
+            load_scenario(paper_route_path("route1"), robot=bad)

@@ -8,6 +8,7 @@ import pytest
 from linefollow_agents.manoeuvre import ManoeuvreController
 from linefollow_env import LineFollowEnv
 from linefollow_env.controller import BatchManoeuvreController, drive, manoeuvre_duties
+from linefollow_env.parameters import ParameterError
 from linefollow_env.scenario import example_path, load_scenario, parse_scenario
 from linefollow_env.scene import Scene
 
@@ -126,3 +127,56 @@ def test_view_scenario_writes_a_png(tmp_path):
     out = tmp_path / "two.png"
     assert main(["two_robots", "--out", str(out), "--dpi", "40"]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _readings_alone_and_in_scene(tmp_path, robots: str, others: str, ground: str = "") -> tuple:
+    """Robot 0's readings over 200 straight steps: in a single env, in a scene of it alone, and in a
+    scene beside ``others`` (seed 0 everywhere)."""
+    from linefollow_env import LineFollowEnv
+
+    def write(name: str, body: str) -> str:
+        text = scene_text(body, collisions='robots="false" objects="false"').replace("</route>", f"</route>{ground}")
+        (tmp_path / name).write_text(text)
+        return str(tmp_path / name)
+
+    alone, crowd = write("alone.xml", robots), write("crowd.xml", robots + others)
+    env = LineFollowEnv(route=alone, action_mode="pwm")
+    single = [env.reset(seed=0)[1]["reading"]]
+    single += [env.step(np.array([0.58, 0.58], dtype=np.float32))[4]["reading"] for _ in range(200)]
+    runs = []
+    for path in (alone, crowd):
+        scene = Scene(path)
+        scene.reset(seed=0)
+        count = scene.num_robots
+        run = [int(scene.readings[0])]
+        run += [int(scene.step(np.full((count, 2), 0.58))["reading"][0]) for _ in range(200)]
+        runs.append(run)
+    return single, *runs
+
+
+def test_scene_robots_read_textured_ground_and_their_own_noise_like_single_envs(tmp_path):
+    noisy = '<robot name="a"><sensors noise_std="0.3"/><start progress_m="0"/></robot>'
+    others = "".join(
+        f'<robot name="b{i}"><sensors noise_std="0.3"/><start progress_m="{5 * i}"/></robot>' for i in (1, 2)
+    )
+    single, alone, crowd = _readings_alone_and_in_scene(tmp_path, noisy, others)
+    assert len(set(single)) > 3, "the noise must change the readings"
+    assert single == alone == crowd, "each robot's noise is its own (seed + index), whoever is beside it"
+    # A bright patch across the line 3-5 m on: every sensor over it reads 'line' (255), as the single env reads it.
+    patch = '<ground><rectangle x_m="4" y_m="0" length_m="2" width_m="4" brightness="0.9"/></ground>'
+    plain = '<robot name="a"><start progress_m="0"/></robot>'
+    single, alone, crowd = _readings_alone_and_in_scene(tmp_path, plain, "", ground=patch)
+    assert 255 in single and single == alone
+
+
+def test_a_scene_steps_only_after_its_reset_and_checks_its_seed():
+    from gymnasium.error import ResetNeeded
+
+    scene = Scene(str(example_path("two_robots")))
+    with pytest.raises(ResetNeeded, match="before reset"):
+        scene.step(np.full((2, 2), 0.5))
+    for bad in ("abc", 1.5, -1, True):
+        with pytest.raises(ValueError, match=r"seed=.* is invalid: expected None or an integer >= 0"):
+            scene.reset(seed=bad)
+    with pytest.raises(ParameterError, match="episode"):
+        Scene(str(example_path("two_robots")), episode="route1")

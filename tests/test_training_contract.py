@@ -178,3 +178,27 @@ print(torch.get_num_threads())
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split()[-1] == "1"
+
+
+def test_a_scenario_files_robot_drives_its_route_in_evaluation(tmp_path):
+    # A file's <robot> is the robot gym.make drives on it: evaluation must drive the same, beside
+    # routes of the shipped robot in the same call, unless a robot is given for all.
+    import gymnasium as gym
+
+    from linefollow_agents.manoeuvre import ManoeuvreController
+    from linefollow_agents.rollout import rollout
+    from linefollow_env import default_robot
+
+    slow = tmp_path / "slow.xml"
+    slow.write_text(
+        '<scenario name="slow" format_version="2"><route><start x_m="0" y_m="0" heading_deg="90"/>'
+        '<straight length_m="20"/></route><robot name="slow"><manoeuvres cruise_duty="0.3"/></robot></scenario>'
+    )
+    policy = resolve_policy("manoeuvre5")
+    rows = evaluate_routes(policy, [str(slow), "route1"])
+    env = gym.make("LineFollowManoeuvre5-v0", route=str(slow))
+    reference = rollout(env, ManoeuvreController(5), seed=0)
+    assert rows[0]["time_s"] == reference.metrics["time_s"] and rows[0]["steps"] == reference.metrics["steps"]
+    assert rows[1] == evaluate_routes(policy, ["route1"])[0]
+    shipped = evaluate_routes(policy, [str(slow)], default_robot())[0]
+    assert shipped["time_s"] < 0.7 * rows[0]["time_s"], "the shipped robot is faster: given for all, it drives"

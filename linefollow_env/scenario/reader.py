@@ -37,6 +37,7 @@ from ..parameters import (
     EpisodeParams,
     ParameterError,
     RobotParams,
+    checked_robot,
     default_robot,
 )
 from ..route import Route, RouteError, Straight
@@ -501,6 +502,7 @@ def parse_scenario(data: bytes | str, source: str = "<memory>", robot: RobotPara
 
     ``robot`` is the base the robots' properties apply to (default: :func:`default_robot`).
     """
+    robot = checked_robot(robot)
     root = parse_xml(data, source)
     if root.tag != "scenario":
         raise ScenarioError(
