@@ -50,6 +50,7 @@ class EpisodeEndInfo(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def __init__(self, env: gym.Env) -> None:
         gym.utils.RecordConstructorArgs.__init__(self)
         gym.Wrapper.__init__(self, env)
+        _check_linefollow(env, "EpisodeEndInfo")
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         observation, reward, terminated, truncated, info = self.env.step(action)
@@ -77,11 +78,14 @@ class TravelLog(gym.Wrapper):
 
     def __init__(self, env: gym.Env, directory: str | Path, prefix: str = "episode", file_format: str = "csv") -> None:
         super().__init__(env)
+        _check_linefollow(env, "TravelLog")
         if file_format not in FORMATS:
             raise ValueError(f"file_format={file_format!r} is invalid: expected one of {list(FORMATS)}")
         if file_format == "parquet" and not _has_pyarrow():
             raise gym.error.DependencyNotInstalled('file_format="parquet" needs pyarrow: pip install pyarrow')
         self.directory = Path(directory)
+        if self.directory.exists() and not self.directory.is_dir():
+            raise ValueError(f"directory={str(directory)!r} is a file: expected a folder for the travel logs")
         self.directory.mkdir(parents=True, exist_ok=True)
         self.prefix = prefix
         self.file_format = ("parquet" if _has_pyarrow() else "csv") if file_format == "auto" else file_format
@@ -199,3 +203,11 @@ def read_travel_log(path: str | Path) -> tuple[dict[str, Any], dict[str, list[An
         header = next(reader, [])
         rows = list(reader)
     return meta, {name: [_cell(name, row[k]) for row in rows] for k, name in enumerate(header)}
+
+
+def _check_linefollow(env: gym.Env, wrapper: str) -> None:
+    """The wrappers read the line-follow env's own state: another env is named when wrapped."""
+    from .env import LineFollowEnv
+
+    if not isinstance(env.unwrapped, LineFollowEnv):
+        raise TypeError(f"{wrapper} wraps a LineFollowEnv (gym.make('LineFollow-v0', ...)), got {env.unwrapped!r}")

@@ -379,3 +379,16 @@ def test_loading_with_a_robot_that_is_not_robot_params_is_named():
     for bad in ("joint_fit", {"track_width_m": 0.6}, 3, True):
         with pytest.raises(ParameterError, match=r"robot=.* is invalid: expected None .* or a RobotParams"):
             load_scenario(paper_route_path("route1"), robot=bad)
+
+
+def test_the_default_robot_may_not_start_inside_an_obstacle():
+    from linefollow_env.scenario import ScenarioError, parse_scenario
+
+    text = (
+        '<scenario name="post" format_version="2"><route><start x_m="0" y_m="0" heading_deg="0"/>'
+        '<straight length_m="10"/></route><objects><circle name="post" x_m="{x}" y_m="0" radius_m="0.5"/>'
+        '</objects><collisions objects="true"/></scenario>'
+    )
+    with pytest.raises(ScenarioError, match=r"<circle> touches the default robot at its start.*'post'"):
+        parse_scenario(text.format(x=0))
+    assert parse_scenario(text.format(x=5)).objects[0].name == "post"  # on the route ahead: allowed

@@ -165,3 +165,15 @@ def test_episode_parameters_reject_nan_and_negative_values(field):
     for bad in (float("nan"), -1.0):
         with pytest.raises(ParameterError, match=f"episode.{field}"):
             EpisodeParams(**{field: bad})
+
+
+def test_the_wrappers_name_an_env_that_is_not_a_line_follower(tmp_path):
+    from linefollow_env.wrappers import EpisodeEndInfo, TravelLog
+
+    for wrap in (lambda env: TravelLog(env, tmp_path), EpisodeEndInfo):
+        with pytest.raises(TypeError, match="wraps a LineFollowEnv"):
+            wrap(gym.make("CartPole-v1"))
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    with pytest.raises(ValueError, match="is a file: expected a folder"):
+        TravelLog(gym.make("LineFollow-v0", route="route1"), a_file)

@@ -627,14 +627,22 @@ def parse_scenario(data: bytes | str, source: str = "<memory>", robot: RobotPara
 def _check_start_overlaps(
     reader: _Reader, scenario: Scenario, robot_nodes: list[Node], objects_node: Node | None
 ) -> None:
-    """With collisions on, no robot may start touching an obstacle or another robot."""
-    if not (scenario.collisions.objects or scenario.collisions.robots) or not robot_nodes:
+    """With collisions on, no robot may start touching an obstacle or another robot (the file's
+    robots, or the one default robot of a file without any)."""
+    if not (scenario.collisions.objects or scenario.collisions.robots):
         return
     rects = np.concatenate([start_rectangle(scenario, i) for i in range(len(scenario.robots))])
     if scenario.collisions.objects and scenario.objects:
         hits = obstacle_hits(rects, scenario.objects)
         for i, j in zip(*np.nonzero(hits), strict=True):
             obstacle = scenario.objects[j]
+            if not robot_nodes and objects_node is not None:  # the default robot, at the route's start
+                raise reader.error(
+                    objects_node.children[j],
+                    f"touches the default robot at its start (the route's start): expected obstacle "
+                    f"{obstacle.name!r} clear of it, or a <robot> with a <start> elsewhere",
+                    "x_m",
+                )
             node = robot_nodes[i]
             line = objects_node.children[j].line if objects_node is not None else "?"
             raise reader.error(
