@@ -9,12 +9,13 @@ import math
 from functools import cache
 
 import numpy as np
+import pytest
 from conftest import fuzz_examples
 from fuzzing import assert_finite, junk, mostly, outcome
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from linefollow_env import EpisodeParams, LineFollowEnv, RobotParams
+from linefollow_env import EpisodeParams, LineFollowEnv, RobotParams, default_robot
 from linefollow_env.generator import GenerationError, RouteGeneratorConfig, random_route
 from linefollow_env.parameters import ManoeuvreTable, MotorParams, ParameterError, SensorParams
 from linefollow_env.randomization import DomainRandomization
@@ -185,7 +186,15 @@ def test_episode_parameters_are_in_range_or_a_parameter_error(episode):
     outcome(params is not None)
     if params is None:
         return
-    env = LineFollowEnv(route=route1(), action_mode="manoeuvre5", episode=params)
+    scenario = route1()
+    # The paper's start turns the robot about its array: its axle starts offset x sin(heading) off
+    # the line, and a tighter off-route bound would end every episode at its first step (refused).
+    axle = abs(default_robot().sensors.offset_m * math.sin(scenario.start.heading_offset_rad))
+    if params.off_route_lateral_m < axle:
+        with pytest.raises(ValueError, match=r"puts the axle .* off-route bound"):
+            LineFollowEnv(route=scenario, action_mode="manoeuvre5", episode=params)
+        return
+    env = LineFollowEnv(route=scenario, action_mode="manoeuvre5", episode=params)
     assert 0 < env.sim.max_steps < 2**40  # the time limit is a finite, small number of steps
     drive(env, [5, 0, 10])
 
