@@ -53,7 +53,9 @@ def without_host_keys(row: dict) -> dict:
 
 
 def test_c_5_mode_equals_the_python_5_mode_exactly_on_the_paper_routes() -> None:
-    rows = run_firmware(EXAMPLE_CONTROLLER, PAPER_ROUTES)
+    # Equality, not timing: a 1 s budget, as one step in ~20,000 took 75 ms of the child's CPU time on a
+    # loaded 2-core CI machine (the budget's own tests drive a controller that overruns it).
+    rows = run_firmware(EXAMPLE_CONTROLLER, PAPER_ROUTES, budget_s=1.0)
     expected = evaluate_routes(HandCodedPolicy(5), PAPER_ROUTES)
     assert [without_host_keys(r) for r in rows] == [without_host_keys(r) for r in expected]
     assert all(r["completed"] for r in rows) and all(r["policy"] == "sil:manoeuvre5.c" for r in rows)
@@ -101,7 +103,7 @@ def test_pwm_controller_sees_reading_speeds_and_time(tmp_path: Path) -> None:
         def observe(self, actions: np.ndarray, observation: dict) -> None:
             self.obs, self.step = observation, self.step + 1
 
-    (row,) = run_firmware(source, ["route2"])
+    (row,) = run_firmware(source, ["route2"], budget_s=1.0)  # equality, not timing (see above)
     (expected,) = evaluate_batch(PythonLaw(), ["route2"])
     assert without_host_keys(row) == {"route": "route2", **expected}
 
@@ -195,7 +197,7 @@ def test_command_prints_evaluates_json_and_reports_faults_in_one_line(
 ) -> None:
     from linefollow_experiments.evaluate_command import main as evaluate_main
 
-    assert sil_main([str(EXAMPLE_CONTROLLER), "--route", "route4", "--json"]) == 0
+    assert sil_main([str(EXAMPLE_CONTROLLER), "--route", "route4", "--json", "--budget-ms", "1000"]) == 0
     ours = json.loads(capsys.readouterr().out)
     assert evaluate_main(["--policy", "manoeuvre5", "--route", "route4", "--json"]) == 0
     theirs = json.loads(capsys.readouterr().out)
@@ -223,7 +225,8 @@ def test_command_runs_a_robot_file(tmp_path: Path, capsys: pytest.CaptureFixture
     robot = dataclasses.replace(ROBOT, track_width_m=0.5)
     path = tmp_path / "robot.json"
     path.write_text(json.dumps({"robot": robot.to_dict()}))
-    assert sil_main([str(EXAMPLE_CONTROLLER), "--route", "route2", "--robot", str(path), "--json"]) == 0
+    argv = [str(EXAMPLE_CONTROLLER), "--route", "route2", "--robot", str(path), "--json", "--budget-ms", "1000"]
+    assert sil_main(argv) == 0
     ours = json.loads(capsys.readouterr().out)
     (expected,) = evaluate_routes(HandCodedPolicy(5), ["route2"], robot)
     assert without_host_keys(ours) == without_host_keys(expected)
