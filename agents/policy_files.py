@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from linefollow_env.action_modes import ACTION_MODES, CONTINUOUS_WIDTHS
+from linefollow_env.parameters import shown
 
 from .observations import ObservationConfig
 from .train_config import ALGO_ACTION_MODES, ALGOS, POLICIES_DIR
@@ -61,12 +62,6 @@ ARCHIVE_ENTRIES = ("data", "policy.pth")
 #: The largest ``data`` entry read to check an archive (SB3's are some 10 KB).
 MAX_DATA_BYTES = 16 * 2**20
 _SHA256 = re.compile(r"[0-9a-fA-F]{64}")
-
-
-def _shown(value: Any, limit: int = 60) -> str:
-    """``repr(value)``, cut to ``limit`` characters (a message stays one readable line)."""
-    text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _json_kind(value: Any) -> str:
@@ -118,41 +113,41 @@ def check_metadata(metadata: Any, where: str | Path) -> dict[str, Any]:
             raise bad(f"not a policy metadata file: {key!r} missing (expected the keys {list(REQUIRED_METADATA)})")
     algo = metadata["algo"]
     if not isinstance(algo, str) or algo not in ALGOS:
-        raise bad(f"algo {_shown(algo)} is not one of {list(ALGOS)}")
+        raise bad(f"algo {shown(algo)} is not one of {list(ALGOS)}")
     mode = metadata["action_mode"]
     if not isinstance(mode, str) or mode not in ACTION_MODES:
-        raise bad(f"action_mode {_shown(mode)} is not one of {list(ACTION_MODES)}")
+        raise bad(f"action_mode {shown(mode)} is not one of {list(ACTION_MODES)}")
     if mode not in ALGO_ACTION_MODES[algo]:
         raise bad(f"action_mode {mode!r} is not one of algo {algo!r}'s: {list(ALGO_ACTION_MODES[algo])}")
     observation = metadata["observation"]
     if not isinstance(observation, dict):
-        raise bad(f"observation {_shown(observation)} is invalid: expected an object of observation options")
+        raise bad(f"observation {shown(observation)} is invalid: expected an object of observation options")
     options = {f.name: f for f in fields(ObservationConfig)}
     for key, value in observation.items():
         if key in options and options[key].type == "bool" and not isinstance(value, bool):
-            raise bad(f"observation.{key}={_shown(value)} is invalid: expected true or false")
+            raise bad(f"observation.{key}={shown(value)} is invalid: expected true or false")
     try:
         ObservationConfig.from_dict({k: v for k, v in observation.items() if k in options})
     except (ValueError, TypeError) as exc:
         raise bad(one_line(str(exc))) from None
     name = metadata.get("name")
     if name is not None and (not isinstance(name, str) or Path(name).name != name or name in ("", ".", "..")):
-        raise bad(f"name {_shown(name)} is invalid: expected a file name without a folder (the policy's name)")
+        raise bad(f"name {shown(name)} is invalid: expected a file name without a folder (the policy's name)")
     repeat = metadata.get("action_repeat", 1)
     if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
-        raise bad(f"action_repeat {_shown(repeat)} is invalid: expected an integer >= 1")
+        raise bad(f"action_repeat {shown(repeat)} is invalid: expected an integer >= 1")
     recorded = metadata.get("sha256")
     if recorded is not None and (not isinstance(recorded, str) or not _SHA256.fullmatch(recorded)):
-        raise bad(f"sha256 {_shown(recorded)} is invalid: expected the model file's SHA-256 (64 hex digits)")
+        raise bad(f"sha256 {shown(recorded)} is invalid: expected the model file's SHA-256 (64 hex digits)")
     training = metadata.get("training", {})
     if not isinstance(training, dict):
-        raise bad(f"training {_shown(training)} is invalid: expected an object (the training run's record)")
+        raise bad(f"training {shown(training)} is invalid: expected an object (the training run's record)")
     steps = training.get("timesteps", 0)
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
-        raise bad(f"training.timesteps {_shown(steps)} is invalid: expected an integer >= 0")
+        raise bad(f"training.timesteps {shown(steps)} is invalid: expected an integer >= 0")
     of = metadata.get("checkpoint_of")
     if of is not None and not isinstance(of, str):
-        raise bad(f"checkpoint_of {_shown(of)} is invalid: expected the training run's name (a string)")
+        raise bad(f"checkpoint_of {shown(of)} is invalid: expected the training run's name (a string)")
     return metadata
 
 

@@ -16,10 +16,10 @@ from .collisions import Footprint, obstacle_hits
 from .generator import RouteGeneratorConfig, random_route
 from .infos import INFO_FLOAT_COLUMNS, INFO_FLOAT_KEYS, INFO_KEYS, single_info
 from .observation_modes import ObservationBuilder
-from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, checked_robot, coerce_params, shown
+from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, checked_robot, coerce_params
 from .randomization import DomainRandomization
 from .rendering import VIEWS, Renderer
-from .resets import RANDOM_ROUTE, apply_randomization, check_axle_on_route, start_from_options
+from .resets import RANDOM_ROUTE, apply_randomization, check_axle_on_route, check_route_config, start_from_options
 from .scenario import Scenario, resolve_scenario
 from .simulator import BatchSimulator
 
@@ -195,11 +195,7 @@ class LineFollowEnv(gym.Env):
         self._trail: list[tuple[float, float]] = []
         self.route_config = route_config
         self.random_routes = isinstance(route, str) and route == RANDOM_ROUTE
-        if route_config is not None and not self.random_routes:
-            raise ValueError(
-                f"route_config is for generated routes (route='random'), got route={shown(route)}: "
-                "drop route_config or drive route='random'"
-            )
+        check_route_config(route, route_config)
         if self.random_routes:
             self.route_config = RouteGeneratorConfig.coerce(route_config)
             # A placeholder until reset() draws the first route from the seeded generator.

@@ -50,6 +50,11 @@ def is_real(value: Any) -> bool:
     return isinstance(value, REAL_TYPES) and not isinstance(value, bool)
 
 
+def is_natural(value: Any) -> bool:
+    """An integer >= 0 (Python or numpy, not a bool): a seed, a count."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)) and value >= 0
+
+
 def is_finite_real(value: Any) -> bool:
     """A real number (see :func:`is_real`) that is finite as a float (no NaN, inf or 10**400)."""
     if not is_real(value):

@@ -77,13 +77,10 @@ class DomainRandomization:
     def enabled(self) -> bool:
         return any(getattr(self, item.name) for item in fields(self))
 
-    def check(
-        self, robot: RobotParams, floor: Floor, start: StartPose | None = None, off_route_m: float | None = None
-    ) -> None:
-        """Every possible draw must leave a valid floor the sensors can read and, given the
-        scenario's ``start`` and the env's off-route bound, start the robot on the route; say which would not."""
-        if start is not None and off_route_m is not None:
-            self._check_start(robot, start, off_route_m)
+    def check(self, robot: RobotParams, floor: Floor, start: StartPose, off_route_m: float) -> None:
+        """Every possible draw must leave a valid floor the sensors can read and, from the scenario's
+        ``start``, put the robot within the env's off-route bound; say which would not."""
+        self._check_start(robot, start, off_route_m)
         sensors = robot.sensors
         light = self.ambient_light
         line_lo = floor.line_brightness - light - self.line_brightness_spread

@@ -126,3 +126,12 @@ def check_axle_on_route(start: StartPose, off_route_m: float, sensor_offset_m: f
             f"{axle:+.3f} m off the route: expected the axle within the off-route bound +-{off_route_m:g} m "
             "(the episode would end at once)"
         )
+
+
+def check_route_config(route: Any, route_config: Any) -> None:
+    """``route_config`` shapes generated routes only: beside another route it would be ignored."""
+    if route_config is not None and not (isinstance(route, str) and route == RANDOM_ROUTE):
+        raise ValueError(
+            f"route_config is for generated routes (route='random'), got route={shown(route)}: "
+            "drop route_config or drive route='random'"
+        )

@@ -26,7 +26,7 @@ from gymnasium.utils import seeding
 
 from .collisions import obstacle_hits, rectangles_overlap
 from .controller import BatchManoeuvreController, drive, manoeuvre_duties
-from .parameters import EpisodeParams, RobotParams, coerce_params, shown
+from .parameters import EpisodeParams, RobotParams, coerce_params, is_natural, shown
 from .scenario import Scenario, resolve_scenario
 from .simulator import BatchSimulator
 
@@ -137,8 +137,7 @@ class Scene:
         generator, seeded ``seed + i`` as Gymnasium seeds a single env (so robot i's noise is what its
         single env reset with that seed draws, whoever else is in the file); without a seed the
         generators go on (fresh ones at the first reset)."""
-        whole = isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_))
-        if seed is not None and not (whole and seed >= 0):
+        if seed is not None and not is_natural(seed):
             raise ValueError(f"seed={shown(seed)} is invalid: expected None or an integer >= 0")
         if seed is not None or self._rngs is None:
             self._rngs = [seeding.np_random(None if seed is None else int(seed) + i)[0] for i in range(self.num_robots)]

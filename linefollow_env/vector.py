@@ -18,10 +18,17 @@ from .action_modes import ActionDecoder
 from .generator import RouteGeneratorConfig, random_route
 from .infos import INFO_FLOAT_KEYS, INFO_KEYS, info_arrays
 from .observation_modes import ObservationBuilder
-from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, checked_robot, coerce_params, shown
+from .parameters import TIME_STEP_S, EpisodeParams, RobotParams, checked_robot, coerce_params, is_natural, shown
 from .randomization import DomainRandomization
 from .rendering import VIEWS, Renderer
-from .resets import RANDOM_ROUTE, apply_randomization, check_axle_on_route, check_options, start_from_options
+from .resets import (
+    RANDOM_ROUTE,
+    apply_randomization,
+    check_axle_on_route,
+    check_options,
+    check_route_config,
+    start_from_options,
+)
 from .scenario import Scenario, resolve_scenario
 from .simulator import BatchSimulator
 
@@ -83,15 +90,11 @@ class LineFollowVectorEnv(VectorEnv):
         self.num_envs = int(num_envs)
         self.render_mode = render_mode
         self.view = view
-        if max_episode_steps is not None and (not _is_natural(max_episode_steps) or max_episode_steps < 1):
+        if max_episode_steps is not None and (not is_natural(max_episode_steps) or max_episode_steps < 1):
             raise ValueError(f"max_episode_steps={max_episode_steps!r} is invalid: expected None or an integer >= 1")
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.random_routes = isinstance(route, str) and route == RANDOM_ROUTE
-        if route_config is not None and not self.random_routes:
-            raise ValueError(
-                f"route_config is for generated routes (route='random'), got route={shown(route)}: "
-                "drop route_config or drive route='random'"
-            )
+        check_route_config(route, route_config)
         self.route_config = RouteGeneratorConfig.coerce(route_config) if self.random_routes else route_config
         per_env = isinstance(route, (list, tuple)) or self.random_routes
         if isinstance(route, (list, tuple)) and len(route) != self.num_envs:
@@ -352,15 +355,11 @@ class _EnvGenerators:
         return self.env.env_rng(index)
 
 
-def _is_natural(value: Any) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_)) and value >= 0
-
-
 def _checked_seeds(seed: Any, num_envs: int) -> list[int | None]:
     """Each env's seed: ``seed + i`` for an int, a list's entries (None: unseeded), or all None."""
     if seed is None:
         return [None] * num_envs
-    if _is_natural(seed):
+    if is_natural(seed):
         return [int(seed) + i for i in range(num_envs)]
     if not isinstance(seed, (list, tuple, np.ndarray)):
         raise ValueError(f"seed={shown(seed)} is invalid: expected None, an integer >= 0 or one per env")
@@ -368,7 +367,7 @@ def _checked_seeds(seed: Any, num_envs: int) -> list[int | None]:
     if len(seeds) != num_envs:
         raise ValueError(f"got {len(seeds)} seeds for num_envs={num_envs}: expected one per env")
     for index, value in enumerate(seeds):
-        if value is not None and not _is_natural(value):
+        if value is not None and not is_natural(value):
             raise ValueError(f"seed[{index}]={shown(value)} is invalid: expected None or an integer >= 0")
     return [None if value is None else int(value) for value in seeds]
 
