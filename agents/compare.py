@@ -18,9 +18,9 @@ from typing import Any
 from linefollow_env.parameters import RobotParams
 
 from .evaluate import (
+    COMPARED_POLICIES,
     COMPARISON_ROUTES,
     POLICIES_DIR,
-    SHIPPED_POLICIES,
     HandCodedPolicy,
     load_policy,
     manoeuvre5_baseline,
@@ -65,7 +65,9 @@ def baseline_rows(
 
 
 def comparison_rows(
-    names: Sequence[str] = SHIPPED_POLICIES, robot: RobotParams | None = None, routes: Sequence[str] = COMPARISON_ROUTES
+    names: Sequence[str] = COMPARED_POLICIES,
+    robot: RobotParams | None = None,
+    routes: Sequence[str] = COMPARISON_ROUTES,
 ) -> list[dict[str, Any]]:
     """The baselines' rows, then the shipped memory table's (the deployable controller,
     ``policies/table_memory.json``), each shipped learned policy's (our own files only,

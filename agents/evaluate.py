@@ -53,6 +53,11 @@ from .training_env import generated_route
 
 #: The shipped policies the main job evaluates (files ``agents/policies/<name>.zip`` + ``.json``).
 SHIPPED_POLICIES = ("ppo_pwm", "ppo_steer", "dqn_manoeuvre5", "dqn_manoeuvre5_gaps", "ppo_residual")
+#: Shipped for what they show, not held to the issue's bars: the reading-only DQN, whose 256-entry
+#: table (``dqn_manoeuvre5_reading.h``) is the smallest firmware, fails Route-3 and 10 of 100 held-out.
+REFERENCE_POLICIES = ("dqn_manoeuvre5_reading",)
+#: Every shipped network, as the main job's comparison shows them.
+COMPARED_POLICIES = (*SHIPPED_POLICIES, *REFERENCE_POLICIES)
 HAND_CODED = {"manoeuvre5": 5, "manoeuvre3": 3}
 #: Metric keys copied into table rows.
 ROW_METRICS = (
@@ -566,6 +571,8 @@ def shipped_metadata(name: str) -> dict[str, Any]:
 
 __all__ = [
     "ACTION_MODES",
+    "COMPARED_POLICIES",
+    "REFERENCE_POLICIES",
     "SHIPPED_POLICIES",
     "HandCodedPolicy",
     "LearnedPolicy",

@@ -244,7 +244,7 @@ def check_trust(path: Path, metadata: dict[str, Any], shipped_only: bool = False
         why = (
             "only shipped policies are allowed here"
             if shipped_only
-            else ("pass --trust (trust=True) only if you trust its source")
+            else ("pass --trust (in Python: trust=True) only if you trust its source")
         )
         raise UntrustedModelError(
             f"{path} is not a shipped policy (not in {POLICIES_DIR}): model files are pickles, "

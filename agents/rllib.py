@@ -19,13 +19,15 @@ this module is the only place the env meets Ray's registry.
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-from linefollow_env.parameters import EpisodeParams, RobotParams
+from linefollow_env.env import LineFollowEnv
+from linefollow_env.parameters import RobotParams, shown
 
 ENV_ID = "LineFollow-v0"
 
@@ -50,9 +52,15 @@ class FloatObservation(gym.ObservationWrapper):
 
 def make_env(env_config: Mapping[str, Any] | None = None) -> gym.Env:
     """The env of an ``env_config`` dict (RLlib's ``EnvContext`` is one): ``gym.make`` keyword arguments."""
+    if env_config is not None and not isinstance(env_config, Mapping):
+        raise ValueError(f"env_config={shown(env_config)} is invalid: expected a dict of gym.make keyword arguments")
     kwargs = dict(env_config or {})
-    if isinstance(kwargs.get("episode"), Mapping):
-        kwargs["episode"] = EpisodeParams(**kwargs["episode"])
+    own = set(inspect.signature(gym.make).parameters) - {"id", "kwargs"}  # max_episode_steps, ...
+    known = sorted((set(inspect.signature(LineFollowEnv.__init__).parameters) | own) - {"self"})
+    unknown = sorted(str(key) for key in set(kwargs) - set(known))
+    if unknown:
+        raise ValueError(f"unknown env_config key(s) {unknown}: expected any of {known}")
+    # ``episode`` stays a dict: the env coerces it and names a bad key with the valid ones.
     if isinstance(kwargs.get("robot"), Mapping):
         kwargs["robot"] = RobotParams.from_dict(dict(kwargs["robot"]))
     return FloatObservation(gym.make(f"linefollow_env:{ENV_ID}", **kwargs))

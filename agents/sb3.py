@@ -140,8 +140,11 @@ class LineFollowSB3VecEnv(VecEnv):
     def env_method(
         self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
     ) -> list[Any]:
-        method = getattr(self.venv, method_name)
-        return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+        # The envs are rows of one vector env, not objects of their own: the method runs once on
+        # it (N calls of a method that changes state would apply it N times), its result per index.
+        indices = list(self._get_indices(indices))
+        result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
+        return [result for _ in indices]
 
     def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
         # With ``monitor`` each env reports its episodes as a Monitor-wrapped env would

@@ -117,10 +117,20 @@ def _error_line(error: Any) -> str:
 class Progress(tune.Callback):
     """One line per trial event on ``stream``: started, done (with its headline metrics), failed (why)."""
 
-    def __init__(self, sweep: Sweep, stream: TextIO | None = None) -> None:
-        self.sweep, self.stream = sweep, stream
+    def __init__(self, sweep: Sweep, stream: TextIO | None = None, out_dir: Path | None = None) -> None:
+        self.sweep, self.stream, self.out_dir = sweep, stream, out_dir
         self.keys = list(sweep.vary)
         self.done = self.failed = 0
+
+    def setup(self, **info: Any) -> None:
+        # A resumed run (Tune restores this callback as saved) counts on from the interrupted run's
+        # rows: its finished trials are kept, not run again, and report no event.
+        out_dir = getattr(self, "out_dir", None)  # a callback saved by an older release has none
+        recorded = out_dir / "trials.json" if out_dir is not None else None
+        if recorded is not None and recorded.is_file():
+            previous = json.loads(recorded.read_text()).get("rows", [])
+            self.done = sum(r.get("status") == "ok" for r in previous)
+            self.failed = sum(r.get("status") == "failed" for r in previous)
 
     def __getstate__(self) -> dict[str, Any]:
         return {**self.__dict__, "stream": None}  # Tune saves its callbacks with the experiment: not a file
@@ -187,7 +197,12 @@ def param_space(sweep: Sweep) -> dict[str, Any]:
             space[path] = tune.choice(spec)
         else:
             kind, args = next(iter(spec.items()))
-            space[path] = tune.choice(args) if kind == "choice" else getattr(tune, kind)(*args)
+            if kind == "choice":
+                space[path] = tune.choice(args)
+            elif kind == "randint":  # [low, high] as the file says (Tune's randint leaves high out)
+                space[path] = tune.randint(args[0], args[1] + 1)
+            else:
+                space[path] = getattr(tune, kind)(*args)
     return space
 
 
@@ -199,8 +214,10 @@ def _trainable(sweep: Sweep) -> Any:
     return tune.with_resources(trainable, {"cpu": sweep.cpus})
 
 
-def _sort_key(row: dict[str, Any], keys: Sequence[str]) -> tuple:
-    return tuple((str(type(row[k]).__name__), row[k]) for k in keys)
+def _sort_key(row: dict[str, Any] | None, keys: Sequence[str]) -> tuple:
+    if row is None:  # a random-search trial Tune had not drawn yet: after every drawn one
+        return (1,)
+    return (0, *((str(type(row[k]).__name__), row[k]) for k in keys))
 
 
 def _rows(sweep: Sweep, results: Any) -> tuple[list[dict[str, Any]], list[dict[str, Any]], dict[int, Any]]:
@@ -208,7 +225,8 @@ def _rows(sweep: Sweep, results: Any) -> tuple[list[dict[str, Any]], list[dict[s
     rows, timing, checkpoints = [], [], {}
     entries = []
     for result in results:
-        params = {k: (result.config or {}).get(k) for k in keys}
+        config = result.config or {}  # empty for a trial that never reported (an interrupted sweep)
+        params = {k: config.get(k) for k in keys} if config else None
         metrics = result.metrics or {}
         if result.error is not None:
             status, error = "failed", _error_line(result.error)
@@ -216,9 +234,21 @@ def _rows(sweep: Sweep, results: Any) -> tuple[list[dict[str, Any]], list[dict[s
             status, error = "ok", ""
         else:
             status, error = "unfinished", ""
-        entries.append((params, metrics, status, error, result.checkpoint))
+        entries.append([params, metrics, status, error, result.checkpoint])
+    if sweep.search == "grid":
+        # Every combination is known: the unfinished trials are the ones no result names, so that
+        # each row keeps its parameters and a trial's number never depends on which ones finished.
+        missing = sweep.grid()
+        for entry in entries:
+            if entry[0] is not None and entry[0] in missing:
+                missing.remove(entry[0])
+        for entry in entries:
+            if entry[0] is None and missing:
+                entry[0] = missing.pop(0)
+        entries += [[params, {}, "unfinished", "", None] for params in missing]
     entries.sort(key=lambda e: _sort_key(e[0], keys))
     for index, (params, metrics, status, error, checkpoint) in enumerate(entries):
+        params = params if params is not None else dict.fromkeys(keys)
         row = {"trial": index, **params, "status": status, "error": error}
         row.update({m: (metrics.get(m) if status == "ok" else None) for m in ALL_METRICS})
         rows.append(to_jsonable(row, default=str))
@@ -239,7 +269,8 @@ def best_row(sweep: Sweep, rows: Sequence[dict[str, Any]]) -> dict[str, Any] | N
     return min(ok, key=lambda r: (sign * r[sweep.best], r["trial"]))
 
 
-def _check_resume(sweep: Sweep, out_dir: Path) -> None:
+def check_resume(sweep: Sweep, out_dir: Path) -> None:
+    """That ``out_dir`` holds an interrupted run of ``sweep`` (same file, same overrides): else SweepError."""
     recorded = json.loads((out_dir / "sweep.json").read_text()) if (out_dir / "sweep.json").is_file() else None
     if recorded is None or not tune.Tuner.can_restore(str(out_dir / TUNE_DIR)):
         raise SweepError(f"{out_dir}: no interrupted sweep to resume here (run it without --resume)")
@@ -292,7 +323,7 @@ def run_sweep(
             f"{sweep.source}: resources.cpus: {sweep.cpus:g} CPUs per trial, but the Ray cluster has {cluster_cpus():g}"
         )
     start = time.perf_counter()
-    progress = Progress(sweep, stream)
+    progress = Progress(sweep, stream, out_dir)
     run_config = tune.RunConfig(
         name=TUNE_DIR,
         storage_path=str(out_dir),
@@ -301,7 +332,7 @@ def run_sweep(
         callbacks=[progress, *callbacks],
     )
     if resume:
-        _check_resume(sweep, out_dir)
+        check_resume(sweep, out_dir)
         tuner = tune.Tuner.restore(
             str(out_dir / TUNE_DIR),
             _trainable(sweep),
@@ -389,6 +420,7 @@ __all__ = [
     "Progress",
     "SweepOutcome",
     "best_row",
+    "check_resume",
     "format_table",
     "param_space",
     "run_sweep",

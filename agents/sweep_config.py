@@ -14,6 +14,7 @@ A sweep file is TOML, like the hyper-parameter files (``agents/sweeps/*.toml``):
     seed = [0, 1, 2, 3, 4]
     # "episode.lateral_weight" = [50.0, 200.0]              grid: a list
     # "algo_kwargs.learning_rate" = { loguniform = [1e-4, 1e-3] }   random: a distribution or a list
+    # (uniform / loguniform draw floats in [low, high]; randint integers, both bounds included)
 
     [resources]
     cpus = 1                        # per trial (default 1: one core each)
@@ -36,6 +37,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -46,7 +48,15 @@ from linefollow_env.parameters import EpisodeParams
 from linefollow_env.randomization import DomainRandomization
 
 from .observations import ObservationConfig
-from .train_config import SHAPING_TERMS, TrainConfig, algo_arguments, config_path, load_config, named_toml
+from .train_config import (
+    MAX_TIMESTEPS,
+    SHAPING_TERMS,
+    TrainConfig,
+    algo_arguments,
+    config_path,
+    load_config,
+    named_toml,
+)
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 SWEEPS_DIR = PACKAGE_DIR / "sweeps"
@@ -70,6 +80,13 @@ TOP_LEVEL = ("seed", "total_timesteps", "n_envs", "action_repeat", "route_seed_s
 FILE_KEYS = ("name", "recipe", "search", "samples", "seed", "timesteps", "heldout", "vary", "resources", "report")
 REPORT_KEYS = ("metrics", "best", "mode", "figure")
 RESOURCE_KEYS = ("cpus",)
+#: The most trials of one sweep: Tune holds every trial's state in the driver (a 100_000-trial grid
+#: took 0.8 GB and 90 s before its first trial started).
+MAX_TRIALS = 10_000
+#: A sweep's name is its results folder under ``--out``: one plain folder name, never a path.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+#: Metrics that need the held-out evaluation (``heldout`` > 0).
+HELDOUT_METRICS = ("heldout_completion", "heldout_lateral_rmse_m")
 
 
 class SweepError(ValueError):
@@ -215,7 +232,12 @@ def _values_to_check(source: str, field: str, spec: Any, search: str) -> list[An
         raise _fail(source, field, f"loguniform needs low > 0, got {args!r}")
     if kind == "randint" and not all(isinstance(a, int) for a in args):
         raise _fail(source, field, f"randint takes integer bounds, got {args!r}")
-    return list(args)
+    if kind == "randint":
+        return list(args)
+    # uniform / loguniform draw floats between the bounds: a value inside, as a float, is checked too
+    # (an integer field refuses it: randint is the distribution for integers).
+    inside = math.sqrt(args[0] * args[1]) if kind == "loguniform" else (args[0] + args[1]) / 2
+    return [*args, float(inside)]
 
 
 def _positive_int(source: str, field: str, value: Any, minimum: int = 1, maximum: int | None = None) -> int:
@@ -243,21 +265,39 @@ def parse_sweep(data: dict[str, Any], source: str = "<memory>", default_name: st
     if search not in SEARCHES:
         raise _fail(source, "search", f"{search!r} is invalid: expected one of {list(SEARCHES)}")
     vary = data.get("vary")
-    if not isinstance(vary, dict) or not vary:
+    if vary is not None and not isinstance(vary, dict):
+        raise _fail(source, "vary", f"{vary!r} is invalid: expected a table [vary] of parameter = values")
+    if not vary:
         raise _fail(source, "vary", "empty search space: give at least one parameter with its values")
+    samples = _positive_int(source, "samples", data.get("samples", 1))
+    if search == "grid" and "samples" in data:
+        raise _fail(source, "samples", "only for search = 'random' (a grid runs every combination once)")
+    if search == "grid" and "seed" in data:
+        raise _fail(source, "seed", "only for search = 'random' (the draws' seed; a trial's own seed is vary.seed)")
+    lists = all(isinstance(spec, list) for spec in vary.values())
+    n_trials = samples if search == "random" else math.prod(len(spec) for spec in vary.values()) if lists else 0
+    if n_trials > MAX_TRIALS:  # before each value's check: a huge grid would take minutes to check
+        field = "vary" if search == "grid" else "samples"
+        raise _fail(source, field, f"{n_trials} trials: expected at most {MAX_TRIALS}")
     for path, spec in vary.items():
+        if path in SECTIONS and isinstance(spec, dict) and not set(spec) & set(DISTRIBUTIONS):
+            key = next(iter(spec), "key")
+            raise _fail(
+                source,
+                f"vary.{path}",
+                f'a table: TOML reads {path}.{key} = ... as one; quote the path: "{path}.{key}" = [...]',
+            )
         _check_path(source, path, recipe_config.algo)
         for value in _values_to_check(source, f"vary.{path}", spec, search):
             try:
                 trial_config(recipe_config, {path: value}, source=source)
             except (TypeError, ValueError) as exc:
-                raise _fail(source, f"vary.{path}", f"value {value!r} is invalid: {exc}") from None
-    samples = _positive_int(source, "samples", data.get("samples", 1))
-    if search == "grid" and "samples" in data:
-        raise _fail(source, "samples", "only for search = 'random' (a grid runs every combination once)")
+                drawn = isinstance(spec, dict) and value not in next(iter(spec.values()))
+                what = "a value drawn between the bounds" if drawn else "value"
+                raise _fail(source, f"vary.{path}", f"{what} {value!r} is invalid: {exc}") from None
     timesteps = data.get("timesteps")
     if timesteps is not None:
-        _positive_int(source, "timesteps", timesteps)
+        _positive_int(source, "timesteps", timesteps, maximum=MAX_TIMESTEPS)
         if "total_timesteps" in vary:
             raise _fail(source, "timesteps", "vary.total_timesteps is given too: use one of them")
     heldout = _positive_int(source, "heldout", data.get("heldout", 100), minimum=0, maximum=MAX_BATCH_ROUTES)
@@ -270,8 +310,15 @@ def parse_sweep(data: dict[str, Any], source: str = "<memory>", default_name: st
     report = data.get("report", {})
     if not isinstance(report, dict) or set(report) - set(REPORT_KEYS):
         raise _fail(source, "report", f"expected a table with any of the keys {list(REPORT_KEYS)}")
-    metrics = tuple(report.get("metrics", ALL_METRICS))
-    bad = [m for m in (*metrics, report.get("best", "lateral_rmse_ratio_mean")) if m not in ALL_METRICS]
+    metrics = report.get("metrics", list(ALL_METRICS))
+    if not isinstance(metrics, list) or not all(isinstance(m, str) for m in metrics):
+        raise _fail(source, "report.metrics", f"{metrics!r} is invalid: expected a list of metric names")
+    twice = sorted({m for m in metrics if metrics.count(m) > 1})
+    if twice:
+        raise _fail(source, "report.metrics", f"{twice} named more than once: each column once")
+    metrics = tuple(metrics)
+    best = report.get("best", "lateral_rmse_ratio_mean")
+    bad = [m for m in (*metrics, best) if not isinstance(m, str) or m not in ALL_METRICS]
     if bad or not metrics:
         raise _fail(
             source,
@@ -284,9 +331,19 @@ def parse_sweep(data: dict[str, Any], source: str = "<memory>", default_name: st
     figure = report.get("figure", "seeds")
     if figure not in FIGURES:
         raise _fail(source, "report.figure", f"{figure!r} is invalid: expected one of {list(FIGURES)}")
+    if best in HELDOUT_METRICS and heldout == 0:
+        raise _fail(source, "report.best", f"{best!r} needs the held-out evaluation: heldout = 0 gives none")
     seed = _positive_int(source, "seed", data.get("seed", 0), minimum=0)
+    name = data.get("name", default_name)
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name) or ".." in name:
+        raise _fail(
+            source,
+            "name",
+            f"{name!r} is invalid: expected a folder name (letters, digits, '_', '-', '.'; "
+            "not starting with '.' or '-', no '/' or '..')",
+        )
     return Sweep(
-        name=str(data.get("name", default_name)),
+        name=name,
         recipe=recipe_name,
         search=search,
         vary=dict(vary),
@@ -296,7 +353,7 @@ def parse_sweep(data: dict[str, Any], source: str = "<memory>", default_name: st
         heldout=heldout,
         cpus=float(cpus),
         metrics=metrics,
-        best=report.get("best", "lateral_rmse_ratio_mean"),
+        best=best,
         mode=mode,
         figure=figure,
         source=source,

@@ -49,7 +49,7 @@ from .policy_files import sha256_of
 # The configuration and the training envs have modules of their own; their names stay importable
 # from here, where they lived before (hyper-parameter files and users' scripts name them so).
 from .train_config import *  # noqa: F403
-from .train_config import HELDOUT_SEEDS, TrainConfig
+from .train_config import HELDOUT_SEEDS, MAX_TIMESTEPS, TrainConfig
 from .training_env import *  # noqa: F403
 from .training_env import RandomRouteVecEnv, make_training_env
 
@@ -78,8 +78,12 @@ def rollout_timesteps(config: TrainConfig) -> int:
 def rounded_timesteps(config: TrainConfig, requested: int) -> int:
     """The timesteps a run of ``requested`` steps trains: rounded up to whole collection rounds
     (:func:`rollout_timesteps`; e.g. PPO with 16 envs x 256 steps trains 4096-step multiples)."""
-    if isinstance(requested, bool) or not isinstance(requested, (int, np.integer)) or requested < 1:
-        raise ValueError(f"total_timesteps={requested!r} is invalid: expected an integer >= 1")
+    if (
+        isinstance(requested, bool)
+        or not isinstance(requested, (int, np.integer))
+        or not 1 <= requested <= MAX_TIMESTEPS
+    ):
+        raise ValueError(f"total_timesteps={requested!r} is invalid: expected an integer 1..{MAX_TIMESTEPS}")
     per_round = rollout_timesteps(config)
     return -(-int(requested) // per_round) * per_round
 

@@ -38,6 +38,10 @@ ALGO_ACTION_MODES = {"ppo": ("pwm", "steer", "manoeuvre5", "manoeuvre3"), "dqn":
 #: Training route seeds lie in [0, HELDOUT_SEED_START); held-out evaluation uses HELDOUT_SEEDS.
 HELDOUT_SEED_START = 1_000_000
 HELDOUT_SEEDS = range(HELDOUT_SEED_START, HELDOUT_SEED_START + 100)
+#: The largest training seed: SB3 seeds numpy's legacy generator, which takes a 32-bit unsigned integer.
+MAX_SEED = 2**32 - 1
+#: The most timesteps of a run (a recipe's, --timesteps): ~10 days of this machine's ~12 k steps/s.
+MAX_TIMESTEPS = 10**10
 #: Training-only reward terms on top of the env's (``[shaping]`` in a hyper-parameter file):
 #: ``lateral_abs_weight`` subtracts ``w |e_y| / 1 m`` per step. The env's lateral penalty is
 #: quadratic, so it hardly cares about the last centimetre; a linear term does, and the paper's
@@ -61,6 +65,34 @@ ALGO_ARGS_SET_BY_RUN = {
     "tensorboard_log": "--tensorboard",
     "_init_setup_model": "SB3",
 }
+#: Ranges of the SB3 arguments a recipe or sweep sets as numbers: name -> (integer?, low, high,
+#: low included?); ``None``: unbounded. A value outside failed inside SB3 or torch at the first
+#: update (a negative learning rate), or trained nothing useful without a word (gamma = 5).
+ALGO_ARG_RANGES: dict[str, tuple[bool, float | None, float | None, bool]] = {
+    "learning_rate": (False, 0.0, None, False),
+    "gamma": (False, 0.0, 1.0, True),
+    "gae_lambda": (False, 0.0, 1.0, True),
+    "clip_range": (False, 0.0, None, False),
+    "clip_range_vf": (False, 0.0, None, False),
+    "ent_coef": (False, 0.0, None, True),
+    "vf_coef": (False, 0.0, None, True),
+    "max_grad_norm": (False, 0.0, None, False),
+    "target_kl": (False, 0.0, None, False),
+    "tau": (False, 0.0, 1.0, True),
+    "exploration_fraction": (False, 0.0, 1.0, True),
+    "exploration_initial_eps": (False, 0.0, 1.0, True),
+    "exploration_final_eps": (False, 0.0, 1.0, True),
+    "n_epochs": (True, 1, None, True),
+    "learning_starts": (True, 0, None, True),
+    "target_update_interval": (True, 1, None, True),
+    "gradient_steps": (True, -1, None, True),
+    "stats_window_size": (True, 1, None, True),
+    "sde_sample_freq": (True, -1, None, True),
+}
+#: Per algorithm: PPO splits each rollout into minibatches of at least 2 (SB3 asserts it).
+ALGO_ARG_MINIMUM = {"ppo": {"batch_size": 2}, "dqn": {"batch_size": 1}}
+#: SB3 arguments that are switches.
+ALGO_ARG_SWITCHES = ("normalize_advantage", "use_sde", "optimize_memory_usage", "handle_timeout_termination")
 #: The most observation floats a rollout buffer (PPO: ``n_steps`` x ``n_envs``) or replay buffer
 #: (DQN: ``buffer_size``) may hold: 4 GiB of float32 (a replay buffer keeps the next observations
 #: too), ~100x the shipped recipes' largest (500_000 x 27 floats).
@@ -181,8 +213,8 @@ class TrainConfig:
                 f"{list(ALGO_ACTION_MODES[self.algo])}"
             )
         for name, low, high in (
-            ("total_timesteps", 1, None),
-            ("seed", 0, None),
+            ("total_timesteps", 1, MAX_TIMESTEPS),
+            ("seed", 0, MAX_SEED),
             ("n_envs", 1, MAX_N_ENVS),
             ("action_repeat", 1, None),
         ):
@@ -330,6 +362,80 @@ def _layer_lists(net_arch: Any) -> list[list[Any]] | None:
     return None
 
 
+def _check_algo_values(where: str, kwargs: dict[str, Any], algo: str) -> None:
+    """Each numeric or switch argument of ``kwargs`` in its range (:data:`ALGO_ARG_RANGES`)."""
+    ranges = dict(ALGO_ARG_RANGES)
+    for key, low in ALGO_ARG_MINIMUM[algo].items():
+        ranges[key] = (True, low, None, True)
+    for key, value in kwargs.items():
+        if key == "train_freq":
+            _check_train_freq(where, value)
+        if key in ALGO_ARG_SWITCHES and not isinstance(value, bool):
+            raise ValueError(f"{where} {key}={shown(value)} is invalid: expected true or false")
+        if key not in ranges:
+            continue
+        integer, low, high, low_included = ranges[key]
+        number = isinstance(value, int) if integer else isinstance(value, (int, float))
+        if isinstance(value, bool) or not number:
+            raise ValueError(
+                f"{where} {key}={shown(value)} is invalid: expected {'an integer' if integer else 'a number'}"
+            )
+        below = value < low if low_included else value <= low
+        if below or (high is not None and value > high):
+            lower = f">= {low:g}" if low_included else f"> {low:g}"
+            valid = f"{lower} and <= {high:g}" if high is not None else lower
+            raise ValueError(f"{where} {key}={shown(value)} is invalid: expected {valid}")
+
+
+def _check_policy_kwargs(where: str, policy_kwargs: dict[str, Any], policy_class: Any) -> None:
+    """``policy_kwargs`` against the SB3 policy class's own arguments: known names, switches as
+    switches, numbers as numbers, no classes (a TOML file cannot name one), and the optimizer's
+    arguments its own (``net_arch`` is checked by the caller)."""
+    params = inspect.signature(policy_class.__init__).parameters
+    given_by_sb3 = ("self", "observation_space", "action_space", "lr_schedule", "use_sde")
+    known = sorted(name for name in params if name not in given_by_sb3)
+    for key, value in policy_kwargs.items():
+        if key not in known:
+            raise ValueError(
+                f"{where} policy_kwargs.{key} is not an argument of {policy_class.__name__}: expected any of {known}"
+            )
+        default = params[key].default
+        if inspect.isclass(default):
+            raise ValueError(
+                f"{where} policy_kwargs.{key}={shown(value)} is invalid: it takes a Python class "
+                f"(default {default.__name__}), which a recipe file cannot name; set it in code"
+            )
+        if isinstance(default, bool) and not isinstance(value, bool):
+            raise ValueError(f"{where} policy_kwargs.{key}={shown(value)} is invalid: expected true or false")
+        if isinstance(default, float) and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            raise ValueError(f"{where} policy_kwargs.{key}={shown(value)} is invalid: expected a number")
+        if key.endswith("_kwargs") and not isinstance(value, dict):
+            raise ValueError(f"{where} policy_kwargs.{key}={shown(value)} is invalid: expected a table")
+    # The tables passed on to a class of the policy's: its own arguments (the default class's).
+    for table, owner, given in (
+        ("optimizer_kwargs", "optimizer_class", {"self", "params"}),
+        ("features_extractor_kwargs", "features_extractor_class", {"self", "observation_space"}),
+    ):
+        cls = params[owner].default if owner in params else None
+        if isinstance(policy_kwargs.get(table), dict) and inspect.isclass(cls):
+            names = sorted(set(inspect.signature(cls.__init__).parameters) - given)
+            unknown = sorted(set(policy_kwargs[table]) - set(names))
+            if unknown:
+                raise ValueError(
+                    f"{where} policy_kwargs.{table} {unknown}: not arguments of {cls.__name__}; expected any of {names}"
+                )
+
+
+def _check_train_freq(where: str, value: Any) -> None:
+    """DQN's ``train_freq``: steps between updates, an integer >= 1, or [n, "step" | "episode"]."""
+    count = value[0] if isinstance(value, list) and len(value) == 2 and value[1] in ("step", "episode") else value
+    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+        raise ValueError(
+            f'{where} train_freq={shown(value)} is invalid: expected an integer >= 1 or [n, "step" | "episode"] '
+            "with n >= 1"
+        )
+
+
 def check_algo_kwargs(config: TrainConfig) -> None:
     """``[algo_kwargs]`` of a recipe: SB3 arguments of its algorithm, finite, and buffers and
     networks within :data:`MAX_BUFFER_FLOATS` and :data:`MAX_NETWORK_WEIGHTS`; raises ValueError
@@ -345,6 +451,7 @@ def check_algo_kwargs(config: TrainConfig) -> None:
     found = _non_finite(kwargs, "")
     if found:
         raise ValueError(f"{where} {found[0].lstrip('.')}={found[1]!r} is invalid: expected a finite number")
+    _check_algo_values(where, kwargs, algo)
     policies = sorted(_algo_class(algo).policy_aliases)
     if config.policy not in policies:
         raise ValueError(f"{source}: policy={shown(config.policy)} is invalid: expected one of {policies}")
@@ -367,6 +474,7 @@ def check_algo_kwargs(config: TrainConfig) -> None:
         return
     if not isinstance(policy_kwargs, dict):
         raise ValueError(f"{where} policy_kwargs={shown(policy_kwargs)} is invalid: expected a table")
+    _check_policy_kwargs(where, policy_kwargs, _algo_class(algo).policy_aliases[config.policy])
     if "net_arch" not in policy_kwargs:
         return
     layers = _layer_lists(policy_kwargs["net_arch"])
@@ -393,6 +501,10 @@ def named_toml(name_or_path: str | Path, folder: Path, kind: str = "hyper-parame
     path = Path(name_or_path)
     if path.suffix == ".toml" and path.is_file():
         return path
+    if path.is_file():
+        raise FileNotFoundError(
+            f"{str(name_or_path)!r} is not a {kind} (a .toml file): give a .toml path or a name in {folder}"
+        )
     candidate = folder / f"{name_or_path}.toml"
     if candidate.is_file():
         return candidate
@@ -427,6 +539,8 @@ __all__ = [
     "MAX_BUFFER_FLOATS",
     "MAX_NETWORK_WEIGHTS",
     "MAX_N_ENVS",
+    "MAX_SEED",
+    "MAX_TIMESTEPS",
     "POLICIES_DIR",
     "SHAPING_TERMS",
     "CurriculumConfig",

@@ -133,12 +133,20 @@ def float_in(low: float, high: float = math.inf, low_open: bool = False, unit: s
     return parse
 
 
-def writable_dir(path: str | Path, option: str = "--out") -> Path:
+def writable_dir(path: str | Path, option: str = "--out", make: bool = True) -> Path:
     """``path`` as a folder we can write into (created if missing), else :class:`CliError`, before any
-    work: a file is made in it and removed (``os.access`` says yes to root in ``/proc``)."""
+    work: a file is made in it and removed (``os.access`` says yes to root in ``/proc``). With
+    ``make=False`` nothing is created: a missing folder's nearest existing parent is tried instead."""
     folder = Path(path)
     if folder.exists() and not folder.is_dir():
         raise CliError(f"{option} {str(path)!r} is a file: give a folder")
+    if not make:
+        parent = folder.absolute()
+        while not parent.exists():
+            parent = parent.parent
+        if not parent.is_dir():
+            raise CliError(f"{option} {str(path)!r}: cannot create the folder ({parent} is a file)")
+        folder = parent
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -152,7 +160,7 @@ def writable_dir(path: str | Path, option: str = "--out") -> Path:
         raise CliError(
             f"{option} {str(path)!r}: cannot write into the folder ({exc.strerror}); give a folder you can write to"
         ) from None
-    return folder
+    return Path(path)
 
 
 def writable_file(

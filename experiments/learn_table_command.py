@@ -119,8 +119,12 @@ def summarise_files(paths: list[str], out: Path, argv: list[str]) -> int:
             members.append(summarise(record))
         except FileNotFoundError:
             raise CliError(f"--summarise {path!r}: no such file") from None
-        except (json.JSONDecodeError, KeyError, TypeError) as exc:
-            raise CliError(f"--summarise {path!r}: not a learn-table result file ({exc!r})") from None
+        except json.JSONDecodeError as exc:
+            raise CliError(f"--summarise {path!r}: not JSON ({exc})") from None
+        except (KeyError, TypeError, AttributeError):
+            raise CliError(
+                f"--summarise {path!r}: not a learn-table result file (one is written by learn-table --out FILE)"
+            ) from None
     shipped = summarise(json.loads(TABLE_FILE.read_text())) if TABLE_FILE.is_file() else None
     summary = {"members": members, "shipped": shipped, "command": "linefollow learn-table " + " ".join(argv)}
     write_json(out, summary, indent=1)

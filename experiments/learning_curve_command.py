@@ -98,6 +98,10 @@ def main(argv: list[str] | None = None) -> int:
     from linefollow_agents.learning_curve import CURVE_SEEDS, NoCheckpointsError, learning_curve
 
     out = writable_file(args.out, suffix=".png")
+    if Path(args.run).is_file():
+        raise CliError(f"{args.run!r} is a file: give the run's folder (its --out, or the checkpoints folder in it)")
+    if args.final is not None and Path(args.final).suffix != ".zip":
+        raise CliError(f"--final {args.final!r}: expected the run's final model, a .zip file")
     if args.final is not None and not Path(args.final).is_file():
         raise CliError(f"--final {args.final!r}: no such file (expected the run's final model .zip)")
     seeds = CURVE_SEEDS if args.routes is None else CURVE_SEEDS[: args.routes]
@@ -111,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         curve = learning_curve(args.run, seeds, final=args.final, trust=args.trust, on_point=echo)
-    except NoCheckpointsError as exc:
+    except (NoCheckpointsError, FileNotFoundError) as exc:
         raise CliError(str(exc)) from None
     except UntrustedModelError as exc:
         # The hint only where trusting would load the file (a hash that differs loads in no case).

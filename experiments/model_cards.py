@@ -45,7 +45,7 @@ from linefollow_agents.train_config import POLICIES_DIR
 from linefollow_agents.zoo import ZOO_RECIPES
 from linefollow_env.scenario import PAPER_ROUTES
 
-from .cli import Parser
+from .cli import Parser, writable_dir
 
 #: The shipped policies with a card (every model in agents/policies/).
 CARD_POLICIES = (
@@ -274,7 +274,7 @@ def card_text(policy: LearnedPolicy, results: dict[str, Any], with_model: bool) 
             "",
             "## Training",
             "",
-            f"`{training['command']}`: {training['timesteps']:,} steps in {training['wall_time_s']:g} s "
+            f"`{training['command']}`: {_steps_and_time(meta)} "
             f"({training['threads']} thread), route seeds {training['route_seeds'][0]}..{training['route_seeds'][1]} "
             f"(held-out routes {training['heldout_seeds'][0]}..{training['heldout_seeds'][1]}: "
             f"{meta['heldout']['completed']}/{meta['heldout']['n']} completed), torch {training['torch']}.",
@@ -283,6 +283,19 @@ def card_text(policy: LearnedPolicy, results: dict[str, Any], with_model: bool) 
             "",
         ]
     )
+
+
+def _steps_and_time(meta: dict[str, Any]) -> str:
+    """The run's steps and wall time; with a selection, the candidate it kept of how many steps in all
+    (the wall time is the whole run's, its selection included, not the kept candidate's)."""
+    training, selection = meta["training"], meta.get("selection")
+    if isinstance(selection, dict) and "trained_timesteps" in selection:
+        return (
+            f"{selection['trained_timesteps']:,} steps and the selection of a candidate on "
+            f"{selection['routes']} validation routes in {training['wall_time_s']:g} s, the "
+            f"{selection['chosen_steps']:,}-step candidate kept"
+        )
+    return f"{training['timesteps']:,} steps in {training['wall_time_s']:g} s"
 
 
 def write_card(name: str, out_dir: Path, with_model: bool = True, video: bool = True) -> Path:
@@ -331,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    out = Path(args.out)
+    out = writable_dir(args.out)
     for name in args.policy or CARD_POLICIES:
         folder = write_card(name, out, with_model=not args.no_model, video=not args.no_video)
         print(f"wrote {folder}")

@@ -20,13 +20,16 @@ sweep was interrupted (Ctrl-C: Tune saves its state; ``--resume`` continues), 2 
 
 from __future__ import annotations
 
+import os
+import shlex
 import sys
 from pathlib import Path
 from typing import Any
 
 from linefollow_env.generator import MAX_BATCH_ROUTES
 
-from .cli import CliError, Parser, int_in
+from .cli import CliError, Parser, int_in, writable_dir
+from .train_command import TIMESTEPS_RANGE
 
 
 def build_parser() -> Parser:
@@ -45,7 +48,9 @@ def build_parser() -> Parser:
     parser.add_argument("--num-cpus", type=int_in(1), help="local Ray only: CPUs to use (default: all)")
     parser.add_argument("--out", default="results/sweeps", help="results folder")
     parser.add_argument(
-        "--timesteps", type=int_in(1), help="override the training steps of every trial (a shortened run)"
+        "--timesteps",
+        type=int_in(*TIMESTEPS_RANGE),
+        help="override the training steps of every trial (a shortened run)",
     )
     parser.add_argument(
         "--heldout",
@@ -80,7 +85,18 @@ def main(argv: list[str] | None = None) -> int:
     except (RayMissingError, SweepError, RayAddressError) as exc:
         return _fail(str(exc))
     from linefollow_agents.ray_session import ray_session
-    from linefollow_agents.sweep import format_table, run_sweep
+    from linefollow_agents.sweep import check_resume, format_table, run_sweep
+
+    # What can be known without Ray is checked before it starts (~10-20 s).
+    writable_dir(args.out, make=False)  # made by the run: a refused address leaves no folder
+    local_cpus = args.num_cpus or os.cpu_count() or 1
+    if args.address is None and sweep.cpus > local_cpus:
+        return _fail(f"{sweep.source}: resources.cpus: {sweep.cpus:g} CPUs per trial, but a local Ray has {local_cpus}")
+    if args.resume:
+        try:
+            check_resume(sweep, (Path(args.out) / sweep.name).resolve())
+        except SweepError as exc:
+            return _fail(str(exc))
 
     where = f"the Ray cluster at {args.address}" if args.address else "a local Ray"
     try:
@@ -101,12 +117,18 @@ def main(argv: list[str] | None = None) -> int:
     if outcome.failed:
         print(f"{len(outcome.failed)} trial(s) failed: see the table", file=sys.stderr)
     if outcome.interrupted:
-        print(
-            f"interrupted: resume with linefollow sweep {args.config} --resume"
-            + (f" --out {args.out}" if args.out != "results/sweeps" else ""),
-            file=sys.stderr,
-        )
+        print(f"interrupted: resume with {resume_command(args)}", file=sys.stderr)
     return 1 if outcome.failed or outcome.interrupted else 0
+
+
+def resume_command(args: Any) -> str:
+    """The command that resumes this run: the same file and overrides (a resume with others is refused)."""
+    words = ["linefollow", "sweep", args.config, "--resume"]
+    for option in ("out", "timesteps", "heldout", "address", "num_cpus"):
+        value = getattr(args, option)
+        if value is not None and not (option == "out" and value == "results/sweeps"):
+            words += [f"--{option.replace('_', '-')}", str(value)]
+    return shlex.join(words)
 
 
 # ---------------------------------------------------------------------- figures

@@ -29,13 +29,16 @@ from __future__ import annotations
 import shlex
 import shutil
 import sys
+from pathlib import Path
 
 from linefollow_env.jsonio import dumps
 
 from .cli import CliError, Parser, int_in, writable_dir
 
-#: Seeds SB3 and numpy take (a 32-bit unsigned integer).
-SEED_RANGE = (0, 2**32 - 1)
+#: Seeds SB3 and numpy take (a 32-bit unsigned integer), as a recipe's.
+SEED_RANGE = (0, 2**32 - 1)  # train_config.MAX_SEED (not imported: it brings torch)
+#: Timesteps of a run, as a recipe's total_timesteps (train_config.MAX_TIMESTEPS).
+TIMESTEPS_RANGE = (1, 10**10)
 #: Where a run is written without --out and --ship.
 DEFAULT_OUT = "runs"
 
@@ -78,7 +81,7 @@ def build_parser() -> Parser:
     )
     parser.add_argument(
         "--timesteps",
-        type=int_in(1),
+        type=int_in(*TIMESTEPS_RANGE),
         help="override total_timesteps of the file (rounded up to whole "
         "rollouts: PPO n_steps x n_envs, DQN train_freq x n_envs)",
     )
@@ -135,6 +138,12 @@ def main(argv: list[str] | None = None) -> int:
         config = load_config(args.config)
     except FileNotFoundError as exc:
         raise CliError(str(exc)) from None
+    if args.out is not None and Path(args.out).resolve() == POLICIES_DIR.resolve():
+        # The shipped files' folder by another road: it takes --ship (and --force over a shipped file).
+        raise CliError(
+            f"--out {args.out!r} is the shipped policies' folder: train there with --ship "
+            "(and --force to overwrite a shipped policy), or give another --out"
+        )
     out = POLICIES_DIR if args.ship else writable_dir(DEFAULT_OUT if args.out is None else args.out)
     if args.ship and (out / f"{config.name}.zip").exists() and not args.force:
         raise CliError(

@@ -118,12 +118,8 @@ class ActionDecoder:
     def _refuse(self, action: Any, values: list[Any]) -> NoReturn:
         """Raise the error of a continuous action ``values`` not all in [-1, 1]: a NaN or inf, or out of range."""
         if not all(math.isfinite(float(v)) for v in values if isinstance(v, (float, np.floating))):
-            raise ValueError(
-                f"action {shown(action)} (env 0) is invalid: {self._what()} must be finite (got NaN or inf)"
-            )
-        raise ValueError(
-            f"action {shown(action)} (env 0) is outside the {self._range()} of action_mode={self.action_mode!r}"
-        )
+            raise ValueError(f"action {shown(action)} is invalid: {self._what()} must be finite (got NaN or inf)")
+        raise ValueError(f"action {shown(action)} is outside the {self._range()} of action_mode={self.action_mode!r}")
 
     def _range(self) -> str:
         return "duty range [-1, 1]" if self.action_mode == "pwm" else "steering range [-1, 1]"

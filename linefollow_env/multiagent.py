@@ -134,7 +134,10 @@ class LineFollowParallelEnv(ParallelEnv):
             raise ValueError(f"no action for live agent(s) {missing}: every live agent acts every step")
         duties = np.zeros((len(self.possible_agents), 2))
         for agent in self.agents:
-            duties[self._index[agent]] = self._decoders[agent].decode_one(actions[agent])[0]
+            try:
+                duties[self._index[agent]] = self._decoders[agent].decode_one(actions[agent])[0]
+            except ValueError as exc:  # the decoder knows one action, not whose it is
+                raise ValueError(f"{agent}: {exc}") from None
         result = self.scene.step(duties)
         self._omega = result["omega"]
         live = self.agents

@@ -77,6 +77,10 @@ def brightness_noise(
     drawing = std > 0.0
     if quiet is not None:
         drawing &= ~quiet[robots]
-    for row in np.flatnonzero(drawing):
-        noise[row] = robot_rngs[int(robots[row])].standard_normal(count) * std[row]
+    rows = np.flatnonzero(drawing)
+    # Drawn in place and scaled in one product (the same bits as a row at a time): the per-robot
+    # Python call is the cost of a noisy step, ~1.5 us of it the generator's own.
+    for row, robot in zip(rows.tolist(), robots[rows].tolist(), strict=True):
+        robot_rngs[robot].standard_normal(out=noise[row])
+    noise *= std[:, None]
     return noise

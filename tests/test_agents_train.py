@@ -303,3 +303,63 @@ def test_steer_rate_shaping_charges_each_change_of_the_turn_once():
         np.testing.assert_allclose(r_plain - r_shaped, expected, rtol=1e-5, atol=1e-6)
         previous = now
     assert (r_plain - r_shaped)[0] > 0.5  # the last step changed env 0's turn: it was charged
+
+
+@pytest.mark.parametrize("seed", [-1, 2**32, 2**40, True, 1.5])
+def test_a_recipe_seed_sb3_cannot_take_is_refused(seed):
+    # SB3 seeds numpy's legacy generator (32-bit unsigned): a larger seed failed inside numpy at training.
+    data = {"name": "c", "algo": "ppo", "action_mode": "pwm", "total_timesteps": 1, "seed": seed}
+    with pytest.raises(ValueError, match=re.escape(f"seed={seed!r} is invalid: expected an integer 0..4294967295")):
+        TrainConfig.from_dict(data, source="c.toml")
+
+
+def test_the_cli_seed_range_is_the_recipes():
+    from linefollow_agents.train_config import MAX_SEED
+    from linefollow_experiments.train_command import SEED_RANGE
+
+    assert (
+        SEED_RANGE == (0, MAX_SEED)
+        and TrainConfig.from_dict(
+            {"name": "c", "algo": "ppo", "action_mode": "pwm", "total_timesteps": 1, "seed": MAX_SEED}, source="c.toml"
+        ).seed
+        == MAX_SEED
+    )
+
+
+@pytest.mark.parametrize(
+    ("algo", "kwargs", "message"),
+    [
+        # Each was a traceback inside SB3 or torch at the run's start (or, gamma = 2, NaN weights).
+        ("ppo", {"learning_rate": "fast"}, "learning_rate='fast' is invalid: expected a number"),
+        ("ppo", {"learning_rate": -0.001}, "learning_rate=-0.001 is invalid: expected > 0"),
+        ("ppo", {"gamma": 2.0}, "gamma=2.0 is invalid: expected >= 0 and <= 1"),
+        ("ppo", {"gae_lambda": -1}, "gae_lambda=-1 is invalid: expected >= 0 and <= 1"),
+        ("ppo", {"batch_size": 1}, "batch_size=1 is invalid: expected >= 2"),
+        ("ppo", {"n_epochs": 0}, "n_epochs=0 is invalid: expected >= 1"),
+        ("ppo", {"normalize_advantage": 1}, "normalize_advantage=1 is invalid: expected true or false"),
+        ("ppo", {"policy_kwargs": {"activation_fn": "relu"}}, "takes a Python class (default Tanh)"),
+        ("ppo", {"policy_kwargs": {"foo": 1}}, "policy_kwargs.foo is not an argument of ActorCriticPolicy"),
+        ("ppo", {"policy_kwargs": {"log_std_init": "x"}}, "log_std_init='x' is invalid: expected a number"),
+        ("ppo", {"policy_kwargs": {"optimizer_kwargs": {"bogus": 1}}}, "['bogus']: not arguments of Adam"),
+        ("dqn", {"train_freq": 0}, "train_freq=0 is invalid"),
+        ("dqn", {"train_freq": "x"}, "train_freq='x' is invalid"),
+        ("dqn", {"batch_size": 0}, "batch_size=0 is invalid: expected >= 1"),
+        ("dqn", {"exploration_final_eps": 1.5}, "exploration_final_eps=1.5 is invalid"),
+    ],
+)
+def test_sb3_argument_values_are_checked_in_the_recipe(algo, kwargs, message):
+    mode = "pwm" if algo == "ppo" else "manoeuvre5"
+    data = {"name": "c", "algo": algo, "action_mode": mode, "total_timesteps": 1, "algo_kwargs": kwargs}
+    with pytest.raises(ValueError, match=re.escape(message)):
+        TrainConfig.from_dict(data, source="c.toml")
+    # A value in range is taken as it is.
+    assert TrainConfig.from_dict({**data, "algo_kwargs": {"gamma": 0.95}}, source="c.toml").algo_kwargs == {
+        "gamma": 0.95
+    }
+
+
+def test_a_file_that_is_not_toml_is_named_as_such(tmp_path):
+    text = tmp_path / "recipe.txt"
+    text.write_text("algo = 'ppo'\n")
+    with pytest.raises(FileNotFoundError, match=r"recipe.txt' is not a hyper-parameter file \(a .toml file\)"):
+        load_config(text)

@@ -67,6 +67,16 @@ def test_the_command_writes_the_png_and_json_and_refuses_untrusted_or_empty_runs
     assert err.count("\n") == 1 and "no checkpoint files" in err and "--checkpoint-every" in err
     assert cli_main(["learning-curve", str(run), "--routes", "0", "--out", str(out)]) == 2
     assert "--routes" in capsys.readouterr().err
+    # A file where the run's folder or its final .zip belongs: named, one line (a .txt --final was a traceback).
+    text = tmp_path / "notarun.txt"
+    text.write_text("x")
+    for argv, message in (
+        ([str(text)], "is a file: give the run's folder"),
+        ([str(run), "--trust", "--final", str(text)], "expected the run's final model, a .zip file"),
+    ):
+        assert cli_main(["learning-curve", *argv, "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err, err
 
 
 def test_the_kept_candidate_is_read_from_the_models_metadata(tmp_path):

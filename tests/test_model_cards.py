@@ -101,3 +101,12 @@ def test_without_the_render_extra_the_command_says_so(monkeypatch, capsys):
     err = capsys.readouterr().err
     assert "moviepy" in err and "pip install 'linefollow-env[render]'" in err and "--no-video" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_a_card_states_the_whole_runs_steps_beside_its_wall_time():
+    # The card once said "1,000,000 steps in 2127.9 s": the kept candidate's steps, the 4 M-step run's time.
+    meta = json.loads((POLICIES_DIR / "ppo_pwm.json").read_text())
+    text = (CARDS / "ppo_pwm" / "README.md").read_text()
+    selection = meta["selection"]
+    assert f"{selection['trained_timesteps']:,} steps and the selection" in text
+    assert f"{meta['training']['wall_time_s']:g} s, the {selection['chosen_steps']:,}-step candidate kept" in text

@@ -160,6 +160,13 @@ def test_bad_actions_and_arguments_are_named():
         env.step({"robot_0": 5})
     with pytest.raises(ValueError, match="outside Discrete"):
         env.step({"robot_0": 11, "robot_1": 5})
+    # The agent whose action it is, named (the decoder alone had said "env 0" for any agent's).
+    with pytest.raises(ValueError, match=r"^robot_1: action 2\.5 is invalid"):
+        env.step({"robot_0": 5, "robot_1": 2.5})
+    pwm = parallel_env(action_mode="pwm")
+    pwm.reset(seed=0)
+    with pytest.raises(ValueError, match=r"^robot_1: action .* is outside the duty range"):
+        pwm.step({"robot_0": np.array([0.5, 0.5]), "robot_1": np.array([3.0, 0.5])})
     with pytest.raises(ValueError, match="unknown"):
         env.observation_space("robot_9")
     with pytest.raises(ValueError, match="render_mode"):

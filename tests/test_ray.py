@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+from dataclasses import replace
 
 import pytest
 
@@ -27,7 +28,9 @@ from linefollow_agents.train_config import HELDOUT_SEEDS  # noqa: E402
 
 TIMESTEPS = 3200  # a multiple of the recipe's 16 envs: SB3 counts whole vector steps
 GOOD_RATES = [2.5e-4, 5e-4]
-BAD_RATE = -1.0  # torch's Adam refuses it when the trial builds its model: a failure only the trial sees
+#: A learning rate the trial refuses when it builds its config. The sweep file's check refuses it before
+#: Ray starts, so the sweep is built past that check: a stand-in for a failure only a trial can see.
+BAD_RATE = -1.0
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +57,8 @@ def _sweep(rates, name, cpus=1):
 @pytest.fixture(scope="module")
 def sweep_with_a_failure(local_ray, tmp_path_factory):
     out = tmp_path_factory.mktemp("sweeps")
-    sweep = _sweep([*GOOD_RATES, BAD_RATE], "with_failure")
+    good = _sweep(GOOD_RATES, "with_failure")
+    sweep = replace(good, vary={**good.vary, "algo_kwargs.learning_rate": [*GOOD_RATES, BAD_RATE]})
     return run_sweep(sweep, out), out
 
 
@@ -88,19 +92,18 @@ def test_sweep_runs_every_trial_and_reports_the_projects_evaluation(sweep_with_a
     assert meta["sha256"] == sha256_of(out_dir / "best" / "dqn_manoeuvre5.zip")
     assert meta["training"]["timesteps"] == TIMESTEPS and len(meta["paper_routes"]) == 4
     table = format_table(outcome)
-    assert "failed: ValueError: Invalid learning rate" in table and f"trial {best['trial']}" in table
+    assert "failed: ValueError:" in table and f"trial {best['trial']}" in table
 
 
 def test_a_failing_trial_is_reported_and_the_sweep_goes_on(sweep_with_a_failure):
     outcome, _ = sweep_with_a_failure
     (failed,) = outcome.failed
-    assert failed["algo_kwargs.learning_rate"] == BAD_RATE and "Invalid learning rate" in failed["error"]
+    assert failed["algo_kwargs.learning_rate"] == BAD_RATE and "learning_rate=-1.0 is invalid" in failed["error"]
     assert failed["lateral_rmse_ratio_mean"] is None
     assert sum(r["status"] == "ok" for r in outcome.rows) == 2 and not outcome.interrupted
 
 
 def test_figures_of_a_sweep(sweep_with_a_failure):
-    from dataclasses import replace
 
     from linefollow_experiments.sweep_command import draw_figure, pareto_front
 
@@ -119,7 +122,7 @@ class InterruptAfterFirstTrial(tune.Callback):
         os.kill(os.getpid(), signal.SIGINT)
 
 
-def test_interrupted_sweep_resumes_without_redoing_finished_trials(sweep_with_a_failure):
+def test_interrupted_sweep_resumes_without_redoing_finished_trials(sweep_with_a_failure, capsys):
     first, out = sweep_with_a_failure
     # Two CPUs a trial: one trial at a time, so the second has not finished when Ctrl-C comes.
     sweep = _sweep(GOOD_RATES, "resumed", cpus=2)
@@ -127,9 +130,16 @@ def test_interrupted_sweep_resumes_without_redoing_finished_trials(sweep_with_a_
     assert interrupted.interrupted
     done = [r for r in interrupted.rows if r["status"] == "ok"]
     assert len(done) == 1
+    # The unfinished trial keeps its row's parameters and number (they once came out blank, sorted first).
+    assert sorted(r["algo_kwargs.learning_rate"] for r in interrupted.rows) == sorted(GOOD_RATES)
+    numbers = {r["algo_kwargs.learning_rate"]: r["trial"] for r in interrupted.rows}
     started = {t["algo_kwargs.learning_rate"]: t["started_unix"] for t in interrupted.timing}
-    resumed = run_sweep(sweep, out, resume=True)
+    capsys.readouterr()
+    resumed = run_sweep(sweep, out, resume=True)  # Tune restores the run's own callbacks (printing to stdout)
     assert not resumed.interrupted and [r["status"] for r in resumed.rows] == ["ok", "ok"]
+    assert {r["algo_kwargs.learning_rate"]: r["trial"] for r in resumed.rows} == numbers
+    printed = capsys.readouterr().out
+    assert "[2/2] done" in printed and "[1/2]" not in printed, printed  # the count goes on from the kept trial
     again = {t["algo_kwargs.learning_rate"]: t["started_unix"] for t in resumed.timing}
     finished_rate = done[0]["algo_kwargs.learning_rate"]
     assert again[finished_rate] == started[finished_rate]  # kept, not run again

@@ -152,3 +152,16 @@ def test_monitor_off_for_a_vec_monitor_of_ones_own():
         VecMonitor(LineFollowSB3VecEnv(2, monitor=False))
     with pytest.warns(UserWarning, match="already wrapped with a `Monitor`"):
         VecMonitor(LineFollowSB3VecEnv(2))
+
+
+def test_env_method_runs_once_on_the_shared_vector_env():
+    # The adapter's envs are rows of one vector env: a method that changes state must not run once
+    # per index (N calls of env_method("f") on the shared env would apply it N times).
+    venv = LineFollowSB3VecEnv(num_envs=3)
+    calls = []
+    venv.venv.count_call = lambda value: calls.append(value) or value * 2
+    assert venv.env_method("count_call", 5) == [10, 10, 10]
+    assert calls == [5]
+    assert venv.env_method("count_call", 1, indices=[0, 2]) == [2, 2]
+    assert calls == [5, 1]
+    venv.close()

@@ -173,3 +173,15 @@ def test_exported_table_matches_the_shipped_reading_only_policy():
     assert record["actions"] == policy_table(policy).tolist()
     assert record["model_sha256"] == policy.metadata["sha256"]
     assert f"LF_PERIOD_MS {round(20 * policy.action_repeat)}" in (POLICIES_DIR / f"{name}.h").read_text()
+
+
+def test_the_main_jobs_comparison_shows_every_shipped_network():
+    # "every shipped policy beside the 3- and 5-mode and the PID": one was missing (the reading-only DQN).
+    import inspect
+
+    from linefollow_agents.compare import comparison_rows
+    from linefollow_agents.evaluate import COMPARED_POLICIES, REFERENCE_POLICIES
+
+    shipped = {path.stem for path in POLICIES_DIR.glob("*.zip")}
+    assert set(COMPARED_POLICIES) == shipped and not set(REFERENCE_POLICIES) & set(SHIPPED_POLICIES)
+    assert inspect.signature(comparison_rows).parameters["names"].default == COMPARED_POLICIES

@@ -91,6 +91,30 @@ def test_grid_is_every_combination_in_file_order_and_trial_configs_apply_every_s
         ('recipe = "ppo_pwm"\ntimesteps = 0\n[vary]\nseed = [0]\n', "timesteps"),
         ('recipe = "ppo_pwm"\nheldout = 100001\n[vary]\nseed = [0]\n', "heldout"),
         ('recipe = "ppo_pwm"\nsurprise = 1\n[vary]\nseed = [0]\n', "surprise"),
+        # Values a check of the bounds alone let through (every trial then failed, after Ray started):
+        ('recipe = "ppo_pwm"\nsearch = "random"\n[vary]\nn_envs = { uniform = [1, 4] }\n', "vary.n_envs"),
+        (
+            'recipe = "ppo_pwm"\n[vary]\n"algo_kwargs.learning_rate" = [1e-4, "fast"]\n',
+            "vary.algo_kwargs.learning_rate",
+        ),
+        ('recipe = "ppo_pwm"\n[vary]\n"algo_kwargs.learning_rate" = [-0.001]\n', "vary.algo_kwargs.learning_rate"),
+        ('recipe = "ppo_pwm"\n[vary]\n"algo_kwargs.batch_size" = [0]\n', "vary.algo_kwargs.batch_size"),
+        ('recipe = "ppo_pwm"\n[vary]\n"algo_kwargs.gamma" = [5.0]\n', "vary.algo_kwargs.gamma"),
+        ('recipe = "ppo_pwm"\nheldout = 0\n[vary]\nseed = [0]\n[report]\nbest = "heldout_completion"\n', "report.best"),
+        # The name is the results folder: never a path out of --out.
+        ('name = "../escaped"\nrecipe = "ppo_pwm"\n[vary]\nseed = [0]\n', "name"),
+        ('name = ""\nrecipe = "ppo_pwm"\n[vary]\nseed = [0]\n', "name"),
+        ('name = "/tmp/abs"\nrecipe = "ppo_pwm"\n[vary]\nseed = [0]\n', "name"),
+        ('recipe = "ppo_pwm"\ntimesteps = 100000000000000000000\n[vary]\nseed = [0]\n', "timesteps"),
+        ('recipe = "ppo_pwm"\nsearch = "random"\nsamples = 10001\n[vary]\nseed = [0, 1]\n', "samples"),
+        ('recipe = "ppo_pwm"\n[vary]\nseed = [0, 1]\n[report]\nmetrics = "paper_completed"\n', "report.metrics"),
+        (
+            'recipe = "ppo_pwm"\n[vary]\nseed = [0]\n[report]\nmetrics = ["paper_completed", "paper_completed"]\n',
+            "report.metrics",
+        ),
+        ('recipe = "ppo_pwm"\nvary = [1, 2]\n', "vary"),
+        ('recipe = "ppo_pwm"\nseed = 3\n[vary]\nseed = [0]\n', ": seed: only for search = 'random'"),
+        ('recipe = "ppo_pwm"\n[vary]\nepisode.lateral_weight = [1.0, 2.0]\n', "vary.episode"),
     ],
 )
 def test_bad_sweep_file_names_file_and_field_exits_2_and_starts_nothing(tmp_path, capsys, text, field):
@@ -160,6 +184,22 @@ def test_address_auto_without_a_cluster_exits_2(tmp_path, capsys, monkeypatch):
     _assert_no_ray()
 
 
+def test_a_grid_past_the_trial_limit_is_refused_before_its_values_are_checked():
+    from linefollow_agents.sweep_config import MAX_TRIALS
+
+    data = {
+        "recipe": "ppo_pwm",
+        "vary": {"seed": list(range(100)), "n_envs": list(range(1, 101)), "action_repeat": [1, 2]},
+    }
+    with pytest.raises(SweepError, match=f"vary: 20000 trials: expected at most {MAX_TRIALS}"):
+        parse_sweep(data)
+
+
+def test_the_dotted_key_mistake_says_to_quote_the_path():
+    with pytest.raises(SweepError, match=r'quote the path: "episode.lateral_weight" = \[...\]'):
+        parse_sweep({"recipe": "ppo_pwm", "vary": {"episode": {"lateral_weight": [1.0, 2.0]}}})
+
+
 def test_bad_command_line_values_exit_2(tmp_path, capsys):
     from linefollow_experiments.cli import main
 
@@ -227,5 +267,41 @@ def test_random_search_space_is_seeded_and_within_bounds():
     first = draws(3)
     assert first == draws(3) and first != draws(4)
     for config in first:
-        assert 1e-4 <= config["algo_kwargs.learning_rate"] <= 1e-3 and 0 <= config["seed"] < 100
+        assert 1e-4 <= config["algo_kwargs.learning_rate"] <= 1e-3 and 0 <= config["seed"] <= 100
         assert config["episode.lateral_weight"] in (50.0, 200.0)
+    # randint = [low, high] includes high, as the file format says (Tune's own randint leaves it out).
+    both = parse_sweep({"recipe": "ppo_pwm", "search": "random", "samples": 40, "vary": {"seed": {"randint": [0, 1]}}})
+    rng = _BackwardsCompatibleNumpyRng(0)
+    seeds = {
+        next(generate_variants({"config": param_space(both)}, random_state=rng))[1]["config"]["seed"] for _ in range(40)
+    }
+    assert seeds == {0, 1}
+
+
+def test_what_needs_no_ray_is_refused_before_it_starts(tmp_path, capsys):
+    from linefollow_experiments.cli import main
+
+    good = tmp_path / "good.toml"
+    good.write_text(GOOD)
+    greedy = tmp_path / "greedy.toml"
+    greedy.write_text(GOOD + "[resources]\ncpus = 64\n")
+    (tmp_path / "a_file").write_text("")
+    for argv, message in (
+        ([str(good), "--out", "/proc/no_such/x"], "cannot write into the folder"),
+        ([str(good), "--out", str(tmp_path / "a_file")], "is a file: give a folder"),
+        ([str(greedy), "--out", str(tmp_path / "o1")], "64 CPUs per trial, but a local Ray has"),
+        ([str(good), "--out", str(tmp_path / "o2"), "--resume"], "no interrupted sweep to resume here"),
+    ):
+        assert main(["sweep", *argv]) == 2, argv
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and message in err, err
+        _assert_no_ray()
+
+
+def test_the_resume_hint_repeats_the_overrides():
+    from linefollow_experiments.sweep_command import build_parser, resume_command
+
+    args = build_parser().parse_args(["my sweep.toml", "--out", "/tmp/s", "--timesteps", "2000", "--heldout", "5"])
+    assert resume_command(args) == "linefollow sweep 'my sweep.toml' --resume --out /tmp/s --timesteps 2000 --heldout 5"
+    args = build_parser().parse_args(["ppo_pwm_seeds", "--address", "auto"])
+    assert resume_command(args) == "linefollow sweep ppo_pwm_seeds --resume --address auto"

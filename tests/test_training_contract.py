@@ -92,7 +92,7 @@ def test_timesteps_are_rounded_up_to_whole_rollouts_and_trained_exactly(tmp_path
     assert "100%" in bar and f"{expected}/{expected}" in bar.replace(".0", ""), bar
 
 
-@pytest.mark.parametrize("bad", [0, -5, 2.5, True])
+@pytest.mark.parametrize("bad", [0, -5, 2.5, True, 10**10 + 1, 10**20])
 def test_bad_timesteps_are_refused(bad):
     with pytest.raises(ValueError, match="total_timesteps"):
         rounded_timesteps(tiny_config(), bad)
@@ -139,14 +139,8 @@ def test_the_cli_records_its_full_command_line(tmp_path, capsys):
     capsys.readouterr()
 
 
-def test_ship_refuses_to_overwrite_a_shipped_policy_without_force(tmp_path, monkeypatch, capsys):
-    shipped = POLICIES_DIR / "ppo_pwm.zip"
-    before = sha256_of(shipped)
-    assert cli_main(["train", "ppo_pwm", "--ship", "--timesteps", "256", "--no-progress", "--no-eval"]) == 2
-    err = capsys.readouterr().err
-    assert "--force" in err and "ppo_pwm.zip" in err and len(err.strip().splitlines()) == 1
-    assert sha256_of(shipped) == before
-    # With --force it overwrites: shown on a stand-in policies folder, never the real one.
+def _stand_in_policies(tmp_path, monkeypatch):
+    """A policies folder holding an older ``tiny.zip``, in place of the real one; and the tiny recipe."""
     import linefollow_agents.train_config as train_config
 
     folder = tmp_path / "policies"
@@ -155,6 +149,18 @@ def test_ship_refuses_to_overwrite_a_shipped_policy_without_force(tmp_path, monk
     monkeypatch.setattr(train_config, "POLICIES_DIR", folder)
     recipe = tmp_path / "tiny.toml"
     recipe.write_text(TINY_TOML)
+    return folder, recipe
+
+
+def test_ship_refuses_to_overwrite_a_shipped_policy_without_force(tmp_path, monkeypatch, capsys):
+    shipped = POLICIES_DIR / "ppo_pwm.zip"
+    before = sha256_of(shipped)
+    assert cli_main(["train", "ppo_pwm", "--ship", "--timesteps", "256", "--no-progress", "--no-eval"]) == 2
+    err = capsys.readouterr().err
+    assert "--force" in err and "ppo_pwm.zip" in err and len(err.strip().splitlines()) == 1
+    assert sha256_of(shipped) == before
+    # With --force it overwrites: shown on a stand-in policies folder, never the real one.
+    folder, recipe = _stand_in_policies(tmp_path, monkeypatch)
     assert cli_main(["train", str(recipe), "--ship", "--no-progress", "--no-eval"]) == 2
     assert (folder / "tiny.zip").read_bytes() == b"an older model"
     assert train_cli.main([str(recipe), "--ship", "--force", "--no-progress", "--no-eval"]) == 0
@@ -202,3 +208,20 @@ def test_a_scenario_files_robot_drives_its_route_in_evaluation(tmp_path):
     assert rows[1] == evaluate_routes(policy, ["route1"])[0]
     shipped = evaluate_routes(policy, [str(slow)], default_robot())[0]
     assert shipped["time_s"] < 0.7 * rows[0]["time_s"], "the shipped robot is faster: given for all, it drives"
+
+
+def test_the_cli_timesteps_range_is_the_recipes():
+    from linefollow_agents.train_config import MAX_TIMESTEPS
+    from linefollow_experiments.train_command import TIMESTEPS_RANGE
+
+    assert TIMESTEPS_RANGE == (1, MAX_TIMESTEPS)
+
+
+def test_out_into_the_policies_folder_takes_ship(tmp_path, monkeypatch, capsys):
+    # --out agents/policies without --ship once replaced a shipped model with no word (and no --force).
+    folder, recipe = _stand_in_policies(tmp_path, monkeypatch)
+    for out in (str(folder), str(folder) + "/", str(tmp_path / "." / "policies")):
+        assert cli_main(["train", str(recipe), "--out", out, "--no-progress", "--no-eval"]) == 2
+        err = capsys.readouterr().err
+        assert "shipped policies' folder" in err and "--ship" in err and len(err.strip().splitlines()) == 1, err
+    assert (folder / "tiny.zip").read_bytes() == b"an older model"
