@@ -94,6 +94,10 @@ def main(argv: list[str] | None = None) -> int:
         raise CliError(f"{args.policy!r} is a hand-coded controller: expected a learned policy (a model .zip)")
     out = writable_dir(args.out if args.out else policy.path.parent)
     if policy.config.reading_only:
+        if args.name != DEFAULT_NAME:  # the 256-entry table's files carry the policy's name
+            raise CliError(
+                f"--name {args.name!r} is for a memory table: a reading-only policy exports as {policy.name}.h"
+            )
         names = [f"{policy.name}.h", f"{policy.name}.table.json"]
     else:
         try:

@@ -42,6 +42,10 @@ def non_negative(text: str) -> float:
     return value
 
 
+#: The search's own options (``--summarise`` and ``--compare`` run none).
+SEARCH_OPTIONS = ("seed", "comfort_weight", "comfort_limit", "generations", "population", "routes", "no_heldout")
+
+
 def build_parser() -> Parser:
     from linefollow_agents.table_policy import TABLE_FILE
     from linefollow_agents.table_search import COMFORT_LIMIT, COMFORT_WEIGHT, GENERATIONS, POPULATION, ROUTES_PER_SEARCH
@@ -151,7 +155,14 @@ def _bar(total: int, enabled: bool) -> Any:
 def main(argv: list[str] | None = None) -> int:
     """Search, evaluate, write the file and its C; print a summary. Returns 0 (bad input: CliError)."""
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.summarise and args.compare:
+        raise CliError("--summarise and --compare are two jobs: give one of them")
+    job = "--summarise" if args.summarise else "--compare" if args.compare else None
+    ignored = [f"--{o.replace('_', '-')}" for o in SEARCH_OPTIONS if getattr(args, o) != parser.get_default(o)]
+    if job and ignored:
+        raise CliError(f"{job} runs no search, so {', '.join(ignored)} would be ignored: give them without {job}")
     from linefollow_agents.evaluate import route_rows
     from linefollow_agents.table_export import export_table
     from linefollow_agents.table_policy import CommandTable, TableParams, TablePolicy, table_record
