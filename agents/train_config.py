@@ -65,32 +65,36 @@ ALGO_ARGS_SET_BY_RUN = {
     "tensorboard_log": "--tensorboard",
     "_init_setup_model": "SB3",
 }
-#: Ranges of the SB3 arguments a recipe or sweep sets as numbers: name -> (integer?, low, high,
-#: low included?); ``None``: unbounded. A value outside failed inside SB3 or torch at the first
-#: update (a negative learning rate), or trained nothing useful without a word (gamma = 5).
-ALGO_ARG_RANGES: dict[str, tuple[bool, float | None, float | None, bool]] = {
-    "learning_rate": (False, 0.0, None, False),
-    "gamma": (False, 0.0, 1.0, True),
-    "gae_lambda": (False, 0.0, 1.0, True),
-    "clip_range": (False, 0.0, None, False),
-    "clip_range_vf": (False, 0.0, None, False),
-    "ent_coef": (False, 0.0, None, True),
-    "vf_coef": (False, 0.0, None, True),
-    "max_grad_norm": (False, 0.0, None, False),
-    "target_kl": (False, 0.0, None, False),
-    "tau": (False, 0.0, 1.0, True),
-    "exploration_fraction": (False, 0.0, 1.0, True),
-    "exploration_initial_eps": (False, 0.0, 1.0, True),
-    "exploration_final_eps": (False, 0.0, 1.0, True),
-    "n_epochs": (True, 1, None, True),
-    "learning_starts": (True, 0, None, True),
-    "target_update_interval": (True, 1, None, True),
-    "gradient_steps": (True, -1, None, True),
-    "stats_window_size": (True, 1, None, True),
-    "sde_sample_freq": (True, -1, None, True),
+#: Ranges of the SB3 arguments a recipe or sweep sets as numbers. A value outside failed inside SB3
+#: or torch at the first update (a negative learning rate), or trained nothing useful without a
+#: word (gamma = 5).
+_POSITIVE = Range(0.0, math.inf, low_open=True)
+_FRACTION = Range(0.0, 1.0)
+_NON_NEGATIVE = Range(0.0, math.inf)
+_COUNT = Range(1, math.inf, integer=True)
+ALGO_ARG_RANGES: dict[str, Range] = {
+    "learning_rate": _POSITIVE,
+    "gamma": _FRACTION,
+    "gae_lambda": _FRACTION,
+    "clip_range": _POSITIVE,
+    "clip_range_vf": _POSITIVE,
+    "ent_coef": _NON_NEGATIVE,
+    "vf_coef": _NON_NEGATIVE,
+    "max_grad_norm": _POSITIVE,
+    "target_kl": _POSITIVE,
+    "tau": _FRACTION,
+    "exploration_fraction": _FRACTION,
+    "exploration_initial_eps": _FRACTION,
+    "exploration_final_eps": _FRACTION,
+    "n_epochs": _COUNT,
+    "learning_starts": Range(0, math.inf, integer=True),
+    "target_update_interval": _COUNT,
+    "gradient_steps": Range(-1, math.inf, integer=True),
+    "stats_window_size": _COUNT,
+    "sde_sample_freq": Range(-1, math.inf, integer=True),
 }
 #: Per algorithm: PPO splits each rollout into minibatches of at least 2 (SB3 asserts it).
-ALGO_ARG_MINIMUM = {"ppo": {"batch_size": 2}, "dqn": {"batch_size": 1}}
+ALGO_ARG_RANGES_OF = {"ppo": {"batch_size": Range(2, math.inf, integer=True)}, "dqn": {"batch_size": _COUNT}}
 #: SB3 arguments that are switches.
 ALGO_ARG_SWITCHES = ("normalize_advantage", "use_sde", "optimize_memory_usage", "handle_timeout_termination")
 #: The most observation floats a rollout buffer (PPO: ``n_steps`` x ``n_envs``) or replay buffer
@@ -364,27 +368,14 @@ def _layer_lists(net_arch: Any) -> list[list[Any]] | None:
 
 def _check_algo_values(where: str, kwargs: dict[str, Any], algo: str) -> None:
     """Each numeric or switch argument of ``kwargs`` in its range (:data:`ALGO_ARG_RANGES`)."""
-    ranges = dict(ALGO_ARG_RANGES)
-    for key, low in ALGO_ARG_MINIMUM[algo].items():
-        ranges[key] = (True, low, None, True)
+    ranges = {**ALGO_ARG_RANGES, **ALGO_ARG_RANGES_OF[algo]}
     for key, value in kwargs.items():
         if key == "train_freq":
             _check_train_freq(where, value)
         if key in ALGO_ARG_SWITCHES and not isinstance(value, bool):
             raise ValueError(f"{where} {key}={shown(value)} is invalid: expected true or false")
-        if key not in ranges:
-            continue
-        integer, low, high, low_included = ranges[key]
-        number = isinstance(value, int) if integer else isinstance(value, (int, float))
-        if isinstance(value, bool) or not number:
-            raise ValueError(
-                f"{where} {key}={shown(value)} is invalid: expected {'an integer' if integer else 'a number'}"
-            )
-        below = value < low if low_included else value <= low
-        if below or (high is not None and value > high):
-            lower = f">= {low:g}" if low_included else f"> {low:g}"
-            valid = f"{lower} and <= {high:g}" if high is not None else lower
-            raise ValueError(f"{where} {key}={shown(value)} is invalid: expected {valid}")
+        if key in ranges:
+            ranges[key].check(f"{where} {key}", value)
 
 
 def _check_policy_kwargs(where: str, policy_kwargs: dict[str, Any], policy_class: Any) -> None:
@@ -429,7 +420,7 @@ def _check_policy_kwargs(where: str, policy_kwargs: dict[str, Any], policy_class
 def _check_train_freq(where: str, value: Any) -> None:
     """DQN's ``train_freq``: steps between updates, an integer >= 1, or [n, "step" | "episode"]."""
     count = value[0] if isinstance(value, list) and len(value) == 2 and value[1] in ("step", "episode") else value
-    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+    if not _COUNT.contains(count):
         raise ValueError(
             f'{where} train_freq={shown(value)} is invalid: expected an integer >= 1 or [n, "step" | "episode"] '
             "with n >= 1"

@@ -330,12 +330,12 @@ def test_the_cli_seed_range_is_the_recipes():
     ("algo", "kwargs", "message"),
     [
         # Each was a traceback inside SB3 or torch at the run's start (or, gamma = 2, NaN weights).
-        ("ppo", {"learning_rate": "fast"}, "learning_rate='fast' is invalid: expected a number"),
-        ("ppo", {"learning_rate": -0.001}, "learning_rate=-0.001 is invalid: expected > 0"),
-        ("ppo", {"gamma": 2.0}, "gamma=2.0 is invalid: expected >= 0 and <= 1"),
-        ("ppo", {"gae_lambda": -1}, "gae_lambda=-1 is invalid: expected >= 0 and <= 1"),
-        ("ppo", {"batch_size": 1}, "batch_size=1 is invalid: expected >= 2"),
-        ("ppo", {"n_epochs": 0}, "n_epochs=0 is invalid: expected >= 1"),
+        ("ppo", {"learning_rate": "fast"}, "learning_rate='fast' is invalid: expected a real number in (0, inf]"),
+        ("ppo", {"learning_rate": -0.001}, "learning_rate=-0.001 is invalid: expected a real number in (0, inf]"),
+        ("ppo", {"gamma": 2.0}, "gamma=2.0 is invalid: expected a real number in [0, 1]"),
+        ("ppo", {"gae_lambda": -1}, "gae_lambda=-1 is invalid: expected a real number in [0, 1]"),
+        ("ppo", {"batch_size": 1}, "batch_size=1 is invalid: expected an integer in [2, inf]"),
+        ("ppo", {"n_epochs": 0}, "n_epochs=0 is invalid: expected an integer in [1, inf]"),
         ("ppo", {"normalize_advantage": 1}, "normalize_advantage=1 is invalid: expected true or false"),
         ("ppo", {"policy_kwargs": {"activation_fn": "relu"}}, "takes a Python class (default Tanh)"),
         ("ppo", {"policy_kwargs": {"foo": 1}}, "policy_kwargs.foo is not an argument of ActorCriticPolicy"),
@@ -343,7 +343,7 @@ def test_the_cli_seed_range_is_the_recipes():
         ("ppo", {"policy_kwargs": {"optimizer_kwargs": {"bogus": 1}}}, "['bogus']: not arguments of Adam"),
         ("dqn", {"train_freq": 0}, "train_freq=0 is invalid"),
         ("dqn", {"train_freq": "x"}, "train_freq='x' is invalid"),
-        ("dqn", {"batch_size": 0}, "batch_size=0 is invalid: expected >= 1"),
+        ("dqn", {"batch_size": 0}, "batch_size=0 is invalid: expected an integer in [1, inf]"),
         ("dqn", {"exploration_final_eps": 1.5}, "exploration_final_eps=1.5 is invalid"),
     ],
 )
