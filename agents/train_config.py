@@ -374,8 +374,8 @@ def _check_algo_values(where: str, kwargs: dict[str, Any], algo: str) -> None:
             _check_train_freq(where, value)
         if key in ALGO_ARG_SWITCHES and not isinstance(value, bool):
             raise ValueError(f"{where} {key}={shown(value)} is invalid: expected true or false")
-        if key in ranges:
-            ranges[key].check(f"{where} {key}", value)
+        if key in ranges and not ranges[key].contains(value):  # ValueError, as the recipe's other checks
+            raise ValueError(f"{where} {key}={shown(value)} is invalid: expected {ranges[key]}")
 
 
 def _check_policy_kwargs(where: str, policy_kwargs: dict[str, Any], policy_class: Any) -> None:
